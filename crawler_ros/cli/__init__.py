@@ -1,0 +1,1 @@
+"""The ``crawler-ros`` command line."""

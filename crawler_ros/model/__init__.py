@@ -1,0 +1,21 @@
+"""The crawler model: exact quasi-static solver with no ROS dependency.
+
+Read top to bottom: parameters -> stasis domain (polytope) -> projection (LCP on the active
+faces) -> event-driven evolution -> regime, events and energy.
+"""
+
+from .events import Event, Regime, Slip
+from .evolution import Crawler, CrawlerState, EnergyBudget
+from .params import CrawlerParams, ModelError
+from .polytope import Bound, Face, StasisDomain, friction_forces
+from .projection import Projection, Projector
+from .scenario import Scenario, load_scenario, params_from_dict, scenario_from_dict
+from .schedule import Repeat, Schedule, Step, parse_schedule
+from .strategies import GAITS, gait_schedule
+
+__all__ = [
+    "GAITS", "Bound", "Crawler", "CrawlerParams", "CrawlerState", "EnergyBudget", "Event",
+    "Face", "ModelError", "Projection", "Projector", "Regime", "Repeat", "Schedule", "Slip",
+    "Scenario", "StasisDomain", "Step", "friction_forces", "gait_schedule", "load_scenario",
+    "params_from_dict", "parse_schedule", "scenario_from_dict",
+]

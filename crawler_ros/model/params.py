@@ -1,0 +1,150 @@
+"""Validated crawler parameters: segments, legs and their directional friction."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Union
+
+Number = Union[int, float]
+FrictionSpec = Union[Number, Sequence[Number]]
+
+
+class ModelError(ValueError):
+    """An invalid model input; the message names the field and the reason."""
+
+    def __init__(self, field: str, reason: str) -> None:
+        super().__init__(f"{field}: {reason}")
+        self.field = field
+        self.reason = reason
+
+
+def finite_number(field: str, value: object) -> float:
+    """Return ``value`` as a finite float, or raise ModelError naming ``field``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ModelError(field, f"expected a number, got {value!r}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise ModelError(field, f"must be finite, got {x!r}")
+    return x
+
+
+def finite_vector(field: str, values: object, length: int | None = None) -> tuple[float, ...]:
+    """Return ``values`` as a tuple of finite floats, optionally of a given length."""
+    if isinstance(values, (str, bytes)) or not isinstance(values, Sequence):
+        try:
+            values = list(values)  # numpy arrays and other iterables
+        except TypeError:
+            raise ModelError(field, f"expected a list of numbers, got {values!r}") from None
+    out = tuple(finite_number(f"{field}[{i}]", v) for i, v in enumerate(values))
+    if length is not None and len(out) != length:
+        raise ModelError(field, f"expected {length} values, got {len(out)}")
+    return out
+
+
+def _positive_vector(field: str, values: object, length: int | None = None) -> tuple[float, ...]:
+    out = finite_vector(field, values, length)
+    for i, x in enumerate(out):
+        if x <= 0.0:
+            raise ModelError(f"{field}[{i}]", f"must be > 0, got {x!r}")
+    return out
+
+
+def _friction(field: str, value: FrictionSpec, legs: int) -> tuple[float, ...]:
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        x = finite_number(field, value)
+        if x <= 0.0:
+            raise ModelError(field, f"must be > 0, got {x!r}")
+        return (x,) * legs
+    out = _positive_vector(field, value)
+    if len(out) == 1:
+        return out * legs
+    if len(out) != legs:
+        raise ModelError(field, f"expected one value or {legs} (one per leg), got {len(out)}")
+    return out
+
+
+@dataclass(frozen=True)
+class CrawlerParams:
+    """Mechanical parameters of an N-segment, (N+1)-leg crawler.
+
+    ``friction_forward[j]`` is F+_j, the resistance of leg j to sliding forward;
+    ``friction_backward[j]`` is F-_j, to sliding backward. A single number (or a
+    one-element list) applies to every leg.
+    """
+
+    stiffness: tuple[float, ...]
+    rest_length: tuple[float, ...]
+    friction_forward: tuple[float, ...]
+    friction_backward: tuple[float, ...]
+
+    def __init__(
+        self,
+        stiffness: Sequence[Number],
+        rest_length: Sequence[Number],
+        friction_forward: FrictionSpec,
+        friction_backward: FrictionSpec,
+    ) -> None:
+        k = _positive_vector("stiffness", stiffness)
+        if not k:
+            raise ModelError("stiffness", "need at least one segment")
+        length = _positive_vector("rest_length", rest_length, len(k))
+        legs = len(k) + 1
+        object.__setattr__(self, "stiffness", k)
+        object.__setattr__(self, "rest_length", length)
+        object.__setattr__(self, "friction_forward", _friction("friction_forward", friction_forward, legs))
+        object.__setattr__(
+            self, "friction_backward", _friction("friction_backward", friction_backward, legs)
+        )
+
+    @property
+    def segments(self) -> int:
+        """N, the number of segments."""
+        return len(self.stiffness)
+
+    @property
+    def legs(self) -> int:
+        """N + 1, the number of legs."""
+        return len(self.stiffness) + 1
+
+    @property
+    def spring(self) -> tuple[float, ...]:
+        """The diagonal of A = diag(k_i / L_i)."""
+        return tuple(k / length for k, length in zip(self.stiffness, self.rest_length))
+
+    @property
+    def reference_positions(self) -> tuple[float, ...]:
+        """X_1 = 0, X_{j+1} = X_j + L_j."""
+        x = [0.0]
+        for length in self.rest_length:
+            x.append(x[-1] + length)
+        return tuple(x)
+
+    @property
+    def force_scale(self) -> float:
+        """The largest friction bound, a natural unit for tolerances."""
+        return max(max(self.friction_forward), max(self.friction_backward))
+
+    def tension(self, legs: Sequence[float], eps: Sequence[float]) -> tuple[float, ...]:
+        """T_i = (k_i / L_i) (z_i - L_i eps_i) from absolute leg positions and distortions."""
+        return tuple(
+            a * ((legs[i + 1] - legs[i]) - length - length * e)
+            for i, (a, length, e) in enumerate(zip(self.spring, self.rest_length, eps))
+        )
+
+    def stored_energy(self, tension: Sequence[float]) -> float:
+        """E = sum_i L_i T_i^2 / (2 k_i)."""
+        return sum(t * t / (2.0 * a) for t, a in zip(tension, self.spring))
+
+    def degenerate_ratios(self) -> list[tuple[int, int]]:
+        """The (a, b), a + b = N + 1, with F-/F+ = b/a: leg motion can be non-unique there.
+
+        Only meaningful for uniform friction; returns [] for per-leg friction.
+        """
+        fp, fm = set(self.friction_forward), set(self.friction_backward)
+        if len(fp) != 1 or len(fm) != 1:
+            return []
+        ratio = fm.pop() / fp.pop()
+        n1 = self.legs
+        return [(a, n1 - a) for a in range(1, n1) if math.isclose(ratio, (n1 - a) / a, rel_tol=1e-12)]

@@ -1,0 +1,140 @@
+"""The stasis domain K: admissible tensions, a polytope with one pair of faces per leg.
+
+Leg j carries the friction force F_j = T_{j-1} - T_j (T_0 = T_{N+1} = 0). K is
+``-F+_j <= F_j <= F-_j`` for every leg. On the *forward* face of leg j (F_j = -F+_j) the
+leg may slide forward; on its *backward* face (F_j = F-_j) it may slide backward.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from enum import IntEnum
+
+from .params import CrawlerParams, ModelError
+
+
+class Bound(IntEnum):
+    """Which bound of its friction interval a leg sits on (the sign of its allowed slip)."""
+
+    NONE = 0
+    FORWARD = 1  # F_j = -F+_j: the leg may slide forward (udot_j >= 0)
+    BACKWARD = -1  # F_j = F-_j: the leg may slide backward (udot_j <= 0)
+
+
+@dataclass(frozen=True)
+class Face:
+    """One slip surface of K: leg ``leg`` (0-based) on bound ``bound``."""
+
+    leg: int
+    bound: Bound
+
+    @property
+    def name(self) -> str:
+        """A readable name: ``leg_2+`` is leg 2 (1-based) sliding forward."""
+        return f"leg_{self.leg + 1}{'+' if self.bound is Bound.FORWARD else '-'}"
+
+
+def friction_forces(tension: Sequence[float]) -> tuple[float, ...]:
+    """F_j = T_{j-1} - T_j for the N+1 legs."""
+    padded = (0.0, *tension, 0.0)
+    return tuple(padded[j] - padded[j + 1] for j in range(len(tension) + 1))
+
+
+class StasisDomain:
+    """K = {T : -F+_j <= T_{j-1} - T_j <= F-_j}, as half-spaces ``normal . T <= offset``."""
+
+    def __init__(self, params: CrawlerParams) -> None:
+        self.params = params
+        self.lower = tuple(-f for f in params.friction_forward)
+        self.upper = params.friction_backward
+        self.tol = 1e-12 * params.force_scale
+
+    @property
+    def faces(self) -> list[Face]:
+        """All 2 (N+1) faces, forward then backward for each leg."""
+        return [Face(j, b) for j in range(self.params.legs) for b in (Bound.FORWARD, Bound.BACKWARD)]
+
+    def halfspace(self, face: Face) -> tuple[tuple[float, ...], float]:
+        """``(normal, offset)`` with K on the side ``normal . T <= offset``."""
+        n = self.params.segments
+        row = [0.0] * n
+        if face.leg >= 1:
+            row[face.leg - 1] = 1.0
+        if face.leg < n:
+            row[face.leg] = -1.0
+        if face.bound is Bound.BACKWARD:
+            return tuple(row), self.upper[face.leg]
+        return tuple(-r for r in row), -self.lower[face.leg]
+
+    def violation(self, tension: Sequence[float]) -> float:
+        """The largest amount by which a friction bound is exceeded (<= 0 inside K)."""
+        worst = -math.inf
+        for f, lo, hi in zip(friction_forces(tension), self.lower, self.upper):
+            worst = max(worst, lo - f, f - hi)
+        return worst
+
+    def contains(self, tension: Sequence[float], tol: float | None = None) -> bool:
+        """True if ``tension`` lies in K, up to ``tol`` (default 1e-12 of the friction scale)."""
+        return self.violation(tension) <= (self.tol if tol is None else tol)
+
+    def active(self, tension: Sequence[float], tol: float | None = None) -> tuple[Bound, ...]:
+        """Per leg, the bound it sits on (within ``tol``), or NONE."""
+        tol = self.tol if tol is None else tol
+        out = []
+        for f, lo, hi in zip(friction_forces(tension), self.lower, self.upper):
+            if abs(f - lo) <= tol:
+                out.append(Bound.FORWARD)
+            elif abs(f - hi) <= tol:
+                out.append(Bound.BACKWARD)
+            else:
+                out.append(Bound.NONE)
+        return tuple(out)
+
+    def check(self, tension: Sequence[float], field: str = "initial") -> None:
+        """Raise ModelError naming the first leg whose friction bound ``tension`` breaks."""
+        for j, (f, lo, hi) in enumerate(zip(friction_forces(tension), self.lower, self.upper)):
+            if f < lo - self.tol or f > hi + self.tol:
+                raise ModelError(
+                    field,
+                    f"initial tension {tuple(tension)} is outside the stasis domain: friction "
+                    f"force on leg {j + 1} is {f:.6g}, admissible [{lo:.6g}, {hi:.6g}]",
+                )
+
+    def vertices(self) -> list[tuple[float, ...]]:
+        """The vertices of K (small N: enumerates N-subsets of faces). Ordered by angle for N = 2."""
+        import numpy as np
+
+        n = self.params.segments
+        planes = [self.halfspace(f) for f in self.faces]
+        found: list[tuple[float, ...]] = []
+        for combo in itertools.combinations(planes, n):
+            a = np.array([p[0] for p in combo])
+            b = np.array([p[1] for p in combo])
+            if abs(np.linalg.det(a)) < 1e-12:
+                continue
+            v = tuple(float(x) for x in np.linalg.solve(a, b))
+            if self.contains(v, tol=1e-9 * self.params.force_scale) and not any(
+                max(abs(p - q) for p, q in zip(v, w)) < 1e-9 * self.params.force_scale
+                for w in found
+            ):
+                found.append(v)
+        if n == 2 and found:
+            cx = sum(v[0] for v in found) / len(found)
+            cy = sum(v[1] for v in found) / len(found)
+            found.sort(key=lambda v: math.atan2(v[1] - cy, v[0] - cx))
+        return found
+
+    def facets(self) -> list[Face]:
+        """The faces that are not redundant (touch K in more than a lower-dimensional set)."""
+        verts = self.vertices()
+        n = self.params.segments
+        out = []
+        for face in self.faces:
+            normal, offset = self.halfspace(face)
+            on = [v for v in verts if abs(sum(a * b for a, b in zip(normal, v)) - offset) <= 1e-9 * self.params.force_scale]
+            if len(on) >= n:
+                out.append(face)
+        return out

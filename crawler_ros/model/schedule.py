@@ -1,0 +1,103 @@
+"""Piecewise-constant distortion-rate schedules: steps and (nested) repeats."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Union
+
+from .params import ModelError, finite_number, finite_vector
+
+
+@dataclass(frozen=True)
+class Step:
+    """Hold ``eps_rate`` (one value per segment, 1/s) for ``duration`` seconds."""
+
+    duration: float
+    eps_rate: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class Repeat:
+    """Play ``body`` ``count`` times."""
+
+    count: int
+    body: tuple["Item", ...]
+
+
+Item = Union[Step, Repeat]
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """A sequence of steps and repeats, for a crawler of ``segments`` segments."""
+
+    segments: int
+    items: tuple[Item, ...]
+
+    def steps(self) -> Iterator[Step]:
+        """Every step in order, repeats unrolled lazily."""
+        return _iter(self.items)
+
+    @property
+    def step_count(self) -> int:
+        """How many steps ``steps()`` yields."""
+        return _count(self.items)
+
+    @property
+    def duration(self) -> float:
+        """The total duration in seconds."""
+        return _duration(self.items)
+
+
+def _iter(items: Sequence[Item]) -> Iterator[Step]:
+    for item in items:
+        if isinstance(item, Step):
+            yield item
+        else:
+            for _ in range(item.count):
+                yield from _iter(item.body)
+
+
+def _count(items: Sequence[Item]) -> int:
+    return sum(1 if isinstance(i, Step) else i.count * _count(i.body) for i in items)
+
+
+def _duration(items: Sequence[Item]) -> float:
+    return sum(i.duration if isinstance(i, Step) else i.count * _duration(i.body) for i in items)
+
+
+def parse_schedule(data: object, segments: int, field: str = "schedule") -> Schedule:
+    """Build a Schedule from the ``schedule:`` list of a schedule file.
+
+    Each entry is ``{duration: s, eps_rate: [...]}`` or ``{repeat: n, steps: [...]}``.
+    """
+    return Schedule(segments, _parse_items(data, segments, field))
+
+
+def _parse_items(data: object, segments: int, field: str) -> tuple[Item, ...]:
+    if not isinstance(data, Sequence) or isinstance(data, (str, bytes)):
+        raise ModelError(field, "expected a list of steps")
+    if not data:
+        raise ModelError(field, "is empty")
+    return tuple(_parse_item(d, segments, f"{field}[{i}]") for i, d in enumerate(data))
+
+
+def _parse_item(data: object, segments: int, field: str) -> Item:
+    if not isinstance(data, Mapping):
+        raise ModelError(field, f"expected a mapping, got {data!r}")
+    keys = set(data)
+    if keys == {"repeat", "steps"}:
+        count = data["repeat"]
+        if isinstance(count, bool) or not isinstance(count, int) or count < 0:
+            raise ModelError(f"{field}.repeat", f"expected a whole number >= 0, got {count!r}")
+        return Repeat(count, _parse_items(data["steps"], segments, f"{field}.steps"))
+    if keys == {"duration", "eps_rate"}:
+        duration = finite_number(f"{field}.duration", data["duration"])
+        if duration < 0.0:
+            raise ModelError(f"{field}.duration", f"must be >= 0, got {duration!r}")
+        rate = finite_vector(f"{field}.eps_rate", data["eps_rate"], segments)
+        return Step(duration, rate)
+    raise ModelError(
+        field, f"expected keys {{duration, eps_rate}} or {{repeat, steps}}, got {sorted(keys)}"
+    )
