@@ -231,7 +231,7 @@ class Crawler:
         self.time += step
 
     def run(self, steps: Schedule | Iterable[Step],
-            on_step: Callable[[Step, "Crawler"], None] | None = None,
+            on_step: Callable[[Step, Crawler], None] | None = None,
             on_segment: SegmentCallback | None = None) -> CrawlerState:
         """Play every step of a schedule; return the final state."""
         for step in steps.steps() if isinstance(steps, Schedule) else steps:

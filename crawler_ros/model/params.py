@@ -32,7 +32,9 @@ def finite_number(field: str, value: object) -> float:
 
 def finite_vector(field: str, values: object, length: int | None = None) -> tuple[float, ...]:
     """Return ``values`` as a tuple of finite floats, optionally of a given length."""
-    if isinstance(values, (str, bytes)) or not isinstance(values, Sequence):
+    if isinstance(values, (str, bytes)):
+        raise ModelError(field, f"expected a list of numbers, got {values!r}")
+    if not isinstance(values, Sequence):
         try:
             values = list(values)  # numpy arrays and other iterables
         except TypeError:
@@ -93,10 +95,10 @@ class CrawlerParams:
         legs = len(k) + 1
         object.__setattr__(self, "stiffness", k)
         object.__setattr__(self, "rest_length", length)
-        object.__setattr__(self, "friction_forward", _friction("friction_forward", friction_forward, legs))
-        object.__setattr__(
-            self, "friction_backward", _friction("friction_backward", friction_backward, legs)
-        )
+        fp = _friction("friction_forward", friction_forward, legs)
+        fm = _friction("friction_backward", friction_backward, legs)
+        object.__setattr__(self, "friction_forward", fp)
+        object.__setattr__(self, "friction_backward", fm)
 
     @property
     def segments(self) -> int:
@@ -147,4 +149,5 @@ class CrawlerParams:
             return []
         ratio = fm.pop() / fp.pop()
         n1 = self.legs
-        return [(a, n1 - a) for a in range(1, n1) if math.isclose(ratio, (n1 - a) / a, rel_tol=1e-12)]
+        return [(a, n1 - a) for a in range(1, n1)
+                if math.isclose(ratio, (n1 - a) / a, rel_tol=1e-12)]

@@ -55,7 +55,8 @@ class StasisDomain:
     @property
     def faces(self) -> list[Face]:
         """All 2 (N+1) faces, forward then backward for each leg."""
-        return [Face(j, b) for j in range(self.params.legs) for b in (Bound.FORWARD, Bound.BACKWARD)]
+        bounds = (Bound.FORWARD, Bound.BACKWARD)
+        return [Face(j, b) for j in range(self.params.legs) for b in bounds]
 
     def halfspace(self, face: Face) -> tuple[tuple[float, ...], float]:
         """``(normal, offset)`` with K on the side ``normal . T <= offset``."""
@@ -104,7 +105,7 @@ class StasisDomain:
                 )
 
     def vertices(self) -> list[tuple[float, ...]]:
-        """The vertices of K (small N: enumerates N-subsets of faces). Ordered by angle for N = 2."""
+        """The vertices of K, by enumerating N-subsets of faces; ordered by angle for N = 2."""
         import numpy as np
 
         n = self.params.segments
@@ -134,7 +135,8 @@ class StasisDomain:
         out = []
         for face in self.faces:
             normal, offset = self.halfspace(face)
-            on = [v for v in verts if abs(sum(a * b for a, b in zip(normal, v)) - offset) <= 1e-9 * self.params.force_scale]
+            tol = 1e-9 * self.params.force_scale
+            on = [v for v in verts if abs(sum(a * b for a, b in zip(normal, v)) - offset) <= tol]
             if len(on) >= n:
                 out.append(face)
         return out

@@ -154,7 +154,7 @@ class Projector:
                 if solution is not None:
                     break
         if solution is None:  # pragma: no cover - excluded by the theory, kept as a guard
-            raise RuntimeError(f"no solution of the sliding LCP for active={active}, epsdot={epsdot}")
+            raise RuntimeError(f"sliding LCP unsolved: active={active}, epsdot={epsdot}")
         udot, w = solution
 
         unique = True

@@ -22,7 +22,7 @@ class Repeat:
     """Play ``body`` ``count`` times."""
 
     count: int
-    body: tuple["Item", ...]
+    body: tuple[Item, ...]
 
 
 Item = Union[Step, Repeat]

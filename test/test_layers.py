@@ -1,0 +1,35 @@
+"""Layering and packaging: the model imports no ROS; package metadata is complete."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_model_and_cli_import_no_ros() -> None:
+    code = ("import sys, crawler_ros.model, crawler_ros.cli.main; "
+            "bad = [m for m in sys.modules if m.split('.')[0] in "
+            "('rclpy', 'rosidl_runtime_py', 'std_msgs', 'sensor_msgs')]; "
+            "print(bad); sys.exit(1 if bad else 0)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=ROOT, timeout=60)
+    assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_package_xml() -> None:
+    root = ET.parse(ROOT / "package.xml").getroot()
+    assert root.get("format") == "3"
+    assert root.findtext("name") == "crawler_ros"
+    assert root.find("export/build_type").text == "ament_python"
+    deps = {e.text for e in root if e.tag.endswith("depend")}
+    for dep in ("rclpy", "std_msgs", "geometry_msgs", "sensor_msgs", "visualization_msgs",
+                "std_srvs", "rosgraph_msgs", "diagnostic_msgs", "python3-numpy",
+                "python3-yaml", "python3-pytest"):
+        assert dep in deps
+    assert (ROOT / "resource" / "crawler_ros").exists()
+    setup = (ROOT / "setup.py").read_text()
+    assert "tests_require" not in setup and "extras_require" in setup
