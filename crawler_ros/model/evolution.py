@@ -12,10 +12,10 @@ import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
-from .events import Event, Regime, Slip, slip_of
+from .events import Event, Regime, Slip
 from .params import CrawlerParams, ModelError, finite_vector
 from .polytope import Bound, StasisDomain, friction_forces
-from .projection import Projection, Projector
+from .projection import Projector
 from .schedule import Schedule, Step
 
 #: Safety net: a constant-rate interval meets at most this many faces per leg.
@@ -80,9 +80,7 @@ class Crawler:
         self.domain.check(tension, "initial")
         self._initial = (eps0, legs0)
         self.record_events = record_events
-        self._lower = self.domain.lower
-        self._upper = self.domain.upper
-        self._lengths = params.rest_length
+        self._max_contacts = MAX_EVENTS_PER_LEG * params.legs + 2
         self.reset()
 
     # -- state -------------------------------------------------------------------------------
@@ -136,99 +134,77 @@ class Crawler:
         ``on_segment(t0, crawler)`` is called after each stretch of constant motion (between
         events), with the stretch's start time.
         """
-        rate = tuple(float(e) for e in eps_rate)
         n = self.params.segments
-        if len(rate) != n or not all(math.isfinite(e) for e in rate):
-            raise ModelError("eps_rate", f"expected {n} finite values, got {tuple(eps_rate)}")
+        try:
+            rate = tuple(map(float, eps_rate))
+        except (TypeError, ValueError):
+            raise ModelError("eps_rate", f"expected {n} numbers, got {eps_rate!r}") from None
+        if len(rate) != n or not all(map(math.isfinite, rate)):
+            raise ModelError("eps_rate", f"expected {n} finite values, got {rate}")
         if not (duration >= 0.0 and math.isfinite(duration)):
             raise ModelError("duration", f"must be finite and >= 0, got {duration!r}")
         self.eps_rate = rate
         if duration == 0.0:
             return
         remaining = float(duration)
-        lower, upper, lengths = self._lower, self._upper, self._lengths
         project = self.projector.project
         tension, legs, eps = self.tension, self.legs, self.eps
-        n1 = n + 1
-        for _ in range(MAX_EVENTS_PER_LEG * n1 + 2):
-            proj: Projection = project(self.active, rate)
-            active = list(proj.active)
-            # the first face the tension ray meets: F_j(t) = F_j + t w_j
+        for _ in range(self._max_contacts):
+            proj = project(self.active, rate)
+            # the first face the tension ray meets: F_j(t) = F_j + t w_j reaches a bound
             hit_time = math.inf
-            hits: list[int] = []
-            w = proj.rates
-            prev = 0.0
-            for j in range(n1):
-                t_next = tension[j] if j < n else 0.0
-                if active[j] == Bound.NONE:
-                    wj = w[j]
-                    fj = prev - t_next
-                    if wj > 0.0:
-                        dt = (upper[j] - fj) / wj
-                        bound = Bound.BACKWARD
-                    elif wj < 0.0:
-                        dt = (lower[j] - fj) / wj
-                        bound = Bound.FORWARD
-                    else:
-                        prev = t_next
-                        continue
-                    if dt < 0.0:
-                        dt = 0.0
-                    if dt < hit_time * (1.0 - 1e-12):
-                        hit_time = dt
-                        hits = [j * 2 + (bound == Bound.BACKWARD)]
-                    elif dt <= hit_time * (1.0 + 1e-12):
-                        hits.append(j * 2 + (bound == Bound.BACKWARD))
-                prev = t_next
+            hits: list[tuple[int, Bound]] = []
+            for j, wj, bound, face in proj.approaching:
+                fj = (tension[j - 1] if j else 0.0) - (tension[j] if j < n else 0.0)
+                dt = (bound - fj) / wj
+                if dt < 0.0:  # already on (round-off beyond) the bound
+                    dt = 0.0
+                if dt < hit_time * (1.0 - 1e-12):
+                    hit_time = dt
+                    hits = [(j, face)]
+                elif dt <= hit_time * (1.0 + 1e-12):
+                    hits.append((j, face))
             step = hit_time if hit_time <= remaining else remaining
             if step > 0.0:
-                self._set_slip(proj)
-                self._move(proj, rate, step, tension, legs, eps, lengths)
+                if proj.slip != self.slip:
+                    self._record_slip(proj.slip)
+                self.velocity = proj.udot
+                self.unique_now = proj.unique
+                if not proj.unique:
+                    self.unique = False
+                work = 0.0
+                for i, c, td in proj.power:
+                    t0 = tension[i]
+                    work += c * (t0 + 0.5 * td * step)
+                    tension[i] = t0 + td * step
+                    eps[i] += rate[i] * step
+                for j, v in proj.moving:
+                    legs[j] += v * step
+                self.work += work * step
+                self.dissipated += proj.dissipation * step
+                self.time += step
                 if on_segment is not None:
                     on_segment(self.time - step, self)
             remaining -= step
-            if hit_time > step or (hit_time == math.inf):
-                self.active = tuple(active)
+            if hit_time > step:
+                self.active = proj.active
                 return
-            for h in hits:
-                active[h // 2] = Bound.BACKWARD if h % 2 else Bound.FORWARD
+            active = list(proj.active)
+            for j, face in hits:
+                active[j] = face
             self.active = tuple(active)
             if remaining <= 0.0:
-                # the interval ends on a face: settle the slip state the new face implies
-                return
+                return  # the interval ends on a new face
         raise RuntimeError(  # pragma: no cover - bounded by the geometry of K
             f"more than {MAX_EVENTS_PER_LEG} face contacts per leg in one interval")
 
-    def _set_slip(self, proj: Projection) -> None:
-        slip = tuple(slip_of(v) for v in proj.udot)
-        if slip != self.slip:
-            self.event_count += sum(1 for a, b in zip(self.slip, slip) if a != b)
-            if self.record_events:
-                t = self.time
-                self.events.extend(
-                    Event(t, j, a, b) for j, (a, b) in enumerate(zip(self.slip, slip)) if a != b)
-            self.slip = slip
-        self.velocity = proj.udot
-        self.unique_now = proj.unique
-        if not proj.unique:
-            self.unique = False
-
-    def _move(self, proj: Projection, rate: tuple[float, ...], step: float,
-              tension: list[float], legs: list[float], eps: list[float],
-              lengths: Sequence[float]) -> None:
-        work = 0.0
-        for i, (td, e) in enumerate(zip(proj.tdot, rate)):
-            t0 = tension[i]
-            t1 = t0 + td * step
-            work -= lengths[i] * e * (t0 + t1)
-            tension[i] = t1
-            eps[i] += e * step
-        for j, v in enumerate(proj.udot):
-            if v != 0.0:
-                legs[j] += v * step
-        self.work += 0.5 * work * step
-        self.dissipated += proj.dissipation * step
-        self.time += step
+    def _record_slip(self, slip: tuple[Slip, ...]) -> None:
+        changed = [j for j, (a, b) in enumerate(zip(self.slip, slip)) if a != b]
+        self.event_count += len(changed)
+        if self.record_events:
+            t = self.time
+            self.events.extend(Event(t, j, self.slip[j], slip[j]) for j in changed)
+        self.slip = slip
 
     def run(self, steps: Schedule | Iterable[Step],
             on_step: Callable[[Step, Crawler], None] | None = None,

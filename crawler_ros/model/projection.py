@@ -21,6 +21,7 @@ import itertools
 from collections.abc import Sequence
 from typing import NamedTuple
 
+from .events import Slip, slip_of
 from .params import CrawlerParams
 from .polytope import Bound
 
@@ -34,6 +35,11 @@ class Projection(NamedTuple):
     active: tuple[Bound, ...]  # faces still active (legs that leave their bound dropped)
     unique: bool  # False when the leg velocities were chosen by the least-squares rule
     dissipation: float  # dissipation rate sum_j F+_j max(udot_j, 0) - F-_j min(udot_j, 0)
+    # derived once per projection, for the integrator's hot loop:
+    slip: tuple[Slip, ...]  # per-leg slip state
+    moving: tuple[tuple[int, float], ...]  # (leg, udot) of the sliding legs
+    approaching: tuple[tuple[int, float, float, Bound], ...]  # (leg, w, bound value, face)
+    power: tuple[tuple[int, float, float], ...]  # (segment, -L_i epsdot_i, tdot_i): work terms
 
 
 class Projector:
@@ -127,12 +133,14 @@ class Projector:
         scale = sum(abs(k * e) for k, e in zip(self.k, epsdot))
         ftol = 1e-12 * scale
         vtol = ftol / min(self.a)
-        on = [j for j in range(n1) if active[j] != Bound.NONE]
+        on = [j for j in range(n1) if active[j]]
         everything = len(on) == n1
 
         sliding: set[int] = set()
         solution = None
-        if not everything:
+        if not on:  # inside K: stasis, the tension follows the elastic predictor
+            solution = ([0.0] * n1, q)
+        elif not everything:
             # Murty's least-index principal pivoting: finite for P-matrices
             for _ in range(2 ** len(on) + 2):
                 udot = self._velocities(sorted(sliding), q)
@@ -163,7 +171,7 @@ class Projector:
 
         udot = [0.0 if abs(v) <= vtol else v for v in udot]
         new_active = tuple(
-            Bound.NONE if (b != Bound.NONE and udot[j] == 0.0 and b * w[j] > ftol) else b
+            Bound.NONE if (b and udot[j] == 0.0 and b * w[j] > ftol) else b
             for j, b in enumerate(active)
         )
         a = self.a
@@ -171,7 +179,19 @@ class Projector:
         dissipation = sum(
             fp * v if v > 0.0 else -fm * v for fp, fm, v in zip(self.fp, self.fm, udot)
         )
-        return Projection(tuple(udot), tdot, tuple(w), new_active, unique, dissipation)
+        # legs off their bounds whose friction force moves toward one: the next events
+        approaching = tuple(
+            (j, w[j], self.fm[j], Bound.BACKWARD) if w[j] > 0.0 else
+            (j, w[j], -self.fp[j], Bound.FORWARD)
+            for j in range(n1) if not new_active[j] and w[j] != 0.0
+        )
+        lengths = self.params.rest_length
+        power = tuple((i, -lengths[i] * epsdot[i], tdot[i]) for i in range(self.n)
+                      if epsdot[i] != 0.0 or tdot[i] != 0.0)
+        return Projection(
+            tuple(udot), tdot, tuple(w), new_active, unique, dissipation,
+            tuple(map(slip_of, udot)), tuple((j, v) for j, v in enumerate(udot) if v),
+            approaching, power)
 
     def _least_squares_translation(
         self, active: Sequence[Bound], udot: list[float], w: Sequence[float],

@@ -22,11 +22,36 @@ GAITS: dict[str, tuple[tuple[float, ...], ...]] = {
     "sawtooth": ((1.0,), (-1.0,)),  # eps_1 up then down, the other segments held
 }
 
+#: Gaits defined for any N; their phases are built by ``gait_phases``.
+ANY_N = ("sawtooth", "lean")
+
+
+def lean_phases(segments: int) -> list[tuple[float, ...]]:
+    """Move one leg back at a time, front leg first, each leaning on the other N legs.
+
+    Leg j is moved back by contracting the segment behind it (j-1) and lengthening the one
+    ahead (j); the front leg only needs the contraction, the rear leg only the lengthening.
+    Every segment is lengthened once and contracted once per period. Backward motion needs
+    ``F- < N F+`` (MODEL.md).
+    """
+    phases = []
+    for leg in range(segments, -1, -1):
+        rate = [0.0] * segments
+        if leg >= 1:
+            rate[leg - 1] = -1.0
+        if leg < segments:
+            rate[leg] = 1.0
+        phases.append(tuple(rate))
+    return phases
+
 
 def gait_phases(name: str, segments: int = 2) -> list[tuple[float, ...]]:
     """The phase directions of gait ``name`` for a crawler of ``segments`` segments."""
+    if name == "lean":
+        return lean_phases(segments)
     if name not in GAITS:
-        raise ModelError("gait", f"unknown gait {name!r}; known: {', '.join(sorted(GAITS))}")
+        known = ", ".join(sorted([*GAITS, "lean"]))
+        raise ModelError("gait", f"unknown gait {name!r}; known: {known}")
     phases = GAITS[name]
     if name == "sawtooth":
         return [p + (0.0,) * (segments - 1) for p in phases]
