@@ -48,6 +48,7 @@ setup(
     entry_points={
         "console_scripts": [
             "crawler-ros = crawler_ros.cli.main:main",
+            "crawler_sim = crawler_ros.nodes.sim_node:main",
         ],
     },
 )

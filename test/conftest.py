@@ -1,6 +1,56 @@
-"""Shared test set-up: the test folder is importable (for ``reference``)."""
+"""Shared test set-up: the test folder is importable; ROS processes stay on loopback."""
 
+from __future__ import annotations
+
+import os
 import sys
+import tempfile
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
+import pytest
+
 sys.path.insert(0, str(Path(__file__).parent))
+
+# every ROS process of the tests, this one included, stays on the loopback interface
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.setdefault("ROS_LOG_DIR", str(Path(tempfile.gettempdir()) / "crawler_ros_logs"))
+
+
+@pytest.fixture
+def domain() -> Iterator[int]:
+    """A ROS_DOMAIN_ID of this test's own."""
+    from ros_helpers import Domain
+
+    d = Domain()
+    os.environ["ROS_DOMAIN_ID"] = str(d.id)
+    yield d.id
+    d.close()
+
+
+@pytest.fixture
+def client(domain: int) -> Iterator[object]:
+    """An in-process rclpy node on the test's domain."""
+    pytest.importorskip("rclpy")
+    from ros_helpers import Client
+
+    c = Client(domain)
+    yield c
+    c.close()
+
+
+@pytest.fixture
+def launch(domain: int, tmp_path: Path) -> Iterator[Callable[..., object]]:
+    """Start console-script nodes on the test's domain; all are stopped at the end."""
+    from ros_helpers import NodeProcess
+
+    started: list[NodeProcess] = []
+
+    def start(script: str, *args: str, name: str | None = None) -> NodeProcess:
+        proc = NodeProcess(script, args, domain, tmp_path, name)
+        started.append(proc)
+        return proc
+
+    yield start
+    for proc in started:
+        proc.stop()

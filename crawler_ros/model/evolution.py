@@ -105,6 +105,33 @@ class Crawler:
         self.work = 0.0
         self.dissipated = 0.0
 
+    def reconfigure(self, params: CrawlerParams, eps: Sequence[float] | None = None,
+                    legs: Sequence[float] | None = None) -> None:
+        """Swap in new parameters (same N), keeping the current legs and distortions.
+
+        The tension is recomputed from them and must lie in the new stasis domain, else
+        ModelError and nothing changes. The jump in stored energy is booked into
+        ``initial_energy`` so that the energy balance still holds. ``eps`` and ``legs`` set
+        the initial state used by ``reset`` (None keeps the defaults).
+        """
+        if params.segments != self.params.segments:
+            raise ModelError("stiffness", f"the number of segments is fixed at "
+                                          f"{self.params.segments} while running")
+        domain = StasisDomain(params)
+        tension = params.tension(self.legs, self.eps)
+        domain.check(tension, "parameters")
+        n = params.segments
+        eps0 = (0.0,) * n if eps is None else finite_vector("initial.eps", eps, n)
+        legs0 = params.reference_positions if legs is None else finite_vector(
+            "initial.legs", legs, n + 1)
+        domain.check(params.tension(legs0, eps0), "initial")
+        old = self.params.stored_energy(self.tension)
+        self.params, self.domain, self.projector = params, domain, Projector(params)
+        self._initial = (eps0, legs0)
+        self.tension[:] = tension
+        self.active = domain.active(tension)
+        self.initial_energy += params.stored_energy(tension) - old
+
     @property
     def regime(self) -> Regime:
         """Per-leg slip in the last stretch of motion, active faces, and uniqueness."""

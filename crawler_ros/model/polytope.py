@@ -100,7 +100,7 @@ class StasisDomain:
             if f < lo - self.tol or f > hi + self.tol:
                 raise ModelError(
                     field,
-                    f"initial tension {tuple(tension)} is outside the stasis domain: friction "
+                    f"tension {tuple(tension)} is outside the stasis domain: friction "
                     f"force on leg {j + 1} is {f:.6g}, admissible [{lo:.6g}, {hi:.6g}]",
                 )
 

@@ -1,0 +1,200 @@
+"""Real ROS 2 between real processes, kept on the loopback interface.
+
+- ``free_domain()`` reserves a ROS_DOMAIN_ID no other test process holds (a lock file each);
+- ``ros_env()`` is the environment every ROS process of the tests gets: localhost-only
+  discovery, its own domain, logs in a temporary folder;
+- ``NodeProcess`` starts a console script (``crawler_sim`` ...) in a subprocess and stops it;
+- ``Client`` is an in-process rclpy node on its own context and domain, spun in a thread,
+  with bounded waits.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+LOCK_DIR = Path(tempfile.gettempdir()) / "crawler_ros_domains"
+BIN = Path(sys.executable).parent
+
+
+class Domain:
+    """A reserved ROS_DOMAIN_ID, released on close."""
+
+    def __init__(self) -> None:
+        LOCK_DIR.mkdir(exist_ok=True)
+        start = os.getpid() % 90
+        for i in range(90):  # bounded: domains 10..99
+            domain = 10 + (start + i) % 90
+            f = open(LOCK_DIR / f"{domain}.lock", "w")  # noqa: SIM115 - held until close
+            try:
+                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                f.close()
+                continue
+            self.id, self._file = domain, f
+            return
+        raise RuntimeError("no free ROS_DOMAIN_ID in 10..99")
+
+    def close(self) -> None:
+        """Release the domain."""
+        fcntl.flock(self._file, fcntl.LOCK_UN)
+        self._file.close()
+
+
+def ros_env(domain: int, log_dir: Path) -> dict[str, str]:
+    """The environment of a ROS process in the tests: loopback only, its own domain."""
+    env = dict(os.environ)
+    env.update({
+        "ROS_DOMAIN_ID": str(domain),
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+        "ROS_STATIC_PEERS": "",
+        "ROS_LOG_DIR": str(log_dir),
+        "AMENT_PREFIX_PATH": env.get("AMENT_PREFIX_PATH", sys.prefix),
+        "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp",
+        "PYTHONUNBUFFERED": "1",
+        "RCUTILS_LOGGING_BUFFERED_STREAM": "0",
+    })
+    return env
+
+
+class NodeProcess:
+    """A node started by its console script; output goes to a log file."""
+
+    def __init__(self, script: str, args: Sequence[str], domain: int, log_dir: Path,
+                 name: str | None = None) -> None:
+        self.log_path = log_dir / f"{name or script}.out"
+        self._log = open(self.log_path, "w")  # noqa: SIM115 - closed in stop()
+        self.proc = subprocess.Popen(
+            [str(BIN / script), *args], stdout=self._log, stderr=subprocess.STDOUT,
+            env=ros_env(domain, log_dir), start_new_session=True)
+
+    @property
+    def output(self) -> str:
+        """Everything the node printed so far."""
+        return self.log_path.read_text()
+
+    def alive(self) -> bool:
+        """True while the process runs."""
+        return self.proc.poll() is None
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 10.0) -> int:
+        """Signal the node and wait for it; kill it if it does not end in time."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+                self.proc.wait(5)
+        self._log.close()
+        return self.proc.returncode
+
+
+def wait_until(predicate: Callable[[], bool], timeout: float, interval: float = 0.01) -> bool:
+    """Poll ``predicate`` until it holds or ``timeout`` seconds pass (bounded)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(interval)
+    return predicate()
+
+
+class Client:
+    """An rclpy node of the test process, on a context of its own, spun in a thread."""
+
+    def __init__(self, domain: int, name: str = "test_client") -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.lock = threading.Lock()
+        self.messages: dict[str, list[Any]] = {}
+        self._stop = False
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def subscribe(self, msg_type: type, topic: str, depth: int = 1000,
+                  callback: Callable[[Any], None] | None = None) -> list[Any]:
+        """Record every message on ``topic`` (reliable); returns the live list."""
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+        box = self.messages.setdefault(topic, [])
+
+        def on_msg(msg: Any) -> None:
+            with self.lock:
+                box.append(msg)
+            if callback is not None:
+                callback(msg)
+
+        self.node.create_subscription(
+            msg_type, topic, on_msg, QoSProfile(depth=depth,
+                                                reliability=ReliabilityPolicy.RELIABLE))
+        return box
+
+    def publisher(self, msg_type: type, topic: str, depth: int = 100) -> Any:
+        """A reliable publisher."""
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+        return self.node.create_publisher(
+            msg_type, topic, QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE))
+
+    def call(self, srv_type: type, name: str, request: Any, timeout: float = 10.0) -> Any:
+        """Call a service, waiting (bounded) for it to appear."""
+        client = self.node.create_client(srv_type, name)
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise TimeoutError(f"service {name} did not appear")
+        future = client.call_async(request)
+        if not wait_until(future.done, timeout):
+            raise TimeoutError(f"service {name} did not answer")
+        return future.result()
+
+    def set_parameters(self, node_name: str, params: dict[str, Any],
+                       timeout: float = 10.0) -> list[Any]:
+        """Set parameters of another node through its parameter service, one call each."""
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+
+        results = []
+        for name, value in params.items():
+            req = SetParameters.Request()
+            req.parameters = [Parameter(name, value=value).to_parameter_msg()]
+            results.append(self.call(SetParameters, f"{node_name}/set_parameters", req,
+                                     timeout).results[0])
+        return results
+
+    def count(self, topic: str) -> int:
+        """How many messages arrived on ``topic``."""
+        with self.lock:
+            return len(self.messages.get(topic, []))
+
+    def last(self, topic: str) -> Any:
+        """The newest message on ``topic`` (or None)."""
+        with self.lock:
+            box = self.messages.get(topic, [])
+            return box[-1] if box else None
+
+    def close(self) -> None:
+        """Stop spinning and shut the context down."""
+        self._stop = True
+        self._thread.join(timeout=5)
+        self.node.destroy_node()
+        self.context.try_shutdown()

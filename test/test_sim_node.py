@@ -1,0 +1,299 @@
+"""``crawler_sim`` over real DDS: the node in a subprocess, this process as its user."""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("rclpy")
+
+from ros_helpers import wait_until  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray, String  # noqa: E402
+from std_srvs.srv import SetBool, Trigger  # noqa: E402
+
+from crawler_ros.model import Crawler, CrawlerParams, StasisDomain  # noqa: E402
+from crawler_ros.model.strategies import gait_steps  # noqa: E402
+
+PARAMS = CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5)
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def ns_of(msg: JointState) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def command(values: list[float]) -> Float64MultiArray:
+    return Float64MultiArray(data=[float(v) for v in values])
+
+
+def tick_rates(period: float, periods: int) -> list[tuple[float, ...]]:
+    """The backward gait at tick resolution (phase = 5 ticks), then a few odd rates."""
+    seq: list[tuple[float, ...]] = []
+    for step in gait_steps("backward", 6.0, 5 * period) * periods:
+        seq += [step.eps_rate] * 5
+    return seq + [(0.3, -0.7), (-2.0, 1.0), (0.0, 0.0), (1.5, 1.5)]
+
+
+def offline(seq: list[tuple[float, ...]], dt: float, tmp_path: Path) -> dict:
+    """``crawler-ros simulate`` of the same rate sequence, as a user would run it."""
+    import yaml
+
+    schedule = {"crawler": {"stiffness": [1.0, 1.0], "rest_length": [1.0, 1.0],
+                            "friction_forward": 1.0, "friction_backward": 1.5},
+                "schedule": [{"duration": dt, "eps_rate": list(r)} for r in seq]}
+    path = tmp_path / "ticks.yaml"
+    path.write_text(yaml.safe_dump(schedule))
+    out = subprocess.run([str(Path(sys.executable).with_name("crawler-ros")), "simulate",
+                          str(path), "--json"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout)
+
+
+class LockstepController:
+    """Answers every /clock tick t_k with rate k of a sequence (the PX4-style handshake)."""
+
+    def __init__(self, client, seq: list[tuple[float, ...]], period_ns: int,
+                 prefix: str = "") -> None:
+        self.seq, self.period_ns = seq, period_ns
+        self.pub = client.publisher(Float64MultiArray, f"{prefix}actuation/eps_rate")
+        self.clocks: list[int] = []
+        client.subscribe(Clock, "/clock", callback=self.on_clock)
+
+    def on_clock(self, msg: Clock) -> None:
+        t = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        self.clocks.append(t)
+        k = t // self.period_ns
+        if k < len(self.seq):
+            # the first answer must not be lost before the command topic is matched
+            wait_until(lambda: self.pub.get_subscription_count() > 0, 10.0)
+            self.pub.publish(command(list(self.seq[k])))
+
+
+@pytest.mark.parametrize("rtf", [0.0, 1.0, 4.0])
+def test_lockstep_run_equals_offline_simulation(client, launch, tmp_path: Path,
+                                                rtf: float) -> None:
+    rate = 50.0
+    period_ns = round(1e9 / rate)
+    seq = tick_rates(1.0 / rate, 2)
+    ctrl = LockstepController(client, seq, period_ns)
+    legs = client.subscribe(JointState, "state/legs")
+    segs = client.subscribe(JointState, "state/segments")
+    node = launch("crawler_sim", "--ros-args", "-p", "clock_mode:=lockstep",
+                  "-p", f"rate:={rate}", "-p", f"real_time_factor:={rtf}",
+                  "-p", "lockstep_timeout:=20.0", "-p", "command_timeout:=0.0")
+    end = len(seq) * period_ns
+    assert wait_until(lambda: any(ns_of(m) == end for m in list(legs)), 60.0), node.output
+    final = next(m for m in list(legs) if ns_of(m) == end)
+    final_seg = next(m for m in list(segs) if ns_of(m) == end)
+    want = offline(seq, period_ns * 1e-9, tmp_path)
+    assert list(final.position) == pytest.approx(want["legs"], abs=1e-12)
+    assert list(final_seg.position) == pytest.approx(want["eps"], abs=1e-12)
+    assert list(final_seg.effort) == pytest.approx(want["tension"], abs=1e-12)
+    # /clock: exact multiples of the period, one per tick, from 0
+    clocks = sorted(set(ctrl.clocks))
+    assert clocks[: len(seq) + 1] == [k * period_ns for k in range(len(seq) + 1)]
+    assert "lockstep: no command" not in node.output
+
+
+def test_segments_recording_determines_run(client, launch) -> None:
+    """Offline re-simulation from state/segments (applied rates, tick stamps) gives state/legs."""
+    legs = client.subscribe(JointState, "state/legs")
+    segs = client.subscribe(JointState, "state/segments")
+    pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
+    launch("crawler_sim", "--ros-args", "-p", "rate:=200.0", "-p", "clock_mode:=wall")
+    assert wait_until(lambda: len(legs) > 5, 30.0)
+    for k in range(150):  # ~1.5 s of changing commands, including gait-like reversals
+        phase = (k // 25) % 3
+        pub.publish(command([[0.0, -4.0], [4.0, 0.0], [-4.0, 4.0]][phase]))
+        wait_until(lambda: False, 0.01)
+    n = len(segs)
+    assert wait_until(lambda: len(legs) >= n + 5, 10.0)
+    by_stamp = {ns_of(m): m for m in list(legs)}
+    recorded = [m for m in list(segs) if ns_of(m) in by_stamp]
+    stamps = [ns_of(m) for m in recorded]
+    assert len(recorded) > 200 and stamps == sorted(stamps)
+    first = recorded[0]
+    crawler = Crawler(PARAMS, eps=list(first.position), legs=list(by_stamp[stamps[0]].position))
+    worst = 0.0
+    moved = False
+    for prev, msg in zip(recorded, recorded[1:]):
+        assert ns_of(msg) - ns_of(prev) > 0
+        crawler.advance(tuple(msg.velocity), (ns_of(msg) - ns_of(prev)) * 1e-9)
+        want = by_stamp[ns_of(msg)].position
+        worst = max(worst, max(abs(a - b) for a, b in zip(crawler.legs, want)))
+        moved = moved or any(msg.velocity)
+    assert moved and worst <= 1e-12, worst
+    assert crawler.tension == pytest.approx(list(recorded[-1].effort), abs=1e-12)
+
+
+def test_watchdog_zeroes_rates_and_rearms(client, launch) -> None:
+    segs = client.subscribe(JointState, "state/segments")
+    pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
+    node = launch("crawler_sim", "--ros-args", "-p", "rate:=100.0",
+                  "-p", "command_timeout:=0.3")
+    assert wait_until(lambda: len(segs) > 3, 30.0)
+    assert wait_until(lambda: pub.get_subscription_count() > 0, 10.0)
+    pub.publish(command([0.5, 0.0]))
+    assert wait_until(lambda: list(segs[-1].velocity) == [0.5, 0.0], 5.0)
+    moving_from = ns_of(segs[-1])
+    assert wait_until(lambda: list(segs[-1].velocity) == [0.0, 0.0], 5.0)
+    stopped_at = ns_of(next(m for m in list(segs) if ns_of(m) > moving_from
+                            and list(m.velocity) == [0.0, 0.0]))
+    assert 0.25e9 <= stopped_at - moving_from <= 0.6e9
+    assert wait_until(lambda: "no valid command for 0.3 s" in node.output, 5.0)
+    wait_until(lambda: False, 0.5)
+    assert node.output.count("no valid command for 0.3 s") == 1  # said once
+    pub.publish(command([0.0, 0.5]))
+    assert wait_until(lambda: list(segs[-1].velocity) == [0.0, 0.5], 5.0)
+    assert wait_until(lambda: "watchdog re-armed" in node.output, 5.0)
+
+
+def test_pause_step_reset(client, launch) -> None:
+    legs = client.subscribe(JointState, "state/legs")
+    segs = client.subscribe(JointState, "state/segments")
+    pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
+    launch("crawler_sim", "--ros-args", "-p", "clock_mode:=sim", "-p", "rate:=20.0",
+           "-p", "command_timeout:=0.0")
+    assert wait_until(lambda: len(legs) > 2, 30.0)
+    assert wait_until(lambda: pub.get_subscription_count() > 0, 10.0)
+    pub.publish(command([0.0, -2.0]))
+    assert wait_until(lambda: list(segs[-1].velocity) == [0.0, -2.0], 5.0)
+    assert client.call(Trigger, "/crawler_sim/step", Trigger.Request()).success is False
+    assert client.call(SetBool, "/crawler_sim/pause", SetBool.Request(data=True)).success
+    wait_until(lambda: False, 0.3)
+    count, last = len(legs), ns_of(legs[-1])
+    wait_until(lambda: False, 0.5)
+    assert len(legs) == count  # paused: no ticks, sim time frozen
+    res = client.call(Trigger, "/crawler_sim/step", Trigger.Request())
+    assert res.success
+    assert wait_until(lambda: len(legs) == count + 1, 5.0)
+    wait_until(lambda: False, 0.3)
+    assert len(legs) == count + 1 and ns_of(legs[-1]) == last + 50_000_000
+    assert client.call(Trigger, "/crawler_sim/reset", Trigger.Request()).success
+    assert wait_until(lambda: list(legs[-1].position) == [0.0, 1.0, 2.0], 5.0)
+    assert list(segs[-1].position) == [0.0, 0.0]
+    assert client.call(SetBool, "/crawler_sim/pause", SetBool.Request(data=False)).success
+    assert wait_until(lambda: len(legs) > count + 5, 5.0)
+
+
+def test_two_namespaced_crawlers(client, launch) -> None:
+    one = client.subscribe(JointState, "/robot1/state/legs")
+    two = client.subscribe(JointState, "/robot2/state/legs")
+    pub = client.publisher(Float64MultiArray, "/robot1/actuation/eps_rate")
+    launch("crawler_sim", "--ros-args", "-r", "__ns:=/robot1", "-p", "command_timeout:=0.0",
+           name="robot1")
+    launch("crawler_sim", "--ros-args", "-r", "__ns:=/robot2", name="robot2")
+    assert wait_until(lambda: len(one) > 2 and len(two) > 2, 30.0)
+    assert wait_until(lambda: pub.get_subscription_count() > 0, 10.0)
+    pub.publish(command([0.0, -3.0]))
+    assert wait_until(lambda: one[-1].position[2] < 1.5, 10.0)
+    assert list(two[-1].position) == [0.0, 1.0, 2.0]
+
+
+BAD_COMMANDS = [
+    ([1.0], "expected 2 values, got 1"),
+    ([1.0, 2.0, 3.0], "expected 2 values, got 3"),
+    ([], "expected 2 values, got 0"),
+    ([math.nan, 0.0], "eps_rate[0]: must be finite"),
+    ([0.0, math.inf], "eps_rate[1]: must be finite"),
+    ([-math.inf, 0.0], "eps_rate[0]: must be finite"),
+    ([11.0, 0.0], "exceeds max_eps_rate 10"),
+    ([0.0, -10.5], "exceeds max_eps_rate 10"),
+]
+
+
+def test_bad_commands_are_rejected_and_node_survives(client, launch) -> None:
+    segs = client.subscribe(JointState, "state/segments")
+    rejected = client.subscribe(String, "/crawler_sim/rejected")
+    pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
+    node = launch("crawler_sim", "--ros-args", "-p", "max_eps_rate:=10.0",
+                  "-p", "command_timeout:=0.0")
+    assert wait_until(lambda: len(segs) > 2, 30.0)
+    assert wait_until(lambda: pub.get_subscription_count() > 0, 10.0)
+    pub.publish(command([0.5, 0.5]))
+    assert wait_until(lambda: list(segs[-1].velocity) == [0.5, 0.5], 5.0)
+    for k, (data, reason) in enumerate(BAD_COMMANDS):
+        msg = Float64MultiArray()
+        msg.data = data
+        pub.publish(msg)
+        assert wait_until(lambda: len(rejected) == k + 1, 5.0), node.output
+        assert reason in rejected[-1].data
+    wait_until(lambda: False, 0.2)
+    assert node.alive()
+    domain = StasisDomain(PARAMS)
+    assert all(list(m.velocity) in ([0.0, 0.0], [0.5, 0.5]) for m in list(segs))
+    assert domain.contains(list(segs[-1].effort), 1e-9)
+    assert node.output.count("rejected command:") == len(BAD_COMMANDS)
+    pub.publish(command([-0.5, 0.0]))
+    assert wait_until(lambda: list(segs[-1].velocity) == [-0.5, 0.0], 5.0)
+
+
+def test_parameter_changes_validated_through_service(client, launch) -> None:
+    segs = client.subscribe(JointState, "state/segments")
+    pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
+    node = launch("crawler_sim", "--ros-args", "-p", "command_timeout:=0.0")
+    assert wait_until(lambda: len(segs) > 2, 30.0)
+    assert wait_until(lambda: pub.get_subscription_count() > 0, 10.0)
+    pub.publish(command([0.0, -2.0]))  # leg 3 ends up sliding back: T_2 = F- = 1.5
+    assert wait_until(lambda: segs[-1].effort[1] == pytest.approx(1.5, abs=1e-9), 10.0)
+    pub.publish(command([0.0, 0.0]))
+    bad = [
+        ({"friction_forward": [0.0]}, "friction_forward[0]: must be > 0"),
+        ({"friction_forward": [-1.0, 1.0, 1.0]}, "friction_forward[0]: must be > 0"),
+        ({"friction_backward": [1.0, 2.0]}, "one per leg"),
+        ({"stiffness": [1.0]}, "one value per segment"),
+        ({"stiffness": [1.0, math.nan]}, "stiffness[1]: must be finite"),
+        ({"stiffness": "stiff"}, "stiffness: expected a list of numbers"),
+        ({"rest_length": [1.0, 0.0]}, "rest_length[1]: must be > 0"),
+        ({"friction_backward": [1.2]}, "outside the stasis domain"),
+        ({"initial_legs": [0.0, 5.0, 6.0]}, "outside the stasis domain"),
+        ({"initial_eps": [0.0]}, "initial_eps: expected 2 values"),
+        ({"rate": -1.0}, ""),  # range of the descriptor
+        ({"rate": "fast"}, ""),  # type of the descriptor
+        ({"publish_every": 0}, ""),
+        ({"clock_mode": "sim"}, ""),  # read-only
+    ]
+    for change, reason in bad:
+        (result,) = client.set_parameters("/crawler_sim", change)
+        assert not result.successful, change
+        assert reason in result.reason, (change, result.reason)
+    assert node.alive()
+    n = len(segs)
+    assert wait_until(lambda: len(segs) > n + 3, 5.0)  # still ticking
+    assert StasisDomain(PARAMS).contains(list(segs[-1].effort), 1e-9)
+    (ok,) = client.set_parameters("/crawler_sim", {"friction_backward": [1.6]})
+    assert ok.successful, ok.reason
+    (ok,) = client.set_parameters("/crawler_sim", {"friction_forward": [1, 1, 1]})  # ints ok
+    assert ok.successful, ok.reason
+    assert node.output.count("rejected parameter change") >= 10
+
+
+def test_degenerate_ratio_warns_and_regime_says_not_unique(client, launch) -> None:
+    regime = client.subscribe(String, "state/regime")
+    pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
+    node = launch("crawler_sim", "--ros-args", "-p", "friction_backward:=[2.0]",
+                  "-p", "command_timeout:=0.0", "-p", "rate:=100.0")
+    assert wait_until(lambda: len(regime) > 2, 30.0)
+    assert "not unique" in node.output
+    assert wait_until(lambda: pub.get_subscription_count() > 0, 10.0)
+    pub.publish(command([4.0, 0.0]))  # into the vertex (-2F+, -F+): every leg on a bound
+    assert wait_until(lambda: "nonunique" in regime[-1].data, 10.0)
+    assert regime[-1].data.split()[0] == "-++"
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_clean_shutdown(client, launch, sig: int) -> None:
+    legs = client.subscribe(JointState, "state/legs")
+    node = launch("crawler_sim", "--ros-args", "-p", "clock_mode:=sim", "-p",
+                  "real_time_factor:=0.0", "-p", "rate:=1000.0")
+    assert wait_until(lambda: len(legs) > 10, 30.0)
+    assert node.stop(sig) == 0
+    assert "Traceback" not in node.output and "FATAL" not in node.output
