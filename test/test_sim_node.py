@@ -224,7 +224,7 @@ def test_bad_commands_are_rejected_and_node_survives(client, launch) -> None:
         msg = Float64MultiArray()
         msg.data = data
         pub.publish(msg)
-        assert wait_until(lambda: len(rejected) == k + 1, 5.0), node.output
+        assert wait_until(lambda k=k: len(rejected) == k + 1, 5.0), node.output
         assert reason in rejected[-1].data
     wait_until(lambda: False, 0.2)
     assert node.alive()
@@ -273,7 +273,8 @@ def test_parameter_changes_validated_through_service(client, launch) -> None:
     assert ok.successful, ok.reason
     (ok,) = client.set_parameters("/crawler_sim", {"friction_forward": [1, 1, 1]})  # ints ok
     assert ok.successful, ok.reason
-    assert node.output.count("rejected parameter change") >= 10
+    # every rejection logged once, whether rclpy's descriptor or our validation refused it
+    assert node.output.count("rejected parameter change") == len(bad)
 
 
 def test_degenerate_ratio_warns_and_regime_says_not_unique(client, launch) -> None:

@@ -106,13 +106,13 @@ class Crawler:
         self.dissipated = 0.0
 
     def reconfigure(self, params: CrawlerParams, eps: Sequence[float] | None = None,
-                    legs: Sequence[float] | None = None) -> None:
+                    legs: Sequence[float] | None = None, dry_run: bool = False) -> None:
         """Swap in new parameters (same N), keeping the current legs and distortions.
 
         The tension is recomputed from them and must lie in the new stasis domain, else
         ModelError and nothing changes. The jump in stored energy is booked into
         ``initial_energy`` so that the energy balance still holds. ``eps`` and ``legs`` set
-        the initial state used by ``reset`` (None keeps the defaults).
+        the initial state used by ``reset`` (None keeps the defaults). ``dry_run`` only checks.
         """
         if params.segments != self.params.segments:
             raise ModelError("stiffness", f"the number of segments is fixed at "
@@ -125,6 +125,8 @@ class Crawler:
         legs0 = params.reference_positions if legs is None else finite_vector(
             "initial.legs", legs, n + 1)
         domain.check(params.tension(legs0, eps0), "initial")
+        if dry_run:
+            return
         old = self.params.stored_energy(self.tension)
         self.params, self.domain, self.projector = params, domain, Projector(params)
         self._initial = (eps0, legs0)

@@ -126,6 +126,7 @@ class CrawlerSimNode(Node):
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/pause", self._on_pause)
         self.create_service(Trigger, "~/step", self._on_step)
+        self.add_pre_set_parameters_callback(self._log_parameter_rejection)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self._messages = StateMessages(cfg.params.segments, cfg.frame_id)
@@ -164,13 +165,30 @@ class CrawlerSimNode(Node):
             values[p.name] = p.value
         return values
 
+    def _validate(self, changes: Sequence[Parameter]) -> SimConfig:
+        for p in changes:
+            if p.name in READ_ONLY:
+                raise ModelError(p.name, "is read-only while the node runs")
+        cfg = SimConfig.from_values(self._parameter_values(changes))
+        with self._lock:
+            self.crawler.reconfigure(cfg.params, cfg.initial_eps, cfg.initial_legs,
+                                     dry_run=True)
+        return cfg
+
+    def _log_parameter_rejection(self, changes: list[Parameter]) -> list[Parameter]:
+        """Pre-set hook: runs before rclpy's own descriptor checks, so every rejection is
+        logged here, whoever rejects it (range, type and read-only are enforced by rclpy)."""
+        try:
+            self._validate(changes)
+        except ModelError as e:
+            names = ", ".join(p.name for p in changes)
+            self.get_logger().warn(f"rejected parameter change ({names}): {e}")
+        return changes
+
     def _on_set_parameters(self, changes: list[Parameter]) -> SetParametersResult:
         names = ", ".join(p.name for p in changes)
         try:
-            for p in changes:
-                if p.name in READ_ONLY:
-                    raise ModelError(p.name, "is read-only while the node runs")
-            cfg = SimConfig.from_values(self._parameter_values(changes))
+            cfg = self._validate(changes)
             with self._lock:
                 self.crawler.reconfigure(cfg.params, cfg.initial_eps, cfg.initial_legs)
                 old = self.config
@@ -181,8 +199,7 @@ class CrawlerSimNode(Node):
                     self._messages = StateMessages(cfg.params.segments, cfg.frame_id)
                     self._markers = MarkerBuilder(self.crawler, cfg.frame_id)
                 self._lock.notify_all()
-        except ModelError as e:
-            self.get_logger().warn(f"rejected parameter change ({names}): {e}")
+        except ModelError as e:  # already logged by the pre-set hook
             return SetParametersResult(successful=False, reason=str(e))
         self.get_logger().info(f"parameters changed: {names}")
         self._degenerate_warning(cfg)
