@@ -90,7 +90,8 @@ def test_lockstep_run_equals_offline_simulation(client, launch, tmp_path: Path,
                   "-p", f"rate:={rate}", "-p", f"real_time_factor:={rtf}",
                   "-p", "lockstep_timeout:=20.0", "-p", "command_timeout:=0.0")
     end = len(seq) * period_ns
-    assert wait_until(lambda: any(ns_of(m) == end for m in list(legs)), 60.0), node.output
+    assert wait_until(lambda: any(ns_of(m) == end for m in list(legs))
+                      and any(ns_of(m) == end for m in list(segs)), 60.0), node.output
     final = next(m for m in list(legs) if ns_of(m) == end)
     final_seg = next(m for m in list(segs) if ns_of(m) == end)
     want = offline(seq, period_ns * 1e-9, tmp_path)

@@ -135,8 +135,19 @@ class CrawlerSimNode(Node):
         self._diag_window = (time.monotonic(), 0, 0)
         self.create_timer(1.0, self._publish_diagnostics,
                           clock=RclClock(clock_type=ClockType.STEADY_TIME))
-        self._worker = threading.Thread(target=self._run, name="crawler_sim", daemon=True)
-        self._worker.start()
+        # lockstep is driven by the executor (the tick runs in the command callback: no thread
+        # hand-off in the handshake); wall and sim time are owned by a solver thread
+        self._lockstep = cfg.clock_mode == "lockstep"
+        self._started = False
+        self._waiting_since = 0.0
+        self._next_allowed = 0.0
+        self._worker: threading.Thread | None = None
+        if self._lockstep:
+            self.create_timer(0.01, self._lockstep_watch,
+                              clock=RclClock(clock_type=ClockType.STEADY_TIME))
+        else:
+            self._worker = threading.Thread(target=self._run, name="crawler_sim", daemon=True)
+            self._worker.start()
         self.get_logger().info(
             f"crawler_sim: N={cfg.params.segments}, {cfg.clock_mode} clock at {cfg.rate:g} Hz"
             + (f", real_time_factor {cfg.real_time_factor:g}" if cfg.clock_mode != "wall"
@@ -230,7 +241,8 @@ class CrawlerSimNode(Node):
                 self.get_logger().info("commands are back; watchdog re-armed")
             if self._lock_waiting and self._lock_command is None:
                 self._lock_command = rate
-                self._lock.notify_all()
+                if self._started and not self._paused:
+                    self._lockstep_tick()
 
     def _on_reset(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
         with self._lock:
@@ -250,6 +262,8 @@ class CrawlerSimNode(Node):
                 self._resumed = True
             self._paused = bool(req.data)
             self._lock.notify_all()
+            if self._lockstep and not self._paused and self._lock_command is not None:
+                self._lockstep_tick()  # the answer came while paused
         res.success, res.message = True, "paused" if req.data else "running"
         return res
 
@@ -258,12 +272,54 @@ class CrawlerSimNode(Node):
             if not self._paused:
                 res.success, res.message = False, "not paused: pause first (~/pause true)"
                 return res
-            self._step_requests += 1
-            self._lock.notify_all()
+            if self._lockstep:
+                self._lockstep_tick(stepping=True)
+            else:
+                self._step_requests += 1
+                self._lock.notify_all()
         res.success, res.message = True, "one tick"
         return res
 
-    # -- the simulation loop (worker thread) -------------------------------------------------
+    # -- lockstep (executor thread) ----------------------------------------------------------
+
+    def _lockstep_watch(self) -> None:
+        """100 Hz wall timer: starts the handshake, and enforces ``lockstep_timeout``."""
+        with self._lock:
+            cfg = self.config
+            if not self._started:
+                # a clock tick nobody hears would stall the handshake: start once a /clock
+                # subscriber is matched (nothing moves before, so nothing is lost)
+                if self.pub_clock is None or self.pub_clock.get_subscription_count() == 0:
+                    return
+                self._started = True
+                self._publish_state(0, [0.0] * cfg.params.legs, self.crawler.eps_rate,
+                                    force=True)
+                self._lock_waiting = True
+                self._waiting_since = self._next_allowed = time.monotonic()
+                self._publish_clock()
+                return
+            if (self._lock_waiting and self._lock_command is None and not self._paused
+                    and time.monotonic() - self._waiting_since > cfg.lockstep_timeout):
+                self.lockstep_timeouts += 1
+                self.get_logger().warn(
+                    f"lockstep: no command within {cfg.lockstep_timeout:g} s of clock "
+                    f"t={self._sim_ns * 1e-9:.9g}; going on with the last rate",
+                    throttle_duration_sec=1.0)
+                self._lockstep_tick()
+
+    def _lockstep_tick(self, stepping: bool = False) -> None:
+        """One lockstep tick, paced to ``real_time_factor`` (caller holds the lock)."""
+        cfg = self.config
+        if cfg.real_time_factor > 0.0 and not stepping:
+            pace = 1.0 / (cfg.rate * cfg.real_time_factor)
+            delay = self._next_allowed - time.monotonic()
+            if delay > 0.0:
+                time.sleep(delay)  # at most one paced tick: the executor waits that long
+            self._next_allowed = max(self._next_allowed, time.monotonic() - 10 * pace) + pace
+        self._tick(cfg, False, True, stepping)
+        self._waiting_since = time.monotonic()
+
+    # -- the simulation loop (worker thread: wall and sim modes) ---------------------------
 
     def _now_ns(self) -> int:
         """Node-clock time: wall time in ``wall`` mode, sim time otherwise."""
@@ -283,18 +339,11 @@ class CrawlerSimNode(Node):
     def _loop(self) -> None:
         cfg = self.config
         wall = cfg.clock_mode == "wall"
-        lockstep = cfg.clock_mode == "lockstep"
         n1 = cfg.params.legs
-        if lockstep:
-            # a clock tick nobody hears would stall the handshake for lockstep_timeout: start
-            # once a /clock subscriber is matched (nothing moves before, so nothing is lost)
-            while not self._stop and self.pub_clock.get_subscription_count() == 0:
-                time.sleep(0.01)
         with self._lock:
             self._last_tick_ns = self.get_clock().now().nanoseconds if wall else 0
             self._publish_state(self._last_tick_ns, [0.0] * n1, self.crawler.eps_rate,
                                 force=True)
-            self._lock_waiting = lockstep
             self._publish_clock()
         next_wall = time.monotonic()
         while True:
@@ -313,8 +362,6 @@ class CrawlerSimNode(Node):
                 cfg = self.config
             period = 1.0 / cfg.rate
             if not stepping:
-                if lockstep:
-                    self._wait_lockstep(cfg)
                 pace = period if wall else (period / cfg.real_time_factor
                                             if cfg.real_time_factor > 0 else 0.0)
                 if pace > 0.0:
@@ -327,21 +374,7 @@ class CrawlerSimNode(Node):
             with self._lock:
                 if self._stop:
                     return
-                self._tick(cfg, wall, lockstep, stepping)
-
-    def _wait_lockstep(self, cfg: SimConfig) -> None:
-        with self._lock:
-            deadline = time.monotonic() + cfg.lockstep_timeout
-            while self._lock_command is None and not self._stop:
-                left = deadline - time.monotonic()
-                if left <= 0.0:
-                    self.lockstep_timeouts += 1
-                    self.get_logger().warn(
-                        f"lockstep: no command within {cfg.lockstep_timeout:g} s of clock "
-                        f"t={self._sim_ns * 1e-9:.9g}; going on with the last rate",
-                        throttle_duration_sec=1.0)
-                    break
-                self._lock.wait(left)
+                self._tick(cfg, wall, False, stepping)
 
     def _applied_rate(self, cfg: SimConfig, lockstep: bool, now_ns: int) -> tuple[float, ...]:
         if lockstep and self._lock_command is not None:
@@ -466,7 +499,8 @@ class CrawlerSimNode(Node):
         with self._lock:
             self._stop = True
             self._lock.notify_all()
-        self._worker.join(timeout=5.0)
+        if self._worker is not None:
+            self._worker.join(timeout=5.0)
 
 
 def main(args: Sequence[str] | None = None) -> int:

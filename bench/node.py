@@ -1,0 +1,233 @@
+"""Benchmark the simulator node over loopback DDS, in one run.
+
+1. command-to-state latency in ``wall`` mode at 100 Hz and 1 kHz (p50 / p99): this process
+   publishes a command with a unique value and times its first appearance in
+   ``state/segments`` (the applied rate);
+2. ticks per second in ``sim`` mode at ``real_time_factor`` 0, every topic published
+   (``publish_every`` 1 and 10), read from the node's own /diagnostics;
+3. ticks per second in ``lockstep`` with a Python controller (this process) answering each
+   ``/clock`` message.
+
+Baselines, same run: the bare solver (``Crawler.advance`` per tick, in this process), and a
+bare rclpy ping-pong with an echo process (the ceiling of any Python lock-step handshake).
+Run: ``python bench/node.py`` (``--seconds`` per measurement, default 5).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import random
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(HERE / "test"))
+sys.path.insert(0, str(HERE))
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+
+import subprocess  # noqa: E402
+
+from ros_helpers import Client, Domain, NodeProcess, ros_env, wait_until  # noqa: E402
+
+from crawler_ros.model import Crawler, CrawlerParams  # noqa: E402
+
+
+def bare_solver_ticks_per_second(seconds: float) -> float:
+    crawler = Crawler(CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5), record_events=False)
+    rates = [(0.0, -8.0), (8.0, 0.0), (-8.0, 8.0)]
+    ticks, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        for _ in range(1000):
+            crawler.advance(rates[(ticks // 100) % 3], 1e-3)
+            ticks += 1
+    return ticks / (time.perf_counter() - t0)
+
+
+def percentile(values: list[float], q: float) -> float:
+    s = sorted(values)
+    return s[min(len(s) - 1, int(q * len(s)))]
+
+
+def latency(rate: float, seconds: float, log_dir: Path) -> tuple[float, float, int, int]:
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    domain = Domain()
+    node = NodeProcess("crawler_sim", ["--ros-args", "-p", f"rate:={rate}",
+                                       "-p", "command_timeout:=0.0",
+                                       "-p", "max_eps_rate:=1e6"], domain.id, log_dir,
+                       f"latency_{rate:g}")
+    client = Client(domain.id, "bench_latency")
+    sent: dict[float, int] = {}
+    seen: dict[float, int] = {}
+
+    def on_state(msg: JointState) -> None:
+        v = msg.velocity[0]
+        if v in sent and v not in seen:
+            seen[v] = time.perf_counter_ns()
+
+    try:
+        client.subscribe(JointState, "state/segments", callback=on_state)
+        pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
+        assert wait_until(lambda: client.count("state/segments") > 5, 30.0), node.output
+        assert wait_until(lambda: pub.get_subscription_count() > 0, 10.0)
+        rng = random.Random(1)
+        deadline = time.monotonic() + seconds
+        k = 0
+        while time.monotonic() < deadline:  # bounded by time
+            k += 1
+            value = float(k)
+            sent[value] = time.perf_counter_ns()
+            pub.publish(Float64MultiArray(data=[value, 0.0]))
+            time.sleep(rng.uniform(0.005, 0.015))
+        wait_until(lambda: len(seen) >= len(sent), 2.0)
+    finally:
+        client.close()
+        node.stop()
+        domain.close()
+    lat = [(seen[v] - sent[v]) * 1e-6 for v in seen]
+    return percentile(lat, 0.5), percentile(lat, 0.99), len(sent), len(seen)
+
+
+def diagnostics_rate(client: Client, seconds: float) -> float:
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    box = client.subscribe(DiagnosticArray, "/diagnostics")
+    wait_until(lambda: len(box) >= 2, 10.0)  # skip the start-up window
+    start = len(box)
+    wait_until(lambda: False, seconds)
+    ticks = []
+    for msg in list(box)[start:]:
+        values = {kv.key: kv.value for kv in msg.status[0].values}
+        ticks.append(float(values["tick_rate_hz"]))
+    return sum(ticks) / max(len(ticks), 1)
+
+
+def sim_rate(seconds: float, every: int, log_dir: Path) -> float:
+    domain = Domain()
+    node = NodeProcess("crawler_sim", ["--ros-args", "-p", "clock_mode:=sim",
+                                       "-p", "real_time_factor:=0.0", "-p", "rate:=1000.0",
+                                       "-p", f"publish_every:={every}"], domain.id, log_dir,
+                       f"sim_{every}")
+    client = Client(domain.id, "bench_sim")
+    try:
+        return diagnostics_rate(client, seconds)
+    finally:
+        client.close()
+        node.stop()
+        domain.close()
+
+
+def lockstep_rate(seconds: float, log_dir: Path) -> float:
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64MultiArray
+
+    domain = Domain()
+    node = NodeProcess("crawler_sim", ["--ros-args", "-p", "clock_mode:=lockstep",
+                                       "-p", "real_time_factor:=0.0", "-p", "rate:=1000.0",
+                                       "-p", "command_timeout:=0.0"], domain.id, log_dir,
+                       "lockstep")
+    client = Client(domain.id, "bench_lockstep")
+    pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
+    answered = [0]
+    ready = threading.Event()
+    msg = Float64MultiArray(data=[0.0, -1.0])
+
+    def on_clock(_clock: Clock) -> None:
+        if not ready.is_set():
+            wait_until(lambda: pub.get_subscription_count() > 0, 10.0)
+            ready.set()
+        pub.publish(msg)
+        answered[0] += 1
+
+    try:
+        client.subscribe(Clock, "/clock", callback=on_clock)
+        assert wait_until(ready.is_set, 30.0), node.output
+        wait_until(lambda: False, 1.0)
+        a0, t0 = answered[0], time.perf_counter()
+        wait_until(lambda: False, seconds)
+        return (answered[0] - a0) / (time.perf_counter() - t0)
+    finally:
+        client.close()
+        node.stop()
+        domain.close()
+
+
+ECHO = """
+import rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray
+rclpy.init()
+node = rclpy.create_node("bench_echo")
+qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+pub = node.create_publisher(Float64MultiArray, "pong", qos)
+node.create_subscription(Float64MultiArray, "ping", pub.publish, qos)
+try:
+    rclpy.spin(node)
+except BaseException:
+    pass
+"""
+
+
+def ping_pong_rate(seconds: float, log_dir: Path) -> float:
+    """Round trips per second between this process and a bare rclpy echo process."""
+    from std_msgs.msg import Float64MultiArray
+
+    domain = Domain()
+    echo = subprocess.Popen([sys.executable, "-c", ECHO], env=ros_env(domain.id, log_dir))
+    client = Client(domain.id, "bench_ping")
+    pub = client.publisher(Float64MultiArray, "ping")
+    count = [0]
+    msg = Float64MultiArray(data=[0.0, -1.0])
+
+    def on_pong(_m: Float64MultiArray) -> None:
+        count[0] += 1
+        pub.publish(msg)
+
+    try:
+        client.subscribe(Float64MultiArray, "pong", callback=on_pong)
+        assert wait_until(lambda: pub.get_subscription_count() > 0, 30.0)
+        wait_until(lambda: False, 1.0)
+        pub.publish(msg)
+        assert wait_until(lambda: count[0] > 0, 10.0)
+        c0, t0 = count[0], time.perf_counter()
+        wait_until(lambda: False, seconds)
+        return (count[0] - c0) / (time.perf_counter() - t0)
+    finally:
+        client.close()
+        echo.terminate()
+        echo.wait(10)
+        domain.close()
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=5.0)
+    args = parser.parse_args()
+    log_dir = Path(tempfile.mkdtemp(prefix="crawler_bench_"))
+    os.environ.setdefault("ROS_LOG_DIR", str(log_dir))
+    base = bare_solver_ticks_per_second(min(args.seconds, 3.0))
+    print(f"baseline: bare solver {base:,.0f} ticks/s (Crawler.advance, this process)")
+    print(f"{'measurement':<44}{'result':>22}{'vs baseline':>14}")
+    for rate in (100.0, 1000.0):
+        p50, p99, sent, seen = latency(rate, args.seconds, log_dir)
+        print(f"{f'wall {rate:g} Hz latency p50 / p99 ({seen}/{sent})':<44}"
+              f"{f'{p50:.2f} / {p99:.2f} ms':>22}{f'tick {1e3 / rate:g} ms':>14}")
+    for every in (1, 10):
+        r = sim_rate(args.seconds, every, log_dir)
+        print(f"{f'sim rtf 0, publish_every {every}':<44}{f'{r:,.0f} ticks/s':>22}"
+              f"{r / base:>13.3f}x")
+    ping = ping_pong_rate(args.seconds, log_dir)
+    print(f"{'baseline: rclpy ping-pong, two processes':<44}{f'{ping:,.0f} round trips/s':>22}")
+    r = lockstep_rate(args.seconds, log_dir)
+    print(f"{'lockstep, Python controller':<44}{f'{r:,.0f} ticks/s':>22}{r / base:>13.3f}x"
+          f"  ({r / ping:.2f}x ping-pong)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
