@@ -24,6 +24,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) bench/solver.py
+	$(PY) bench/node.py
 
 clean-venv:
 	rm -rf $(VENV)

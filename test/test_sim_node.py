@@ -299,3 +299,32 @@ def test_clean_shutdown(client, launch, sig: int) -> None:
     assert wait_until(lambda: len(legs) > 10, 30.0)
     assert node.stop(sig) == 0
     assert "Traceback" not in node.output and "FATAL" not in node.output
+
+
+def test_params_file_is_loaded(client, launch, tmp_path: Path) -> None:
+    from rcl_interfaces.srv import GetParameters
+
+    text = (ROOT / "config" / "crawler.yaml").read_text()
+    path = tmp_path / "crawler.yaml"
+    path.write_text(text.replace("friction_backward: [1.5]", "friction_backward: [1.25]")
+                    .replace("rate: 100.0", "rate: 40.0"))
+    legs = client.subscribe(JointState, "/robot7/state/legs")
+    launch("crawler_sim", "--ros-args", "--params-file", str(path), "-r", "__ns:=/robot7")
+    assert wait_until(lambda: len(legs) > 2, 30.0)
+    req = GetParameters.Request(names=["friction_backward", "rate", "clock_mode"])
+    res = client.call(GetParameters, "/robot7/crawler_sim/get_parameters", req)
+    assert list(res.values[0].double_array_value) == [1.25]
+    assert res.values[1].double_value == 40.0 and res.values[2].string_value == "wall"
+
+
+@pytest.mark.parametrize("arg,message", [
+    ("friction_forward:=[0.0]", "friction_forward[0]: must be > 0"),
+    ("clock_mode:=fast", "clock_mode: must be one of wall, sim, lockstep"),
+    ("initial_legs:=[0.0,4.0,5.0]", "outside the stasis domain"),
+])
+def test_invalid_startup_parameters_exit_2_with_one_line(launch, arg: str, message: str) -> None:
+    node = launch("crawler_sim", "--ros-args", "-p", arg)
+    assert node.proc.wait(30) == 2
+    fatal = [line for line in node.output.splitlines() if "FATAL" in line]
+    assert len(fatal) == 1 and message in fatal[0], node.output
+    assert "Traceback" not in node.output

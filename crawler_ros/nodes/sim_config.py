@@ -73,8 +73,9 @@ class SimConfig:
                                get("friction_forward"),  # type: ignore[arg-type]
                                get("friction_backward"))  # type: ignore[arg-type]
         n = params.segments
-        eps = finite_vector("initial_eps", get("initial_eps"))
-        legs = finite_vector("initial_legs", get("initial_legs"))
+        # an empty list in a params file reaches rclpy as "not set" (None)
+        eps = finite_vector("initial_eps", get("initial_eps") or [])
+        legs = finite_vector("initial_legs", get("initial_legs") or [])
         if eps and len(eps) != n:
             raise ModelError("initial_eps", f"expected {n} values (or none), got {len(eps)}")
         if legs and len(legs) != n + 1:
