@@ -49,6 +49,7 @@ setup(
         "console_scripts": [
             "crawler-ros = crawler_ros.cli.main:main",
             "crawler_sim = crawler_ros.nodes.sim_node:main",
+            "crawler_gait = crawler_ros.nodes.gait_node:main",
         ],
     },
 )

@@ -138,6 +138,7 @@ class Client:
         from rclpy.qos import QoSProfile, ReliabilityPolicy
 
         box = self.messages.setdefault(topic, [])
+        self.subscriptions: dict[str, Any] = getattr(self, "subscriptions", {})
 
         def on_msg(msg: Any) -> None:
             with self.lock:
@@ -145,10 +146,14 @@ class Client:
             if callback is not None:
                 callback(msg)
 
-        self.node.create_subscription(
+        self.subscriptions[topic] = self.node.create_subscription(
             msg_type, topic, on_msg, QoSProfile(depth=depth,
                                                 reliability=ReliabilityPolicy.RELIABLE))
         return box
+
+    def matched(self, topic: str) -> bool:
+        """True once our subscription to ``topic`` is matched with a publisher."""
+        return self.subscriptions[topic].get_publisher_count() > 0
 
     def publisher(self, msg_type: type, topic: str, depth: int = 100) -> Any:
         """A reliable publisher."""

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from .evolution import Crawler
 from .params import CrawlerParams, ModelError, finite_vector
-from .schedule import Schedule, parse_schedule
+from .schedule import Schedule, Step, parse_schedule
 from .strategies import gait_schedule
 
 DEFAULT_CRAWLER = {
@@ -88,20 +88,39 @@ def scenario_from_dict(data: object) -> Scenario:
     return scenario
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Read a schedule file (YAML, or JSON by a ``.json`` suffix)."""
-    path = Path(path)
+#: A gait file is unrolled into phases; a bound keeps a typo (repeat: 1e9) from eating memory.
+MAX_GAIT_PHASES = 100_000
+
+
+def _read(path: Path) -> object:
     text = path.read_text(encoding="utf-8")
     if path.suffix.lower() == ".json":
         try:
-            data = json.loads(text)
+            return json.loads(text)
         except json.JSONDecodeError as e:
             raise ModelError("file", f"not valid JSON: {e}") from None
-    else:
-        import yaml
+    import yaml
 
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as e:
-            raise ModelError("file", f"not valid YAML: {' '.join(str(e).split())}") from None
-    return scenario_from_dict(data)
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        raise ModelError("file", f"not valid YAML: {' '.join(str(e).split())}") from None
+
+
+def load_schedule_file(path: str | Path, segments: int) -> list[Step]:
+    """One period of a gait file: a YAML/JSON list of steps (repeats allowed), unrolled."""
+    try:
+        data = _read(Path(path))
+    except OSError as e:
+        raise ModelError("gait_file", f"cannot read {path}: {e.strerror or e}") from None
+    if isinstance(data, Mapping) and "schedule" in data:
+        data = data["schedule"]
+    schedule = parse_schedule(data, segments, "gait_file")
+    if schedule.step_count > MAX_GAIT_PHASES:
+        raise ModelError("gait_file", f"{schedule.step_count} phases; at most {MAX_GAIT_PHASES}")
+    return list(schedule.steps())
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read a schedule file (YAML, or JSON by a ``.json`` suffix)."""
+    return scenario_from_dict(_read(Path(path)))

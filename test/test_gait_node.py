@@ -1,0 +1,128 @@
+"""``crawler_gait`` driving ``crawler_sim`` in lock-step, separate processes, real DDS."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("rclpy")
+
+from ros_helpers import wait_until  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
+
+RATE = 100.0
+TICK_NS = 10_000_000
+TAU = 0.1  # 10 ticks per phase
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def ns_of(msg: JointState) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def array(values: list[float]) -> str:
+    return "[" + ",".join(f"{float(v)!r}" for v in values) + "]"
+
+
+def run_gait(client, launch, gait: str, amplitude: float, periods: int, k: list[float],
+             length: list[float], fp: float, fm: float, *extra: str,
+             period_s: float | None = None) -> list[JointState]:
+    """Play ``periods`` periods in lock-step; return every state/legs message."""
+    legs = client.subscribe(JointState, "state/legs")
+    model = ["-p", f"stiffness:={array(k)}", "-p", f"rest_length:={array(length)}",
+             "-p", f"friction_forward:=[{fp!r}]", "-p", f"friction_backward:=[{fm!r}]"]
+    # the simulator waits for the gait's /clock subscription; ours must be matched before
+    sim = launch("crawler_sim", "--ros-args", "-p", "clock_mode:=lockstep",
+                 "-p", f"rate:={RATE}", "-p", "real_time_factor:=0.0",
+                 "-p", "command_timeout:=0.0", "-p", "lockstep_timeout:=10.0", *model)
+    assert wait_until(lambda: client.matched("state/legs"), 30.0), sim.output
+    launch("crawler_gait", "--ros-args", "-p", "use_sim_time:=true", "-p", f"gait:={gait}",
+           "-p", f"amplitude:={amplitude!r}", "-p", f"phase_duration:={TAU!r}",
+           "-p", f"periods:={periods}", *model, *extra)
+    if period_s is None:
+        period_s = (2 if gait == "sawtooth" else len(k) + 1 if gait == "lean" else 3) * TAU
+    end = round(periods * period_s * 1e9) + TICK_NS
+    assert wait_until(lambda: bool(legs) and ns_of(legs[-1]) >= end, 90.0), sim.output
+    return list(legs)
+
+
+def per_period(legs: list[JointState], period_ns: int, last: int) -> list[float]:
+    """Leg displacement over one period, between period boundaries ``last-1`` and ``last``."""
+    by = {ns_of(m): list(m.position) for m in legs}
+    t1 = min(t for t in by if t >= last * period_ns)
+    a, b = by[t1 - period_ns], by[t1]
+    return [y - x for x, y in zip(a, b)]
+
+
+CASES = [  # gait, amplitude, F-, expected displacement per period (MODEL.md), N = 2, k = L = 1
+    ("backward", 6.0, 1.5, -(6.0 - (4 * 1.5 - 2 * 1.0))),
+    ("backward", 9.0, 1.5, -(9.0 - (4 * 1.5 - 2 * 1.0))),
+    ("forward", 3.0, 1.5, 3.0 - (5 * 1.0 - 1.5) / 2),
+    ("forward", 7.0, 1.5, 7.0 - (5 * 1.0 - 1.5) / 2),
+    ("both_ways", 5.0, 1.5, 2 * 1.5 - 1.0),
+    ("both_ways", 8.0, 1.5, 2 * 1.5 - 1.0),
+    ("sawtooth", 4.0, 1.5, 0.0),  # F+ < F- < 2F+: no net motion
+    ("sawtooth", 4.0, 2.5, 4.0 - 3 * 1.0),  # F- > 2F+: L1 (d - 3F+/k1)
+]
+
+
+@pytest.mark.parametrize("gait,amplitude,fm,want", CASES,
+                         ids=[f"{c[0]}-{c[1]}-{c[2]}" for c in CASES])
+def test_open_loop_gaits_match_closed_forms(client, launch, gait: str, amplitude: float,
+                                            fm: float, want: float) -> None:
+    periods = 5
+    legs = run_gait(client, launch, gait, amplitude, periods, [1.0, 1.0], [1.0, 1.0], 1.0, fm)
+    phases = 2 if gait == "sawtooth" else 3
+    d = per_period(legs, round(phases * TAU * 1e9), periods - 1)
+    assert d == pytest.approx([want] * 3, abs=1e-9)
+
+
+def test_lean_three_segments_moves_backward(client, launch) -> None:
+    legs = run_gait(client, launch, "lean", 10.0, 5, [1.0] * 3, [1.0] * 3, 1.0, 2.5)
+    d = per_period(legs, round(4 * TAU * 1e9), 4)
+    assert max(d) < -0.5 and max(d) - min(d) < 1e-9  # backward, rigidly, every period
+
+
+def test_closed_loop_goes_further_per_stroke_without_slipping_forward(client, launch) -> None:
+    amplitude = 6.0
+    legs = run_gait(client, launch, "backward", amplitude, 4, [1.0, 1.0], [1.0, 1.0], 1.0, 1.5,
+                    "-p", "closed_loop:=true")
+    x = [list(m.position) for m in legs]
+    steps = [[b - a for a, b in zip(p, q)] for p, q in zip(x, x[1:])]
+    assert max(max(s) for s in steps) <= 1e-12  # no leg ever moves forward
+    total = x[-1][0] - x[0][0]
+    open_loop = -(amplitude - (4 * 1.5 - 2 * 1.0))  # same stroke 4A per period
+    assert total < 3.5 * open_loop  # > 3 periods' worth of the open loop in 4 periods
+
+
+def test_gait_file_and_phase_topic(client, launch) -> None:
+    phase = client.subscribe(String, "gait/phase")
+    legs = run_gait(client, launch, "file", 6.0, 5, [1.0, 1.0], [1.0, 1.0], 1.0, 1.5,
+                    "-p", f"gait_file:={ROOT / 'config' / 'gait_example.yaml'}", period_s=1.5)
+    d = per_period(legs, round(1.5e9), 4)
+    assert d == pytest.approx([-(6.0 - 4.0)] * 3, abs=1e-9)  # the backward gait, from a file
+    assert any("gait=file period=4" in m.data for m in list(phase))
+
+
+def test_invalid_gait_parameters_are_rejected(client, launch) -> None:
+    node = launch("crawler_gait", "--ros-args", "-p", "gait:=moonwalk")
+    assert node.proc.wait(30) == 2
+    assert "unknown gait 'moonwalk'" in node.output
+    node = launch("crawler_gait", "--ros-args", "-p", "segments:=2", name="gait2")
+    assert wait_until(lambda: "crawler_gait:" in node.output, 30.0)
+    bad = [({"amplitude": -1.0}, "amplitude: must be > 0"),
+           ({"periods": -3}, "periods: must be an integer >= 0"),
+           ({"gait": "sawtooth", "closed_loop": True}, "closed_loop"),
+           ({"gait_file": "/nonexistent.yaml", "gait": "file"}, "cannot read")]
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    for change, reason in bad:  # several names: set one after the other, the last one fails
+        req = SetParameters.Request(parameters=[Parameter(n, value=v).to_parameter_msg()
+                                                for n, v in change.items()])
+        res = client.call(SetParameters, "/crawler_gait/set_parameters", req)
+        assert any(not r.successful for r in res.results), change
+        assert any(reason in r.reason for r in res.results), (change, res.results)
+    assert node.alive()
