@@ -103,7 +103,7 @@ def test_gait_file_and_phase_topic(client, launch) -> None:
                     "-p", f"gait_file:={ROOT / 'config' / 'gait_example.yaml'}", period_s=1.5)
     d = per_period(legs, round(1.5e9), 4)
     assert d == pytest.approx([-(6.0 - 4.0)] * 3, abs=1e-9)  # the backward gait, from a file
-    assert any("gait=file period=4" in m.data for m in list(phase))
+    assert wait_until(lambda: any("gait=file period=4" in m.data for m in list(phase)), 10.0)
 
 
 def test_invalid_gait_parameters_are_rejected(client, launch) -> None:
