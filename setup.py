@@ -42,6 +42,7 @@ setup(
             "ruff",
             "mcap-ros2-support",
             "rosbags",
+            "pymcap-cli",
         ],
     },
     zip_safe=True,
@@ -50,6 +51,7 @@ setup(
             "crawler-ros = crawler_ros.cli.main:main",
             "crawler_sim = crawler_ros.nodes.sim_node:main",
             "crawler_gait = crawler_ros.nodes.gait_node:main",
+            "crawler_recorder = crawler_ros.nodes.recorder_node:main",
         ],
     },
 )
