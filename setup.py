@@ -52,6 +52,7 @@ setup(
             "crawler_sim = crawler_ros.nodes.sim_node:main",
             "crawler_gait = crawler_ros.nodes.gait_node:main",
             "crawler_recorder = crawler_ros.nodes.recorder_node:main",
+            "crawler_replay = crawler_ros.nodes.replay_node:main",
         ],
     },
 )

@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 
 from ..model import ModelError
-from . import simulate
+from . import bagtools, plot, simulate
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -15,6 +15,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="crawler-ros", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     simulate.add_parser(sub)
+    bagtools.add_parsers(sub)
+    plot.add_parser(sub)
     return parser
 
 
@@ -25,12 +27,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except ModelError as e:
-        where = getattr(args, "schedule", None)
+        where = getattr(args, "schedule", None) or getattr(args, "run", None)
         print(f"crawler-ros: error: {where}: {e}" if where else f"crawler-ros: error: {e}",
               file=sys.stderr)
         return 2
     except OSError as e:
         print(f"crawler-ros: error: {e.filename or ''}: {e.strerror or e}", file=sys.stderr)
+        return 2
+    except ValueError as e:  # e.g. a file that is not a bag
+        print(f"crawler-ros: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130

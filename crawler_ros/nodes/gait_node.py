@@ -234,7 +234,7 @@ class CrawlerGaitNode(Node):
 
 def main(args: Sequence[str] | None = None) -> int:
     """Console script ``crawler_gait``."""
-    return run_node(CrawlerGaitNode, args, events_executor=False)
+    return run_node(CrawlerGaitNode, args)
 
 
 if __name__ == "__main__":

@@ -26,7 +26,7 @@ from .runner import run_node
 
 #: Recorded by default, relative names resolved in the recorder's namespace.
 DEFAULT_TOPICS = ["state/legs", "state/segments", "state/centroid", "state/regime",
-                  "state/events", "markers", "actuation/eps_rate", "gait/phase",
+                  "state/events", "state/model", "markers", "actuation/eps_rate", "gait/phase",
                   "crawler_sim/rejected", "/clock", "/diagnostics"]
 
 PARAMETERS: dict[str, tuple[object, str]] = {
@@ -282,7 +282,7 @@ def _hash(h: object) -> str:
 
 def main(args: Sequence[str] | None = None) -> int:
     """Console script ``crawler_recorder``."""
-    return run_node(CrawlerRecorderNode, args, events_executor=False)
+    return run_node(CrawlerRecorderNode, args)
 
 
 if __name__ == "__main__":

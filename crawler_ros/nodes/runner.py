@@ -12,25 +12,12 @@ from rclpy.node import Node
 from ..model import ModelError
 
 
-def make_executor(events: bool) -> object:
-    """rclpy's EventsExecutor if ``events`` (and available), else SingleThreadedExecutor.
-
-    The EventsExecutor holds the GIL while it spins, so nodes that run Python threads of
-    their own (the simulator's solver thread) must use the SingleThreadedExecutor.
-    """
-    if events:
-        try:
-            from rclpy.experimental import EventsExecutor
-
-            return EventsExecutor()
-        except ImportError:  # pragma: no cover - older rclpy
-            pass
-    return SingleThreadedExecutor()
-
-
-def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
-             events_executor: bool = False) -> int:
+def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     """Create the node, spin it until shutdown, and tear down cleanly.
+
+    The executor is rclpy's SingleThreadedExecutor: the EventsExecutor (faster in
+    isolation) holds the GIL while it spins, which starves Python threads and, measured
+    here, leaves SIGINT / SIGTERM unanswered.
 
     A configuration error while constructing the node (ModelError) is reported on one line
     and exits with status 2. SIGINT and SIGTERM end the spin and exit 0.
@@ -39,7 +26,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     node = None
     code = 0
     try:
-        executor = make_executor(events_executor)
+        executor = SingleThreadedExecutor()
         node = factory()
         executor.add_node(node)  # type: ignore[attr-defined]
         executor.spin()  # type: ignore[attr-defined]

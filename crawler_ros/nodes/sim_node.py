@@ -7,6 +7,7 @@ time; the executor thread only hands it commands, parameter changes and service 
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 from collections.abc import Sequence
@@ -23,7 +24,7 @@ from rclpy.clock import Clock as RclClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
@@ -119,6 +120,10 @@ class CrawlerSimNode(Node):
         self.pub_markers = self.create_publisher(MarkerArray, "markers", 10)
         self.pub_rejected = self.create_publisher(String, "~/rejected", 100)
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.pub_model = self.create_publisher(String, "state/model", latched)
+        self._publish_model()
         self.pub_clock = (self.create_publisher(Clock, "/clock", reliable)
                           if cfg.clock_mode != "wall" else None)
         self.create_subscription(Float64MultiArray, "actuation/eps_rate", self._on_command,
@@ -212,6 +217,7 @@ class CrawlerSimNode(Node):
                 self._lock.notify_all()
         except ModelError as e:  # already logged by the pre-set hook
             return SetParametersResult(successful=False, reason=str(e))
+        self._publish_model()
         self.get_logger().info(f"parameters changed: {names}")
         self._degenerate_warning(cfg)
         return SetParametersResult(successful=True)
@@ -222,6 +228,16 @@ class CrawlerSimNode(Node):
                 f"F-/F+ = {b}/{a}: with {a} leg(s) sliding forward and {b} backward every leg "
                 "can sit on a bound; the leg motion is then not unique (least-squares rule, "
                 "state/regime says 'nonunique')")
+
+    def _publish_model(self) -> None:
+        """``state/model``: the parameters a recording needs to be re-simulated (latched)."""
+        cfg = self.config
+        p = cfg.params
+        self.pub_model.publish(String(data=json.dumps({
+            "stiffness": p.stiffness, "rest_length": p.rest_length,
+            "friction_forward": p.friction_forward, "friction_backward": p.friction_backward,
+            "initial_eps": cfg.initial_eps, "initial_legs": cfg.initial_legs,
+            "clock_mode": cfg.clock_mode, "rate": cfg.rate})))
 
     # -- inputs -----------------------------------------------------------------------------
 

@@ -1,0 +1,94 @@
+"""``crawler-ros plot RUN -o FIG.png``: the run in the style of the paper's figures."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..analysis import Run, load_run
+from ..model import StasisDomain
+
+COLOURS = {"+": "#1f5fff", "-": "#e8331a", "0": "#bbbbbb"}
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Register ``plot``."""
+    p = sub.add_parser("plot", help="plot a run: legs, tension path in K, regime timeline")
+    p.add_argument("run", type=Path)
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="FIG.png")
+    p.add_argument("--namespace", default="")
+    p.set_defaults(func=main)
+
+
+def plot_run(run: Run, output: Path, title: str = "") -> None:
+    """Write a three-panel figure: legs vs time, tension path in K (N = 2), regime."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(12, 7.5))
+    grid = fig.add_gridspec(2, 2, width_ratios=[1.6, 1], height_ratios=[3, 1])
+    ax_legs = fig.add_subplot(grid[0, 0])
+    ax_k = fig.add_subplot(grid[:, 1])
+    ax_reg = fig.add_subplot(grid[1, 0], sharex=ax_legs)
+    t0 = run.legs[0][0] if run.legs else 0
+    times = [(s - t0) * 1e-9 for s, *_ in run.legs]
+    n1 = len(run.legs[0][1]) if run.legs else 0
+    for j in range(n1):
+        ax_legs.plot(times, [r[1][j] for r in run.legs], lw=1.4, label=f"leg {j + 1}")
+    ax_legs.set_ylabel("leg position")
+    ax_legs.set_title("legs")
+    ax_legs.legend(loc="best", fontsize=8)
+    ax_legs.grid(alpha=0.3)
+    # regime timeline: one band per leg, coloured by slip
+    if run.regime:
+        r0 = run.regime[0][0]
+        for j in range(len(run.regime[0][1])):
+            xs = [(t - r0) * 1e-9 for t, _ in run.regime]
+            cs = [COLOURS.get(code[j], "#000000") if j < len(code) else "#000000"
+                  for _t, code in run.regime]
+            ax_reg.scatter(xs, [j + 1] * len(xs), c=cs, marker="|", s=120, linewidths=1.5)
+        ax_reg.set_yticks(range(1, len(run.regime[0][1]) + 1))
+        ax_reg.set_ylabel("leg")
+    ax_reg.set_xlabel("time [s]")
+    ax_reg.set_title("regime (blue: sliding forward, red: backward, grey: still)", fontsize=9)
+    # the stasis domain and the tension path
+    params = run.params
+    if params.segments == 2:
+        verts = StasisDomain(params).vertices()
+        xs = [v[0] for v in verts] + [verts[0][0]]
+        ys = [v[1] for v in verts] + [verts[0][1]]
+        ax_k.fill(xs, ys, color="#e8331a", alpha=0.18, lw=0)
+        ax_k.plot(xs, ys, color="#e8331a", lw=1.5, label="stasis domain K")
+        ax_k.plot([r[3][0] for r in run.segments], [r[3][1] for r in run.segments],
+                  color="#222222", lw=1.0, ls="--", label="tension path")
+        if run.segments:
+            ax_k.plot(*run.segments[-1][3], "o", color="#222222")
+        ax_k.axhline(0, color="#999999", lw=0.6)
+        ax_k.axvline(0, color="#999999", lw=0.6)
+        ax_k.set_xlabel("$T_1$")
+        ax_k.set_ylabel("$T_2$")
+        ax_k.set_aspect("equal", adjustable="datalim")
+        ax_k.legend(loc="upper left", fontsize=8)
+        ax_k.set_title("tension in the stasis domain")
+    else:
+        ax_k.axis("off")
+        ax_k.text(0.5, 0.5, f"N = {params.segments}: K is {params.segments}-dimensional",
+                  ha="center", transform=ax_k.transAxes)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(output, dpi=110)
+    plt.close(fig)
+
+
+def main(args: argparse.Namespace) -> int:
+    """Entry point of ``crawler-ros plot``."""
+    if args.output.exists():
+        print(f"crawler-ros: error: {args.output} exists; not overwriting it")
+        return 2
+    run = load_run(args.run, args.namespace)
+    plot_run(run, args.output, title=str(args.run))
+    print(f"wrote {args.output}")
+    return 0
