@@ -46,8 +46,9 @@ def launch(domain: int, tmp_path: Path) -> Iterator[Callable[..., object]]:
 
     started: list[NodeProcess] = []
 
-    def start(script: str, *args: str, name: str | None = None) -> NodeProcess:
-        proc = NodeProcess(script, args, domain, tmp_path, name)
+    def start(script: str, *args: str, name: str | None = None,
+              preexec: Callable[[], None] | None = None) -> NodeProcess:
+        proc = NodeProcess(script, args, domain, tmp_path, name, preexec)
         started.append(proc)
         return proc
 

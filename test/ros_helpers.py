@@ -70,12 +70,12 @@ class NodeProcess:
     """A node started by its console script; output goes to a log file."""
 
     def __init__(self, script: str, args: Sequence[str], domain: int, log_dir: Path,
-                 name: str | None = None) -> None:
+                 name: str | None = None, preexec: Callable[[], None] | None = None) -> None:
         self.log_path = log_dir / f"{name or script}.out"
         self._log = open(self.log_path, "w")  # noqa: SIM115 - closed in stop()
         self.proc = subprocess.Popen(
             [str(BIN / script), *args], stdout=self._log, stderr=subprocess.STDOUT,
-            env=ros_env(domain, log_dir), start_new_session=True)
+            env=ros_env(domain, log_dir), start_new_session=True, preexec_fn=preexec)
 
     @property
     def output(self) -> str:

@@ -1,0 +1,319 @@
+"""``crawler_recorder`` and ``crawler_replay`` over real DDS; bags read by independent readers."""
+
+from __future__ import annotations
+
+import resource
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("rclpy")
+
+import yaml  # noqa: E402
+from ros_helpers import wait_until  # noqa: E402
+from rosbags.highlevel import AnyReader  # noqa: E402
+from rosbags.typesys import Stores, get_typestore  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+
+from crawler_ros.bag import BagReader  # noqa: E402
+
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+BIN = Path(sys.executable).parent
+
+
+def cli(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([str(BIN / "crawler-ros"), *args], capture_output=True, text=True,
+                          timeout=120)
+
+
+def read_with_rosbags(path: Path) -> dict[str, int]:
+    """Every message of every topic, deserialized by rosbags; counts per topic."""
+    counts: dict[str, int] = {}
+    with AnyReader([path], default_typestore=TYPESTORE) as reader:
+        for conn, _t, raw in reader.messages():
+            reader.deserialize(raw, conn.msgtype)
+            counts[conn.topic] = counts.get(conn.topic, 0) + 1
+    return counts
+
+
+def metadata_counts(bag: Path) -> dict[str, int]:
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    return {t["topic_metadata"]["name"]: t["message_count"]
+            for t in meta["topics_with_message_count"]}
+
+
+def decode_with_mcap_ros2(path: Path) -> int:
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    n = 0
+    for f in sorted(path.glob("*.mcap")):
+        with open(f, "rb") as stream:
+            for _s, _c, _m, _obj in make_reader(
+                    stream, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+                n += 1
+    return n
+
+
+def doctor(mcap: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([str(BIN / "pymcap-cli"), "doctor", str(mcap)], capture_output=True,
+                          text=True, timeout=120)
+
+
+def drive(client, seconds_of_commands: int = 100) -> None:
+    """Publish a few changing commands (the simulator then has events to report)."""
+    pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
+    assert wait_until(lambda: pub.get_subscription_count() > 0, 20.0)
+    for k in range(seconds_of_commands):
+        pub.publish(Float64MultiArray(data=[[0.0, -4.0], [4.0, 0.0], [-4.0, 4.0]][k // 20 % 3]))
+        wait_until(lambda: False, 0.01)
+
+
+def start_run(client, launch, bag: Path, rate: float = 200.0, *rec_args: str,
+              preexec=None):
+    legs = client.subscribe(JointState, "state/legs")
+    rec = launch("crawler_recorder", "--ros-args", "-p", f"output:={bag}", *rec_args,
+                 preexec=preexec)
+    sim = launch("crawler_sim", "--ros-args", "-p", f"rate:={rate}", "-p",
+                 "command_timeout:=0.0")
+    assert wait_until(lambda: "recording /state/legs" in rec.output, 30.0), rec.output
+    assert wait_until(lambda: len(legs) > 10, 30.0)
+    return rec, sim, legs
+
+
+def test_bag_is_read_by_independent_readers(client, launch, tmp_path: Path) -> None:
+    bag = tmp_path / "run"
+    rec, sim, _legs = start_run(client, launch, bag)
+    drive(client)
+    assert rec.stop(signal.SIGINT) == 0
+    assert "recorded" in rec.output and "Traceback" not in rec.output
+    sim.stop()
+    declared = metadata_counts(bag)
+    assert declared["/state/legs"] > 100 and declared["/state/events"] > 0
+    for path in (bag, bag / "run_0.mcap"):  # the bag directory and the bare file
+        counts = read_with_rosbags(path)
+        assert counts == {t: n for t, n in declared.items() if n}, path
+    assert decode_with_mcap_ros2(bag) == sum(declared.values())
+    out = doctor(bag / "run_0.mcap")
+    assert out.returncode == 0 and "passed" in out.stdout, out.stdout
+    assert "error" not in out.stdout.lower().replace("errors", "")
+    topics = BagReader(bag).topics()
+    qos = yaml.safe_load(topics["/state/legs"].offered_qos_profiles)
+    # the publisher's offered QoS as discovery reports it (depth is not part of discovery)
+    assert qos[0]["reliability"] == "reliable" and qos[0]["durability"] == "volatile"
+    assert topics["/state/legs"].type_hash.startswith("RIHS01_")
+    assert "MSG: std_msgs/Header" in topics["/state/legs"].definition
+    assert "MSG: builtin_interfaces/Time" in topics["/state/legs"].definition
+    # the offline tools on the same run
+    res = cli("resim", str(bag))
+    assert res.returncode == 0 and "largest deviation legs 0," in res.stdout, res.stdout
+    info = cli("info", str(bag))
+    assert "/state/legs" in info.stdout and "zstd" in info.stdout
+    fig = tmp_path / "run.png"
+    assert cli("plot", str(bag), "-o", str(fig)).returncode == 0 and fig.stat().st_size > 20000
+    assert cli("export", str(bag), "--csv", str(tmp_path / "csv")).returncode == 0
+    rows = (tmp_path / "csv" / "legs.csv").read_text().splitlines()
+    assert len(rows) == declared["/state/legs"] + 1
+
+
+def test_existing_output_is_refused(launch, tmp_path: Path) -> None:
+    bag = tmp_path / "taken"
+    bag.mkdir()
+    (bag / "precious.txt").write_text("keep me")
+    rec = launch("crawler_recorder", "--ros-args", "-p", f"output:={bag}")
+    assert rec.proc.wait(30) == 2
+    assert "exists; a recording is never overwritten" in rec.output
+    assert [p.name for p in bag.iterdir()] == ["precious.txt"]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_finishes_the_bag_cleanly(client, launch, tmp_path: Path, sig: int) -> None:
+    bag = tmp_path / "run"
+    rec, sim, legs = start_run(client, launch, bag, 1000.0)
+    wait_until(lambda: False, 2.0)
+    assert rec.stop(sig) == 0
+    sim.stop()
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["message_count"] == sum(metadata_counts(bag).values()) > 1000
+    assert read_with_rosbags(bag)["/state/legs"] == metadata_counts(bag)["/state/legs"]
+    assert doctor(bag / "run_0.mcap").returncode == 0
+
+
+def test_sigkill_loses_at_most_the_last_second_and_repair_completes(client, launch,
+                                                                    tmp_path: Path) -> None:
+    bag = tmp_path / "run"
+    rec, sim, legs = start_run(client, launch, bag, 1000.0)
+    wait_until(lambda: False, 3.0)
+    seen_a_second_ago = len(legs)
+    wait_until(lambda: False, 1.05)
+    rec.proc.send_signal(signal.SIGKILL)
+    rec.proc.wait(10)
+    sim.stop()
+    assert not (bag / "metadata.yaml").exists()
+    out = cli("repair", str(bag))
+    assert out.returncode == 0, out.stderr
+    assert (bag / "run_0.mcap.broken").exists()  # the original is kept
+    counts = read_with_rosbags(bag)
+    # everything received up to a second before the kill was flushed and is readable
+    assert counts["/state/legs"] >= seen_a_second_ago - 50, (counts, seen_a_second_ago)
+    assert metadata_counts(bag)["/state/legs"] == counts["/state/legs"]
+    assert doctor(bag / "run_0.mcap").returncode == 0
+
+
+def _small_file_limit() -> None:
+    """A size-limited file system, simulated: writes beyond 300 kB fail with EFBIG."""
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (300_000, 300_000))
+
+
+def test_full_disk_stops_recording_but_not_the_node(client, launch, tmp_path: Path) -> None:
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    bag = tmp_path / "run"
+    diags = client.subscribe(DiagnosticArray, "/diagnostics")
+    rec, sim, legs = start_run(client, launch, bag, 1000.0, "-p", "compression:=none",
+                               "-p", "chunk_size:=32768", preexec=_small_file_limit)
+    assert wait_until(lambda: "cannot write the bag any more" in rec.output, 60.0), rec.output
+    assert rec.alive()
+    assert wait_until(lambda: any(s.level == s.ERROR and "recorder" in s.name
+                                  for m in list(diags) for s in m.status), 10.0)
+    assert rec.stop(signal.SIGINT) == 0
+    assert "lost" in rec.output and "Traceback" not in rec.output
+    sim.stop()
+    out = cli("repair", str(bag))  # what was flushed before the disk filled is readable
+    assert out.returncode == 0, out.stderr
+    assert read_with_rosbags(bag)["/state/legs"] > 100
+
+
+def test_split_pause_resume_services(client, launch, tmp_path: Path) -> None:
+    bag = tmp_path / "run"
+    rec, sim, legs = start_run(client, launch, bag)
+    assert client.call(Trigger, "/crawler_recorder/split", Trigger.Request()).success
+    wait_until(lambda: False, 0.5)
+    assert client.call(Trigger, "/crawler_recorder/pause", Trigger.Request()).success
+    wait_until(lambda: False, 0.5)
+    assert client.call(Trigger, "/crawler_recorder/resume", Trigger.Request()).success
+    wait_until(lambda: False, 0.5)
+    assert rec.stop() == 0
+    sim.stop()
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["relative_file_paths"] == ["run_0.mcap", "run_1.mcap"]
+    assert sum(read_with_rosbags(bag).values()) == meta["message_count"]
+    stamps = [m.log_time_ns for m in BagReader(bag).messages(["/state/legs"])]
+    gaps = [(b - a) * 1e-9 for a, b in zip(stamps, stamps[1:])]
+    assert max(gaps) >= 0.4  # the pause
+
+
+def test_replay_of_a_bag_written_by_rosbags_and_rerecorded(client, launch,
+                                                           tmp_path: Path) -> None:
+    """A file our code did not write: rosbags' own writer. Replayed, re-recorded: same bytes."""
+    import numpy as np
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    src = tmp_path / "theirs"
+    js = TYPESTORE.types["sensor_msgs/msg/JointState"]
+    header, stamp = TYPESTORE.types["std_msgs/msg/Header"], TYPESTORE.types[
+        "builtin_interfaces/msg/Time"]
+    string = TYPESTORE.types["std_msgs/msg/String"]
+    sent: dict[str, list[bytes]] = {"/state/legs": [], "/state/regime": []}
+    with Writer(src, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        legs_c = w.add_connection("/state/legs", "sensor_msgs/msg/JointState",
+                                  typestore=TYPESTORE)
+        reg_c = w.add_connection("/state/regime", "std_msgs/msg/String", typestore=TYPESTORE)
+        for k in range(60):
+            t = 1_000_000_000 + k * 10_000_000
+            m = js(header=header(stamp=stamp(sec=1, nanosec=k * 10_000_000), frame_id="world"),
+                   name=["leg_1", "leg_2"], position=np.array([0.01 * k, 1.0]),
+                   velocity=np.array([1.0, 0.0]), effort=np.array([-1.0, 0.0]))
+            data = bytes(TYPESTORE.serialize_cdr(m, "sensor_msgs/msg/JointState"))
+            w.write(legs_c, t, data)
+            sent["/state/legs"].append(data)
+            r = bytes(TYPESTORE.serialize_cdr(string(data="0+" if k % 2 else "00"),
+                                              "std_msgs/msg/String"))
+            w.write(reg_c, t, r)
+            sent["/state/regime"].append(r)
+    again = tmp_path / "again"
+    rec = launch("crawler_recorder", "--ros-args", "-p", f"output:={again}", "-p",
+                 "topics:=['/replayed/legs', '/state/regime']")
+    play = launch("crawler_replay", "--ros-args", "-p", f"bag:={src}", "-p", "rate:=2.0",
+                  "-p", "remap:=['/state/legs:=/replayed/legs']",
+                  "-p", "wait_for_subscribers:=20.0")
+    # the recorder subscribes once it sees the publishers; replay waits for it
+    assert play.proc.wait(60) == 0, play.output
+    assert "replay finished: 120 messages" in play.output
+    wait_until(lambda: False, 0.5)
+    assert rec.stop() == 0
+    # same messages: rosbags' serializer pads the CDR to 4 bytes, DDS hands the exact size
+    # on, so compare what the bytes say (decoded by rosbags), not the padding
+    def decoded(data: list[bytes], msgtype: str) -> list[str]:
+        return [repr(TYPESTORE.deserialize_cdr(d, msgtype)) for d in data]
+
+    got = {t: [m.data for m in BagReader(again).messages([t])] for t in
+           ("/replayed/legs", "/state/regime")}
+    assert decoded(got["/replayed/legs"], "sensor_msgs/msg/JointState") == decoded(
+        sent["/state/legs"], "sensor_msgs/msg/JointState")
+    assert decoded(got["/state/regime"], "std_msgs/msg/String") == decoded(
+        sent["/state/regime"], "std_msgs/msg/String")
+    times = [m.log_time_ns for m in BagReader(again).messages(["/replayed/legs"])]
+    span = (times[-1] - times[0]) * 1e-9
+    assert 0.2 <= span <= 0.45  # 0.59 s of recording played at rate 2
+
+
+def test_replayed_run_rerecorded_gives_the_same_bytes(client, launch, tmp_path: Path) -> None:
+    first = tmp_path / "first"
+    rec, sim, _legs = start_run(client, launch, first, 200.0, "-p",
+                                "topics:=['state/legs', 'state/segments', 'state/regime']")
+    drive(client, 60)
+    assert rec.stop() == 0
+    sim.stop()
+    again = tmp_path / "again"
+    rec2 = launch("crawler_recorder", "--ros-args", "-p", f"output:={again}", "-p",
+                  "topics:=['state/legs', 'state/segments', 'state/regime']", name="rec2")
+    play = launch("crawler_replay", "--ros-args", "-p", f"bag:={first}", "-p", "rate:=4.0",
+                  "-p", "wait_for_subscribers:=20.0")
+    assert play.proc.wait(60) == 0, play.output
+    wait_until(lambda: False, 0.5)
+    assert rec2.stop() == 0
+    for topic in ("/state/legs", "/state/segments", "/state/regime"):
+        a = [m.data for m in BagReader(first).messages([topic])]
+        b = [m.data for m in BagReader(again).messages([topic])]
+        assert len(a) > 100 and a == b, topic  # exact bytes, in order
+    assert cli("resim", str(again)).returncode == 0
+
+
+def test_resim_detects_a_tampered_recording(tmp_path: Path) -> None:
+    from crawler_ros.bag import BagWriter, QosProfile
+    from crawler_ros.model import Crawler, CrawlerParams
+
+    js = TYPESTORE.types["sensor_msgs/msg/JointState"]
+    header, stamp = TYPESTORE.types["std_msgs/msg/Header"], TYPESTORE.types[
+        "builtin_interfaces/msg/Time"]
+    crawler = Crawler(CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5))
+    w = BagWriter(tmp_path / "forged")
+    for t in ("/state/legs", "/state/segments"):
+        w.add_topic(t, "sensor_msgs/msg/JointState", [QosProfile()])
+    for k in range(50):
+        ns = k * 10_000_000
+        if k:
+            crawler.advance((0.0, -3.0), 0.01)
+        legs = list(crawler.legs)
+        if k == 40:
+            legs[2] += 1e-6  # a forged leg position
+        h = header(stamp=stamp(sec=0, nanosec=ns), frame_id="world")
+        for topic, pos, vel, eff in (("/state/legs", legs, [0.0] * 3, [0.0] * 3),
+                                     ("/state/segments", crawler.eps,
+                                      [0.0, -3.0] if k else [0.0, 0.0], crawler.tension)):
+            m = js(header=h, name=[""] * len(pos), position=np.asarray(pos, float),
+                   velocity=np.asarray(vel, float), effort=np.asarray(eff, float))
+            w.write(topic, bytes(TYPESTORE.serialize_cdr(m, "sensor_msgs/msg/JointState")), ns)
+    w.close()
+    out = cli("resim", str(tmp_path / "forged"))
+    assert out.returncode == 1 and "FAIL" in out.stdout, out.stdout
+
+
+np = pytest.importorskip("numpy")
