@@ -168,8 +168,8 @@ class CrawlerRecorderNode(Node):
                          else DurabilityPolicy.VOLATILE)
         self.received[topic] = 0
 
-        def on_message(data: bytes, info: dict[str, int]) -> None:
-            self._record(topic, data, info)
+        def on_message(data: bytes) -> None:
+            self._record(topic, data)
 
         self._subs[topic] = self.create_subscription(msg_type, topic, on_message, qos,
                                                      raw=True)
@@ -177,7 +177,7 @@ class CrawlerRecorderNode(Node):
 
     # -- writing ------------------------------------------------------------------------
 
-    def _record(self, topic: str, data: bytes, info: dict[str, int]) -> None:
+    def _record(self, topic: str, data: bytes) -> None:
         self.received[topic] += 1
         if self.paused:
             return
@@ -185,9 +185,9 @@ class CrawlerRecorderNode(Node):
             self.lost += 1
             return
         try:
-            self.writer.write(topic, data, self.get_clock().now().nanoseconds,
-                              info.get("source_timestamp"),
-                              info.get("publication_sequence_number", 0) & 0xFFFFFFFF)
+            # the EventsExecutor cannot hand over the message info (rclpy raises
+            # SystemError), so the publish time is the receive time, as a log time
+            self.writer.write(topic, data, self.get_clock().now().nanoseconds)
         except OSError as e:
             self._fail(e)
             self.lost += 1
@@ -282,7 +282,7 @@ def _hash(h: object) -> str:
 
 def main(args: Sequence[str] | None = None) -> int:
     """Console script ``crawler_recorder``."""
-    return run_node(CrawlerRecorderNode, args)
+    return run_node(CrawlerRecorderNode, args, events=True)
 
 
 if __name__ == "__main__":

@@ -2,34 +2,47 @@
 
 from __future__ import annotations
 
+import signal
 import sys
 from collections.abc import Callable, Sequence
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from ..model import ModelError
 
 
-def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
-    """Create the node, spin it until shutdown, and tear down cleanly.
+def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
+             events: bool = False) -> int:
+    """Create the node, spin it until SIGINT / SIGTERM, and tear down cleanly (exit 0).
 
-    The executor is rclpy's SingleThreadedExecutor: the EventsExecutor (faster in
-    isolation) holds the GIL while it spins, which starves Python threads and, measured
-    here, leaves SIGINT / SIGTERM unanswered.
-
-    A configuration error while constructing the node (ModelError) is reported on one line
-    and exits with status 2. SIGINT and SIGTERM end the spin and exit 0.
+    Default executor: rclpy's SingleThreadedExecutor. ``events`` selects the EventsExecutor,
+    measured here to keep up with 10k msg/s where the other loses above ~3k. It holds the
+    GIL while it spins and does not wake up for rclpy's signal handling, so it is driven by
+    ``spin_once`` with a timeout and our own signal handlers; only for nodes without Python
+    threads of their own (the recorder). A configuration error while constructing the node
+    (ModelError) is reported on one line and exits with status 2.
     """
-    rclpy.init(args=list(args) if args is not None else None)
+    options = SignalHandlerOptions.NO if events else SignalHandlerOptions.ALL
+    rclpy.init(args=list(args) if args is not None else None,
+               signal_handler_options=options)
+    stop: list[int] = []
+    if events:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda number, _frame: stop.append(number))
     node = None
     code = 0
     try:
-        executor = SingleThreadedExecutor()
+        executor = _events_executor() if events else SingleThreadedExecutor()
         node = factory()
-        executor.add_node(node)  # type: ignore[attr-defined]
-        executor.spin()  # type: ignore[attr-defined]
+        executor.add_node(node)
+        if events:
+            while not stop and rclpy.ok():
+                executor.spin_once(timeout_sec=0.1)
+        else:
+            executor.spin()
     except ModelError as e:
         print(f"[FATAL] invalid parameters: {e}", file=sys.stderr)
         code = 2
@@ -47,3 +60,9 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def _events_executor() -> Executor:
+    from rclpy.experimental import EventsExecutor
+
+    return EventsExecutor()
