@@ -2,6 +2,7 @@
 
 1. A sender process publishes JointState messages on ``/bench`` at 1k, 5k, 10k and 20k msg/s
    for ``--seconds`` each; ``crawler_recorder`` records them; sent vs recorded counts.
+   The recorder gets ``DRAIN_S`` seconds after the last message before it is stopped.
 2. Write-only: ``BagWriter.write`` of pre-serialized messages against the plain ``mcap``
    writer's ``add_message`` (zstd, same chunk size), same process, same run.
 
@@ -60,6 +61,9 @@ print(sent, time.monotonic() - t0, flush=True)
 """
 
 
+DRAIN_S = 3.0
+
+
 def loss(rate: float, seconds: float, log_dir: Path) -> tuple[int, int, float]:
     from crawler_ros.bag import BagReader
 
@@ -74,6 +78,7 @@ def loss(rate: float, seconds: float, log_dir: Path) -> tuple[int, int, float]:
                              env=ros_env(domain.id, log_dir), capture_output=True, text=True,
                              timeout=seconds + 60)
         sent, elapsed = out.stdout.split()
+        wait_until(lambda: False, DRAIN_S)  # the recorder's queue may still hold a backlog
         rec.stop(signal.SIGINT)
         recorded = BagReader(bag).topics()["/bench"].count
         return int(sent), recorded, float(elapsed)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib
 import re
+import time
 from collections.abc import Sequence
 from datetime import datetime
 from pathlib import Path
@@ -105,6 +106,10 @@ class CrawlerRecorderNode(Node):
         self.exclude = {self._resolve(t) for t in p["exclude"] if t}  # type: ignore[union-attr]
         self.exclude_regex = re.compile(str(p["exclude_regex"])) if p["exclude_regex"] else None
         self.fsync = bool(p["fsync"])
+        # the node clock is system time unless use_sim_time; reading it directly is cheaper
+        sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._now_ns = (lambda: self.get_clock().now().nanoseconds) if sim_time \
+            else time.time_ns
         self.paused = False
         self.failed: str | None = None
         self.received: dict[str, int] = {}
@@ -161,7 +166,8 @@ class CrawlerRecorderNode(Node):
         # like rosbag2: reliable only if every publisher is; transient-local likewise
         reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
         latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
-        qos = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
+        # a deep reader queue rides out compression and GC pauses at 10k msg/s
+        qos = QoSProfile(depth=10000, history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.RELIABLE if reliable
                          else ReliabilityPolicy.BEST_EFFORT,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
@@ -187,7 +193,7 @@ class CrawlerRecorderNode(Node):
         try:
             # the EventsExecutor cannot hand over the message info (rclpy raises
             # SystemError), so the publish time is the receive time, as a log time
-            self.writer.write(topic, data, self.get_clock().now().nanoseconds)
+            self.writer.write(topic, data, self._now_ns())
         except OSError as e:
             self._fail(e)
             self.lost += 1
