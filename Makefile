@@ -15,16 +15,21 @@ $(STAMP): setup.py setup.cfg package.xml
 	$(PY) -m pip install -q -e ".[ros,plot,test]"
 	@touch $@
 
+# DDS stays on this machine; crawler-ros demo picks a free ROS_DOMAIN_ID unless one is set
+ROS_ENV := ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST AMENT_PREFIX_PATH=$(abspath $(VENV))
+
 demo: $(STAMP)
-	$(VENV)/bin/crawler-ros simulate config/demo_schedule.yaml
+	$(ROS_ENV) $(VENV)/bin/crawler-ros demo
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check crawler_ros test bench
-	$(PY) -m pytest -q test
+	$(ROS_ENV) $(PY) -m pytest -q test
 
 bench: $(STAMP)
 	$(PY) bench/solver.py
-	$(PY) bench/node.py
+	$(ROS_ENV) $(PY) bench/node.py
+	$(ROS_ENV) $(PY) bench/recorder.py
+	$(PY) bench/gaits.py
 
 clean-venv:
 	rm -rf $(VENV)

@@ -66,6 +66,8 @@ class Resim:
     compared: int
     max_leg_deviation: float
     max_tension_deviation: float
+    events: int  # slip events of the re-simulated run
+    dissipated: float  # energy dissipated by friction, re-simulated
 
 
 def resimulate(run: Run) -> Resim:
@@ -79,6 +81,7 @@ def resimulate(run: Run) -> Resim:
     crawler: Crawler | None = None
     prev = 0
     compared, dev_x, dev_t = 0, 0.0, 0.0
+    events, dissipated = 0, 0.0
     resets = sorted(run.resets)
     for stamp, eps, rate, tension in sorted(run.segments, key=lambda r: r[0]):
         if stamp not in legs_at:
@@ -88,7 +91,10 @@ def resimulate(run: Run) -> Resim:
                 resets.pop(0)
             crawler = None
         if crawler is None or stamp <= prev:
-            crawler = Crawler(params, eps, legs_at[stamp])
+            if crawler is not None:
+                events += crawler.event_count
+                dissipated += crawler.dissipated
+            crawler = Crawler(params, eps, legs_at[stamp], record_events=False)
             prev = stamp
             continue
         crawler.advance(rate, (stamp - prev) * 1e-9)
@@ -96,6 +102,7 @@ def resimulate(run: Run) -> Resim:
         dev_x = max(dev_x, max(abs(a - b) for a, b in zip(crawler.legs, legs_at[stamp])))
         dev_t = max(dev_t, max(abs(a - b) for a, b in zip(crawler.tension, tension)))
         compared += 1
-    if not compared:
+    if not compared or crawler is None:
         raise ValueError("no consecutive state/segments and state/legs messages to compare")
-    return Resim(compared, dev_x, dev_t)
+    return Resim(compared, dev_x, dev_t, events + crawler.event_count,
+                 dissipated + crawler.dissipated)

@@ -10,44 +10,21 @@
 
 from __future__ import annotations
 
-import fcntl
 import os
 import signal
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-LOCK_DIR = Path(tempfile.gettempdir()) / "crawler_ros_domains"
+from crawler_ros.ros_env import Domain
+
+__all__ = ["BIN", "Client", "Domain", "NodeProcess", "ros_env", "wait_until"]
+
 BIN = Path(sys.executable).parent
-
-
-class Domain:
-    """A reserved ROS_DOMAIN_ID, released on close."""
-
-    def __init__(self) -> None:
-        LOCK_DIR.mkdir(exist_ok=True)
-        start = os.getpid() % 90
-        for i in range(90):  # bounded: domains 10..99
-            domain = 10 + (start + i) % 90
-            f = open(LOCK_DIR / f"{domain}.lock", "w")  # noqa: SIM115 - held until close
-            try:
-                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
-                f.close()
-                continue
-            self.id, self._file = domain, f
-            return
-        raise RuntimeError("no free ROS_DOMAIN_ID in 10..99")
-
-    def close(self) -> None:
-        """Release the domain."""
-        fcntl.flock(self._file, fcntl.LOCK_UN)
-        self._file.close()
 
 
 def ros_env(domain: int, log_dir: Path) -> dict[str, str]:

@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 
 from ..model import ModelError
-from . import bagtools, plot, simulate
+from . import bagtools, demo, plot, simulate
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -17,6 +17,7 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_parser(sub)
     bagtools.add_parsers(sub)
     plot.add_parser(sub)
+    demo.add_parser(sub)
     return parser
 
 

@@ -34,12 +34,14 @@ PARAMETERS: dict[str, tuple[object, str]] = {
                               "with the last rate"),
     "frame_id": ("world", "frame of the published states and markers"),
     "publish_every": (1, "publish the state every k-th tick (>= 1)"),
+    "start_paused": (False, "start paused (resume with ~/pause false); in lockstep the "
+                            "handshake begins at the resume"),
     "marker_rate": (20.0, "markers are published at most this often, in wall Hz "
                           "(0 = every published tick)"),
 }
 
 #: Parameters that cannot change while the node runs.
-READ_ONLY = ("clock_mode",)
+READ_ONLY = ("clock_mode", "start_paused")
 
 
 @dataclass(frozen=True)
@@ -58,6 +60,7 @@ class SimConfig:
     frame_id: str
     publish_every: int
     marker_rate: float
+    start_paused: bool
 
     @classmethod
     def from_values(cls, values: Mapping[str, object]) -> SimConfig:
@@ -104,6 +107,7 @@ class SimConfig:
             lockstep_timeout=_positive("lockstep_timeout", get("lockstep_timeout")),
             frame_id=frame, publish_every=every,
             marker_rate=_non_negative("marker_rate", get("marker_rate")),
+            start_paused=bool(get("start_paused")),
         )
 
     @property

@@ -41,7 +41,7 @@ _RANGES = {  # typed scalar parameters: (low, high) ranges for the descriptors
     "real_time_factor": (0.0, 1e6), "lockstep_timeout": (1e-3, 3600.0),
     "marker_rate": (0.0, 1000.0),
 }
-_SCALARS = (*_RANGES, "clock_mode", "frame_id", "publish_every")
+_SCALARS = (*_RANGES, "clock_mode", "frame_id", "publish_every", "start_paused")
 
 #: Rejections logged one by one per second before they are summarised.
 LOG_BURST = 20
@@ -94,7 +94,7 @@ class CrawlerSimNode(Node):
 
         self._lock = threading.Condition()
         self._stop = False
-        self._paused = False
+        self._paused = cfg.start_paused
         self._step_requests = 0
         self._resumed = False
         self._command: tuple[float, ...] = (0.0,) * cfg.params.segments
@@ -272,14 +272,18 @@ class CrawlerSimNode(Node):
         self.get_logger().info("reset to the initial state")
         return res
 
-    def _on_pause(self, req: SetBool.Request, res: SetBool.Response) -> SetBool.Response:
+    def set_paused(self, paused: bool) -> None:
+        """Pause or resume (the ``~/pause`` service)."""
         with self._lock:
-            if self._paused and not req.data:
+            if self._paused and not paused:
                 self._resumed = True
-            self._paused = bool(req.data)
+            self._paused = paused
             self._lock.notify_all()
-            if self._lockstep and not self._paused and self._lock_command is not None:
+            if self._lockstep and not paused and self._lock_command is not None:
                 self._lockstep_tick()  # the answer came while paused
+
+    def _on_pause(self, req: SetBool.Request, res: SetBool.Response) -> SetBool.Response:
+        self.set_paused(bool(req.data))
         res.success, res.message = True, "paused" if req.data else "running"
         return res
 
@@ -305,7 +309,8 @@ class CrawlerSimNode(Node):
             if not self._started:
                 # a clock tick nobody hears would stall the handshake: start once a /clock
                 # subscriber is matched (nothing moves before, so nothing is lost)
-                if self.pub_clock is None or self.pub_clock.get_subscription_count() == 0:
+                if self._paused or self.pub_clock is None or \
+                        self.pub_clock.get_subscription_count() == 0:
                     return
                 self._started = True
                 self._publish_state(0, [0.0] * cfg.params.legs, self.crawler.eps_rate,
