@@ -42,6 +42,9 @@ _RANGES = {  # typed scalar parameters: (low, high) ranges for the descriptors
     "marker_rate": (0.0, 1000.0),
 }
 _SCALARS = (*_RANGES, "clock_mode", "frame_id", "publish_every", "start_paused")
+_SCALAR_TYPES = {**{name: Parameter.Type.DOUBLE for name in _RANGES},
+                 "clock_mode": Parameter.Type.STRING, "frame_id": Parameter.Type.STRING,
+                 "publish_every": Parameter.Type.INTEGER, "start_paused": Parameter.Type.BOOL}
 
 #: Rejections logged one by one per second before they are summarised.
 LOG_BURST = 20
@@ -105,13 +108,15 @@ class CrawlerSimNode(Node):
         self._sim_ns = 0
         self._last_tick_ns = 0
         self.ticks = 0
+        self.states_published = 0
         self.accepted = 0
         self.lockstep_timeouts = 0
         self.events_total = 0
         self.nonunique_ticks = 0
         self.rejections = RejectionLog(self)
 
-        reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        # deep enough that a slow reader (a recorder's hiccup) is not overwritten at 1 kHz
+        reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.pub_legs = self.create_publisher(JointState, "state/legs", reliable)
         self.pub_segments = self.create_publisher(JointState, "state/segments", reliable)
         self.pub_centroid = self.create_publisher(PointStamped, "state/centroid", reliable)
@@ -126,8 +131,9 @@ class CrawlerSimNode(Node):
         self._publish_model()
         self.pub_clock = (self.create_publisher(Clock, "/clock", reliable)
                           if cfg.clock_mode != "wall" else None)
+        # a deep queue: a burst of commands is counted and answered, not dropped by DDS
         self.create_subscription(Float64MultiArray, "actuation/eps_rate", self._on_command,
-                                 reliable)
+                                 QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE))
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/pause", self._on_pause)
         self.create_service(Trigger, "~/step", self._on_step)
@@ -185,6 +191,10 @@ class CrawlerSimNode(Node):
         for p in changes:
             if p.name in READ_ONLY:
                 raise ModelError(p.name, "is read-only while the node runs")
+            want = _SCALAR_TYPES.get(p.name)
+            if want is not None and p.type_ != want:  # typed descriptors: rclpy refuses too
+                raise ModelError(p.name, f"expected a {want.name.lower()}, got "
+                                         f"{p.type_.name.lower()}")
         cfg = SimConfig.from_values(self._parameter_values(changes))
         with self._lock:
             self.crawler.reconfigure(cfg.params, cfg.initial_eps, cfg.initial_legs,
@@ -362,6 +372,9 @@ class CrawlerSimNode(Node):
         wall = cfg.clock_mode == "wall"
         n1 = cfg.params.legs
         with self._lock:
+            while self._paused and not self._step_requests and not self._stop:
+                self._lock.wait(0.1)  # start_paused: nothing is published before the resume
+            self._resumed = False
             self._last_tick_ns = self.get_clock().now().nanoseconds if wall else 0
             self._publish_state(self._last_tick_ns, [0.0] * n1, self.crawler.eps_rate,
                                 force=True)
@@ -473,6 +486,7 @@ class CrawlerSimNode(Node):
         self.pub_segments.publish(m.segments)
         self.pub_centroid.publish(m.centroid)
         self.pub_regime.publish(m.regime)
+        self.states_published += 1
         now = time.monotonic()
         if cfg.marker_rate == 0.0 or now - self._last_marker >= 1.0 / cfg.marker_rate:
             self._last_marker = now
@@ -522,6 +536,9 @@ class CrawlerSimNode(Node):
             self._lock.notify_all()
         if self._worker is not None:
             self._worker.join(timeout=5.0)
+        print(f"[crawler_sim] {self.ticks} ticks, {self.states_published} states published, "
+              f"commands {self.accepted} accepted / {self.rejections.total} rejected",
+              flush=True)
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -1,0 +1,232 @@
+"""Reliability: soak with the recorder, command flood, fuzzing, clean shutdown of every node."""
+
+from __future__ import annotations
+
+import math
+import re
+import signal
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("rclpy")
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+from ros_helpers import wait_until  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray, String  # noqa: E402
+from std_srvs.srv import SetBool  # noqa: E402
+from test_recorder import cli, metadata_counts, read_with_rosbags  # noqa: E402
+
+from crawler_ros.model import CrawlerParams, StasisDomain  # noqa: E402
+
+SOAK_S = 60.0
+DOMAIN = StasisDomain(CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5))
+
+
+def rss_mb(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024.0
+    raise RuntimeError("no VmRSS")
+
+
+def published_states(output: str) -> int:
+    m = re.search(r"\[crawler_sim\] \d+ ticks, (\d+) states published", output)
+    assert m, output[-2000:]
+    return int(m.group(1))
+
+
+def test_soak_one_minute_at_1khz_with_recorder(client, launch, tmp_path: Path) -> None:
+    """Zero lost messages, flat memory, exact re-simulation."""
+    bag = tmp_path / "soak"
+    legs = client.subscribe(JointState, "state/legs")
+    rec = launch("crawler_recorder", "--ros-args", "-p", f"output:={bag}", "-p",
+                 "topics:=['state/legs', 'state/segments', 'state/regime', 'state/model']")
+    sim = launch("crawler_sim", "--ros-args", "-p", "rate:=1000.0",
+                 "-p", "command_timeout:=0.0", "-p", "start_paused:=true")
+    assert wait_until(lambda: "recording /state/segments" in rec.output
+                      and "recording /state/legs" in rec.output
+                      and "recording /state/regime" in rec.output, 30.0), rec.output
+    wait_until(lambda: False, 0.5)  # the recorder's subscriptions match
+    assert client.call(SetBool, "/crawler_sim/pause", SetBool.Request(data=False)).success
+    pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
+    assert wait_until(lambda: pub.get_subscription_count() > 0, 20.0)
+    rss: dict[str, list[tuple[float, float]]] = {"sim": [], "recorder": []}
+    start = time.monotonic()
+    k = 0
+    while (now := time.monotonic() - start) < SOAK_S:  # bounded in time
+        pub.publish(Float64MultiArray(data=[[0.0, -3.0], [3.0, 0.0], [-3.0, 3.0]][k // 25 % 3]))
+        k += 1
+        if k % 50 == 0:
+            rss["sim"].append((now, rss_mb(sim.proc.pid)))
+            rss["recorder"].append((now, rss_mb(rec.proc.pid)))
+        time.sleep(0.02)
+    assert sim.stop() == 0
+    sent = published_states(sim.output)
+    wait_until(lambda: False, 1.0)
+    assert rec.stop() == 0
+    recorded = metadata_counts(bag)
+    assert recorded["/state/legs"] == sent and recorded["/state/segments"] == sent, (
+        sent, recorded)
+    assert read_with_rosbags(bag)["/state/legs"] == sent
+    for name, samples in rss.items():  # after the first 10 s (imports, caches warm)
+        steady = [mb for t, mb in samples if t >= 10.0]
+        assert max(steady) - steady[0] < 10.0, (name, steady[0], max(steady))
+    res = cli("resim", str(bag))
+    assert res.returncode == 0 and "largest deviation legs 0," in res.stdout, res.stdout
+    print(f"soak: {sent} states sent, {recorded['/state/legs']} recorded; RSS sim "
+          f"{rss['sim'][0][1]:.1f}->{rss['sim'][-1][1]:.1f} MB, recorder "
+          f"{rss['recorder'][0][1]:.1f}->{rss['recorder'][-1][1]:.1f} MB; {len(legs)} seen")
+
+
+def test_command_flood_10k_per_second(client, launch) -> None:
+    """10k commands/s for 1 s, one third invalid: node alive, state valid, counts exact."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    diags = client.subscribe(DiagnosticArray, "/diagnostics")
+    segs = client.subscribe(JointState, "state/segments")
+    sim = launch("crawler_sim", "--ros-args", "-p", "rate:=1000.0", "-p",
+                 "command_timeout:=0.0", "-p", "max_eps_rate:=10.0")
+    pub = client.publisher(Float64MultiArray, "actuation/eps_rate", depth=20000)
+    assert wait_until(lambda: pub.get_subscription_count() > 0 and len(segs) > 5, 30.0)
+    bad = [[math.nan, 0.0], [1.0], [0.0, 50.0], [math.inf, 1.0], [1.0, 2.0, 3.0]]
+    valid = invalid = 0
+    t0 = time.monotonic()
+    for k in range(10_000):  # paced at 10k/s
+        if k % 3 == 2:
+            pub.publish(Float64MultiArray(data=bad[k % len(bad)]))
+            invalid += 1
+        else:
+            pub.publish(Float64MultiArray(data=[0.001 * (k % 7), -0.5]))
+            valid += 1
+        while time.monotonic() - t0 < k / 10_000.0:
+            pass
+    rate = 10_000 / (time.monotonic() - t0)
+
+    def counts() -> tuple[int, int]:
+        for msg in reversed(list(diags)):
+            for s in msg.status:
+                if s.name.endswith("simulator"):
+                    v = {kv.key: kv.value for kv in s.values}
+                    return int(v["commands_accepted"]), int(v["commands_rejected"])
+        return -1, -1
+
+    assert wait_until(lambda: counts() == (valid, invalid), 30.0), (counts(), valid, invalid)
+    assert sim.alive() and rate > 8000
+    assert DOMAIN.contains(list(segs[-1].effort), 1e-9)
+    assert "rejected" in sim.output and "more commands in the last second" in sim.output
+
+
+@pytest.fixture
+def fuzz_target(client, launch):
+    sim = launch("crawler_sim", "--ros-args", "-p", "command_timeout:=0.0",
+                 "-p", "max_eps_rate:=10.0")
+    rejected = client.subscribe(String, "/crawler_sim/rejected")
+    segs = client.subscribe(JointState, "state/segments")
+    pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
+    assert wait_until(lambda: pub.get_subscription_count() > 0 and len(segs) > 2, 30.0)
+    return sim, pub, rejected, segs
+
+
+FLOATS = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                   st.floats(-20.0, 20.0))
+PARAM_VALUES = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True), st.integers(-5, 5), st.booleans(),
+    st.text(max_size=5), st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=4),
+    st.lists(st.floats(-3.0, 3.0), max_size=4), st.lists(st.integers(-3, 3), max_size=4))
+PARAM_NAMES = st.sampled_from(["stiffness", "rest_length", "friction_forward",
+                               "friction_backward", "initial_eps", "initial_legs", "rate",
+                               "command_timeout", "max_eps_rate", "real_time_factor",
+                               "lockstep_timeout", "frame_id", "publish_every", "marker_rate",
+                               "clock_mode"])
+FUZZ = settings(max_examples=40, deadline=None, derandomize=True,
+                suppress_health_check=list(HealthCheck))
+
+
+def test_fuzz_commands(client, fuzz_target) -> None:
+    sim, pub, rejected, segs = fuzz_target
+
+    @FUZZ
+    @given(st.lists(FLOATS, max_size=4))
+    def one(data: list[float]) -> None:
+        before = len(rejected)
+        invalid = len(data) != 2 or any(not math.isfinite(x) or abs(x) > 10.0 for x in data)
+        msg = Float64MultiArray()
+        msg.data = data
+        pub.publish(msg)
+        if invalid:
+            assert wait_until(lambda: len(rejected) == before + 1, 5.0)
+        else:
+            assert wait_until(lambda: list(segs[-1].velocity) == data, 5.0)
+        assert sim.alive()
+
+    one()
+    assert DOMAIN.contains(list(segs[-1].effort), 1e-9)
+    # every rejection logged: one by one, or (beyond 20 a second) in a per-second count
+    wait_until(lambda: False, 1.5)
+    counted = sum(int(n) for n in re.findall(r"rejected (\d+) more commands", sim.output))
+    assert sim.output.count("rejected command:") + counted == len(rejected)
+
+
+def test_fuzz_parameter_updates(client, fuzz_target) -> None:
+    sim, _pub, _rejected, segs = fuzz_target
+    refused = [0]
+    reasons: list[tuple[str, object, str]] = []
+
+    @FUZZ
+    @given(PARAM_NAMES, PARAM_VALUES)
+    def one(name: str, value: object) -> None:
+        try:
+            (result,) = client.set_parameters("/crawler_sim", {name: value})
+        except (TypeError, ValueError, AssertionError):
+            return  # not expressible as a ROS parameter at all (e.g. mixed lists)
+        if not result.successful:
+            refused[0] += 1
+            reasons.append((name, value, result.reason))
+            assert result.reason
+        n = len(segs)
+        assert wait_until(lambda: len(segs) > n, 5.0) and sim.alive()
+
+    one()
+    assert refused[0] > 10
+    wait_until(lambda: False, 0.5)
+    assert sim.output.count("rejected parameter change") == refused[0], reasons
+
+
+NODES = [
+    ("crawler_sim", ["-p", "clock_mode:=sim", "-p", "real_time_factor:=0.0"]),
+    ("crawler_gait", ["-p", "segments:=2"]),
+    ("crawler_recorder", []),  # output added per test
+    ("crawler_replay", []),  # bag added per test
+]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize("script,args", NODES, ids=[n[0] for n in NODES])
+def test_every_node_shuts_down_cleanly(launch, tmp_path: Path, script: str, args: list[str],
+                                       sig: int) -> None:
+    extra = list(args)
+    if script == "crawler_recorder":
+        extra += ["-p", f"output:={tmp_path / 'bag'}"]
+    if script == "crawler_replay":
+        bag = tmp_path / "src"
+        from crawler_ros.bag import BagWriter
+
+        w = BagWriter(bag)
+        w.add_topic("/x", "std_msgs/msg/String")
+        for k in range(100):  # 10 s of messages, so the replay is still playing
+            w.write("/x", b"\x00\x01\x00\x00\x02\x00\x00\x00a\x00", k * 100_000_000)
+        w.close()
+        extra += ["-p", f"bag:={bag}"]
+    node = launch(script, "--ros-args", *extra)
+    marker = {"crawler_sim": "crawler_sim:", "crawler_gait": "crawler_gait:",
+              "crawler_recorder": "recording to", "crawler_replay": "playing"}[script]
+    assert wait_until(lambda: marker in node.output, 30.0), node.output
+    wait_until(lambda: False, 0.5)
+    assert node.stop(sig) == 0, node.output
+    assert "Traceback" not in node.output and "FATAL" not in node.output
+    if script == "crawler_recorder":
+        assert (tmp_path / "bag" / "metadata.yaml").exists()
