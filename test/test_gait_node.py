@@ -11,6 +11,7 @@ pytest.importorskip("rclpy")
 from ros_helpers import wait_until  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
+from std_srvs.srv import SetBool  # noqa: E402
 
 RATE = 100.0
 TICK_NS = 10_000_000
@@ -33,14 +34,18 @@ def run_gait(client, launch, gait: str, amplitude: float, periods: int, k: list[
     legs = client.subscribe(JointState, "state/legs")
     model = ["-p", f"stiffness:={array(k)}", "-p", f"rest_length:={array(length)}",
              "-p", f"friction_forward:=[{fp!r}]", "-p", f"friction_backward:=[{fm!r}]"]
-    # the simulator waits for the gait's /clock subscription; ours must be matched before
+    # nothing moves until every subscription of this test is matched: the run is fast
     sim = launch("crawler_sim", "--ros-args", "-p", "clock_mode:=lockstep",
                  "-p", f"rate:={RATE}", "-p", "real_time_factor:=0.0",
-                 "-p", "command_timeout:=0.0", "-p", "lockstep_timeout:=10.0", *model)
-    assert wait_until(lambda: client.matched("state/legs"), 30.0), sim.output
-    launch("crawler_gait", "--ros-args", "-p", "use_sim_time:=true", "-p", f"gait:={gait}",
-           "-p", f"amplitude:={amplitude!r}", "-p", f"phase_duration:={TAU!r}",
-           "-p", f"periods:={periods}", *model, *extra)
+                 "-p", "command_timeout:=0.0", "-p", "lockstep_timeout:=10.0",
+                 "-p", "start_paused:=true", *model)
+    gait_node = launch("crawler_gait", "--ros-args", "-p", "use_sim_time:=true",
+                       "-p", f"gait:={gait}", "-p", f"amplitude:={amplitude!r}",
+                       "-p", f"phase_duration:={TAU!r}", "-p", f"periods:={periods}",
+                       *model, *extra)
+    assert wait_until(lambda: all(client.matched(t) for t in client.subscriptions), 30.0), (
+        sim.output + gait_node.output)
+    assert client.call(SetBool, "/crawler_sim/pause", SetBool.Request(data=False)).success
     if period_s is None:
         period_s = (2 if gait == "sawtooth" else len(k) + 1 if gait == "lean" else 3) * TAU
     end = round(periods * period_s * 1e9) + TICK_NS

@@ -10,8 +10,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_model_and_cli_import_no_ros() -> None:
-    code = ("import sys, crawler_ros.model, crawler_ros.cli.main; "
+def test_plain_python_layers_import_no_ros() -> None:
+    """The model, the bag format, the controllers, the analysis and the CLI need no ROS."""
+    code = ("import sys, crawler_ros.model, crawler_ros.bag, crawler_ros.control, "
+            "crawler_ros.analysis, crawler_ros.ros_env, crawler_ros.cli.main; "
             "bad = [m for m in sys.modules if m.split('.')[0] in "
             "('rclpy', 'rosidl_runtime_py', 'std_msgs', 'sensor_msgs')]; "
             "print(bad); sys.exit(1 if bad else 0)")
