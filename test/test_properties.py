@@ -174,3 +174,16 @@ def test_degenerate_rule_is_least_squares() -> None:
                if all(s * (v + c) >= -1e-12 for s, v in zip(crawler.active, chosen)))
     assert abs(best[1]) <= 1e-3
     assert math.isfinite(sum(chosen))
+
+
+def test_coincident_contacts_at_a_degenerate_vertex_are_found_together() -> None:
+    """Found by hypothesis: F-/F+ = 1/2, two contacts 1e-12 apart at a vertex where every leg
+    is on a bound. Both speeds must see the same (non-unique, least-squares) motion."""
+    params = CrawlerParams([2.0, 1.0], [1.0, 0.2], 1.0, 0.5)
+    steps = [Step(1.0, (0.0, -1.0)), Step(1e-12, (0.0, 1.0)), Step(1.0, (-1.0, 0.0))]
+    a, b = Crawler(params), Crawler(params)
+    a.run(steps)
+    speed = 0.0546875
+    b.run([Step(s.duration / speed, tuple(r * speed for r in s.eps_rate)) for s in steps])
+    assert b.legs == pytest.approx(a.legs, abs=1e-10)
+    assert not a.unique and not b.unique

@@ -20,6 +20,9 @@ from .schedule import Schedule, Step
 
 #: Safety net: a constant-rate interval meets at most this many faces per leg.
 MAX_EVENTS_PER_LEG = 8
+#: After an event, a leg whose friction force is this close (relative to the largest
+#: friction bound) to a bound is on that face: coincident contacts are found together.
+SNAP = 1e-10
 
 
 @dataclass(frozen=True)
@@ -81,6 +84,7 @@ class Crawler:
         self._initial = (eps0, legs0)
         self.record_events = record_events
         self._max_contacts = MAX_EVENTS_PER_LEG * params.legs + 2
+        self._snap_tol = SNAP * params.force_scale
         self.reset()
 
     # -- state -------------------------------------------------------------------------------
@@ -129,6 +133,7 @@ class Crawler:
             return
         old = self.params.stored_energy(self.tension)
         self.params, self.domain, self.projector = params, domain, Projector(params)
+        self._snap_tol = SNAP * params.force_scale
         self._initial = (eps0, legs0)
         self.tension[:] = tension
         self.active = domain.active(tension)
@@ -221,11 +226,33 @@ class Crawler:
             active = list(proj.active)
             for j, face in hits:
                 active[j] = face
+            self._snap(active, tension)
             self.active = tuple(active)
             if remaining <= 0.0:
                 return  # the interval ends on a new face
         raise RuntimeError(  # pragma: no cover - bounded by the geometry of K
             f"more than {MAX_EVENTS_PER_LEG} face contacts per leg in one interval")
+
+    def _snap(self, active: list[Bound], tension: Sequence[float]) -> None:
+        """Put on its face every leg whose friction force sits on a bound (within SNAP).
+
+        Contacts that coincide in exact arithmetic (a vertex of K) arrive a few ulps apart
+        in floating point; going by time alone, one of them can be missed, and with it the
+        non-uniqueness at a degenerate vertex. Going by position catches them all.
+        """
+        snap = self._snap_tol
+        lower, upper = self.domain.lower, self.domain.upper
+        prev = 0.0
+        n = len(tension)
+        for j in range(n + 1):
+            nxt = tension[j] if j < n else 0.0
+            if not active[j]:
+                f = prev - nxt
+                if abs(f - lower[j]) <= snap:
+                    active[j] = Bound.FORWARD
+                elif abs(f - upper[j]) <= snap:
+                    active[j] = Bound.BACKWARD
+            prev = nxt
 
     def _record_slip(self, slip: tuple[Slip, ...]) -> None:
         changed = [j for j, (a, b) in enumerate(zip(self.slip, slip)) if a != b]
