@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -11,7 +12,9 @@ from hypothesis import strategies as st
 from crawler_ros.model import Crawler, CrawlerParams, Step, friction_forces
 
 positive = st.floats(0.2, 5.0, allow_nan=False)
-PROFILE = settings(max_examples=150, deadline=None,
+# CRAWLER_HYPOTHESIS_EXAMPLES=3000 for a long local sweep
+PROFILE = settings(max_examples=int(os.environ.get("CRAWLER_HYPOTHESIS_EXAMPLES", "150")),
+                   deadline=None,
                    suppress_health_check=[HealthCheck.too_slow])
 
 

@@ -317,3 +317,36 @@ def test_resim_detects_a_tampered_recording(tmp_path: Path) -> None:
 
 
 np = pytest.importorskip("numpy")
+
+
+def test_replay_start_offset_clock_and_loop(client, launch, tmp_path: Path) -> None:
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import String
+
+    from crawler_ros.bag import BagWriter
+
+    src = tmp_path / "src"
+    w = BagWriter(src)
+    w.add_topic("/tick", "std_msgs/msg/String")
+    payloads = []
+    for k in range(20):  # 20 messages, 50 ms apart, from t = 5 s
+        data = bytes(TYPESTORE.serialize_cdr(TYPESTORE.types["std_msgs/msg/String"](
+            data=f"m{k}"), "std_msgs/msg/String"))
+        w.write("/tick", data, 5_000_000_000 + k * 50_000_000)
+        payloads.append(data)
+    w.close()
+    ticks = client.subscribe(String, "/tick")
+    clocks = client.subscribe(Clock, "/clock")
+    play = launch("crawler_replay", "--ros-args", "-p", f"bag:={src}", "-p",
+                  "start_offset:=0.5", "-p", "publish_clock:=true", "-p",
+                  "wait_for_subscribers:=20.0")
+    assert play.proc.wait(30) == 0, play.output
+    wait_until(lambda: False, 0.3)
+    assert [m.data for m in ticks] == [f"m{k}" for k in range(10, 20)]  # from 0.5 s in
+    stamps = [c.clock.sec * 1_000_000_000 + c.clock.nanosec for c in clocks]
+    assert stamps[0] == 5_500_000_000 and stamps[-1] == 5_950_000_000  # recorded log times
+    loop = launch("crawler_replay", "--ros-args", "-p", f"bag:={src}", "-p", "loop:=true",
+                  "-p", "rate:=10.0", name="loop")
+    assert wait_until(lambda: len(ticks) >= 10 + 50, 30.0)  # more than twice round
+    assert loop.alive()
+    assert loop.stop() == 0

@@ -85,6 +85,7 @@ class Crawler:
         self.record_events = record_events
         self._max_contacts = MAX_EVENTS_PER_LEG * params.legs + 2
         self._snap_tol = SNAP * params.force_scale
+        self._lower, self._upper = self.domain.lower, self.domain.upper
         self.reset()
 
     # -- state -------------------------------------------------------------------------------
@@ -134,6 +135,7 @@ class Crawler:
         old = self.params.stored_energy(self.tension)
         self.params, self.domain, self.projector = params, domain, Projector(params)
         self._snap_tol = SNAP * params.force_scale
+        self._lower, self._upper = domain.lower, domain.upper
         self._initial = (eps0, legs0)
         self.tension[:] = tension
         self.active = domain.active(tension)
@@ -234,14 +236,15 @@ class Crawler:
             f"more than {MAX_EVENTS_PER_LEG} face contacts per leg in one interval")
 
     def _snap(self, active: list[Bound], tension: Sequence[float]) -> None:
-        """Put on its face every leg whose friction force sits on a bound (within SNAP).
+        """Put on its face every leg whose friction force is on a bound (within SNAP).
 
         Contacts that coincide in exact arithmetic (a vertex of K) arrive a few ulps apart
         in floating point; going by time alone, one of them can be missed, and with it the
-        non-uniqueness at a degenerate vertex. Going by position catches them all.
+        non-uniqueness at a degenerate vertex. Going by position catches them all, including
+        a leg whose force sits on its bound without moving toward it.
         """
         snap = self._snap_tol
-        lower, upper = self.domain.lower, self.domain.upper
+        lower, upper = self._lower, self._upper
         prev = 0.0
         n = len(tension)
         for j in range(n + 1):
