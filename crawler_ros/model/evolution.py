@@ -22,7 +22,10 @@ from .schedule import Schedule, Step
 MAX_EVENTS_PER_LEG = 8
 #: After an event, a leg whose friction force is this close (relative to the largest
 #: friction bound) to a bound is on that face: coincident contacts are found together.
-SNAP = 1e-10
+#: Above round-off (hundreds of ulps), below any distance the inputs can create.
+SNAP = 1e-13
+#: Contacts whose times agree to this relative precision happen together.
+TIE = 1e-13
 
 
 @dataclass(frozen=True)
@@ -195,10 +198,10 @@ class Crawler:
                 dt = (bound - fj) / wj
                 if dt < 0.0:  # already on (round-off beyond) the bound
                     dt = 0.0
-                if dt < hit_time * (1.0 - 1e-12):
+                if dt < hit_time * (1.0 - TIE):
                     hit_time = dt
                     hits = [(j, face)]
-                elif dt <= hit_time * (1.0 + 1e-12):
+                elif dt <= hit_time * (1.0 + TIE):
                     hits.append((j, face))
             step = hit_time if hit_time <= remaining else remaining
             if step > 0.0:
