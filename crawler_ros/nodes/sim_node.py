@@ -277,8 +277,8 @@ class CrawlerSimNode(Node):
             self._command = (0.0,) * self.config.params.segments
             self._publish_state(self._last_tick_ns, [0.0] * self.config.params.legs,
                                 self.crawler.eps_rate, force=True)
-            self.pub_events.publish(String(data='{"reset": true, "stamp": %r}'
-                                           % (self._last_tick_ns * 1e-9)))
+            self.pub_events.publish(String(data=json.dumps(
+                {"reset": True, "stamp": self._last_tick_ns * 1e-9})))
         res.success, res.message = True, "back to the initial state"
         self.get_logger().info("reset to the initial state")
         return res
