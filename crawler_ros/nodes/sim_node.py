@@ -8,7 +8,6 @@ time; the executor thread only hands it commands, parameter changes and service 
 from __future__ import annotations
 
 import json
-import sys
 import threading
 import time
 from collections.abc import Sequence
@@ -542,14 +541,8 @@ class CrawlerSimNode(Node):
               flush=True)
 
 
-#: The GIL hand-over between the solver thread and the executor thread: Python's default
-#: (5 ms) shows up as 5-10 ms command-to-state latency outliers at 1 kHz.
-SWITCH_INTERVAL_S = 2e-4
-
-
 def main(args: Sequence[str] | None = None) -> int:
     """Console script ``crawler_sim``."""
-    sys.setswitchinterval(SWITCH_INTERVAL_S)
     return run_node(CrawlerSimNode, args)
 
 
