@@ -1,7 +1,9 @@
 """Benchmark the recorder: loss over loopback DDS, and write-only throughput.
 
 1. A sender process publishes JointState messages on ``/bench`` at 1k, 5k, 10k and 20k msg/s
-   for ``--seconds`` each; ``crawler_recorder`` records them; sent vs recorded counts.
+   for ``--seconds`` each; ``crawler_recorder`` records them; sent vs recorded counts. The
+   sender's history is 10k deep: a keep-last writer overwrites what a briefly lagging reader
+   has not acknowledged (measured: with depth 1000, 0.03% lost at 10k msg/s).
    The recorder gets ``DRAIN_S`` seconds after the last message before it is stopped.
 2. Write-only: ``BagWriter.write`` of pre-serialized messages against the plain ``mcap``
    writer's ``add_message`` (zstd, same chunk size), same process, same run.
@@ -36,7 +38,7 @@ rate, seconds = float(sys.argv[1]), float(sys.argv[2])
 rclpy.init()
 node = rclpy.create_node("bench_sender")
 pub = node.create_publisher(JointState, "/bench",
-                            QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+                            QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE))
 msg = JointState(name=["leg_1", "leg_2", "leg_3"], position=[0.0, 1.0, 2.0],
                  velocity=[0.0] * 3, effort=[0.0] * 3)
 data = serialize_message(msg)
@@ -56,8 +58,9 @@ while True:
             pub.publish(data)
             sent += 1
     time.sleep(0.0005)
-time.sleep(1.0)
-print(sent, time.monotonic() - t0, flush=True)
+elapsed = time.monotonic() - t0
+time.sleep(3.0)  # stay up until a lagging reader has everything (reliable delivery)
+print(sent, elapsed, flush=True)
 """
 
 
@@ -127,7 +130,7 @@ def main() -> int:
     for rate in (float(r) for r in args.rates.split(",")):
         sent, recorded, elapsed = loss(rate, args.seconds, log_dir)
         print(f"{rate:>14,.0f}{sent:>10}{recorded:>10}{sent - recorded:>8}"
-              f"{sent / max(elapsed - 1.0, 1e-9):>16,.0f}")
+              f"{sent / max(elapsed, 1e-9):>16,.0f}")
     return 0
 
 
