@@ -8,8 +8,6 @@ for timing.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 from .params import ModelError, finite_number
 from .schedule import Repeat, Schedule, Step
 
@@ -21,10 +19,6 @@ GAITS: dict[str, tuple[tuple[float, ...], ...]] = {
     "both_ways_reverse": ((1.0, 1.0), (0.0, -1.0), (-1.0, 0.0)),
     "sawtooth": ((1.0,), (-1.0,)),  # eps_1 up then down, the other segments held
 }
-
-#: Gaits defined for any N; their phases are built by ``gait_phases``.
-ANY_N = ("sawtooth", "lean")
-
 
 def lean_phases(segments: int) -> list[tuple[float, ...]]:
     """Move one leg back at a time, front leg first, each leaning on the other N legs.
@@ -81,8 +75,3 @@ def gait_schedule(name: str, amplitude: float, phase_duration: float = 1.0,
         raise ModelError("periods", f"expected a whole number >= 0, got {periods!r}")
     body = tuple(gait_steps(name, amplitude, phase_duration, segments))
     return Schedule(segments, (Repeat(periods, body),))
-
-
-def period_of(steps: Sequence[Step]) -> float:
-    """The duration of a list of steps."""
-    return sum(s.duration for s in steps)
