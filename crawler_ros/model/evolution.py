@@ -89,6 +89,8 @@ class Crawler:
         self._max_contacts = MAX_EVENTS_PER_LEG * params.legs + 2
         self._snap_tol = SNAP * params.force_scale
         self._lower, self._upper = self.domain.lower, self.domain.upper
+        self._n = params.segments
+        self._transitions: dict[tuple[tuple[Slip, ...], tuple[Slip, ...]], tuple[int, ...]] = {}
         self.reset()
 
     # -- state -------------------------------------------------------------------------------
@@ -173,7 +175,7 @@ class Crawler:
         ``on_segment(t0, crawler)`` is called after each stretch of constant motion (between
         events), with the stretch's start time.
         """
-        n = self.params.segments
+        n = self._n
         try:
             rate = tuple(map(float, eps_rate))
         except (TypeError, ValueError):
@@ -182,10 +184,16 @@ class Crawler:
             raise ModelError("eps_rate", f"expected {n} finite values, got {rate}")
         if not (duration >= 0.0 and math.isfinite(duration)):
             raise ModelError("duration", f"must be finite and >= 0, got {duration!r}")
+        self._advance(rate, float(duration), on_segment)
+
+    def _advance(self, rate: tuple[float, ...], duration: float,
+                 on_segment: SegmentCallback | None) -> None:
+        """``advance`` without the input checks (``rate``: N finite floats)."""
+        n = self._n
         self.eps_rate = rate
         if duration == 0.0:
             return
-        remaining = float(duration)
+        remaining = duration
         project = self.projector.project
         tension, legs, eps = self.tension, self.legs, self.eps
         for _ in range(self._max_contacts):
@@ -261,7 +269,12 @@ class Crawler:
             prev = nxt
 
     def _record_slip(self, slip: tuple[Slip, ...]) -> None:
-        changed = [j for j, (a, b) in enumerate(zip(self.slip, slip)) if a != b]
+        key = (self.slip, slip)
+        changed = self._transitions.get(key)
+        if changed is None:  # few distinct transitions recur: remember which legs change
+            changed = tuple(j for j, (a, b) in enumerate(zip(self.slip, slip)) if a != b)
+            if len(self._transitions) < 4096:
+                self._transitions[key] = changed
         self.event_count += len(changed)
         if self.record_events:
             t = self.time
@@ -272,8 +285,11 @@ class Crawler:
             on_step: Callable[[Step, Crawler], None] | None = None,
             on_segment: SegmentCallback | None = None) -> CrawlerState:
         """Play every step of a schedule; return the final state."""
+        n = self._n
         for step in steps.steps() if isinstance(steps, Schedule) else steps:
-            self.advance(step.eps_rate, step.duration, on_segment)
+            if len(step.eps_rate) != n:  # Steps are validated, except for their length
+                raise ModelError("eps_rate", f"expected {n} values, got {step.eps_rate}")
+            self._advance(step.eps_rate, step.duration, on_segment)
             if on_step is not None:
                 on_step(step, self)
         return self.state()
