@@ -33,10 +33,12 @@ def rss_mb(pid: int) -> float:
     raise RuntimeError("no VmRSS")
 
 
-def published_states(output: str) -> int:
-    m = re.search(r"\[crawler_sim\] \d+ ticks, (\d+) states published", output)
+def published(output: str) -> dict[str, int]:
+    """Per state topic, what crawler_sim says it published (its last line)."""
+    m = re.search(r"\[crawler_sim\] \d+ ticks, published (.*), commands", output)
     assert m, output[-2000:]
-    return int(m.group(1))
+    return {f"/state/{k}": int(v) for k, v in
+            (item.split("=") for item in m.group(1).split(", "))}
 
 
 def test_soak_one_minute_at_1khz_with_recorder(client, launch, tmp_path: Path) -> None:
@@ -65,12 +67,13 @@ def test_soak_one_minute_at_1khz_with_recorder(client, launch, tmp_path: Path) -
             rss["recorder"].append((now, rss_mb(rec.proc.pid)))
         time.sleep(0.02)
     assert sim.stop() == 0
-    sent = published_states(sim.output)
+    sent_per_topic = published(sim.output)
+    sent = sent_per_topic["/state/legs"]
     wait_until(lambda: False, 1.0)
     assert rec.stop() == 0
     recorded = metadata_counts(bag)
-    assert recorded["/state/legs"] == sent and recorded["/state/segments"] == sent, (
-        sent, recorded)
+    for topic in ("/state/legs", "/state/segments", "/state/regime"):
+        assert recorded[topic] == sent_per_topic[topic], (topic, sent_per_topic, recorded)
     assert read_with_rosbags(bag)["/state/legs"] == sent
     for name, samples in rss.items():  # after the first 10 s (imports, caches warm)
         steady = [mb for t, mb in samples if t >= 10.0]

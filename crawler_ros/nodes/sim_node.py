@@ -108,7 +108,8 @@ class CrawlerSimNode(Node):
         self._sim_ns = 0
         self._last_tick_ns = 0
         self.ticks = 0
-        self.states_published = 0
+        # per topic: a shutdown can interrupt a tick between two of its publishes
+        self.published = {"legs": 0, "segments": 0, "centroid": 0, "regime": 0}
         self.accepted = 0
         self.lockstep_timeouts = 0
         self.events_total = 0
@@ -482,11 +483,15 @@ class CrawlerSimNode(Node):
         stamp = stamp_of(ns)
         m = self._messages
         m.fill(self.crawler, stamp, velocity, tuple(rate))
+        count = self.published
         self.pub_legs.publish(m.legs)
+        count["legs"] += 1
         self.pub_segments.publish(m.segments)
+        count["segments"] += 1
         self.pub_centroid.publish(m.centroid)
+        count["centroid"] += 1
         self.pub_regime.publish(m.regime)
-        self.states_published += 1
+        count["regime"] += 1
         now = time.monotonic()
         if cfg.marker_rate == 0.0 or now - self._last_marker >= 1.0 / cfg.marker_rate:
             self._last_marker = now
@@ -536,7 +541,8 @@ class CrawlerSimNode(Node):
             self._lock.notify_all()
         if self._worker is not None:
             self._worker.join(timeout=5.0)
-        print(f"[crawler_sim] {self.ticks} ticks, {self.states_published} states published, "
+        published = ", ".join(f"{t}={n}" for t, n in self.published.items())
+        print(f"[crawler_sim] {self.ticks} ticks, published {published}, "
               f"commands {self.accepted} accepted / {self.rejections.total} rejected",
               flush=True)
 
