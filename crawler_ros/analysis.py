@@ -7,7 +7,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .bag import BagReader
-from .model import Crawler, CrawlerParams
+from .model import Crawler, CrawlerParams, params_from_dict
+from .model.scenario import DEFAULT_CRAWLER
 
 
 def _stamp(msg: object) -> int:
@@ -29,8 +30,9 @@ class Run:
     @property
     def params(self) -> CrawlerParams:
         """The crawler parameters recorded on state/model (the paper's defaults if absent)."""
-        m = self.model or {"stiffness": [1.0, 1.0], "rest_length": [1.0, 1.0],
-                           "friction_forward": [1.0], "friction_backward": [1.5]}
+        if self.model is None:
+            return params_from_dict(DEFAULT_CRAWLER)
+        m = self.model
         return CrawlerParams(m["stiffness"], m["rest_length"],  # type: ignore[arg-type]
                              m["friction_forward"], m["friction_backward"])  # type: ignore
 

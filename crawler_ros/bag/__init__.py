@@ -8,9 +8,10 @@ from .msgdefs import MessageDefinitionError, message_definition
 from .qos import QosProfile, dump_offered_qos
 from .reader import BagMessage, BagReader, TopicInfo
 from .repair import repair_bag
-from .writer import BagExistsError, BagWriter
+from .writer import BagExistsError, BagWriter, new_bag_path
 
 __all__ = [
     "BagExistsError", "BagMessage", "BagReader", "BagWriter", "MessageDefinitionError",
-    "QosProfile", "TopicInfo", "dump_offered_qos", "message_definition", "repair_bag",
+    "QosProfile", "TopicInfo", "dump_offered_qos", "message_definition", "new_bag_path",
+    "repair_bag",
 ]

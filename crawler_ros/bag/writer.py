@@ -28,6 +28,20 @@ class BagExistsError(FileExistsError):
     """The output path exists: a recording is never overwritten."""
 
 
+def new_bag_path(root: str | Path = "runs", prefix: str = "crawler") -> Path:
+    """A timestamped bag directory under ``root`` that does not exist yet."""
+    from datetime import datetime
+
+    root = Path(root)
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    path = root / f"{prefix}_{stamp}"
+    for i in range(1, 1000):  # bounded: another recording in the same second
+        if not path.exists():
+            return path
+        path = root / f"{prefix}_{stamp}_{i}"
+    raise BagExistsError(f"no free bag name under {root}")
+
+
 class BagWriter:
     """A bag being written. Not thread-safe: call it from one thread."""
 

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import yaml
 
+from ..bag import new_bag_path
 from ..model import ModelError
 from ..model.strategies import GAITS, gait_steps
 from ..ros_env import Domain, localhost_only
@@ -65,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
     n = args.segments
     tau = 0.5
     phases = [s for g in gaits for s in gait_steps(g, args.amplitude, tau, n) * args.periods]
-    output: Path = args.output or _default_output()
+    output: Path = args.output or new_bag_path("runs", "demo")
     if output.exists():
         raise ModelError("output", f"{output} exists; a recording is never overwritten")
     output.parent.mkdir(parents=True, exist_ok=True)
@@ -85,12 +86,6 @@ def run(args: argparse.Namespace) -> int:
             domain.close()
     elapsed = time.monotonic() - t0
     return _report(args, gaits, output, tau, elapsed)
-
-
-def _default_output() -> Path:
-    from datetime import datetime
-
-    return Path("runs") / f"demo_{datetime.now().strftime('%Y%m%d-%H%M%S')}"
 
 
 def _play(args: argparse.Namespace, n: int, gait_file: Path, output: Path,
@@ -162,14 +157,13 @@ def _report(args: argparse.Namespace, gaits: list[str], output: Path, tau: float
     resim = resimulate(run)
     legs = {s: pos for s, pos, _v, _e in run.legs}
     stamps = sorted(legs)
-    t0 = stamps[0]
-    phases_per_period = 2 if "sawtooth" in gaits else args.segments + 1 if "lean" in gaits else 3
-    period_ns = round(phases_per_period * tau * 1e9)
     print(f"recorded {output} ({len(run.legs)} states), plot {figure}")
-    for i, g in enumerate(gaits):
-        # the last full period of this gait: its end is the end of the gait's block
-        end = t0 + (i + 1) * args.periods * period_ns
-        start = end - period_ns
+    end = stamps[0]
+    for g in gaits:
+        period_ns = round(sum(s.duration for s in gait_steps(g, args.amplitude, tau,
+                                                             args.segments)) * 1e9)
+        end += args.periods * period_ns  # the end of this gait's block ...
+        start = end - period_ns  # ... and of its last full period
         have = min((s for s in stamps if s >= start), default=None), \
             min((s for s in stamps if s >= end), default=None)
         if None in have:

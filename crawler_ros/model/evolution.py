@@ -61,6 +61,17 @@ class CrawlerState:
 SegmentCallback = Callable[[float, "Crawler"], None]
 
 
+def _initial_state(params: CrawlerParams, domain: StasisDomain, eps: Sequence[float] | None,
+                   legs: Sequence[float] | None) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Validated initial ``(eps, legs)``: zeros and X_j by default, tension inside K."""
+    n = params.segments
+    eps0 = (0.0,) * n if eps is None else finite_vector("initial.eps", eps, n)
+    legs0 = params.reference_positions if legs is None else finite_vector(
+        "initial.legs", legs, n + 1)
+    domain.check(params.tension(legs0, eps0), "initial")
+    return eps0, legs0
+
+
 class Crawler:
     """The crawler and its exact solver.
 
@@ -75,20 +86,11 @@ class Crawler:
         legs: Sequence[float] | None = None,
         record_events: bool = True,
     ) -> None:
-        self.params = params
-        self.domain = StasisDomain(params)
-        self.projector = Projector(params)
-        n = params.segments
-        eps0 = (0.0,) * n if eps is None else finite_vector("initial.eps", eps, n)
-        legs0 = params.reference_positions if legs is None else finite_vector(
-            "initial.legs", legs, n + 1)
-        tension = params.tension(legs0, eps0)
-        self.domain.check(tension, "initial")
-        self._initial = (eps0, legs0)
+        domain = StasisDomain(params)
+        self._initial = _initial_state(params, domain, eps, legs)
+        self._use(params, domain)
         self.record_events = record_events
         self._max_contacts = MAX_EVENTS_PER_LEG * params.legs + 2
-        self._snap_tol = SNAP * params.force_scale
-        self._lower, self._upper = self.domain.lower, self.domain.upper
         self._n = params.segments
         self._transitions: dict[tuple[tuple[Slip, ...], tuple[Slip, ...]], tuple[int, ...]] = {}
         self.reset()
@@ -130,21 +132,21 @@ class Crawler:
         domain = StasisDomain(params)
         tension = params.tension(self.legs, self.eps)
         domain.check(tension, "parameters")
-        n = params.segments
-        eps0 = (0.0,) * n if eps is None else finite_vector("initial.eps", eps, n)
-        legs0 = params.reference_positions if legs is None else finite_vector(
-            "initial.legs", legs, n + 1)
-        domain.check(params.tension(legs0, eps0), "initial")
+        initial = _initial_state(params, domain, eps, legs)
         if dry_run:
             return
         old = self.params.stored_energy(self.tension)
-        self.params, self.domain, self.projector = params, domain, Projector(params)
-        self._snap_tol = SNAP * params.force_scale
-        self._lower, self._upper = domain.lower, domain.upper
-        self._initial = (eps0, legs0)
+        self._use(params, domain)
+        self._initial = initial
         self.tension[:] = tension
         self.active = domain.active(tension)
         self.initial_energy += params.stored_energy(tension) - old
+
+    def _use(self, params: CrawlerParams, domain: StasisDomain) -> None:
+        """Adopt ``params`` and what the solver derives from them."""
+        self.params, self.domain, self.projector = params, domain, Projector(params)
+        self._snap_tol = SNAP * params.force_scale
+        self._lower, self._upper = domain.lower, domain.upper
 
     @property
     def regime(self) -> Regime:

@@ -11,7 +11,6 @@ import importlib
 import re
 import time
 from collections.abc import Sequence
-from datetime import datetime
 from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -21,7 +20,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
-from ..bag import BagExistsError, BagWriter, MessageDefinitionError, QosProfile
+from ..bag import BagExistsError, BagWriter, MessageDefinitionError, QosProfile, new_bag_path
 from ..model import ModelError
 from .runner import run_node
 
@@ -70,17 +69,6 @@ def bag_qos(q: QoSProfile) -> QosProfile:
         avoid_ros_namespace_conventions=q.avoid_ros_namespace_conventions)
 
 
-def default_output(root: Path = Path("runs")) -> Path:
-    """A new timestamped directory name under ``root``."""
-    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
-    path = root / f"crawler_{stamp}"
-    for i in range(1, 1000):  # bounded: a second recording in the same second
-        if not path.exists():
-            return path
-        path = root / f"crawler_{stamp}_{i}"
-    raise ModelError("output", f"no free name under {root}")
-
-
 class CrawlerRecorderNode(Node):
     """The recorder."""
 
@@ -90,7 +78,10 @@ class CrawlerRecorderNode(Node):
             self.declare_parameter(name, default, ParameterDescriptor(
                 description=description, read_only=True))
         p = {name: self.get_parameter(name).value for name in PARAMETERS}
-        output = Path(str(p["output"])) if p["output"] else default_output()
+        try:
+            output = Path(str(p["output"])) if p["output"] else new_bag_path()
+        except BagExistsError as e:
+            raise ModelError("output", str(e)) from None
         try:
             self.writer = BagWriter(
                 output, compression=str(p["compression"]), chunk_size=int(p["chunk_size"]),
