@@ -6,11 +6,14 @@ STAMP  := $(VENV)/.crawler_ros-installed
 
 .PHONY: demo test lint bench clean-venv
 
-$(STAMP): setup.py setup.cfg package.xml
+$(STAMP): setup.py setup.cfg package.xml crawler_ros/model/_kernel.c
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "need Python >= 3.11, found " + sys.version.split()[0])'
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV) || { \
 	  echo "python3 -m venv failed; installing python3-venv"; \
 	  apt-get update -qq && apt-get install -y -qq python3-venv && $(PYTHON) -m venv $(VENV); }
+	@{ command -v cc >/dev/null && $(PYTHON) -c 'import os, sys, sysconfig; sys.exit(not os.path.exists(os.path.join(sysconfig.get_paths()["include"], "Python.h")))'; } || { \
+	  echo "no C compiler or Python headers (for the solver's compiled kernel); installing gcc python3-dev"; \
+	  { apt-get update -qq && apt-get install -y -qq gcc python3-dev; } || echo "could not install them: the solver will run in pure Python"; }
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e ".[ros,plot,test]"
 	@touch $@

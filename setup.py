@@ -2,7 +2,7 @@
 
 from glob import glob
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 PACKAGE = "crawler_ros"
 
@@ -45,7 +45,11 @@ setup(
             "pymcap-cli",
         ],
     },
-    zip_safe=True,
+    # the solver's compiled kernel; optional: without a C compiler the Python solver runs
+    ext_modules=[Extension(
+        f"{PACKAGE}.model._kernel", [f"{PACKAGE}/model/_kernel.c"],
+        extra_compile_args=["-O2", "-ffp-contract=off"], optional=True)],
+    zip_safe=False,
     entry_points={
         "console_scripts": [
             "crawler-ros = crawler_ros.cli.main:main",

@@ -8,8 +8,11 @@
 3. ticks per second in ``lockstep`` with a Python controller (this process) answering each
    ``/clock`` message.
 
-Baselines, same run: the bare solver (``Crawler.advance`` per tick, in this process), and a
-bare rclpy ping-pong with an echo process (the ceiling of any Python lock-step handshake).
+Baselines, same run: the bare solver (``Crawler.advance`` per tick, in this process); a bare
+rclpy ping-pong with an echo process (the ceiling of any Python lock-step handshake); for the
+latency, the machine's own timer jitter (a bare 1 kHz sleep loop, no ROS) and a bare rclpy
+relay (a timer that republishes the last command as ``state/segments``: the least any Python
+node that ticks can do), measured the same way as the simulator.
 Run: ``python bench/node.py`` (``--seconds`` per measurement, default 5).
 """
 
@@ -52,15 +55,65 @@ def percentile(values: list[float], q: float) -> float:
     return s[min(len(s) - 1, int(q * len(s)))]
 
 
-def latency(rate: float, seconds: float, log_dir: Path) -> tuple[float, float, int, int]:
+def timer_jitter(seconds: float, rate: float = 1000.0) -> list[float]:
+    """Lateness (ms) of a bare ``rate`` Hz sleep loop in this process: the machine's floor."""
+    late = []
+    period = 1.0 / rate
+    t0 = time.monotonic()
+    for k in range(1, int(seconds * rate) + 1):  # bounded count
+        target = t0 + k * period
+        delay = target - time.monotonic()
+        if delay > 0.0:
+            time.sleep(delay)
+        late.append((time.monotonic() - target) * 1e3)
+    return late
+
+
+RELAY = """
+import sys
+import rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+rclpy.init()
+node = rclpy.create_node("bench_relay")
+qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+pub = node.create_publisher(JointState, "state/segments", qos)
+last = [0.0, 0.0]
+def on_command(msg):
+    last[:] = msg.data
+def tick():
+    out = JointState(name=["segment_1", "segment_2"], position=[0.0, 0.0],
+                     velocity=list(last), effort=[0.0, 0.0])
+    out.header.stamp = node.get_clock().now().to_msg()
+    pub.publish(out)
+node.create_subscription(Float64MultiArray, "actuation/eps_rate", on_command, qos)
+node.create_timer(1.0 / float(sys.argv[1]), tick)
+try:
+    rclpy.spin(node)
+except BaseException:
+    pass
+"""
+
+
+def latency(rate: float, seconds: float, log_dir: Path,
+            relay: bool = False) -> tuple[list[float], int]:
+    """Command-to-state latencies (ms) of the commands seen in ``state/segments``; sent.
+
+    ``relay``: measure the bare rclpy relay instead of ``crawler_sim``.
+    """
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
     domain = Domain()
-    node = NodeProcess("crawler_sim", ["--ros-args", "-p", f"rate:={rate}",
-                                       "-p", "command_timeout:=0.0",
-                                       "-p", "max_eps_rate:=1e6"], domain.id, log_dir,
-                       f"latency_{rate:g}")
+    if relay:
+        node = subprocess.Popen([sys.executable, "-c", RELAY, str(rate)],
+                                env=ros_env(domain.id, log_dir))
+    else:
+        node = NodeProcess("crawler_sim", ["--ros-args", "-p", f"rate:={rate}",
+                                           "-p", "command_timeout:=0.0",
+                                           "-p", "max_eps_rate:=1e6"], domain.id, log_dir,
+                           f"latency_{rate:g}")
     client = Client(domain.id, "bench_latency")
     sent: dict[float, int] = {}
     seen: dict[float, int] = {}
@@ -73,7 +126,7 @@ def latency(rate: float, seconds: float, log_dir: Path) -> tuple[float, float, i
     try:
         client.subscribe(JointState, "state/segments", callback=on_state)
         pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
-        assert wait_until(lambda: client.count("state/segments") > 5, 30.0), node.output
+        assert wait_until(lambda: client.count("state/segments") > 5, 30.0), "no state"
         assert wait_until(lambda: pub.get_subscription_count() > 0, 10.0)
         rng = random.Random(1)
         deadline = time.monotonic() + seconds
@@ -83,14 +136,18 @@ def latency(rate: float, seconds: float, log_dir: Path) -> tuple[float, float, i
             value = float(k)
             sent[value] = time.perf_counter_ns()
             pub.publish(Float64MultiArray(data=[value, 0.0]))
-            time.sleep(rng.uniform(0.005, 0.015))
+            # 1.5 to 3.5 ticks apart: each command gets a tick of its own (none overwritten)
+            time.sleep(rng.uniform(1.5, 3.5) / rate)
         wait_until(lambda: len(seen) >= len(sent), 2.0)
     finally:
         client.close()
-        node.stop()
+        if relay:
+            node.terminate()
+            node.wait(10)
+        else:
+            node.stop()
         domain.close()
-    lat = [(seen[v] - sent[v]) * 1e-6 for v in seen]
-    return percentile(lat, 0.5), percentile(lat, 0.99), len(sent), len(seen)
+    return [(seen[v] - sent[v]) * 1e-6 for v in seen], len(sent)
 
 
 def diagnostics_rate(client: Client, seconds: float) -> float:
@@ -212,19 +269,27 @@ def main() -> int:
     os.environ.setdefault("ROS_LOG_DIR", str(log_dir))
     base = bare_solver_ticks_per_second(min(args.seconds, 3.0))
     print(f"baseline: bare solver {base:,.0f} ticks/s (Crawler.advance, this process)")
-    print(f"{'measurement':<44}{'result':>22}{'vs baseline':>14}")
+    print(f"{'measurement':<52}{'result':>22}{'vs baseline':>14}")
+    late = timer_jitter(min(args.seconds, 3.0))
+    print(f"{'baseline: 1 kHz sleep loop, lateness':<52}"
+          f"{f'{percentile(late, 0.5):.2f} / {percentile(late, 0.99):.2f} ms':>22}"
+          f"{'':>14}  (p99.9 {percentile(late, 0.999):.2f}, max {max(late):.2f} ms)")
     for rate in (100.0, 1000.0):
-        p50, p99, sent, seen = latency(rate, args.seconds, log_dir)
-        print(f"{f'wall {rate:g} Hz latency p50 / p99 ({seen}/{sent})':<44}"
-              f"{f'{p50:.2f} / {p99:.2f} ms':>22}{f'tick {1e3 / rate:g} ms':>14}")
+        for relay in (True, False):
+            lat, sent = latency(rate, args.seconds, log_dir, relay)
+            p50, p99, p999 = (percentile(lat, q) for q in (0.5, 0.99, 0.999))
+            what = "baseline: rclpy relay" if relay else "crawler_sim wall"
+            print(f"{f'{what} {rate:g} Hz latency p50 / p99 ({len(lat)}/{sent})':<52}"
+                  f"{f'{p50:.2f} / {p99:.2f} ms':>22}{f'tick {1e3 / rate:g} ms':>14}"
+                  f"  (p99.9 {p999:.2f}, max {max(lat):.2f} ms)")
     for every in (1, 10):
         r = sim_rate(args.seconds, every, log_dir)
-        print(f"{f'sim rtf 0, publish_every {every}':<44}{f'{r:,.0f} ticks/s':>22}"
+        print(f"{f'sim rtf 0, publish_every {every}':<52}{f'{r:,.0f} ticks/s':>22}"
               f"{r / base:>13.3f}x")
     ping = ping_pong_rate(args.seconds, log_dir)
-    print(f"{'baseline: rclpy ping-pong, two processes':<44}{f'{ping:,.0f} round trips/s':>22}")
+    print(f"{'baseline: rclpy ping-pong, two processes':<52}{f'{ping:,.0f} round trips/s':>22}")
     r = lockstep_rate(args.seconds, log_dir)
-    print(f"{'lockstep, Python controller':<44}{f'{r:,.0f} ticks/s':>22}{r / base:>13.3f}x"
+    print(f"{'lockstep, Python controller':<52}{f'{r:,.0f} ticks/s':>22}{r / base:>13.3f}x"
           f"  ({r / ping:.2f}x ping-pong)")
     return 0
 

@@ -1,6 +1,7 @@
 """Benchmark: the exact solver against a generic incremental time-stepper, in one run.
 
-For each workload it measures eps-rate intervals per second of the exact solver, then runs
+For each workload it measures eps-rate intervals per second of the exact solver (its compiled
+kernel, and the pure-Python reference it mirrors), then runs
 the independent incremental-minimisation stepper (test/reference.py: scipy L-BFGS-B on each
 step) on a prefix of the same history with ever smaller steps until its leg positions agree
 with the exact ones to 1e-6, and prints the time per interval of both and their ratio.
@@ -50,11 +51,12 @@ def workloads(scale: int) -> list[tuple[str, CrawlerParams, list[Step], int]]:
     ]
 
 
-def time_exact(params: CrawlerParams, steps: list[Step], repeats: int = 3) -> float:
+def time_exact(params: CrawlerParams, steps: list[Step], compiled: bool,
+               repeats: int = 3) -> float:
     """Best-of-``repeats`` seconds per interval."""
     best = float("inf")
     for _ in range(repeats):
-        crawler = Crawler(params, record_events=False)
+        crawler = Crawler(params, record_events=False, compiled=compiled)
         t0 = time.perf_counter()
         crawler.run(steps)
         best = min(best, time.perf_counter() - t0)
@@ -90,15 +92,19 @@ def main() -> int:
     for name, params, steps, prefix in workloads(max(scale, 1)):
         if args.quick:
             steps = steps[: max(prefix, len(steps) // 10)]
-        exact_s = time_exact(params, steps)
+        exact_s = time_exact(params, steps, compiled=True)
+        python_s = time_exact(params, steps[: max(prefix, len(steps) // 4)], compiled=False)
         stepper_s, dt, error, reached = time_stepper(params, steps[:prefix])
-        rows.append((name, len(steps), 1.0 / exact_s, stepper_s / exact_s, dt, error, reached))
+        rows.append((name, len(steps), 1.0 / exact_s, 1.0 / python_s, stepper_s / exact_s, dt,
+                     error, reached))
     print(f"exact solver vs incremental time-stepper (L-BFGS-B), accuracy target {ACCURACY:g}")
-    print(f"{'workload':<22}{'intervals':>10}{'exact int/s':>14}{'stepper dt':>12}"
-          f"{'stepper err':>13}{'ratio':>10}")
-    for name, count, rate, ratio, dt, error, reached in rows:
+    print(f"{'workload':<22}{'intervals':>10}{'exact int/s':>14}{'python int/s':>14}"
+          f"{'stepper dt':>12}{'stepper err':>13}{'ratio':>10}")
+    for name, count, rate, py_rate, ratio, dt, error, reached in rows:
         mark = "" if reached else " (>)"  # stepper never reached the accuracy: lower bound
-        print(f"{name:<22}{count:>10}{rate:>14,.0f}{dt:>12g}{error:>13.1e}{ratio:>10,.0f}{mark}")
+        print(f"{name:<22}{count:>10}{rate:>14,.0f}{py_rate:>14,.0f}{dt:>12g}{error:>13.1e}"
+              f"{ratio:>10,.0f}{mark}")
+    print("exact = compiled kernel; python = the pure-Python reference solver it mirrors")
     print("ratio = stepper seconds per interval / exact seconds per interval, same run")
     return 0
 

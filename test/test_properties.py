@@ -3,45 +3,13 @@
 from __future__ import annotations
 
 import math
-import os
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
+from model_strategies import PROFILE, histories, runs
 
 from crawler_ros.model import Crawler, CrawlerParams, Step, friction_forces
-
-positive = st.floats(0.2, 5.0, allow_nan=False)
-# CRAWLER_HYPOTHESIS_EXAMPLES=3000 for a long local sweep
-PROFILE = settings(max_examples=int(os.environ.get("CRAWLER_HYPOTHESIS_EXAMPLES", "150")),
-                   deadline=None,
-                   suppress_health_check=[HealthCheck.too_slow])
-
-
-@st.composite
-def crawlers(draw: st.DrawFn, max_segments: int = 4) -> CrawlerParams:
-    n = draw(st.integers(1, max_segments))
-    k = draw(st.lists(positive, min_size=n, max_size=n))
-    length = draw(st.lists(positive, min_size=n, max_size=n))
-    per_leg = draw(st.booleans())
-    size = n + 1 if per_leg else 1
-    fp = draw(st.lists(st.floats(0.1, 2.0), min_size=size, max_size=size))
-    ratio = draw(st.lists(st.floats(0.3, 4.0), min_size=size, max_size=size))
-    return CrawlerParams(k, length, fp, [f * r for f, r in zip(fp, ratio)])
-
-
-@st.composite
-def histories(draw: st.DrawFn, n: int, max_steps: int = 10) -> list[Step]:
-    steps = draw(st.lists(
-        st.tuples(st.floats(0.0, 2.0), st.lists(st.floats(-4.0, 4.0), min_size=n, max_size=n)),
-        min_size=1, max_size=max_steps))
-    return [Step(d, tuple(r)) for d, r in steps]
-
-
-@st.composite
-def runs(draw: st.DrawFn) -> tuple[CrawlerParams, list[Step]]:
-    params = draw(crawlers())
-    return params, draw(histories(params.segments))
 
 
 def scale(params: CrawlerParams) -> float:
@@ -190,3 +158,14 @@ def test_coincident_contacts_at_a_degenerate_vertex_are_found_together() -> None
     b.run([Step(s.duration / speed, tuple(r * speed for r in s.eps_rate)) for s in steps])
     assert b.legs == pytest.approx(a.legs, abs=1e-10)
     assert not a.unique and not b.unique
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_a_tiny_rate_on_a_stiff_segment_does_not_leak_out_of_k(compiled: bool) -> None:
+    """Found by hypothesis: leg velocities below the velocity tolerance were zeroed, and on a
+    segment 48 times stiffer than the softest the force-rate error that left (5e-10 over
+    2 s) pushed the tension out of K. The tolerance now scales with the stiffest segment."""
+    params = CrawlerParams([1.0, 1.0, 4.0, 2.0], [1.0, 3.0, 0.25, 1.0], 0.5, 0.5)
+    crawler = Crawler(params, compiled=compiled)
+    crawler.run([Step(2.0, (0.0, 0.0, -6.788107174705759e-11, 3.0))])
+    assert crawler.domain.violation(crawler.tension) <= 1e-12 * scale(params)

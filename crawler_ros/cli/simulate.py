@@ -70,16 +70,8 @@ def simulate(scenario: Scenario, trace: TextIO | None = None,
     """Run ``scenario``; optionally trace it and report progress."""
     crawler = scenario.crawler()
     writer = TraceWriter(trace, crawler) if trace is not None else None
-    done = 0
-
-    def on_step(_step: object, _c: Crawler) -> None:
-        nonlocal done
-        done += 1
-        if progress is not None and done % 256 == 0:
-            progress.update(done)
-
-    crawler.run(scenario.schedule, on_step=on_step,
-                on_segment=writer.row if writer is not None else None)
+    crawler.run(scenario.schedule, on_segment=writer.row if writer is not None else None,
+                on_progress=progress.update if progress is not None else None)
     return crawler
 
 

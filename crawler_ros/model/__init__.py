@@ -1,9 +1,11 @@
 """The crawler model: exact quasi-static solver with no ROS dependency.
 
 Read top to bottom: parameters -> stasis domain (polytope) -> projection (LCP on the active
-faces) -> event-driven evolution -> regime, events and energy.
+faces) -> event-driven evolution -> regime, events and energy. ``kernel`` is the compiled
+copy of projection + evolution for batches (same results).
 """
 
+from . import kernel
 from .events import Event, Regime, Slip
 from .evolution import Crawler, CrawlerState, EnergyBudget
 from .params import CrawlerParams, ModelError
@@ -17,5 +19,5 @@ __all__ = [
     "GAITS", "Bound", "Crawler", "CrawlerParams", "CrawlerState", "EnergyBudget", "Event",
     "Face", "ModelError", "Projection", "Projector", "Regime", "Repeat", "Schedule", "Slip",
     "Scenario", "StasisDomain", "Step", "friction_forces", "gait_schedule", "load_scenario",
-    "params_from_dict", "parse_schedule", "scenario_from_dict",
+    "kernel", "params_from_dict", "parse_schedule", "scenario_from_dict",
 ]

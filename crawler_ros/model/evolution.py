@@ -9,9 +9,13 @@ tension ray meets (exact division, no time step), advance, repeat.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
+from itertools import islice
+from types import ModuleType
+from typing import NamedTuple
 
+from . import kernel
 from .events import Event, Regime, Slip
 from .params import CrawlerParams, ModelError, finite_vector
 from .polytope import Bound, StasisDomain, friction_forces
@@ -26,6 +30,8 @@ MAX_EVENTS_PER_LEG = 8
 SNAP = 1e-13
 #: Contacts whose times agree to this relative precision happen together.
 TIE = 1e-13
+#: Steps handed to the compiled kernel at once (bounds memory; progress is reported per batch).
+BATCH = 4096
 
 
 @dataclass(frozen=True)
@@ -61,6 +67,13 @@ class CrawlerState:
 SegmentCallback = Callable[[float, "Crawler"], None]
 
 
+class _Interval(NamedTuple):
+    """A checked (duration, eps_rate) pair, read like a Step by the compiled kernel."""
+
+    duration: float
+    eps_rate: tuple[float, ...]
+
+
 def _initial_state(params: CrawlerParams, domain: StasisDomain, eps: Sequence[float] | None,
                    legs: Sequence[float] | None) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """Validated initial ``(eps, legs)``: zeros and X_j by default, tension inside K."""
@@ -77,6 +90,9 @@ class Crawler:
 
     ``eps`` defaults to zeros, ``legs`` (absolute positions) to the reference positions X_j.
     Raises ModelError if the initial tension lies outside the stasis domain.
+    ``compiled`` picks the solver: None (default) the compiled kernel when it was built,
+    True the compiled kernel or RuntimeError, False the Python reference solver. Both give
+    the same results; stretch callbacks (``on_segment``) always run the Python one.
     """
 
     def __init__(
@@ -85,12 +101,16 @@ class Crawler:
         eps: Sequence[float] | None = None,
         legs: Sequence[float] | None = None,
         record_events: bool = True,
+        compiled: bool | None = None,
     ) -> None:
         domain = StasisDomain(params)
         self._initial = _initial_state(params, domain, eps, legs)
+        self._max_contacts = MAX_EVENTS_PER_LEG * params.legs + 2
+        self._kernel: ModuleType | None = (
+            kernel.default_kernel() if compiled is None else
+            kernel.require_kernel() if compiled else None)
         self._use(params, domain)
         self.record_events = record_events
-        self._max_contacts = MAX_EVENTS_PER_LEG * params.legs + 2
         self._n = params.segments
         self._transitions: dict[tuple[tuple[Slip, ...], tuple[Slip, ...]], tuple[int, ...]] = {}
         self.reset()
@@ -147,6 +167,17 @@ class Crawler:
         self.params, self.domain, self.projector = params, domain, Projector(params)
         self._snap_tol = SNAP * params.force_scale
         self._lower, self._upper = domain.lower, domain.upper
+        # what the compiled kernel needs to know of the model, in its argument order
+        self._kernel_model = (
+            params.spring, params.stiffness, params.rest_length, params.friction_forward,
+            params.friction_backward, domain.lower, domain.upper, self._snap_tol, TIE,
+            self._max_contacts, (Bound.BACKWARD, Bound.NONE, Bound.FORWARD),
+            (Slip.BACKWARD, Slip.STILL, Slip.FORWARD), Event)
+
+    @property
+    def compiled(self) -> bool:
+        """True if this crawler runs the compiled kernel (where no callback asks otherwise)."""
+        return self._kernel is not None
 
     @property
     def regime(self) -> Regime:
@@ -186,7 +217,27 @@ class Crawler:
             raise ModelError("eps_rate", f"expected {n} finite values, got {rate}")
         if not (duration >= 0.0 and math.isfinite(duration)):
             raise ModelError("duration", f"must be finite and >= 0, got {duration!r}")
-        self._advance(rate, float(duration), on_segment)
+        if self._kernel is not None and on_segment is None:
+            self._run_compiled((_Interval(float(duration), rate),))
+        else:
+            self._advance(rate, float(duration), on_segment)
+
+    def _run_compiled(self, steps: Sequence[Step | _Interval]) -> None:
+        """Play ``steps`` (finite, checked) in the compiled kernel.
+
+        Raises ModelError at the first step whose ``eps_rate`` does not have N values, after
+        playing the steps before it (as the Python loop does).
+        """
+        (played, self.time, self.work, self.dissipated, self.event_count, self.unique_now,
+         self.unique, self.active, self.slip, self.velocity) = self._kernel.run(
+            self._kernel_model, self.eps, self.legs, self.tension, self.time, self.work,
+            self.dissipated, self.event_count, self.unique_now, self.unique, self.active,
+            self.slip, self.velocity, steps, self.events if self.record_events else None)
+        if played:
+            self.eps_rate = tuple(steps[played - 1].eps_rate)
+        if played < len(steps):
+            raise ModelError("eps_rate", f"expected {self._n} values, "
+                                         f"got {steps[played].eps_rate}")
 
     def _advance(self, rate: tuple[float, ...], duration: float,
                  on_segment: SegmentCallback | None) -> None:
@@ -285,13 +336,37 @@ class Crawler:
 
     def run(self, steps: Schedule | Iterable[Step],
             on_step: Callable[[Step, Crawler], None] | None = None,
-            on_segment: SegmentCallback | None = None) -> CrawlerState:
-        """Play every step of a schedule; return the final state."""
+            on_segment: SegmentCallback | None = None,
+            on_progress: Callable[[int], None] | None = None) -> CrawlerState:
+        """Play every step of a schedule; return the final state.
+
+        ``on_step(step, crawler)`` after each step, ``on_segment`` after each stretch of
+        constant motion (both run the Python solver), ``on_progress(steps_done)`` now and then.
+        """
+        todo = iter(steps.steps() if isinstance(steps, Schedule) else steps)
+        if self._kernel is not None and on_step is None and on_segment is None:
+            self._run_batches(todo, on_progress)
+            return self.state()
         n = self._n
-        for step in steps.steps() if isinstance(steps, Schedule) else steps:
+        for done, step in enumerate(todo, 1):
             if len(step.eps_rate) != n:  # Steps are validated, except for their length
                 raise ModelError("eps_rate", f"expected {n} values, got {step.eps_rate}")
             self._advance(step.eps_rate, step.duration, on_segment)
             if on_step is not None:
                 on_step(step, self)
+            if on_progress is not None and done % BATCH == 0:
+                on_progress(done)
         return self.state()
+
+    def _run_batches(self, todo: Iterator[Step],
+                     on_progress: Callable[[int], None] | None) -> None:
+        done = 0
+        while True:
+            batch = list(islice(todo, BATCH))
+            if batch:
+                self._run_compiled(batch)
+                done += len(batch)
+                if on_progress is not None:
+                    on_progress(done)
+            if len(batch) < BATCH:
+                return

@@ -52,6 +52,7 @@ class Projector:
         self.k = params.stiffness
         a = (0.0, *self.a, 0.0)
         self.diag = tuple(a[j] + a[j + 1] for j in range(self.n + 1))
+        self.stiffest = max(self.diag)
         self.fp = params.friction_forward
         self.fm = params.friction_backward
         self._cache: dict[tuple[tuple[Bound, ...], tuple[float, ...]], Projection] = {}
@@ -132,7 +133,9 @@ class Projector:
         q = self._q(epsdot)
         scale = sum(abs(k * e) for k, e in zip(self.k, epsdot))
         ftol = 1e-12 * scale
-        vtol = ftol / min(self.a)
+        # a velocity error v changes a force rate by at most max(diag) * v: keep that <= ftol
+        # (dividing by min(a) instead let the tension leak out of K on stiff segments)
+        vtol = ftol / self.stiffest
         on = [j for j in range(n1) if active[j]]
         everything = len(on) == n1
 
