@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import NamedTuple
 
 from .polytope import Bound, Face
 
@@ -26,9 +27,11 @@ def slip_of(velocity: float) -> Slip:
     return Slip.FORWARD if velocity > 0.0 else Slip.BACKWARD if velocity < 0.0 else Slip.STILL
 
 
-@dataclass(frozen=True)
-class Event:
-    """Leg ``leg`` (0-based) changed from ``before`` to ``after`` at ``time``, exactly."""
+class Event(NamedTuple):
+    """Leg ``leg`` (0-based) changed from ``before`` to ``after`` at ``time``, exactly.
+
+    A NamedTuple: runs record one per slip change, and these are cheap to make.
+    """
 
     time: float
     leg: int
