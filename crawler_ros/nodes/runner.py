@@ -15,30 +15,34 @@ from ..model import ModelError
 
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
-             events: bool = False) -> int:
+             events: bool | Callable[[Node], bool] = False) -> int:
     """Create the node, spin it until SIGINT / SIGTERM, and tear down cleanly (exit 0).
 
-    Default executor: rclpy's SingleThreadedExecutor. ``events`` selects the EventsExecutor,
-    measured here to keep up with 10k msg/s where the other loses above ~3k. It holds the
-    GIL while it spins and does not wake up for rclpy's signal handling, so it is driven by
-    ``spin_once`` with a timeout and our own signal handlers; only for nodes without Python
-    threads of their own (the recorder). A configuration error while constructing the node
-    (ModelError) is reported on one line and exits with status 2.
+    Default executor: rclpy's SingleThreadedExecutor. ``events`` (True, or a predicate on
+    the constructed node) selects the EventsExecutor, measured here to keep up with 10k
+    msg/s where the other loses above ~3k. It holds the GIL while it spins and does not wake
+    up for rclpy's signal handling, so it is driven by ``spin_once`` with a timeout and our
+    own signal handlers (whenever ``events`` is not False, whichever executor is picked);
+    only for nodes without Python threads of their own while it spins. A configuration
+    error while constructing the node (ModelError) is reported on one line and exits with
+    status 2.
     """
-    options = SignalHandlerOptions.NO if events else SignalHandlerOptions.ALL
+    own_signals = events is not False
+    options = SignalHandlerOptions.NO if own_signals else SignalHandlerOptions.ALL
     rclpy.init(args=list(args) if args is not None else None,
                signal_handler_options=options)
     stop: list[int] = []
-    if events:
+    if own_signals:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda number, _frame: stop.append(number))
     node = None
     code = 0
     try:
-        executor = _events_executor() if events else SingleThreadedExecutor()
         node = factory()
+        use_events = events(node) if callable(events) else events
+        executor = _events_executor() if use_events else SingleThreadedExecutor()
         executor.add_node(node)
-        if events:
+        if own_signals:
             while not stop and rclpy.ok():
                 executor.spin_once(timeout_sec=0.1)
         else:

@@ -548,8 +548,17 @@ class CrawlerSimNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """Console script ``crawler_sim``."""
-    return run_node(CrawlerSimNode, args)
+    """Console script ``crawler_sim``.
+
+    In ``lockstep`` the executor drives every tick (no worker thread), and the EventsExecutor
+    measured faster there; ``wall`` and ``sim`` keep the SingleThreadedExecutor, which lets
+    the worker thread have the GIL.
+    """
+    return run_node(CrawlerSimNode, args, events=_ticks_in_executor)
+
+
+def _ticks_in_executor(node: Node) -> bool:
+    return isinstance(node, CrawlerSimNode) and node.config.clock_mode == "lockstep"
 
 
 if __name__ == "__main__":
