@@ -4,7 +4,9 @@ For each workload it measures eps-rate intervals per second of the exact solver 
 kernel, and the pure-Python reference it mirrors), then runs
 the independent incremental-minimisation stepper (test/reference.py: scipy L-BFGS-B on each
 step) on a prefix of the same history with ever smaller steps until its leg positions agree
-with the exact ones to 1e-6, and prints the time per interval of both and their ratio.
+with the exact ones to 1e-6, and prints the time per interval of both and their ratio. The
+prefixes are long enough to hold corners of K inside steps (where a time-stepper is first
+order), as a whole history does.
 Everything is single-threaded; run it with ``python bench/solver.py`` (``--quick`` for a
 shorter run).
 """
@@ -47,7 +49,9 @@ def workloads(scale: int) -> list[tuple[str, CrawlerParams, list[Step], int]]:
         ("N=2 backward", two, gait_steps("backward", 8.0, 1.0) * (6000 * scale), 18),
         ("N=2 random", two, random_steps(2, 10000 * scale, 1), 30),
         ("N=5 lean (backward)", five, gait_steps("lean", 12.0, 1.0, 5) * (1000 * scale), 12),
-        ("N=5 random", five, random_steps(5, 4000 * scale, 2), 10),
+        # a prefix of 10 intervals happens to hold no corner where the stepper's step size
+        # matters: there it is exact with one step per interval, and the ratio was ~900x
+        ("N=5 random", five, random_steps(5, 4000 * scale, 2), 40),
     ]
 
 
