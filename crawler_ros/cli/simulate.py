@@ -66,9 +66,9 @@ class TraceWriter:
 
 
 def simulate(scenario: Scenario, trace: TextIO | None = None,
-             progress: Progress | None = None) -> Crawler:
+             progress: Progress | None = None, record_events: bool = True) -> Crawler:
     """Run ``scenario``; optionally trace it and report progress."""
-    crawler = scenario.crawler()
+    crawler = scenario.crawler(record_events=record_events)
     writer = TraceWriter(trace, crawler) if trace is not None else None
     crawler.run(scenario.schedule, on_segment=writer.row if writer is not None else None,
                 on_progress=progress.update if progress is not None else None)
@@ -80,11 +80,12 @@ def run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.schedule)
     progress = Progress(scenario.schedule.step_count, "simulate")
     initial_legs = tuple(scenario.crawler(record_events=False).legs)
+    # only the JSON lists every event; the summary needs their count
     if args.trace is not None:
         with open(args.trace, "w", newline="", encoding="utf-8") as f:
-            crawler = simulate(scenario, f, progress)
+            crawler = simulate(scenario, f, progress, record_events=args.json)
     else:
-        crawler = simulate(scenario, None, progress)
+        crawler = simulate(scenario, None, progress, record_events=args.json)
     progress.close()
     result = result_dict(crawler, initial_legs)
     if args.json:
