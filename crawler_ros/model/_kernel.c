@@ -51,49 +51,39 @@ typedef struct {
 
 /* -- parsing ------------------------------------------------------------------------------ */
 
-static int read_vector(PyObject *seq, double *out, Py_ssize_t len, const char *what)
+/* Read `len` numbers of `seq` into `reals` (floats) or, if that is NULL, `ints`. */
+static int read_numbers(PyObject *seq, double *reals, int *ints, Py_ssize_t len,
+                        const char *what)
 {
     PyObject *fast = PySequence_Fast(seq, what);
     if (fast == NULL)
         return -1;
+    int rc = 0;
     if (PySequence_Fast_GET_SIZE(fast) != len) {
         PyErr_Format(PyExc_ValueError, "%s: expected %zd values", what, len);
-        Py_DECREF(fast);
-        return -1;
+        rc = -1;
     }
     PyObject **items = PySequence_Fast_ITEMS(fast);
-    for (Py_ssize_t i = 0; i < len; i++) {
-        out[i] = PyFloat_AsDouble(items[i]);
-        if (out[i] == -1.0 && PyErr_Occurred()) {
-            Py_DECREF(fast);
-            return -1;
-        }
+    for (Py_ssize_t i = 0; rc == 0 && i < len; i++) {
+        if (reals != NULL)
+            reals[i] = PyFloat_AsDouble(items[i]);
+        else
+            ints[i] = (int)PyLong_AsLong(items[i]);
+        if (PyErr_Occurred())
+            rc = -1;
     }
     Py_DECREF(fast);
-    return 0;
+    return rc;
+}
+
+static int read_vector(PyObject *seq, double *out, Py_ssize_t len, const char *what)
+{
+    return read_numbers(seq, out, NULL, len, what);
 }
 
 static int read_ints(PyObject *seq, int *out, Py_ssize_t len, const char *what)
 {
-    PyObject *fast = PySequence_Fast(seq, what);
-    if (fast == NULL)
-        return -1;
-    if (PySequence_Fast_GET_SIZE(fast) != len) {
-        PyErr_Format(PyExc_ValueError, "%s: expected %zd values", what, len);
-        Py_DECREF(fast);
-        return -1;
-    }
-    PyObject **items = PySequence_Fast_ITEMS(fast);
-    for (Py_ssize_t i = 0; i < len; i++) {
-        long v = PyLong_AsLong(items[i]);
-        if (v == -1 && PyErr_Occurred()) {
-            Py_DECREF(fast);
-            return -1;
-        }
-        out[i] = (int)v;
-    }
-    Py_DECREF(fast);
-    return 0;
+    return read_numbers(seq, NULL, out, len, what);
 }
 
 static int write_list(PyObject *list, const double *values, Py_ssize_t len)
