@@ -199,16 +199,19 @@ def test_fuzz_parameter_updates(client, fuzz_target) -> None:
     assert sim.output.count("rejected parameter change") == refused[0], reasons
 
 
-NODES = [
-    ("crawler_sim", ["-p", "clock_mode:=sim", "-p", "real_time_factor:=0.0"]),
-    ("crawler_gait", ["-p", "segments:=2"]),
-    ("crawler_recorder", []),  # output added per test
-    ("crawler_replay", []),  # bag added per test
-]
+NODES = {  # test id: (console script, arguments)
+    "crawler_sim-wall": ("crawler_sim", ["-p", "rate:=1000.0"]),
+    "crawler_sim-sim": ("crawler_sim", ["-p", "clock_mode:=sim", "-p", "real_time_factor:=0.0"]),
+    # executor-driven ticks on the EventsExecutor, with the node's own signal handlers
+    "crawler_sim-lockstep": ("crawler_sim", ["-p", "clock_mode:=lockstep"]),
+    "crawler_gait": ("crawler_gait", ["-p", "segments:=2"]),
+    "crawler_recorder": ("crawler_recorder", []),  # output added per test
+    "crawler_replay": ("crawler_replay", []),  # bag added per test
+}
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-@pytest.mark.parametrize("script,args", NODES, ids=[n[0] for n in NODES])
+@pytest.mark.parametrize("script,args", NODES.values(), ids=NODES.keys())
 def test_every_node_shuts_down_cleanly(launch, tmp_path: Path, script: str, args: list[str],
                                        sig: int) -> None:
     extra = list(args)

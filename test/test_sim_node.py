@@ -185,6 +185,33 @@ def test_pause_step_reset(client, launch) -> None:
     assert wait_until(lambda: len(legs) > count + 5, 5.0)
 
 
+def test_lockstep_services_and_parameters(client, launch) -> None:
+    """In lockstep the executor (the EventsExecutor) runs every tick: services and parameter
+    changes must still be answered between ticks."""
+    legs = client.subscribe(JointState, "state/legs")
+    clock = client.subscribe(Clock, "/clock")
+    node = launch("crawler_sim", "--ros-args", "-p", "clock_mode:=lockstep",
+                  "-p", "rate:=100.0", "-p", "lockstep_timeout:=0.02",
+                  "-p", "command_timeout:=0.0")
+    assert wait_until(lambda: len(clock) > 5, 30.0), node.output  # ticks on the timeout
+    assert client.call(SetBool, "/crawler_sim/pause", SetBool.Request(data=True)).success
+    wait_until(lambda: False, 0.3)
+    count, last = len(legs), ns_of(legs[-1])
+    wait_until(lambda: False, 0.3)
+    assert len(legs) == count  # paused
+    assert client.call(Trigger, "/crawler_sim/step", Trigger.Request()).success
+    assert wait_until(lambda: len(legs) == count + 1, 5.0)
+    assert ns_of(legs[-1]) == last + 10_000_000
+    (bad,) = client.set_parameters("/crawler_sim", {"friction_forward": [0.0]})
+    assert not bad.successful and "must be > 0" in bad.reason
+    (ok,) = client.set_parameters("/crawler_sim", {"friction_backward": [1.8]})
+    assert ok.successful, ok.reason
+    assert client.call(Trigger, "/crawler_sim/reset", Trigger.Request()).success
+    assert client.call(SetBool, "/crawler_sim/pause", SetBool.Request(data=False)).success
+    assert wait_until(lambda: len(legs) > count + 5, 5.0)
+    assert node.alive() and "Traceback" not in node.output
+
+
 def test_two_namespaced_crawlers(client, launch) -> None:
     one = client.subscribe(JointState, "/robot1/state/legs")
     two = client.subscribe(JointState, "/robot2/state/legs")
