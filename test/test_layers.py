@@ -35,3 +35,12 @@ def test_package_xml() -> None:
     assert (ROOT / "resource" / "crawler_ros").exists()
     setup = (ROOT / "setup.py").read_text()
     assert "tests_require" not in setup and "extras_require" in setup
+
+
+def test_ros_is_installed() -> None:
+    """The node tests skip where rclpy is missing; this one says so instead of passing."""
+    import importlib.util
+
+    missing = [m for m in ("rclpy", "sensor_msgs", "rosgraph_msgs", "diagnostic_msgs")
+               if importlib.util.find_spec(m) is None]
+    assert not missing, f"ROS 2 packages missing ({missing}): pip install '.[ros]'"
