@@ -33,6 +33,8 @@ sys.path.insert(0, str(HERE))
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
 import subprocess  # noqa: E402
+from collections.abc import Callable, Iterator  # noqa: E402
+from contextlib import contextmanager  # noqa: E402
 
 from ros_helpers import Client, Domain, NodeProcess, ros_env, wait_until  # noqa: E402
 
@@ -48,6 +50,47 @@ def bare_solver_ticks_per_second(seconds: float) -> float:
             crawler.advance(rates[(ticks // 100) % 3], 1e-3)
             ticks += 1
     return ticks / (time.perf_counter() - t0)
+
+
+@contextmanager
+def session(client_name: str, start: Callable[[int], NodeProcess | subprocess.Popen],
+            ) -> Iterator[tuple[Client, NodeProcess | subprocess.Popen]]:
+    """A domain of its own, the process ``start(domain_id)`` runs in it, and a client; all
+    torn down at the end."""
+    domain = Domain()
+    proc = start(domain.id)
+    client = Client(domain.id, client_name)
+    try:
+        yield client, proc
+    finally:
+        client.close()
+        if isinstance(proc, NodeProcess):
+            proc.stop()
+        else:
+            proc.terminate()
+            proc.wait(10)
+        domain.close()
+
+
+def sim_node(args: list[str], log_dir: Path, label: str) -> Callable[[int], NodeProcess]:
+    """A ``session`` starter for ``crawler_sim --ros-args -p ARG ...``."""
+    params = [x for a in args for x in ("-p", a)]
+    return lambda domain: NodeProcess("crawler_sim", ["--ros-args", *params], domain, log_dir,
+                                      label)
+
+
+def python_process(code: str, log_dir: Path, *argv: str) -> Callable[[int], subprocess.Popen]:
+    """A ``session`` starter for a bare rclpy script."""
+    return lambda domain: subprocess.Popen([sys.executable, "-c", code, *argv],
+                                           env=ros_env(domain, log_dir))
+
+
+def counted_rate(count: Callable[[], int], seconds: float) -> float:
+    """Increments of ``count()`` per second over ``seconds``, after a 1 s warm-up."""
+    wait_until(lambda: False, 1.0)
+    c0, t0 = count(), time.perf_counter()
+    wait_until(lambda: False, seconds)
+    return (count() - c0) / (time.perf_counter() - t0)
 
 
 def percentile(values: list[float], q: float) -> float:
@@ -105,16 +148,9 @@ def latency(rate: float, seconds: float, log_dir: Path,
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    domain = Domain()
-    if relay:
-        node = subprocess.Popen([sys.executable, "-c", RELAY, str(rate)],
-                                env=ros_env(domain.id, log_dir))
-    else:
-        node = NodeProcess("crawler_sim", ["--ros-args", "-p", f"rate:={rate}",
-                                           "-p", "command_timeout:=0.0",
-                                           "-p", "max_eps_rate:=1e6"], domain.id, log_dir,
-                           f"latency_{rate:g}")
-    client = Client(domain.id, "bench_latency")
+    start = (python_process(RELAY, log_dir, str(rate)) if relay else
+             sim_node([f"rate:={rate}", "command_timeout:=0.0", "max_eps_rate:=1e6"], log_dir,
+                      f"latency_{rate:g}"))
     sent: dict[float, int] = {}
     seen: dict[float, int] = {}
 
@@ -123,7 +159,7 @@ def latency(rate: float, seconds: float, log_dir: Path,
         if v in sent and v not in seen:
             seen[v] = time.perf_counter_ns()
 
-    try:
+    with session("bench_latency", start) as (client, _node):
         client.subscribe(JointState, "state/segments", callback=on_state)
         pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
         assert wait_until(lambda: client.count("state/segments") > 5, 30.0), "no state"
@@ -139,14 +175,6 @@ def latency(rate: float, seconds: float, log_dir: Path,
             # 1.5 to 3.5 ticks apart: each command gets a tick of its own (none overwritten)
             time.sleep(rng.uniform(1.5, 3.5) / rate)
         wait_until(lambda: len(seen) >= len(sent), 2.0)
-    finally:
-        client.close()
-        if relay:
-            node.terminate()
-            node.wait(10)
-        else:
-            node.stop()
-        domain.close()
     return [(seen[v] - sent[v]) * 1e-6 for v in seen], len(sent)
 
 
@@ -165,53 +193,34 @@ def diagnostics_rate(client: Client, seconds: float) -> float:
 
 
 def sim_rate(seconds: float, every: int, log_dir: Path) -> float:
-    domain = Domain()
-    node = NodeProcess("crawler_sim", ["--ros-args", "-p", "clock_mode:=sim",
-                                       "-p", "real_time_factor:=0.0", "-p", "rate:=1000.0",
-                                       "-p", f"publish_every:={every}"], domain.id, log_dir,
-                       f"sim_{every}")
-    client = Client(domain.id, "bench_sim")
-    try:
+    start = sim_node(["clock_mode:=sim", "real_time_factor:=0.0", "rate:=1000.0",
+                      f"publish_every:={every}"], log_dir, f"sim_{every}")
+    with session("bench_sim", start) as (client, _node):
         return diagnostics_rate(client, seconds)
-    finally:
-        client.close()
-        node.stop()
-        domain.close()
 
 
 def lockstep_rate(seconds: float, log_dir: Path) -> float:
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64MultiArray
 
-    domain = Domain()
-    node = NodeProcess("crawler_sim", ["--ros-args", "-p", "clock_mode:=lockstep",
-                                       "-p", "real_time_factor:=0.0", "-p", "rate:=1000.0",
-                                       "-p", "command_timeout:=0.0"], domain.id, log_dir,
-                       "lockstep")
-    client = Client(domain.id, "bench_lockstep")
-    pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
-    answered = [0]
-    ready = threading.Event()
-    msg = Float64MultiArray(data=[0.0, -1.0])
+    start = sim_node(["clock_mode:=lockstep", "real_time_factor:=0.0", "rate:=1000.0",
+                      "command_timeout:=0.0"], log_dir, "lockstep")
+    with session("bench_lockstep", start) as (client, node):
+        pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
+        answered = [0]
+        ready = threading.Event()
+        msg = Float64MultiArray(data=[0.0, -1.0])
 
-    def on_clock(_clock: Clock) -> None:
-        if not ready.is_set():
-            wait_until(lambda: pub.get_subscription_count() > 0, 10.0)
-            ready.set()
-        pub.publish(msg)
-        answered[0] += 1
+        def on_clock(_clock: Clock) -> None:
+            if not ready.is_set():
+                wait_until(lambda: pub.get_subscription_count() > 0, 10.0)
+                ready.set()
+            pub.publish(msg)
+            answered[0] += 1
 
-    try:
         client.subscribe(Clock, "/clock", callback=on_clock)
         assert wait_until(ready.is_set, 30.0), node.output
-        wait_until(lambda: False, 1.0)
-        a0, t0 = answered[0], time.perf_counter()
-        wait_until(lambda: False, seconds)
-        return (answered[0] - a0) / (time.perf_counter() - t0)
-    finally:
-        client.close()
-        node.stop()
-        domain.close()
+        return counted_rate(lambda: answered[0], seconds)
 
 
 ECHO = """
@@ -234,31 +243,21 @@ def ping_pong_rate(seconds: float, log_dir: Path) -> float:
     """Round trips per second between this process and a bare rclpy echo process."""
     from std_msgs.msg import Float64MultiArray
 
-    domain = Domain()
-    echo = subprocess.Popen([sys.executable, "-c", ECHO], env=ros_env(domain.id, log_dir))
-    client = Client(domain.id, "bench_ping")
-    pub = client.publisher(Float64MultiArray, "ping")
-    count = [0]
-    msg = Float64MultiArray(data=[0.0, -1.0])
+    with session("bench_ping", python_process(ECHO, log_dir)) as (client, _echo):
+        pub = client.publisher(Float64MultiArray, "ping")
+        count = [0]
+        msg = Float64MultiArray(data=[0.0, -1.0])
 
-    def on_pong(_m: Float64MultiArray) -> None:
-        count[0] += 1
-        pub.publish(msg)
+        def on_pong(_m: Float64MultiArray) -> None:
+            count[0] += 1
+            pub.publish(msg)
 
-    try:
         client.subscribe(Float64MultiArray, "pong", callback=on_pong)
         assert wait_until(lambda: pub.get_subscription_count() > 0, 30.0)
         wait_until(lambda: False, 1.0)
         pub.publish(msg)
         assert wait_until(lambda: count[0] > 0, 10.0)
-        c0, t0 = count[0], time.perf_counter()
-        wait_until(lambda: False, seconds)
-        return (count[0] - c0) / (time.perf_counter() - t0)
-    finally:
-        client.close()
-        echo.terminate()
-        echo.wait(10)
-        domain.close()
+        return counted_rate(lambda: count[0], seconds)
 
 
 def main() -> int:

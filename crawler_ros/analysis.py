@@ -32,9 +32,9 @@ class Run:
         """The crawler parameters recorded on state/model (the paper's defaults if absent)."""
         if self.model is None:
             return params_from_dict(DEFAULT_CRAWLER)
-        m = self.model
-        return CrawlerParams(m["stiffness"], m["rest_length"],  # type: ignore[arg-type]
-                             m["friction_forward"], m["friction_backward"])  # type: ignore
+        # state/model also carries the initial state and clock settings: take the four keys
+        return params_from_dict({k: v for k, v in self.model.items() if k in DEFAULT_CRAWLER},
+                                "state/model")
 
 
 def load_run(path: str | Path, prefix: str = "") -> Run:

@@ -34,6 +34,17 @@ def command(values: list[float]) -> Float64MultiArray:
     return Float64MultiArray(data=[float(v) for v in values])
 
 
+def start_commanded(client, launch, states, *params: str, more_than: int = 2) -> tuple:
+    """``crawler_sim --ros-args -p PARAM ...`` and a matched publisher on actuation/eps_rate:
+    returns (node, publisher) once ``states`` (a subscribed box) has more than ``more_than``
+    messages."""
+    pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
+    node = launch("crawler_sim", "--ros-args", *[x for p in params for x in ("-p", p)])
+    assert wait_until(lambda: len(states) > more_than, 30.0)
+    assert wait_until(lambda: pub.get_subscription_count() > 0, 10.0)
+    return node, pub
+
+
 def tick_rates(period: float, periods: int) -> list[tuple[float, ...]]:
     """The backward gait at tick resolution (phase = 5 ticks), then a few odd rates."""
     seq: list[tuple[float, ...]] = []
@@ -137,11 +148,8 @@ def test_segments_recording_determines_run(client, launch) -> None:
 
 def test_watchdog_zeroes_rates_and_rearms(client, launch) -> None:
     segs = client.subscribe(JointState, "state/segments")
-    pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
-    node = launch("crawler_sim", "--ros-args", "-p", "rate:=100.0",
-                  "-p", "command_timeout:=0.3")
-    assert wait_until(lambda: len(segs) > 3, 30.0)
-    assert wait_until(lambda: pub.get_subscription_count() > 0, 10.0)
+    node, pub = start_commanded(client, launch, segs, "rate:=100.0", "command_timeout:=0.3",
+                                more_than=3)
     pub.publish(command([0.5, 0.0]))
     assert wait_until(lambda: list(segs[-1].velocity) == [0.5, 0.0], 5.0)
     moving_from = ns_of(segs[-1])
@@ -160,11 +168,8 @@ def test_watchdog_zeroes_rates_and_rearms(client, launch) -> None:
 def test_pause_step_reset(client, launch) -> None:
     legs = client.subscribe(JointState, "state/legs")
     segs = client.subscribe(JointState, "state/segments")
-    pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
-    launch("crawler_sim", "--ros-args", "-p", "clock_mode:=sim", "-p", "rate:=20.0",
-           "-p", "command_timeout:=0.0")
-    assert wait_until(lambda: len(legs) > 2, 30.0)
-    assert wait_until(lambda: pub.get_subscription_count() > 0, 10.0)
+    _node, pub = start_commanded(client, launch, legs, "clock_mode:=sim", "rate:=20.0",
+                                 "command_timeout:=0.0")
     pub.publish(command([0.0, -2.0]))
     assert wait_until(lambda: list(segs[-1].velocity) == [0.0, -2.0], 5.0)
     assert client.call(Trigger, "/crawler_sim/step", Trigger.Request()).success is False
@@ -241,11 +246,8 @@ BAD_COMMANDS = [
 def test_bad_commands_are_rejected_and_node_survives(client, launch) -> None:
     segs = client.subscribe(JointState, "state/segments")
     rejected = client.subscribe(String, "/crawler_sim/rejected")
-    pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
-    node = launch("crawler_sim", "--ros-args", "-p", "max_eps_rate:=10.0",
-                  "-p", "command_timeout:=0.0")
-    assert wait_until(lambda: len(segs) > 2, 30.0)
-    assert wait_until(lambda: pub.get_subscription_count() > 0, 10.0)
+    node, pub = start_commanded(client, launch, segs, "max_eps_rate:=10.0",
+                                "command_timeout:=0.0")
     pub.publish(command([0.5, 0.5]))
     assert wait_until(lambda: list(segs[-1].velocity) == [0.5, 0.5], 5.0)
     for k, (data, reason) in enumerate(BAD_COMMANDS):
@@ -266,10 +268,7 @@ def test_bad_commands_are_rejected_and_node_survives(client, launch) -> None:
 
 def test_parameter_changes_validated_through_service(client, launch) -> None:
     segs = client.subscribe(JointState, "state/segments")
-    pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
-    node = launch("crawler_sim", "--ros-args", "-p", "command_timeout:=0.0")
-    assert wait_until(lambda: len(segs) > 2, 30.0)
-    assert wait_until(lambda: pub.get_subscription_count() > 0, 10.0)
+    node, pub = start_commanded(client, launch, segs, "command_timeout:=0.0")
     pub.publish(command([0.0, -2.0]))  # leg 3 ends up sliding back: T_2 = F- = 1.5
     assert wait_until(lambda: segs[-1].effort[1] == pytest.approx(1.5, abs=1e-9), 10.0)
     pub.publish(command([0.0, 0.0]))
@@ -307,12 +306,9 @@ def test_parameter_changes_validated_through_service(client, launch) -> None:
 
 def test_degenerate_ratio_warns_and_regime_says_not_unique(client, launch) -> None:
     regime = client.subscribe(String, "state/regime")
-    pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
-    node = launch("crawler_sim", "--ros-args", "-p", "friction_backward:=[2.0]",
-                  "-p", "command_timeout:=0.0", "-p", "rate:=100.0")
-    assert wait_until(lambda: len(regime) > 2, 30.0)
+    node, pub = start_commanded(client, launch, regime, "friction_backward:=[2.0]",
+                                "command_timeout:=0.0", "rate:=100.0")
     assert "not unique" in node.output
-    assert wait_until(lambda: pub.get_subscription_count() > 0, 10.0)
     pub.publish(command([4.0, 0.0]))  # into the vertex (-2F+, -F+): every leg on a bound
     assert wait_until(lambda: "nonunique" in regime[-1].data, 10.0)
     assert regime[-1].data.split()[0] == "-++"

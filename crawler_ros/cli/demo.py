@@ -96,6 +96,7 @@ def _play(args: argparse.Namespace, n: int, gait_file: Path, output: Path,
 
     from ..nodes.gait_node import CrawlerGaitNode
     from ..nodes.recorder_node import CrawlerRecorderNode
+    from ..nodes.runner import destroy
     from ..nodes.sim_node import CrawlerSimNode
 
     model = [Parameter("stiffness", value=[1.0] * n), Parameter("rest_length", value=[1.0] * n),
@@ -138,10 +139,7 @@ def _play(args: argparse.Namespace, n: int, gait_file: Path, output: Path,
             print("crawler-ros: warning: the gait did not finish in time", file=sys.stderr)
     finally:
         for node in reversed(nodes):
-            close = getattr(node, "close", None)
-            if close is not None:
-                close()
-            node.destroy_node()
+            destroy(node)
         rclpy.try_shutdown()
 
 

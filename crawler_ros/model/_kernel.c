@@ -174,11 +174,9 @@ static void rates_of(const Model *m, const double *q, const double *udot, double
 }
 
 /* The first leg on a bound that breaks complementarity, or -1. */
-static int violation(const Model *m, const int *on, int non, const int *sliding,
-                     const int *active, const double *udot, const double *w, double vtol,
-                     double ftol)
+static int violation(const int *on, int non, const int *sliding, const int *active,
+                     const double *udot, const double *w, double vtol, double ftol)
 {
-    (void)m;
     for (int i = 0; i < non; i++) {
         int j = on[i];
         double sgn = (double)active[j];
@@ -193,7 +191,7 @@ static int solved(const Model *m, Scratch *s, const int *on, int non, const int 
 {
     velocities(m, s, s->sliding, s->udot);
     rates_of(m, s->q, s->udot, s->w);
-    return violation(m, on, non, s->sliding, active, s->udot, s->w, vtol, ftol);
+    return violation(on, non, s->sliding, active, s->udot, s->w, vtol, ftol);
 }
 
 static int project(const Model *m, Scratch *s, const int *active, const double *epsdot,
@@ -431,11 +429,9 @@ static int advance(const Model *m, Scratch *s, Motion *mo, State *st, const doub
             st->time += step;
         }
         remaining -= step;
-        if (hit_time > step) {
-            memcpy(st->active, mo->active, sizeof(int) * n1);
-            return 0;
-        }
         memcpy(st->active, mo->active, sizeof(int) * n1);
+        if (hit_time > step)
+            return 0;
         for (int h = 0; h < nhits; h++)
             st->active[hits[h]] = faces[h];
         snap(m, st->active, st->tension);

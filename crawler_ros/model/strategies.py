@@ -20,6 +20,7 @@ GAITS: dict[str, tuple[tuple[float, ...], ...]] = {
     "sawtooth": ((1.0,), (-1.0,)),  # eps_1 up then down, the other segments held
 }
 
+
 def lean_phases(segments: int) -> list[tuple[float, ...]]:
     """Move one leg back at a time, front leg first, each leaning on the other N legs.
 

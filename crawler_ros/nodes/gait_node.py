@@ -24,7 +24,7 @@ from ..model import CrawlerParams, ModelError, Step
 from ..model.params import finite_number
 from ..model.scenario import load_schedule_file
 from ..model.strategies import gait_steps
-from .runner import run_node
+from .runner import parameter_values, run_node
 
 PARAMETERS: dict[str, tuple[object, str]] = {
     "gait": ("backward", "backward | forward | both_ways | both_ways_reverse | sawtooth | lean "
@@ -67,7 +67,7 @@ class CrawlerGaitNode(Node):
         for name, (default, description) in PARAMETERS.items():
             self.declare_parameter(name, default, ParameterDescriptor(
                 description=description, dynamic_typing=isinstance(default, list)))
-        self.values = self._values()
+        self.values = parameter_values(self, PARAMETERS)
         self._validate(self.values, int(self.values["segments"]) or None)
         reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         self.pub = self.create_publisher(Float64MultiArray, "actuation/eps_rate", reliable)
@@ -96,12 +96,6 @@ class CrawlerGaitNode(Node):
             f"{'answering /clock' if self.sim_time else 'on wall time'}")
 
     # -- configuration ------------------------------------------------------------------
-
-    def _values(self, changes: Sequence[Parameter] = ()) -> dict[str, object]:
-        values = {name: self.get_parameter(name).value for name in PARAMETERS}
-        for p in changes:
-            values[p.name] = p.value
-        return values
 
     def _validate(self, values: dict[str, object], segments: int | None) -> None:
         periods = values["periods"]
@@ -142,7 +136,7 @@ class CrawlerGaitNode(Node):
         self.segments = segments
 
     def _on_set_parameters(self, changes: list[Parameter]) -> SetParametersResult:
-        values = self._values(changes)
+        values = parameter_values(self, PARAMETERS, changes)
         try:
             self._validate(values, self.segments)
         except ModelError as e:

@@ -22,7 +22,7 @@ from std_srvs.srv import Trigger
 
 from ..bag import BagExistsError, BagWriter, MessageDefinitionError, QosProfile, new_bag_path
 from ..model import ModelError
-from .runner import run_node
+from .runner import parameter_values, run_node
 
 #: Recorded by default, relative names resolved in the recorder's namespace.
 DEFAULT_TOPICS = ["state/legs", "state/segments", "state/centroid", "state/regime",
@@ -77,7 +77,7 @@ class CrawlerRecorderNode(Node):
         for name, (default, description) in PARAMETERS.items():
             self.declare_parameter(name, default, ParameterDescriptor(
                 description=description, read_only=True))
-        p = {name: self.get_parameter(name).value for name in PARAMETERS}
+        p = parameter_values(self, PARAMETERS)
         try:
             output = Path(str(p["output"])) if p["output"] else new_bag_path()
         except BagExistsError as e:

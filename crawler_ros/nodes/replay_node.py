@@ -22,7 +22,7 @@ from std_srvs.srv import Trigger
 from ..bag import BagReader
 from ..model import ModelError
 from .recorder_node import message_class
-from .runner import run_node
+from .runner import parameter_values, run_node
 from .state_messages import stamp_of
 
 PARAMETERS: dict[str, tuple[object, str]] = {
@@ -60,7 +60,7 @@ class ReplayNode(Node):
         for name, (default, description) in PARAMETERS.items():
             self.declare_parameter(name, default, ParameterDescriptor(description=description,
                                                                       read_only=True))
-        p = {name: self.get_parameter(name).value for name in PARAMETERS}
+        p = parameter_values(self, PARAMETERS)
         if not p["bag"]:
             raise ModelError("bag", "no bag given (-p bag:=PATH)")
         try:

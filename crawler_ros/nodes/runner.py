@@ -1,14 +1,16 @@
-"""The common ``main()`` of every node: init, spin, clean shutdown on SIGINT / SIGTERM."""
+"""What every node shares: ``main()`` (init, spin, clean shutdown on SIGINT / SIGTERM),
+teardown, and reading its declared parameters."""
 
 from __future__ import annotations
 
 import signal
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 
 import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
 from ..model import ModelError
@@ -58,12 +60,26 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
         # a signal shut the context down while the node was being set up: a normal end
     finally:
         if node is not None:
-            close = getattr(node, "close", None)
-            if close is not None:
-                close()
-            node.destroy_node()
+            destroy(node)
         rclpy.try_shutdown()
     return code
+
+
+def destroy(node: Node) -> None:
+    """Stop what the node runs itself (its ``close()``, if any), then destroy it."""
+    close = getattr(node, "close", None)
+    if close is not None:
+        close()
+    node.destroy_node()
+
+
+def parameter_values(node: Node, names: Iterable[str],
+                     changes: Sequence[Parameter] = ()) -> dict[str, object]:
+    """The values of the parameters ``names``, with ``changes`` (a pending set) applied."""
+    values = {name: node.get_parameter(name).value for name in names}
+    for p in changes:
+        values[p.name] = p.value
+    return values
 
 
 def _events_executor() -> Executor:

@@ -32,7 +32,7 @@ from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
 
 from ..model import Crawler, ModelError
-from .runner import run_node
+from .runner import parameter_values, run_node
 from .sim_config import PARAMETERS, READ_ONLY, SimConfig
 from .state_messages import MarkerBuilder, StateMessages, event_text, stamp_of
 
@@ -90,7 +90,7 @@ class CrawlerSimNode(Node):
     def __init__(self, **kwargs: object) -> None:
         super().__init__("crawler_sim", **kwargs)  # type: ignore[arg-type]
         self._declare_parameters()
-        self.config = SimConfig.from_values(self._parameter_values())
+        self.config = SimConfig.from_values(parameter_values(self, PARAMETERS))
         cfg = self.config
         self.crawler = Crawler(cfg.params, cfg.initial_eps, cfg.initial_legs)
         self._degenerate_warning(cfg)
@@ -182,12 +182,6 @@ class CrawlerSimNode(Node):
                 d = ParameterDescriptor(description=description, dynamic_typing=True)
             self.declare_parameter(name, default, d)
 
-    def _parameter_values(self, changes: Sequence[Parameter] = ()) -> dict[str, object]:
-        values = {name: self.get_parameter(name).value for name in PARAMETERS}
-        for p in changes:
-            values[p.name] = p.value
-        return values
-
     def _validate(self, changes: Sequence[Parameter]) -> SimConfig:
         for p in changes:
             if p.name in READ_ONLY:
@@ -196,7 +190,7 @@ class CrawlerSimNode(Node):
             if want is not None and p.type_ != want:  # typed descriptors: rclpy refuses too
                 raise ModelError(p.name, f"expected a {want.name.lower()}, got "
                                          f"{p.type_.name.lower()}")
-        cfg = SimConfig.from_values(self._parameter_values(changes))
+        cfg = SimConfig.from_values(parameter_values(self, PARAMETERS, changes))
         with self._lock:
             self.crawler.reconfigure(cfg.params, cfg.initial_eps, cfg.initial_legs,
                                      dry_run=True)
@@ -432,7 +426,8 @@ class CrawlerSimNode(Node):
             end_ns = max(self.get_clock().now().nanoseconds, start_ns)
         else:
             end_ns = start_ns + cfg.period_ns
-        self._sim_ns = end_ns if not wall else self._sim_ns
+        if not wall:
+            self._sim_ns = end_ns
         rate = self._applied_rate(cfg, lockstep, end_ns)
         crawler = self.crawler
         before = list(crawler.legs)
