@@ -6,14 +6,24 @@ STAMP  := $(VENV)/.crawler_ros-installed
 
 .PHONY: demo test lint bench clean-venv
 
+# System packages are installed only as root; anyone else is told the exact command to run.
+# $(call apt,PACKAGES,WHY) -- exits non-zero if they are still missing afterwards
+define apt
+if [ "$$(id -u)" = 0 ]; then \
+  echo "$(2); installing $(1)"; apt-get update -qq && apt-get install -y -qq $(1); \
+else \
+  echo "$(2). Run this, then make again:" >&2; echo "    sudo apt-get install -y $(1)" >&2; false; \
+fi
+endef
+
 $(STAMP): setup.py setup.cfg package.xml crawler_ros/model/_kernel.c
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "need Python >= 3.11, found " + sys.version.split()[0])'
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV) || { \
-	  echo "python3 -m venv failed; installing python3-venv"; \
-	  apt-get update -qq && apt-get install -y -qq python3-venv && $(PYTHON) -m venv $(VENV); }
+	  $(call apt,python3-venv,$(PYTHON) -m venv failed: python3-venv is missing) && \
+	  $(PYTHON) -m venv $(VENV); }
 	@{ command -v cc >/dev/null && $(PYTHON) -c 'import os, sys, sysconfig; sys.exit(not os.path.exists(os.path.join(sysconfig.get_paths()["include"], "Python.h")))'; } || { \
-	  echo "no C compiler or Python headers (for the solver's compiled kernel); installing gcc python3-dev"; \
-	  { apt-get update -qq && apt-get install -y -qq gcc python3-dev; } || echo "could not install them: the solver will run in pure Python"; }
+	  $(call apt,gcc python3-dev,no C compiler or Python headers for the solver's compiled kernel); } || \
+	  echo "going on without them: the solver will run in pure Python" >&2
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e ".[ros,plot,test]"
 	@touch $@

@@ -1,11 +1,18 @@
-"""crawler_ros: pip-installable, and an ament_python package for colcon."""
+"""crawler_ros: pip-installable, and an ament_python package for colcon.
+
+Every module imported at run time by the core (model, bag tools, CLI) is in
+``install_requires``; the rest is an extra, and a command that needs one it lacks says which
+in one line (``crawler_ros.cli.main``). package.xml declares the same for rosdep.
+"""
 
 from glob import glob
 
 from setuptools import Extension, find_packages, setup
 
 PACKAGE = "crawler_ros"
+VERSION = "0.1.0"  # == package.xml and crawler_ros.__version__ (test_packaging checks)
 
+#: ROS 2 Jazzy from PyPI (cp310-cp313 x86_64); unpinned ros-* names resolve to newer distros
 ROS = [
     "ros-jazzy-rclpy[fastrtps]",
     "ros-jazzy-std-msgs",
@@ -16,31 +23,53 @@ ROS = [
     "ros-jazzy-rosgraph-msgs",
     "ros-jazzy-diagnostic-msgs",
     "ros-jazzy-builtin-interfaces",
+    "ros-jazzy-rcl-interfaces",
+    "ros-jazzy-trajectory-msgs",
 ]
+PLOT = ["matplotlib"]
+SWEEP = ["dask>=2026.8", "distributed>=2026.8", "pyarrow>=26"]
+LIVE = ["foxglove-sdk>=0.30.3,<0.31"]  # pre-1.0: measured with 0.30.3
 
 setup(
     name=PACKAGE,
-    version="0.1.0",
+    version=VERSION,
     description="Exact simulator of a bio-inspired crawler, with ROS 2 nodes and MCAP tools",
+    long_description=open("README.md", encoding="utf-8").read(),
+    long_description_content_type="text/markdown",
     license="Apache-2.0",
-    python_requires=">=3.10",
+    license_files=["LICENSE"],
+    maintainer="crawler_ros maintainers",
+    maintainer_email="maintainers@users.noreply.crawlerros.example",
+    python_requires=">=3.11",
+    classifiers=[
+        "License :: OSI Approved :: Apache Software License",
+        "Programming Language :: Python :: 3",
+        "Programming Language :: Python :: 3.11",
+        "Topic :: Scientific/Engineering :: Physics",
+    ],
     packages=find_packages(exclude=["test", "test.*", "bench"]),
     package_data={PACKAGE: ["py.typed"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml") + glob("config/*.json"))),
+        (f"share/{PACKAGE}/launch", sorted(glob("launch/*.launch.xml"))),
     ],
-    install_requires=["numpy", "pyyaml", "mcap>=1.1"],
+    install_requires=["numpy", "pyyaml", "mcap>=1.1", "mcap-ros2-support>=0.5"],
     extras_require={
         "ros": ROS,
-        "plot": ["matplotlib"],
+        "plot": PLOT,
+        "sweep": SWEEP,
+        "live": LIVE,
         "test": [
+            *PLOT,
+            *SWEEP,
+            *LIVE,
+            "websockets",
             "pytest",
             "hypothesis",
             "scipy",
             "ruff",
-            "mcap-ros2-support",
             "rosbags",
             "pymcap-cli",
         ],
@@ -57,6 +86,7 @@ setup(
             "crawler_gait = crawler_ros.nodes.gait_node:main",
             "crawler_recorder = crawler_ros.nodes.recorder_node:main",
             "crawler_replay = crawler_ros.nodes.replay_node:main",
+            "crawler_foxglove = crawler_ros.nodes.foxglove_node:main",
         ],
     },
 )
