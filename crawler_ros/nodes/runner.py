@@ -1,24 +1,36 @@
 """What every node shares: ``main()`` (init, spin, clean shutdown on SIGINT / SIGTERM),
-teardown, and reading its declared parameters."""
+teardown, and its parameters: declared from the node's table, validated in the on-set
+callback, applied in the post-set callback (the split ros2/demos use)."""
 
 from __future__ import annotations
 
 import signal
 import sys
 from collections.abc import Callable, Iterable, Sequence
+from typing import TypeVar
 
 import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
 from ..model import ModelError
+from ..parameters import ConfigError, ParamTable
+from .launcher import early_exit
+
+T = TypeVar("T")
 
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
-             events: bool | Callable[[Node], bool] = False) -> int:
+             events: bool | Callable[[Node], bool] = False,
+             table: ParamTable | None = None) -> int:
     """Create the node, spin it until SIGINT / SIGTERM, and tear down cleanly (exit 0).
+
+    ``args`` is the whole command line (program name first; default ``sys.argv``). With the
+    node's ``table``, ``-h`` / ``--help`` prints its help and returns 0 without starting
+    anything, and a stray argument is refused (exit 2).
 
     Default executor: rclpy's SingleThreadedExecutor. ``events`` (True, or a predicate on
     the constructed node) selects the EventsExecutor, measured here to keep up with 10k
@@ -26,13 +38,17 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     up for rclpy's signal handling, so it is driven by ``spin_once`` with a timeout and our
     own signal handlers (whenever ``events`` is not False, whichever executor is picked);
     only for nodes without Python threads of their own while it spins. A configuration
-    error while constructing the node (ModelError) is reported on one line and exits with
-    status 2.
+    error while constructing the node (ConfigError, ModelError) is reported on one line and
+    exits with status 2.
     """
+    argv = list(sys.argv if args is None else args)
+    if table is not None:
+        code = early_exit(table, argv[1:])
+        if code is not None:
+            return code
     own_signals = events is not False
     options = SignalHandlerOptions.NO if own_signals else SignalHandlerOptions.ALL
-    rclpy.init(args=list(args) if args is not None else None,
-               signal_handler_options=options)
+    rclpy.init(args=argv, signal_handler_options=options)
     stop: list[int] = []
     if own_signals:
         for sig in (signal.SIGINT, signal.SIGTERM):
@@ -49,8 +65,9 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
                 executor.spin_once(timeout_sec=0.1)
         else:
             executor.spin()
-    except ModelError as e:
-        print(f"[FATAL] invalid parameters: {e}", file=sys.stderr)
+    except (ConfigError, ModelError) as e:
+        name = table.node if table is not None else "node"
+        print(f"[FATAL] {name}: invalid parameters: {e}", file=sys.stderr)
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -80,6 +97,56 @@ def parameter_values(node: Node, names: Iterable[str],
     for p in changes:
         values[p.name] = p.value
     return values
+
+
+def declare(node: Node, table: ParamTable) -> dict[str, object]:
+    """Declare every parameter of ``table``; return their start-up values, checked.
+
+    Descriptors are dynamically typed so that a value of the wrong type reaches our check
+    (one line naming the parameter, the expected type and the value) instead of rclpy's
+    traceback, and so that ``rate:=100`` is accepted for a double. Raises ConfigError.
+    """
+    for p in table:
+        node.declare_parameter(p.name, p.default, ParameterDescriptor(
+            name=p.name, description=p.description, additional_constraints=p.constraints,
+            read_only=p.read_only, dynamic_typing=True))
+    return table.check(parameter_values(node, table.names()))
+
+
+def watch(node: Node, table: ParamTable, validate: Callable[[dict[str, object]], T],
+          apply: Callable[[T], None]) -> None:
+    """Run-time parameter changes: ``validate`` the whole new set in the on-set callback
+    (reject with the reason, logged), ``apply`` its result in the post-set callback.
+
+    ``validate`` gets every table parameter checked, plus any other parameter being set
+    (``use_sim_time``) by name; it raises ConfigError or ModelError to refuse.
+    """
+    pending: list[T] = []
+
+    def on_set(changes: list[Parameter]) -> SetParametersResult:
+        names = ", ".join(p.name for p in changes)
+        try:
+            for p in changes:
+                if p.name in table and table[p.name].read_only:
+                    raise ConfigError(p.name, "is read-only while the node runs")
+            values = parameter_values(node, table.names(), changes)
+            checked: dict[str, object] = table.check(values)
+            checked.update((p.name, p.value) for p in changes if p.name not in table)
+            result = validate(checked)
+        except (ConfigError, ModelError) as e:
+            node.get_logger().warn(f"rejected parameter change ({names}): {e}")
+            return SetParametersResult(successful=False, reason=str(e))
+        pending[:] = [result]
+        return SetParametersResult(successful=True)
+
+    def post_set(changes: list[Parameter]) -> None:
+        if pending:
+            apply(pending.pop())
+            node.get_logger().info(
+                f"parameters changed: {', '.join(p.name for p in changes)}")
+
+    node.add_on_set_parameters_callback(on_set)
+    node.add_post_set_parameters_callback(post_set)
 
 
 def _events_executor() -> Executor:

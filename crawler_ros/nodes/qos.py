@@ -1,0 +1,70 @@
+"""Every QoS of the nodes, and the one conversion between rclpy's QoS and the bag's.
+
+Named profiles for each kind of topic, so that publisher and subscriber agree by
+construction; ``to_bag`` / ``from_bag`` translate a publisher's QoS to rosbag2's stored form
+(``crawler_ros.bag.qos.QosProfile``) and back for playing.
+"""
+
+from __future__ import annotations
+
+from rclpy.duration import Duration
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+
+from ..bag.qos import INFINITE_NS, QosProfile
+
+#: Commands are "latest wins": a shallow queue, so a flood never builds a backlog of stale
+#: commands in front of a fresh one (the lock-step handshake sends one command per tick).
+COMMANDS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+#: State topics: every tick matters to a recorder, so a deep reliable queue.
+STATE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+#: Published once and kept for late joiners (state/model).
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: /clock in the sim modes: reliable, so that no tick of the lock-step handshake is lost.
+CLOCK = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+_NAMES = {
+    "history": {HistoryPolicy.KEEP_LAST: "keep_last", HistoryPolicy.KEEP_ALL: "keep_all"},
+    "reliability": {ReliabilityPolicy.RELIABLE: "reliable",
+                    ReliabilityPolicy.BEST_EFFORT: "best_effort"},
+    "durability": {DurabilityPolicy.VOLATILE: "volatile",
+                   DurabilityPolicy.TRANSIENT_LOCAL: "transient_local"},
+    "liveliness": {LivelinessPolicy.AUTOMATIC: "automatic",
+                   LivelinessPolicy.MANUAL_BY_TOPIC: "manual_by_topic"},
+}
+
+
+def to_bag(q: QoSProfile) -> QosProfile:
+    """rclpy's QoS of a publisher, as the bag stores it."""
+    return QosProfile(
+        history=_NAMES["history"].get(q.history, "unknown"), depth=q.depth,
+        reliability=_NAMES["reliability"].get(q.reliability, "unknown"),
+        durability=_NAMES["durability"].get(q.durability, "unknown"),
+        deadline_ns=q.deadline.nanoseconds, lifespan_ns=q.lifespan.nanoseconds,
+        liveliness=_NAMES["liveliness"].get(q.liveliness, "unknown"),
+        liveliness_lease_duration_ns=q.liveliness_lease_duration.nanoseconds,
+        avoid_ros_namespace_conventions=q.avoid_ros_namespace_conventions)
+
+
+def from_bag(profiles: list[QosProfile], min_depth: int = 100) -> QoSProfile:
+    """A publisher QoS that serves subscribers of every recorded publisher: reliable and
+    transient local only if all of them were; at least ``min_depth`` deep."""
+    profiles = profiles or [QosProfile()]
+    reliable = all(p.reliability == "reliable" for p in profiles)
+    latched = all(p.durability == "transient_local" for p in profiles)
+    depth = max(min_depth, *(min(max(p.depth, 1), 10_000) for p in profiles))
+    q = QoSProfile(depth=depth,
+                   reliability=ReliabilityPolicy.RELIABLE if reliable
+                   else ReliabilityPolicy.BEST_EFFORT,
+                   durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                   else DurabilityPolicy.VOLATILE)
+    deadline = min(p.deadline_ns for p in profiles)
+    if 0 < deadline < INFINITE_NS:
+        q.deadline = Duration(nanoseconds=deadline)
+    return q

@@ -1,0 +1,188 @@
+"""The parameter table of every node, and its topics and services. No ROS import.
+
+Each node declares exactly these parameters (``runner.declare``); ``--help``, the docs and the
+launch-file test read them from here too. Cross-parameter rules live with each node's
+validation; type, size and range live here.
+"""
+
+from __future__ import annotations
+
+from ..parameters import Interface, Kind, Param, ParamTable
+
+D, INT, B, S, DA, SA = (Kind.DOUBLE, Kind.INTEGER, Kind.BOOL, Kind.STRING, Kind.DOUBLE_ARRAY,
+                      Kind.STRING_ARRAY)
+
+CLOCK_MODES = ("wall", "sim", "lockstep")
+
+SIM = ParamTable(
+    node="crawler_sim",
+    summary="The exact crawler simulator: eps commands in, exact state out (legs, tensions, "
+            "regime, slip events, markers, /diagnostics, /clock in the sim modes).",
+    params=(
+        Param("stiffness", DA, [1.0, 1.0], "k_i, one per segment (N values, > 0)", low=0.0,
+              low_open=True),
+        Param("rest_length", DA, [1.0, 1.0], "L_i, reference length of each segment "
+              "(N values, > 0)", low=0.0, low_open=True),
+        Param("friction_forward", DA, [1.0], "F+: one value for all legs, or N+1 (> 0)",
+              low=0.0, low_open=True),
+        Param("friction_backward", DA, [1.5], "F-: one value for all legs, or N+1 (> 0)",
+              low=0.0, low_open=True),
+        Param("initial_eps", DA, [], "initial distortions eps_i (N values; empty = zeros)"),
+        Param("initial_legs", DA, [], "initial absolute leg positions (N+1 values; "
+              "empty = reference positions X_j)"),
+        Param("rate", D, 100.0, "tick rate in Hz", low=1e-3, high=1e6),
+        Param("command_timeout", D, 0.5, "seconds without a valid rate command before the "
+              "rates drop to 0 (node clock; 0 disables)", low=0.0, high=3600.0),
+        Param("max_eps_rate", D, 100.0, "commands with any |epsdot_i| above this are "
+              "rejected (1/s)", low=1e-9, high=1e9),
+        Param("clock_mode", S, "wall", "wall: wall-clock ticks; sim: publish /clock, fixed "
+              "1/rate steps; lockstep: sim plus one command per clock tick",
+              choices=CLOCK_MODES, read_only=True),
+        Param("real_time_factor", D, 1.0, "speed of sim and lockstep time; 0 = as fast as "
+              "possible", low=0.0, high=1e6),
+        Param("lockstep_timeout", D, 1.0, "lockstep: wall seconds to wait for a command "
+              "before going on with the last rate", low=1e-3, high=3600.0),
+        Param("frame_id", S, "world", "frame of the published states and markers"),
+        Param("publish_every", INT, 1, "publish the state every k-th tick", low=1,
+              high=1_000_000),
+        Param("start_paused", B, False, "start paused (resume with ~/pause false); in "
+              "lockstep the handshake begins at the resume", read_only=True),
+        Param("marker_rate", D, 20.0, "markers are published at most this often, in wall Hz "
+              "(0 = every published tick)", low=0.0, high=1000.0),
+    ),
+    interfaces=(
+        Interface("actuation/eps_rate", "std_msgs/msg/Float64MultiArray", "sub",
+                  "N distortion rates epsdot_i (1/s); hold until replaced"),
+        Interface("state/legs", "sensor_msgs/msg/JointState", "pub",
+                  "leg_1..leg_N+1: position, mean velocity over the tick, friction force"),
+        Interface("state/segments", "sensor_msgs/msg/JointState", "pub",
+                  "segment_1..segment_N: eps_i, applied epsdot_i, tension T_i"),
+        Interface("state/centroid", "geometry_msgs/msg/PointStamped", "pub",
+                  "mean leg position (x)"),
+        Interface("state/regime", "std_msgs/msg/String", "pub",
+                  "one character per leg (+ forward, - backward, 0 still), active faces"),
+        Interface("state/events", "std_msgs/msg/String", "pub",
+                  "one JSON object per slip event, with its exact time"),
+        Interface("state/model", "std_msgs/msg/String", "pub",
+                  "latched JSON of the parameters a recording needs to be re-simulated"),
+        Interface("markers", "visualization_msgs/msg/MarkerArray", "pub",
+                  "body, legs coloured by regime, the stasis polygon (N = 2)"),
+        Interface("~/rejected", "std_msgs/msg/String", "pub",
+                  "the reason for every rejected command"),
+        Interface("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "pub",
+                  "1 Hz status: tick rate, commands, watchdog, events"),
+        Interface("/clock", "rosgraph_msgs/msg/Clock", "pub",
+                  "sim and lockstep modes: simulated time from 0"),
+        Interface("~/reset", "std_srvs/srv/Trigger", "service", "back to the initial state"),
+        Interface("~/pause", "std_srvs/srv/SetBool", "service", "pause (true) / resume (false)"),
+        Interface("~/step", "std_srvs/srv/Trigger", "service", "one tick while paused"),
+    ),
+)
+
+GAIT_NAMES = ("backward", "forward", "both_ways", "both_ways_reverse", "sawtooth", "lean",
+              "file")
+
+GAIT = ParamTable(
+    node="crawler_gait",
+    summary="Plays a gait on actuation/eps_rate, open or closed loop. With use_sim_time it "
+            "answers every /clock message (the lock-step handshake of crawler_sim).",
+    params=(
+        Param("gait", S, "backward", "the gait to play (lean takes any N; the others N = 2; "
+              "file: gait_file)", choices=GAIT_NAMES),
+        Param("amplitude", D, 6.0, "eta*tau: change of eps per phase", low=0.0, low_open=True),
+        Param("phase_duration", D, 0.5, "tau, seconds per phase", low=0.0, low_open=True),
+        Param("periods", INT, 0, "periods to play (0 = until stopped)", low=0),
+        Param("gait_file", S, "", "gait: file -> a YAML list of phases, as the schedule: of "
+              "a schedule file"),
+        Param("closed_loop", B, False, "calibrated gait from the measured tension (backward, "
+              "lean, forward)"),
+        Param("segments", INT, 0, "N (0 = read it from state/segments)", low=0, high=10_000),
+        Param("command_rate", D, 50.0, "Hz of the commands on wall time (without "
+              "use_sim_time)", low=1e-3, high=1e5),
+        Param("stiffness", DA, [1.0, 1.0], "closed loop: k_i of the simulated crawler",
+              low=0.0, low_open=True),
+        Param("rest_length", DA, [1.0, 1.0], "closed loop: L_i", low=0.0, low_open=True),
+        Param("friction_forward", DA, [1.0], "closed loop: F+", low=0.0, low_open=True),
+        Param("friction_backward", DA, [1.5], "closed loop: F-", low=0.0, low_open=True),
+    ),
+    interfaces=(
+        Interface("state/segments", "sensor_msgs/msg/JointState", "sub",
+                  "the crawler's N (and its tension, closed loop)"),
+        Interface("/clock", "rosgraph_msgs/msg/Clock", "sub",
+                  "with use_sim_time: one answer per clock message"),
+        Interface("actuation/eps_rate", "std_msgs/msg/Float64MultiArray", "pub",
+                  "the gait's rates"),
+        Interface("gait/phase", "std_msgs/msg/String", "pub", "period and phase, on change"),
+    ),
+)
+
+#: Recorded by default; relative names resolve in the recorder's namespace.
+DEFAULT_TOPICS = ["state/legs", "state/segments", "state/centroid", "state/regime",
+                  "state/events", "state/model", "markers", "actuation/eps_rate", "gait/phase",
+                  "crawler_sim/rejected", "/clock", "/diagnostics"]
+
+RECORDER = ParamTable(
+    node="crawler_recorder",
+    summary="Records topics to a bag (the rosbag2 dialect of MCAP) as they come, byte for "
+            "byte; topics are discovered as they appear.",
+    params=(
+        Param("output", S, "", "bag directory; empty = a new runs/<timestamp> (an existing "
+              "path is refused)", read_only=True),
+        Param("topics", SA, DEFAULT_TOPICS, "topics to record (relative names are in our "
+              "namespace)", read_only=True),
+        Param("regex", S, "", "also record every topic whose full name matches this regex",
+              read_only=True),
+        Param("exclude", SA, [""], "topics never to record", read_only=True),
+        Param("exclude_regex", S, "", "never record topics whose full name matches this regex",
+              read_only=True),
+        Param("compression", S, "zstd", "chunk compression", choices=("zstd", "lz4", "none"),
+              read_only=True),
+        Param("chunk_size", INT, 1024 * 1024, "bytes per MCAP chunk", low=1024,
+              high=1 << 30, read_only=True),
+        Param("split_size", INT, 0, "start a new file after this many bytes (0 = never)",
+              low=0, read_only=True),
+        Param("split_duration", D, 0.0, "start a new file after this many seconds (0 = never)",
+              low=0.0, read_only=True),
+        Param("discovery_period", D, 0.2, "seconds between looks for new topics", low=0.01,
+              high=3600.0, read_only=True),
+        Param("flush_period", D, 1.0, "seconds between forced chunk flushes (SIGKILL loses "
+              "at most this)", low=0.01, high=3600.0, read_only=True),
+        Param("fsync", B, False, "fsync at every flush (survives power loss, costs time)",
+              read_only=True),
+    ),
+    interfaces=(
+        Interface("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "pub",
+                  "1 Hz: messages recorded per topic, bytes, failures"),
+        Interface("~/pause", "std_srvs/srv/Trigger", "service", "stop writing"),
+        Interface("~/resume", "std_srvs/srv/Trigger", "service", "write again"),
+        Interface("~/split", "std_srvs/srv/Trigger", "service", "start a new file now"),
+    ),
+)
+
+REPLAY = ParamTable(
+    node="crawler_replay",
+    summary="Plays a bag (ours or any rosbag2 MCAP) onto its topics with the recorded timing.",
+    params=(
+        Param("bag", S, "", "bag directory or .mcap file to play (required)", read_only=True),
+        Param("rate", D, 1.0, "speed factor (2.0 = twice as fast)", low=0.0, low_open=True,
+              high=1e6, read_only=True),
+        Param("loop", B, False, "start again at the end", read_only=True),
+        Param("start_offset", D, 0.0, "seconds into the bag to start at", low=0.0,
+              read_only=True),
+        Param("topics", SA, [""], "topics to play (empty = all)", read_only=True),
+        Param("remap", SA, [""], "'from:=to' topic remaps", read_only=True),
+        Param("publish_clock", B, False, "publish /clock from the recorded log times (the "
+              "recorded /clock, if any, is then not played)", read_only=True),
+        Param("wait_for_subscribers", D, 0.0, "seconds to wait, at most, for a subscriber on "
+              "every played topic before starting", low=0.0, high=3600.0, read_only=True),
+    ),
+    interfaces=(
+        Interface("/clock", "rosgraph_msgs/msg/Clock", "pub", "with publish_clock"),
+        Interface("~/pause", "std_srvs/srv/Trigger", "service", "pause playing"),
+        Interface("~/resume", "std_srvs/srv/Trigger", "service", "resume playing"),
+    ),
+    notes="Every recorded topic is published under its recorded name (or its remap).",
+)
+
+#: Node name -> table, for --help, the docs and the launch-file test.
+TABLES: dict[str, ParamTable] = {t.node: t for t in (SIM, GAIT, RECORDER, REPLAY)}

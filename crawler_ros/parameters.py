@@ -1,0 +1,254 @@
+"""Declarative node parameters: one table per node, no ROS import.
+
+A node's ``ParamTable`` is the single definition of its parameters. It feeds the ROS
+descriptors (``crawler_ros.nodes.runner.declare``), the validation of every value that
+reaches the node (from a params file, ``-p name:=value`` or a set-parameters request), the
+``--help`` text and the documentation. Values are checked here for their type, size and
+range; what depends on several parameters at once is the node's own validation on top.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+#: Longest array a parameter may hold, and longest string: bounds before anything is built.
+MAX_ARRAY = 10_000
+MAX_STRING = 4096
+
+
+class ConfigError(ValueError):
+    """A parameter value that is not acceptable; ``str()`` is one line naming it."""
+
+    def __init__(self, name: str, reason: str) -> None:
+        super().__init__(f"parameter '{name}': {reason}")
+        self.name = name
+        self.reason = reason
+
+
+class Kind(StrEnum):
+    """The ROS parameter type of a table entry (the names ``ros2 param describe`` shows)."""
+
+    DOUBLE = "double"
+    INTEGER = "integer"
+    BOOL = "bool"
+    STRING = "string"
+    DOUBLE_ARRAY = "double_array"
+    STRING_ARRAY = "string_array"
+
+
+def _kind_of(value: object) -> str:
+    """The parameter type a value arrived as, for error messages."""
+    if isinstance(value, bool):
+        return "bool"
+    if isinstance(value, int):
+        return "integer"
+    if isinstance(value, float):
+        return "double"
+    if isinstance(value, str):
+        return "string"
+    if isinstance(value, (list, tuple)):
+        return "array"
+    return type(value).__name__
+
+
+def _shown(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+@dataclass(frozen=True)
+class Param:
+    """One parameter: its name, type, default, meaning, and what values it takes.
+
+    ``low`` / ``high`` bound numbers (and every element of a double array), inclusive unless
+    ``low_open``; ``choices`` lists the values a string may take; ``read_only`` parameters are
+    set at start-up only.
+    """
+
+    name: str
+    kind: Kind
+    default: object
+    description: str
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    choices: tuple[str, ...] = ()
+    read_only: bool = False
+
+    def check(self, value: object) -> object:
+        """The value converted to this parameter's type, or ConfigError saying why not.
+
+        Integers are accepted where doubles are expected (``rate:=100``); a parameter set to
+        an empty list in a params file reaches rclpy as ``None`` and means an empty array.
+        """
+        kind = self.kind
+        if kind is Kind.DOUBLE:
+            return self._number(value)
+        if kind is Kind.INTEGER:
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise self._type_error(value)
+            return int(self._in_range(value))
+        if kind is Kind.BOOL:
+            if not isinstance(value, bool):
+                raise self._type_error(value)
+            return value
+        if kind is Kind.STRING:
+            if not isinstance(value, str):
+                raise self._type_error(value)
+            if len(value) > MAX_STRING:
+                raise ConfigError(self.name, f"longer than {MAX_STRING} characters")
+            if self.choices and value not in self.choices:
+                raise ConfigError(self.name, f"must be one of {', '.join(self.choices)}, "
+                                             f"got {_shown(value)}")
+            return value
+        if value is None:
+            return []
+        if not isinstance(value, (list, tuple)):
+            raise self._type_error(value)
+        if len(value) > MAX_ARRAY:
+            raise ConfigError(self.name, f"more than {MAX_ARRAY} values ({len(value)})")
+        if kind is Kind.STRING_ARRAY:
+            if not all(isinstance(v, str) and len(v) <= MAX_STRING for v in value):
+                raise self._type_error(value)
+            return list(value)
+        return [self._number(v, f"{self.name}[{i}]") for i, v in enumerate(value)]
+
+    def _number(self, value: object, where: str | None = None) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self._type_error(value, where)
+        x = float(value)
+        if not math.isfinite(x):
+            raise ConfigError(where or self.name, f"must be finite, got {value!r}")
+        return self._in_range(x, where)
+
+    def _in_range(self, x: float, where: str | None = None) -> float:
+        name = where or self.name
+        if self.low is not None and (x <= self.low if self.low_open else x < self.low):
+            raise ConfigError(name, f"must be {'>' if self.low_open else '>='} {self.low:g}, "
+                                    f"got {x:g}")
+        if self.high is not None and x > self.high:
+            raise ConfigError(name, f"must be <= {self.high:g}, got {x:g}")
+        return x
+
+    def _type_error(self, value: object, where: str | None = None) -> ConfigError:
+        want = {Kind.DOUBLE: "a double (an integer is fine)", Kind.INTEGER: "an integer",
+                Kind.BOOL: "a bool (true or false)", Kind.STRING: "a string",
+                Kind.DOUBLE_ARRAY: "a list of numbers",
+                Kind.STRING_ARRAY: "a list of strings"}[self.kind]
+        if where is not None:
+            want = "a number"
+        return ConfigError(where or self.name,
+                           f"expected {want}, got {_shown(value)} ({_kind_of(value)})")
+
+    @property
+    def type_name(self) -> str:
+        """The type as the help text and docs show it."""
+        return {Kind.DOUBLE_ARRAY: "double[]", Kind.STRING_ARRAY: "string[]"}.get(
+            self.kind, self.kind.value)
+
+    @property
+    def constraints(self) -> str:
+        """The accepted values in words ('' when any value of the type will do)."""
+        parts = []
+        if self.choices:
+            parts.append(" | ".join(self.choices))
+        if self.low is not None:
+            parts.append(f"{'>' if self.low_open else '>='} {self.low:g}")
+        if self.high is not None:
+            parts.append(f"<= {self.high:g}")
+        if self.read_only:
+            parts.append("read-only")
+        return ", ".join(parts)
+
+
+@dataclass(frozen=True)
+class Interface:
+    """A topic or service of a node, for its help text and the launch-file checks."""
+
+    name: str
+    type_name: str
+    role: str  # "sub", "pub", "service"
+    description: str
+
+
+@dataclass(frozen=True)
+class ParamTable:
+    """Every parameter of one node, with the node's name, summary and interfaces."""
+
+    node: str
+    summary: str
+    params: tuple[Param, ...]
+    interfaces: tuple[Interface, ...] = ()
+    notes: str = ""
+    _by_name: dict[str, Param] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        by_name = {p.name: p for p in self.params}
+        if len(by_name) != len(self.params):
+            raise ValueError(f"{self.node}: a parameter is defined twice")
+        object.__setattr__(self, "_by_name", by_name)
+
+    def __iter__(self) -> Iterator[Param]:
+        return iter(self.params)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._by_name
+
+    def __getitem__(self, name: str) -> Param:
+        return self._by_name[name]
+
+    def names(self) -> list[str]:
+        """Parameter names in table order."""
+        return [p.name for p in self.params]
+
+    def defaults(self) -> dict[str, object]:
+        """Every parameter at its default."""
+        return {p.name: p.default for p in self.params}
+
+    def check(self, values: Mapping[str, object]) -> dict[str, object]:
+        """Every parameter of the table, type- and range-checked; missing ones at default.
+
+        Names the table does not know are left out (``use_sim_time`` and other rclpy ones).
+        """
+        return {p.name: p.check(values.get(p.name, p.default)) for p in self.params}
+
+    def help(self, usage: Sequence[str] = ()) -> str:
+        """The ``--help`` text: what the node does, its parameters, topics and services."""
+        lines = [f"usage: {self.node} [--ros-args -p NAME:=VALUE ... | --params-file FILE]",
+                 *(f"       {u}" for u in usage), "", self.summary, "", "parameters:"]
+        for p in self.params:
+            limits = f"; {p.constraints}" if p.constraints else ""
+            lines.append(f"  {p.name} ({p.type_name}, default {_default_text(p)}{limits})")
+            lines.append(f"      {p.description}")
+        for role, title in (("sub", "subscribes to"), ("pub", "publishes"),
+                            ("service", "services")):
+            items = [i for i in self.interfaces if i.role == role]
+            if items:
+                lines += ["", f"{title}:"]
+                lines += [f"  {i.name} ({i.type_name}): {i.description}" for i in items]
+        if self.notes:
+            lines += ["", self.notes]
+        lines += ["", "Relative names resolve in the node's namespace "
+                      "(--ros-args -r __ns:=/robot1)."]
+        return "\n".join(lines) + "\n"
+
+    def markdown(self) -> str:
+        """The parameter table as Markdown, for the documentation."""
+        rows = ["| parameter | type | default | accepted | meaning |", "|---|---|---|---|---|"]
+        rows += [f"| `{p.name}` | {p.type_name} | `{_default_text(p)}` | "
+                 f"{p.constraints or 'any'} | {p.description} |" for p in self.params]
+        return "\n".join(rows) + "\n"
+
+
+def _default_text(p: Param) -> str:
+    d = p.default
+    if isinstance(d, bool):
+        return "true" if d else "false"
+    if isinstance(d, str):
+        return repr(d) if d else "''"
+    if isinstance(d, (list, tuple)):
+        return "[" + ", ".join(str(v) for v in d) + "]"
+    return f"{d:g}" if isinstance(d, float) else str(d)
