@@ -82,11 +82,11 @@ setup(
     entry_points={
         "console_scripts": [
             "crawler-ros = crawler_ros.cli.main:main",
-            "crawler_sim = crawler_ros.nodes.sim_node:main",
-            "crawler_gait = crawler_ros.nodes.gait_node:main",
-            "crawler_recorder = crawler_ros.nodes.recorder_node:main",
-            "crawler_replay = crawler_ros.nodes.replay_node:main",
-            "crawler_foxglove = crawler_ros.nodes.foxglove_node:main",
+            "crawler_sim = crawler_ros.nodes.launcher:sim",
+            "crawler_gait = crawler_ros.nodes.launcher:gait",
+            "crawler_recorder = crawler_ros.nodes.launcher:recorder",
+            "crawler_replay = crawler_ros.nodes.launcher:replay",
+            "crawler_foxglove = crawler_ros.nodes.launcher:foxglove",
         ],
     },
 )
