@@ -1,0 +1,480 @@
+"""A sweep SPEC: a base crawler and gait, and the parameters to vary (grid or random draws).
+
+The SPEC is hostile until checked: the file is bounded in size and YAML events, aliases are
+refused (no "billion laughs"), every value is validated before any point is computed, and the
+number of points is computed (never by building the grid) and capped.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..model import CrawlerParams, ModelError, Step
+from ..model.params import finite_number
+from ..model.strategies import gait_phases, gait_steps
+
+#: The SPEC file: at most this many bytes and YAML events (a grid is given by ranges, not lists).
+MAX_SPEC_BYTES = 1 << 20
+MAX_SPEC_EVENTS = 200_000
+#: At most this many points per sweep (about 2 days on one core at the measured rate; see docs).
+MAX_POINTS = 50_000_000
+#: At most this many periods per point, and segments per crawler.
+MAX_PERIODS = 100_000
+MAX_SEGMENTS = 64
+#: Random draws come in blocks of this many points, each from its own seeded stream, so a
+#: point's values depend only on (seed, its index), never on the chunking or the count.
+RANDOM_BLOCK = 4096
+#: Points per chunk (the unit of work and of resume) aim at this many solver intervals.
+CHUNK_INTERVALS = 400_000
+MAX_CHUNK_POINTS = 4096
+
+CRAWLER_KEYS = ("stiffness", "rest_length", "friction_forward", "friction_backward")
+GAIT_KEYS = ("name", "amplitude", "phase_duration", "closed_loop")
+TOP_KEYS = ("crawler", "gait", "periods", "vary", "random", "chunk_points")
+#: What ``vary`` may name, and the Arrow type of its column.
+VARIABLE = {
+    "friction_forward": "float", "friction_backward": "float", "stiffness": "float",
+    "rest_length": "float", "segments": "int", "gait": "str", "amplitude": "float",
+    "phase_duration": "float", "closed_loop": "bool",
+}
+#: Gaits the calibrated closed loop knows, with their direction (-1 backward, +1 forward).
+# TODO(control owner): this is crawler_ros.nodes.gait_node.CLOSED_LOOP_GAITS, which lives in a
+# ROS module; once it moves to crawler_ros.control, import it from there.
+CLOSED_LOOP_GAITS = {"backward": -1, "lean": -1, "forward": 1}
+
+
+class SpecError(ModelError):
+    """An invalid SPEC; the message names the field."""
+
+
+# -- reading ---------------------------------------------------------------------------------
+
+
+def read_spec_text(path: str | Path) -> str:
+    """The SPEC file's text, bounded in size."""
+    p = Path(path)
+    try:
+        with open(p, "rb") as f:
+            data = f.read(MAX_SPEC_BYTES + 1)
+    except OSError as e:
+        raise SpecError("spec", f"cannot read {p}: {e.strerror or e}") from None
+    if len(data) > MAX_SPEC_BYTES:
+        raise SpecError("spec", f"{p} is larger than {MAX_SPEC_BYTES} bytes")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise SpecError("spec", f"{p} is not UTF-8 text") from None
+
+
+def parse_yaml(text: str) -> object:
+    """Safe YAML: the C loader when present, no aliases, a bounded number of events."""
+    import yaml
+
+    loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+    try:
+        for count, event in enumerate(yaml.parse(text, Loader=loader)):
+            if isinstance(event, yaml.AliasEvent):
+                raise SpecError("spec", "YAML aliases (*name) are not accepted")
+            if count > MAX_SPEC_EVENTS:
+                raise SpecError("spec", f"more than {MAX_SPEC_EVENTS} YAML nodes")
+        return yaml.load(text, Loader=loader)  # noqa: S506 - a safe loader
+    except yaml.YAMLError as e:
+        raise SpecError("spec", f"not valid YAML: {' '.join(str(e).split())}") from None
+
+
+# -- values ----------------------------------------------------------------------------------
+
+
+def _mapping(field: str, data: object) -> Mapping[str, object]:
+    if not isinstance(data, Mapping):
+        raise SpecError(field, f"expected a mapping, got {type(data).__name__}")
+    for key in data:
+        if not isinstance(key, str):
+            raise SpecError(field, f"keys must be names, got {key!r}")
+    return data
+
+
+def _only(field: str, data: Mapping[str, object], known: Sequence[str]) -> None:
+    unknown = sorted(set(data) - set(known))
+    if unknown:
+        raise SpecError(field, f"unknown key(s) {unknown}; expected some of {sorted(known)}")
+
+
+def _whole(field: str, value: object, low: int, high: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise SpecError(field, f"expected a whole number, got {value!r}")
+    if not low <= value <= high:
+        raise SpecError(field, f"must be between {low} and {high}, got {value}")
+    return value
+
+
+def _positive(field: str, value: object) -> float:
+    x = finite_number(field, value)
+    if x <= 0.0:
+        raise SpecError(field, f"must be > 0, got {x!r}")
+    return x
+
+
+def _per_part(field: str, value: object) -> float | tuple[float, ...]:
+    """A crawler value: a positive number for every segment/leg, or a list of them."""
+    if isinstance(value, (list, tuple)):
+        if not value:
+            raise SpecError(field, "empty list")
+        if len(value) > MAX_SEGMENTS + 1:
+            raise SpecError(field, f"more than {MAX_SEGMENTS + 1} values")
+        return tuple(_positive(f"{field}[{i}]", v) for i, v in enumerate(value))
+    return _positive(field, value)
+
+
+def _value(name: str, field: str, value: object) -> object:
+    """One value of parameter ``name``, checked and normalised."""
+    kind = VARIABLE[name]
+    if kind == "float":
+        if name in CRAWLER_KEYS:
+            return _per_part(field, value)
+        return _positive(field, value)
+    if kind == "int":
+        return _whole(field, value, 1, MAX_SEGMENTS)
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise SpecError(field, f"expected true or false, got {value!r}")
+        return value
+    if not isinstance(value, str) or not value or len(value) > 64:
+        raise SpecError(field, f"expected a gait name, got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One varied parameter: explicit ``values`` or a range ``low..high`` of ``count`` points."""
+
+    name: str
+    values: tuple[object, ...] | None
+    low: float = 0.0
+    high: float = 0.0
+    count: int = 0
+    log: bool = False
+
+    @property
+    def size(self) -> int:
+        """Points along this axis in a grid."""
+        return len(self.values) if self.values is not None else self.count
+
+    def grid(self) -> list[object]:
+        """The axis values of a grid, in order."""
+        if self.values is not None:
+            return list(self.values)
+        if self.name == "segments":
+            return list(range(int(self.low), int(self.high) + 1))
+        if self.count == 1:
+            return [self.low]
+        space = np.geomspace if self.log else np.linspace
+        return [float(x) for x in space(self.low, self.high, self.count)]
+
+    def draw(self, u: np.ndarray) -> list[object]:
+        """Map uniform draws in [0, 1) to values inside the range (or among the list)."""
+        if self.values is not None:
+            idx = np.minimum((u * len(self.values)).astype(np.int64), len(self.values) - 1)
+            return [self.values[i] for i in idx]
+        if self.name == "segments":
+            span = int(self.high) - int(self.low) + 1
+            return [int(self.low) + int(i) for i in np.minimum((u * span).astype(np.int64),
+                                                                span - 1)]
+        if self.log:
+            lo, hi = math.log(self.low), math.log(self.high)
+            return [float(x) for x in np.exp(lo + u * (hi - lo))]
+        return [float(x) for x in self.low + u * (self.high - self.low)]
+
+
+def _axis(name: str, data: object, random: bool) -> Axis:
+    field = f"vary.{name}"
+    if isinstance(data, (list, tuple)):
+        if not data:
+            raise SpecError(field, "empty list of values")
+        if len(data) > MAX_POINTS:
+            raise SpecError(field, f"more than {MAX_POINTS} values")
+        values = tuple(_value(name, f"{field}[{i}]", v) for i, v in enumerate(data))
+        return Axis(name, values)
+    if not isinstance(data, Mapping):
+        raise SpecError(field, "expected a list of values or {from, to, count}")
+    m = _mapping(field, data)
+    _only(field, m, ("from", "to", "count", "log"))
+    if VARIABLE[name] not in ("float", "int"):
+        raise SpecError(field, "a range needs a numeric parameter; give a list")
+    for key in ("from", "to"):
+        if key not in m:
+            raise SpecError(field, f"a range needs '{key}'")
+    log = m.get("log", False)
+    if not isinstance(log, bool):
+        raise SpecError(f"{field}.log", f"expected true or false, got {log!r}")
+    if name == "segments":
+        low = _whole(f"{field}.from", m["from"], 1, MAX_SEGMENTS)
+        high = _whole(f"{field}.to", m["to"], 1, MAX_SEGMENTS)
+        if high < low:
+            raise SpecError(field, f"empty range: from {low} > to {high}")
+        if "count" in m or log:
+            raise SpecError(field, "segments ranges take every N from..to (no count, no log)")
+        return Axis(name, None, low, high, high - low + 1)
+    low = _positive(f"{field}.from", m["from"])
+    high = _positive(f"{field}.to", m["to"])
+    if high < low:
+        raise SpecError(field, f"empty range: from {low!r} > to {high!r}")
+    if random:
+        count = 0  # draws need only the range
+        if "count" in m:
+            _whole(f"{field}.count", m["count"], 1, MAX_POINTS)
+    else:
+        if "count" not in m:
+            raise SpecError(field, "a range needs 'count' (or use random:)")
+        count = _whole(f"{field}.count", m["count"], 1, MAX_POINTS)
+        if count > 1 and high == low:
+            raise SpecError(field, f"empty range: from == to ({low!r}) with count {count}")
+        if count == 1 and high != low:
+            raise SpecError(field, "count 1 needs from == to")
+    return Axis(name, None, low, high, count, log)
+
+
+# -- the sweep -------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Point:
+    """One point of the sweep, ready for the solver."""
+
+    index: int
+    params: CrawlerParams
+    steps: tuple[Step, ...]
+    gait: str
+    closed_loop: bool
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A validated SPEC. Points are made on demand from their index (never all at once)."""
+
+    crawler: Mapping[str, object]
+    gait: Mapping[str, object]
+    periods: int
+    axes: tuple[Axis, ...]
+    random_count: int | None
+    seed: int
+    chunk_points: int
+    digest: str  # of the canonical SPEC: what "the same SPEC" means on resume
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The varied parameters, in SPEC order (the first columns of the results)."""
+        return tuple(a.name for a in self.axes)
+
+    @property
+    def total(self) -> int:
+        """Number of points."""
+        if self.random_count is not None:
+            return self.random_count
+        return math.prod(a.size for a in self.axes)
+
+    @property
+    def chunks(self) -> int:
+        """Number of chunks."""
+        return -(-self.total // self.chunk_points)
+
+    def chunk_range(self, chunk: int) -> range:
+        """The point indices of chunk ``chunk``."""
+        start = chunk * self.chunk_points
+        return range(start, min(start + self.chunk_points, self.total))
+
+    def values(self, indices: range) -> list[dict[str, object]]:
+        """The varied values of the points ``indices`` (consecutive)."""
+        if not indices:
+            return []
+        if self.random_count is None:
+            grids = [a.grid() for a in self.axes]
+            sizes = [len(g) for g in grids]
+            out = []
+            for i in indices:
+                row, rest = {}, i
+                for a, g, s in zip(reversed(self.axes), reversed(grids), reversed(sizes)):
+                    rest, k = divmod(rest, s)
+                    row[a.name] = g[k]
+                out.append({n: row[n] for n in self.names})
+            return out
+        out = []
+        first, last = indices[0] // RANDOM_BLOCK, (indices[-1]) // RANDOM_BLOCK
+        for block in range(first, last + 1):
+            rng = np.random.default_rng([self.seed, block])
+            u = rng.random((RANDOM_BLOCK, len(self.axes)))
+            lo = max(indices[0], block * RANDOM_BLOCK) - block * RANDOM_BLOCK
+            hi = min(indices[-1] + 1, (block + 1) * RANDOM_BLOCK) - block * RANDOM_BLOCK
+            cols = [a.draw(u[lo:hi, c]) for c, a in enumerate(self.axes)]
+            out.extend({a.name: col[r] for a, col in zip(self.axes, cols)}
+                       for r in range(hi - lo))
+        return out
+
+    def point(self, index: int, values: Mapping[str, object]) -> Point:
+        """The crawler and one period of its gait at these varied values."""
+        merged = {**self.crawler, **self.gait, **values}
+        n = merged.get("segments")
+        if n is None:
+            n = _segments_of(self.crawler)
+        assert isinstance(n, int)
+        parts = {}
+        for key in CRAWLER_KEYS:
+            size = n if key in ("stiffness", "rest_length") else n + 1
+            parts[key] = _broadcast(key, merged[key], size)
+        params = CrawlerParams(**parts)  # type: ignore[arg-type]
+        name = str(merged["name"] if "gait" not in values else values["gait"])
+        steps = tuple(gait_steps(name, merged["amplitude"],  # type: ignore[arg-type]
+                                 merged["phase_duration"], n))  # type: ignore[arg-type]
+        return Point(index, params, steps, name, bool(merged["closed_loop"]))
+
+    def column_types(self) -> dict[str, str]:
+        """Per varied parameter: float, list (per segment/leg lists), int, str or bool."""
+        out = {}
+        for a in self.axes:
+            kind = VARIABLE[a.name]
+            if kind == "float" and a.values is not None and any(
+                    isinstance(v, tuple) for v in a.values):
+                kind = "list"
+            out[a.name] = kind
+        return out
+
+
+def _segments_of(crawler: Mapping[str, object]) -> int:
+    for key in ("stiffness", "rest_length"):
+        v = crawler[key]
+        if isinstance(v, tuple):
+            return len(v)
+    return 2
+
+
+def _broadcast(field: str, value: object, size: int) -> tuple[float, ...]:
+    if isinstance(value, tuple):
+        if len(value) == 1 or len(set(value)) == 1:
+            return (value[0],) * size
+        if len(value) != size:
+            raise SpecError(field, f"{len(value)} values do not fit N+1 = {size} legs"
+                            if field.startswith("friction") else
+                            f"{len(value)} values do not fit N = {size} segments")
+        return value
+    return (float(value),) * size  # type: ignore[arg-type]
+
+
+def sweep_from_dict(data: object) -> Sweep:
+    """Validate a parsed SPEC and build the Sweep (raises SpecError with a one-line reason)."""
+    top = _mapping("spec", data)
+    _only("spec", top, TOP_KEYS)
+    for key in ("crawler", "gait", "periods", "vary"):
+        if key not in top:
+            raise SpecError("spec", f"missing '{key}'")
+    cm = _mapping("crawler", top["crawler"])
+    _only("crawler", cm, CRAWLER_KEYS)
+    crawler = {}
+    for key in CRAWLER_KEYS:
+        if key not in cm:
+            raise SpecError("crawler", f"missing '{key}'")
+        crawler[key] = _per_part(f"crawler.{key}", cm[key])
+    gm = _mapping("gait", top["gait"])
+    _only("gait", gm, GAIT_KEYS)
+    if "name" not in gm or "amplitude" not in gm:
+        raise SpecError("gait", "needs at least 'name' and 'amplitude'")
+    gait = {"name": _value("gait", "gait.name", gm["name"]),
+            "amplitude": _positive("gait.amplitude", gm["amplitude"]),
+            "phase_duration": _positive("gait.phase_duration", gm.get("phase_duration", 1.0)),
+            "closed_loop": _value("closed_loop", "gait.closed_loop",
+                                  gm.get("closed_loop", False))}
+    periods = _whole("periods", top["periods"], 1, MAX_PERIODS)
+    random_count, seed = None, 0
+    if "random" in top:
+        rm = _mapping("random", top["random"])
+        _only("random", rm, ("count", "seed"))
+        if "count" not in rm:
+            raise SpecError("random", "needs 'count'")
+        random_count = _whole("random.count", rm["count"], 1, MAX_POINTS)
+        seed = _whole("random.seed", rm.get("seed", 0), 0, 2**63 - 1)
+    vm = _mapping("vary", top["vary"])
+    if not vm:
+        raise SpecError("vary", "names no parameter")
+    for name in vm:
+        if name not in VARIABLE:
+            raise SpecError("vary", f"unknown parameter {name!r}; can vary: "
+                                    f"{', '.join(VARIABLE)}")
+    axes = tuple(_axis(name, vm[name], random_count is not None) for name in vm)
+    if random_count is None:
+        total = 1
+        for a in axes:
+            total *= a.size
+            if total > MAX_POINTS:
+                raise SpecError("vary", f"the grid has more than {MAX_POINTS} points "
+                                        f"(the most one sweep takes)")
+    else:
+        total = random_count
+    _check_combinations(crawler, gait, axes)
+    chunk = top.get("chunk_points")
+    if chunk is None:
+        phases = max(len(gait_phases(g, n)) for g, n in _gaits_and_segments(crawler, gait, axes))
+        per_point = periods * phases
+        chunk = max(1, min(MAX_CHUNK_POINTS, CHUNK_INTERVALS // per_point, -(-total // 8)))
+    else:
+        chunk = _whole("chunk_points", chunk, 1, MAX_CHUNK_POINTS)
+    canonical = json.dumps(_canonical(top), sort_keys=True, separators=(",", ":"))
+    digest = hashlib.sha256(canonical.encode()).hexdigest()
+    return Sweep(crawler, gait, periods, axes, random_count, seed, chunk, digest)
+
+
+def _canonical(data: object) -> object:
+    """The SPEC as plain JSON values (the vary order kept: it orders the grid and columns)."""
+    if isinstance(data, Mapping):
+        return [[str(k), _canonical(v)] for k, v in data.items()]
+    if isinstance(data, (list, tuple)):
+        return [_canonical(v) for v in data]
+    if isinstance(data, float):
+        return repr(data)
+    return data
+
+
+def _axis_values(axes: Sequence[Axis], name: str, base: object) -> list[object]:
+    for a in axes:
+        if a.name == name:
+            return a.grid() if a.values is not None or name == "segments" else [a.low]
+    return [base]
+
+
+def _gaits_and_segments(crawler: Mapping[str, object], gait: Mapping[str, object],
+                        axes: Sequence[Axis]) -> list[tuple[str, int]]:
+    names = _axis_values(axes, "gait", gait["name"])
+    segments = _axis_values(axes, "segments", _segments_of(crawler))
+    return [(str(g), int(n)) for g in names for n in segments]  # type: ignore[call-overload]
+
+
+def _check_combinations(crawler: Mapping[str, object], gait: Mapping[str, object],
+                        axes: Sequence[Axis]) -> None:
+    """Refuse a SPEC with any (gait, N) pair, list length or closed loop that cannot run."""
+    segments = [int(n) for n in _axis_values(axes, "segments", _segments_of(crawler))]  # type: ignore[call-overload]
+    for g, n in _gaits_and_segments(crawler, gait, axes):
+        try:
+            gait_phases(g, n)
+        except ModelError as e:
+            raise SpecError("gait", f"{e.reason} (N = {n})") from None
+    for key in CRAWLER_KEYS:
+        for v in _axis_values(axes, key, crawler[key]):
+            for n in segments:
+                _broadcast(f"crawler.{key}" if v is crawler[key] else f"vary.{key}", v,
+                           n if key in ("stiffness", "rest_length") else n + 1)
+    if any(bool(c) for c in _axis_values(axes, "closed_loop", gait["closed_loop"])):
+        for g in _axis_values(axes, "gait", gait["name"]):
+            if g not in CLOSED_LOOP_GAITS:
+                raise SpecError("gait.closed_loop", f"the closed loop knows "
+                                f"{', '.join(CLOSED_LOOP_GAITS)}, not {g!r}")
+
+
+def load_sweep(path: str | Path) -> tuple[Sweep, str]:
+    """Read, parse and validate a SPEC file; return the Sweep and the SPEC text."""
+    text = read_spec_text(path)
+    return sweep_from_dict(parse_yaml(text)), text
