@@ -25,6 +25,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from oracle import OracleCrawler  # noqa: E402
 from reference import IncrementalStepper  # noqa: E402
 
 from crawler_ros.model import Crawler, CrawlerParams, Step  # noqa: E402
@@ -57,10 +58,10 @@ def workloads(scale: int) -> list[tuple[str, CrawlerParams, list[Step], int]]:
 
 def time_exact(params: CrawlerParams, steps: list[Step], compiled: bool,
                repeats: int = 3) -> float:
-    """Best-of-``repeats`` seconds per interval."""
+    """Best-of-``repeats`` seconds per interval (``compiled=False``: the test oracle)."""
     best = float("inf")
     for _ in range(repeats):
-        crawler = Crawler(params, record_events=False, compiled=compiled)
+        crawler = (Crawler if compiled else OracleCrawler)(params, record_events=False)
         t0 = time.perf_counter()
         crawler.run(steps)
         best = min(best, time.perf_counter() - t0)
@@ -108,7 +109,7 @@ def main() -> int:
         mark = "" if reached else " (>)"  # stepper never reached the accuracy: lower bound
         print(f"{name:<22}{count:>10}{rate:>14,.0f}{py_rate:>14,.0f}{dt:>12g}{error:>13.1e}"
               f"{ratio:>10,.0f}{mark}")
-    print("exact = compiled kernel; python = the pure-Python reference solver it mirrors")
+    print("exact = the compiled solver; python = the pure-Python oracle of test/oracle")
     print("ratio = stepper seconds per interval / exact seconds per interval, same run")
     return 0
 

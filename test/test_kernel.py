@@ -1,35 +1,35 @@
-"""The compiled kernel against the Python reference solver it mirrors.
+"""The package's solver (the compiled kernel) against the independent oracle in test/oracle.
 
-The kernel repeats the Python solver operation for operation, so the two must agree on every
-discrete decision (events, faces, uniqueness) and, to round-off, on every number; in
-practice they agree bit for bit. Random histories go through both, including crawlers built
-to sit on vertices and degenerate ratios, where ties and position snaps decide.
+Both implement the same exact algorithm, so they must agree on every discrete decision
+(events, faces, uniqueness) and, to round-off, on every number; in practice they agree bit
+for bit. Random histories go through both, including crawlers built to sit on vertices and
+degenerate ratios, where ties and position snaps decide.
 """
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
+from array import array
 from types import SimpleNamespace
 
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from model_strategies import PROFILE, histories, runs
+from oracle import OracleCrawler, Projector
 
 from crawler_ros.model import GAITS, Crawler, CrawlerParams, ModelError, Step, kernel
+from crawler_ros.model.projection import Projector as KernelProjector
 from crawler_ros.model.strategies import gait_steps
 
 
 def test_the_kernel_was_built() -> None:
     """The test environment must have the compiled kernel, or every other test here lies."""
     assert kernel.available(), "crawler_ros.model._kernel missing: was the package built?"
-    assert Crawler(CrawlerParams([1.0], [1.0], 1.0, 2.0)).compiled or \
-        os.environ.get(kernel.PURE_PYTHON_ENV)
 
 
-def assert_same(a: Crawler, b: Crawler) -> None:
+def assert_same(a: OracleCrawler, b: Crawler) -> None:
     """Everything observable agrees: discrete state exactly, numbers to 1e-12."""
     span = 1.0 + max(map(abs, a.legs)) + max(map(abs, a.eps))
     force = a.params.force_scale
@@ -51,8 +51,8 @@ def assert_same(a: Crawler, b: Crawler) -> None:
     assert [e.time for e in b.events] == pytest.approx([e.time for e in a.events], abs=1e-12)
 
 
-def both(params: CrawlerParams, steps: list[Step]) -> tuple[Crawler, Crawler]:
-    a, b = Crawler(params, compiled=False), Crawler(params, compiled=True)
+def both(params: CrawlerParams, steps: list[Step]) -> tuple[OracleCrawler, Crawler]:
+    a, b = OracleCrawler(params), Crawler(params)
     a.run(steps)
     b.run(steps)
     return a, b
@@ -99,19 +99,19 @@ def test_gaits_agree(gait: str, ratio: float) -> None:
 @given(histories(2, max_steps=8))
 @PROFILE
 def test_advance_per_step_equals_one_batch(steps: list[Step]) -> None:
-    """The node's path (one compiled call per tick) and the batch path agree."""
+    """The node's path (one call per tick) and the batch path agree, with the oracle too."""
     params = CrawlerParams([1.0, 2.0], [1.0, 0.5], 1.0, 1.7)
-    a, b = Crawler(params, compiled=True), Crawler(params, compiled=True)
+    a, b = OracleCrawler(params), Crawler(params)
     a.run(steps)
     for s in steps:
         b.advance(s.eps_rate, s.duration)
     assert_same(a, b)
 
 
-@pytest.mark.parametrize("compiled", [False, True])
-def test_a_bad_step_stops_the_run_after_the_steps_before_it(compiled: bool) -> None:
+@pytest.mark.parametrize("make", [OracleCrawler, Crawler])
+def test_a_bad_step_stops_the_run_after_the_steps_before_it(make: type) -> None:
     params = CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5)
-    crawler = Crawler(params, compiled=compiled)
+    crawler = make(params)
     with pytest.raises(ModelError, match="eps_rate"):
         crawler.run([Step(2.0, (1.0, 0.0)), Step(1.0, (1.0, 0.0, 0.0))])
     assert crawler.time == 2.0 and crawler.eps[0] == 2.0
@@ -121,31 +121,98 @@ def test_callbacks_and_progress_see_the_same_run() -> None:
     params = CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5)
     steps = gait_steps("backward", 4.0, 1.0) * 3000
     seen: list[int] = []
-    a = Crawler(params, compiled=True)
-    a.run(steps, on_progress=seen.append)
+    b = Crawler(params)
+    b.run(steps, on_progress=seen.append)
     assert seen[-1] == len(steps) and seen == sorted(seen) and len(seen) >= 2
-    b = Crawler(params, compiled=True)
-    b.run(steps, on_step=lambda _s, _c: None)  # a per-step callback: the Python solver
-    assert_same(b, a)
+    a = OracleCrawler(params)
+    a.run(steps)
+    assert_same(a, b)
+    c, stretches, ends = Crawler(params), [], []
+    c.run(steps, on_step=lambda _s, cr: ends.append(cr.time),
+          on_segment=lambda t0, cr: stretches.append((t0, cr.time)))
+    assert_same(a, c)
+    o_stretches: list[tuple[float, float]] = []
+    OracleCrawler(params).run(steps, on_segment=lambda t0, cr: o_stretches.append((t0, cr.time)))
+    assert stretches == o_stretches and len(ends) == len(steps)
+
+
+def test_a_schedule_with_repeats_plays_as_its_flat_list() -> None:
+    """Repeats are expanded by the solver; the result is that of the unrolled steps."""
+    from crawler_ros.model import gait_schedule, parse_schedule
+
+    params = CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5)
+    schedule = parse_schedule([
+        {"duration": 0.5, "eps_rate": [0.0, -1.0]},
+        {"repeat": 3, "steps": [{"repeat": 0, "steps": [{"duration": 1, "eps_rate": [9, 9]}]},
+                                {"repeat": 2, "steps": [
+                                    {"duration": 5.0, "eps_rate": [1.0, 0.0]},
+                                    {"duration": 2.0, "eps_rate": [-1.0, 0.5]}]},
+                                {"duration": 1.0, "eps_rate": [0.0, 1.0]}]},
+        {"duration": 3.0, "eps_rate": [-1.0, 0.0]}], 2)
+    a = OracleCrawler(params)
+    a.run(list(schedule.steps()))
+    b = Crawler(params)
+    b.run(schedule)
+    assert_same(a, b)
+    assert b.time == 0.5 + 3 * (2 * 7.0 + 1.0) + 3.0
+    gait = gait_schedule("forward", 3.0, 1.0, 50)
+    a, b = OracleCrawler(params), Crawler(params)
+    a.run(list(gait.steps()))
+    b.run(gait)
+    assert_same(a, b)
+
+
+@PROFILE
+@given(runs())
+def test_projections_agree(run: tuple) -> None:
+    """One projection at every active set met along a random history."""
+    params, steps = run
+    oracle, ours = Projector(params), KernelProjector(params)
+    crawler = OracleCrawler(params)
+    seen = []
+    crawler.run(steps, on_segment=lambda _t, c: seen.append((c.active, c.eps_rate)))
+    for active, rate in seen[:20]:
+        p, q = oracle.project(active, rate), ours.project(active, rate)
+        assert (q.active, q.unique) == (p.active, p.unique)
+        assert q.udot == pytest.approx(p.udot, rel=1e-12, abs=1e-12)
+        assert q.tdot == pytest.approx(p.tdot, rel=1e-12, abs=1e-12)
+        assert q.rates == pytest.approx(p.rates, rel=1e-12, abs=1e-12)
+        assert q.dissipation == pytest.approx(p.dissipation, rel=1e-12, abs=1e-12)
 
 
 def test_kernel_rejects_foreign_input_without_crashing() -> None:
-    crawler = Crawler(CrawlerParams([1.0], [1.0], 1.0, 2.0), compiled=True)
+    crawler = Crawler(CrawlerParams([1.0], [1.0], 1.0, 2.0))
     with pytest.raises(AttributeError):
-        crawler._run_compiled([(1.0, (1.0,))])
+        crawler.run([(1.0, (1.0,))])  # type: ignore[list-item]
     with pytest.raises(TypeError):
-        crawler._run_compiled([SimpleNamespace(duration="1", eps_rate=(1.0,))])
+        crawler.run([SimpleNamespace(duration="1", eps_rate=(1.0,))])  # type: ignore[list-item]
+    solver = crawler._solver
     with pytest.raises(TypeError):
-        crawler._run_compiled(iter([Step(1.0, (1.0,))]))
+        solver.run_steps(iter([Step(1.0, (1.0,))]))
+    with pytest.raises(ValueError, match="float64"):
+        solver.run_program(b"abc", b"")
+    with pytest.raises(ValueError, match="malformed"):
+        solver.run_program(array("d", [1.0]), array("d", [1.0]), array("q", [-1, 5, 9]))
+    with pytest.raises(ValueError, match="out of range"):
+        solver.run_program(array("d", [1.0]), array("d", [1.0]), array("q", [3]))
+    with pytest.raises(ValueError, match="duration"):
+        solver.run_program(array("d", [-1.0]), array("d", [1.0]))
+    with pytest.raises(ValueError, match="-1, 0 or 1"):
+        solver.reset([0.0], [0.0, 1.0], [0.0], [0, 7])
+    with pytest.raises(TypeError):
+        kernel.require().Solver([1.0], [1.0], [1.0], [1.0, 1.0], [1.0, 1.0], 0.0, 0.0, "x")
     assert crawler.time == 0.0
     crawler.advance((1.0,), 1.0)  # and it still works
     assert crawler.time == 1.0
 
 
-def test_pure_python_switch() -> None:
-    code = ("from crawler_ros.model import Crawler, CrawlerParams;"
-            "print(Crawler(CrawlerParams([1.0], [1.0], 1.0, 2.0)).compiled)")
-    env = {**os.environ, kernel.PURE_PYTHON_ENV: "1"}
+def test_without_the_compiled_solver_the_package_imports_and_says_what_to_install() -> None:
+    """A build without a C compiler: importing works, simulating is one clear error."""
+    code = (
+        "import sys; sys.modules['crawler_ros.model._kernel'] = None\n"
+        "from crawler_ros.model import Crawler, CrawlerParams, ModelError, gait_schedule\n"
+        "p = CrawlerParams([1.0], [1.0], 1.0, 2.0); gait_schedule('sawtooth', 1.0, 1.0, 2, 1)\n"
+        "try:\n    Crawler(p)\nexcept ModelError as e:\n    print(e)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         env=env, timeout=60, check=True)
-    assert out.stdout.strip() == "False"
+                         timeout=60, check=True)
+    assert "python3-dev" in out.stdout and "gcc" in out.stdout, out.stdout + out.stderr

@@ -35,6 +35,8 @@ def test_tension_stays_in_stasis_domain_and_friction_law(run: tuple) -> None:
 
     crawler.run(steps, on_segment=check)
     assert crawler.domain.violation(crawler.tension) <= tol
+    # every step of positive duration holds at least one stretch of constant motion
+    assert len(checked) >= sum(s.duration > 0.0 for s in steps)
 
 
 @PROFILE
@@ -82,7 +84,8 @@ def test_splitting_invariance(run: tuple, cuts: list[float]) -> None:
 
 
 @PROFILE
-@given(st.floats(1.0, 6.0), histories(3, max_steps=12))
+@given(st.one_of(st.sampled_from([2.0, 3.0, 4.0]), st.floats(1.0, 6.0)),
+       histories(3, max_steps=12))
 def test_three_segments_slide_backward_only_below_3_fplus(ratio: float,
                                                           steps: list[Step]) -> None:
     """N = 3, uniform friction: a leg slides backward only if F- < 3 F+.
@@ -160,12 +163,11 @@ def test_coincident_contacts_at_a_degenerate_vertex_are_found_together() -> None
     assert not a.unique and not b.unique
 
 
-@pytest.mark.parametrize("compiled", [False, True])
-def test_a_tiny_rate_on_a_stiff_segment_does_not_leak_out_of_k(compiled: bool) -> None:
+def test_a_tiny_rate_on_a_stiff_segment_does_not_leak_out_of_k() -> None:
     """Found by hypothesis: leg velocities below the velocity tolerance were zeroed, and on a
     segment 48 times stiffer than the softest the force-rate error that left (5e-10 over
     2 s) pushed the tension out of K. The tolerance now scales with the stiffest segment."""
     params = CrawlerParams([1.0, 1.0, 4.0, 2.0], [1.0, 3.0, 0.25, 1.0], 0.5, 0.5)
-    crawler = Crawler(params, compiled=compiled)
+    crawler = Crawler(params)
     crawler.run([Step(2.0, (0.0, 0.0, -6.788107174705759e-11, 3.0))])
     assert crawler.domain.violation(crawler.tension) <= 1e-12 * scale(params)

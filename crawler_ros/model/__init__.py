@@ -1,12 +1,13 @@
 """The crawler model: exact quasi-static solver with no ROS dependency.
 
 Read top to bottom: parameters -> stasis domain (polytope) -> projection (LCP on the active
-faces) -> event-driven evolution -> regime, events and energy. ``kernel`` is the compiled
-copy of projection + evolution for batches (same results).
+faces) -> event-driven evolution -> regime, events and energy. The algorithm (projection and
+evolution) exists once, in the compiled solver ``_kernel.c`` (see ``kernel``); the Python
+modules hold the concepts around it and bind it (``evolution.Crawler``).
 """
 
 from . import kernel
-from .events import Event, Regime, Slip
+from .events import Event, EventLog, Regime, Slip
 from .evolution import Crawler, CrawlerState, EnergyBudget
 from .params import CrawlerParams, ModelError
 from .polytope import Bound, Face, StasisDomain, friction_forces
@@ -17,6 +18,7 @@ from .strategies import GAITS, gait_schedule
 
 __all__ = [
     "GAITS", "Bound", "Crawler", "CrawlerParams", "CrawlerState", "EnergyBudget", "Event",
+    "EventLog",
     "Face", "ModelError", "Projection", "Projector", "Regime", "Repeat", "Schedule", "Slip",
     "Scenario", "StasisDomain", "Step", "friction_forces", "gait_schedule", "load_scenario",
     "kernel", "params_from_dict", "parse_schedule", "scenario_from_dict",

@@ -1,39 +1,43 @@
 /*
- * Compiled kernel of the exact solver: the same algorithm as projection.py (the LCP on the
- * active faces, Murty's least-index pivoting, Thomas solves, the least-squares rule) and
- * evolution.py (face-to-face walk, ties, position snap, slip events, energy), written
- * operation for operation in the same order so that both give the same numbers.
- * The Python modules are the reference; this file only makes batches of intervals fast.
+ * The exact solver of the crawler model: the one implementation in the package.
  *
- * run(model, eps, legs, tension, time, work, dissipated, event_count, unique_now, unique,
- *     active, slip, velocity, steps, events)
- *   model      (spring, stiffness, rest_length, f_forward, f_backward, lower, upper,
- *               snap_tol, tie, max_contacts, bounds, slips, event_type)
- *   eps, legs, tension   lists of floats, updated in place
- *   active, slip         tuples of Bound / Slip members; velocity a tuple of floats
- *   steps      a list or tuple of objects with `duration` (float) and `eps_rate` (N floats);
- *              play stops before the first whose eps_rate has another length
- *   events     a list to append Event objects to, or None
- * returns (steps played, time, work, dissipated, event_count, unique_now, unique, active,
- *          slip, velocity)
+ * Read it as the model document (MODEL.md) in code, top to bottom:
+ *   polytope    the stasis domain K, through each leg's friction bounds (`Model.lower`,
+ *               `Model.upper`) and `snap()`, which puts a leg on a face of K it has reached
+ *   projection  `project()`: the elastic predictor projected onto the tangent cone of K,
+ *               solved as an LCP on the active faces for the leg velocities (Murty's
+ *               least-index principal pivoting, Thomas solves on the chain Laplacian, the
+ *               least-squares rule when every leg is on a bound)
+ *   evolution   `advance()`: the face-to-face walk under a constant rate (exact contact
+ *               times, ties, the position snap), energy and dissipation
+ *   events      `record_slip()`: slip changes as columns (time, leg, before, after)
+ *   schedules   `play()`: a flat list of steps or a program of nested repeats, expanded here
+ *   periodic    `Solver.periodic`: whole periods until the state repeats up to a translation
+ *
+ * The Python package keeps the concepts that are not the algorithm (parameters, the stasis
+ * domain's geometry, regimes, schedules) and binds this file in `evolution.py`. An
+ * independent Python implementation of the same algorithm lives in test/oracle/ and the
+ * tests compare both exactly.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <math.h>
-#include <stdlib.h>
+#include <stdint.h>
 #include <string.h>
 
-static PyObject *str_duration, *str_eps_rate; /* attribute names of a step */
+static PyObject *str_duration, *str_eps_rate;   /* attribute names of a step */
+static PyObject *bound_members, *slip_members;   /* (-1, 0, +1) as Python enum members */
+
+/* Pivots allowed before the exhaustive search: 2^active + 2, capped at 2^30 + 2 (the oracle
+ * uses the same rule). Murty's method ends far sooner on the P-matrices of a crawler. */
+static long pivot_budget(int active) { return (1L << (active < 30 ? active : 30)) + 2; }
 
 typedef struct {
     int n;   /* segments */
     int n1;  /* legs */
     double *a, *k, *len, *fp, *fm, *lower, *upper, *diag;
-    double snap_tol, tie, stiffest; /* stiffest: max(diag), see projection.py */
-    long max_contacts;
-    PyObject *bounds;  /* (BACKWARD, NONE, FORWARD), indexed by value + 1 */
-    PyObject *slips;
-    PyObject *event_type;
+    double snap_tol, tie, stiffest; /* stiffest: max(diag), the velocity tolerance's scale */
+    long max_contacts_per_leg, max_contacts;
 } Model;
 
 typedef struct {
@@ -49,72 +53,107 @@ typedef struct {
     int *sliding, *order, *on, *combo;
 } Scratch;
 
-/* -- parsing ------------------------------------------------------------------------------ */
+typedef struct {
+    double time, work, dissipated;
+    long long event_count;
+    int unique_now, unique;
+    double *eps, *legs, *tension, *velocity, *eps_rate;
+    int *active, *slip;
+} State;
 
-/* Read `len` numbers of `seq` into `reals` (floats) or, if that is NULL, `ints`. */
-static int read_numbers(PyObject *seq, double *reals, int *ints, Py_ssize_t len,
-                        const char *what)
+typedef struct {
+    double *time;
+    int32_t *leg;
+    int8_t *before, *after;
+    Py_ssize_t len, cap;
+} EventColumns;
+
+typedef struct {
+    PyObject_HEAD
+    Model m;
+    Scratch s;
+    Motion mo;
+    State st;
+    EventColumns ev;
+    int record;
+    int *slip, *hits, *faces;  /* per-stretch scratch of advance() */
+    double *rate;              /* the rate of the step being played */
+    double *mark_legs, *mark_eps, *mark_tension; /* state at the last period boundary */
+    void *block;
+    PyObject *on_segment;      /* borrowed while a call runs */
+} Solver;
+
+/* -- reading and writing Python values ------------------------------------------------------ */
+
+static int read_vector(PyObject *seq, double *out, Py_ssize_t len, const char *what)
 {
     PyObject *fast = PySequence_Fast(seq, what);
     if (fast == NULL)
         return -1;
     int rc = 0;
     if (PySequence_Fast_GET_SIZE(fast) != len) {
-        PyErr_Format(PyExc_ValueError, "%s: expected %zd values", what, len);
+        PyErr_Format(PyExc_ValueError, "%s: expected %zd values, got %zd", what, len,
+                     PySequence_Fast_GET_SIZE(fast));
         rc = -1;
     }
     PyObject **items = PySequence_Fast_ITEMS(fast);
     for (Py_ssize_t i = 0; rc == 0 && i < len; i++) {
-        if (reals != NULL)
-            reals[i] = PyFloat_AsDouble(items[i]);
-        else
-            ints[i] = (int)PyLong_AsLong(items[i]);
-        if (PyErr_Occurred())
+        out[i] = PyFloat_AsDouble(items[i]);
+        if (out[i] == -1.0 && PyErr_Occurred())
             rc = -1;
     }
     Py_DECREF(fast);
     return rc;
 }
 
-static int read_vector(PyObject *seq, double *out, Py_ssize_t len, const char *what)
-{
-    return read_numbers(seq, out, NULL, len, what);
-}
-
 static int read_ints(PyObject *seq, int *out, Py_ssize_t len, const char *what)
 {
-    return read_numbers(seq, NULL, out, len, what);
-}
-
-static int write_list(PyObject *list, const double *values, Py_ssize_t len)
-{
-    for (Py_ssize_t i = 0; i < len; i++) {
-        PyObject *f = PyFloat_FromDouble(values[i]);
-        if (f == NULL || PyList_SetItem(list, i, f) < 0)
-            return -1;
+    PyObject *fast = PySequence_Fast(seq, what);
+    if (fast == NULL)
+        return -1;
+    int rc = 0;
+    if (PySequence_Fast_GET_SIZE(fast) != len) {
+        PyErr_Format(PyExc_ValueError, "%s: expected %zd values, got %zd", what, len,
+                     PySequence_Fast_GET_SIZE(fast));
+        rc = -1;
     }
-    return 0;
+    PyObject **items = PySequence_Fast_ITEMS(fast);
+    for (Py_ssize_t i = 0; rc == 0 && i < len; i++) {
+        long v = PyLong_AsLong(items[i]);
+        if (v == -1 && PyErr_Occurred())
+            rc = -1;
+        else if (v < -1 || v > 1) {
+            PyErr_Format(PyExc_ValueError, "%s: values must be -1, 0 or 1", what);
+            rc = -1;
+        }
+        out[i] = (int)v;
+    }
+    Py_DECREF(fast);
+    return rc;
 }
 
-static PyObject *member_tuple(PyObject *members, const int *values, int len)
+static PyObject *float_list(const double *values, Py_ssize_t len)
 {
-    PyObject *t = PyTuple_New(len);
+    PyObject *t = PyList_New(len);
     if (t == NULL)
         return NULL;
-    for (int i = 0; i < len; i++) {
-        PyObject *m = PyTuple_GET_ITEM(members, values[i] + 1);
-        Py_INCREF(m);
-        PyTuple_SET_ITEM(t, i, m);
+    for (Py_ssize_t i = 0; i < len; i++) {
+        PyObject *f = PyFloat_FromDouble(values[i]);
+        if (f == NULL) {
+            Py_DECREF(t);
+            return NULL;
+        }
+        PyList_SET_ITEM(t, i, f);
     }
     return t;
 }
 
-static PyObject *float_tuple(const double *values, int len)
+static PyObject *float_tuple(const double *values, Py_ssize_t len)
 {
     PyObject *t = PyTuple_New(len);
     if (t == NULL)
         return NULL;
-    for (int i = 0; i < len; i++) {
+    for (Py_ssize_t i = 0; i < len; i++) {
         PyObject *f = PyFloat_FromDouble(values[i]);
         if (f == NULL) {
             Py_DECREF(t);
@@ -125,7 +164,47 @@ static PyObject *float_tuple(const double *values, int len)
     return t;
 }
 
-/* -- projection: the LCP on the active faces --------------------------------------------- */
+/* A tuple of the enum members for -1/0/+1 (plain ints before `members()` was called). */
+static PyObject *member_tuple(PyObject *members, const int *values, Py_ssize_t len)
+{
+    PyObject *t = PyTuple_New(len);
+    if (t == NULL)
+        return NULL;
+    for (Py_ssize_t i = 0; i < len; i++) {
+        PyObject *v;
+        if (members != NULL) {
+            v = PyTuple_GET_ITEM(members, values[i] + 1);
+            Py_INCREF(v);
+        } else if ((v = PyLong_FromLong(values[i])) == NULL) {
+            Py_DECREF(t);
+            return NULL;
+        }
+        PyTuple_SET_ITEM(t, i, v);
+    }
+    return t;
+}
+
+/* A C-contiguous buffer of `count` 8-byte items of format `kind` ('d' or 'q'). */
+static int get_buffer(PyObject *obj, Py_buffer *view, Py_ssize_t count, char kind,
+                      const char *what)
+{
+    if (PyObject_GetBuffer(obj, view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0)
+        return -1;
+    const char *f = view->format ? view->format : "B";
+    if (*f == '<' || *f == '=' || *f == '@')
+        f++;
+    int ok = view->itemsize == 8 && f[1] == '\0' &&
+             (kind == 'd' ? f[0] == 'd' : (f[0] == 'q' || f[0] == 'l'));
+    if (!ok || (count >= 0 && view->len != count * 8)) {
+        PyErr_Format(PyExc_ValueError, "%s: expected %zd %s values", what, count,
+                     kind == 'd' ? "float64" : "int64");
+        PyBuffer_Release(view);
+        return -1;
+    }
+    return 0;
+}
+
+/* -- projection: the LCP on the active faces ------------------------------------------------ */
 
 /* Solve M_PP udot_P = -q_P by the Thomas algorithm; P = legs with sliding[j], ascending. */
 static void velocities(const Model *m, Scratch *s, const int *sliding, double *udot)
@@ -161,6 +240,7 @@ static void velocities(const Model *m, Scratch *s, const int *sliding, double *u
         udot[s->order[i]] = s->x[i];
 }
 
+/* The friction-force rates w = M udot + q. */
 static void rates_of(const Model *m, const double *q, const double *udot, double *w)
 {
     for (int j = 0; j < m->n1; j++) {
@@ -194,6 +274,7 @@ static int solved(const Model *m, Scratch *s, const int *on, int non, const int 
     return violation(on, non, s->sliding, active, s->udot, s->w, vtol, ftol);
 }
 
+/* The motion on active set `active` under distortion rate `epsdot`, into `out`. */
 static int project(const Model *m, Scratch *s, const int *active, const double *epsdot,
                    Motion *out)
 {
@@ -208,6 +289,7 @@ static int project(const Model *m, Scratch *s, const int *active, const double *
     for (int i = 0; i < n; i++)
         scale += fabs(m->k[i] * epsdot[i]);
     double ftol = 1e-12 * scale;
+    /* a velocity error v changes a force rate by at most max(diag) * v: keep that <= ftol */
     double vtol = ftol / m->stiffest;
     for (int j = 0; j < n1; j++) {
         s->sliding[j] = 0;
@@ -216,14 +298,15 @@ static int project(const Model *m, Scratch *s, const int *active, const double *
     }
     int everything = non == n1;
 
-    if (non == 0) {
+    if (non == 0) { /* inside K: stasis, the tension follows the elastic predictor */
         for (int j = 0; j < n1; j++) {
             s->udot[j] = 0.0;
             s->w[j] = q[j];
         }
         found = 1;
     } else if (!everything) {
-        long budget = (non < 30) ? (1L << non) + 2 : (1L << 30);
+        /* Murty's least-index principal pivoting: finite for P-matrices */
+        long budget = pivot_budget(non);
         for (long it = 0; it < budget; it++) {
             int bad = solved(m, s, s->on, non, active, vtol, ftol);
             if (bad < 0) {
@@ -235,7 +318,7 @@ static int project(const Model *m, Scratch *s, const int *active, const double *
     }
     if (!found) {
         /* every leg on a bound (or pivoting stalled): proper subsets of `on`, smallest
-         * first, each size in lexicographic order (as itertools.combinations) */
+         * first, each size in lexicographic order */
         for (int size = 0; size < n1 && !found; size++) {
             if (size > non)
                 break;
@@ -261,7 +344,7 @@ static int project(const Model *m, Scratch *s, const int *active, const double *
             }
         }
     }
-    if (!found) {
+    if (!found) { /* excluded by the theory, kept as a guard */
         PyErr_SetString(PyExc_RuntimeError, "sliding LCP unsolved");
         return -1;
     }
@@ -271,11 +354,11 @@ static int project(const Model *m, Scratch *s, const int *active, const double *
     memcpy(w, s->w, sizeof(double) * n1);
     out->unique = 1;
     if (everything) {
-        /* udot + c is admissible for c in [lo, hi]; take the least-squares c */
+        /* all legs on a bound: udot + c is admissible for c in [lo, hi]; least squares */
         double lo = -INFINITY, hi = INFINITY;
         for (int j = 0; j < n1; j++) {
             int b = active[j];
-            if ((double)b * w[j] > ftol) {
+            if ((double)b * w[j] > ftol) { /* leaving its bound: must not slide */
                 if (-udot[j] > lo)
                     lo = -udot[j];
                 if (-udot[j] < hi)
@@ -316,18 +399,10 @@ static int project(const Model *m, Scratch *s, const int *active, const double *
     return 0;
 }
 
-/* -- evolution: the face-to-face walk ----------------------------------------------------- */
+/* -- polytope: legs that have reached a face of K ------------------------------------------- */
 
-typedef struct {
-    double time, work, dissipated;
-    long long event_count;
-    int unique_now, unique;
-    double *eps, *legs, *tension, *velocity;
-    int *active, *slip;
-} State;
-
-static int sign_of(double v) { return (v > 0.0) - (v < 0.0); }
-
+/* Put on its face every leg whose friction force is on a bound (within snap_tol): contacts
+ * that coincide in exact arithmetic arrive a few ulps apart in floating point. */
 static void snap(const Model *m, int *active, const double *tension)
 {
     double prev = 0.0;
@@ -344,38 +419,76 @@ static void snap(const Model *m, int *active, const double *tension)
     }
 }
 
-static int record_slip(const Model *m, State *st, const int *slip, PyObject *events)
+/* -- events: slip changes, as columns ------------------------------------------------------- */
+
+static int grow_events(EventColumns *ev)
 {
-    for (int j = 0; j < m->n1; j++) {
+    Py_ssize_t cap = ev->cap ? 2 * ev->cap : 1024;
+    double *t = PyMem_Realloc(ev->time, (size_t)cap * sizeof(double));
+    if (t == NULL)
+        return -1;
+    ev->time = t;
+    int32_t *l = PyMem_Realloc(ev->leg, (size_t)cap * sizeof(int32_t));
+    if (l == NULL)
+        return -1;
+    ev->leg = l;
+    int8_t *b = PyMem_Realloc(ev->before, (size_t)cap);
+    if (b == NULL)
+        return -1;
+    ev->before = b;
+    int8_t *a = PyMem_Realloc(ev->after, (size_t)cap);
+    if (a == NULL)
+        return -1;
+    ev->after = a;
+    ev->cap = cap;
+    return 0;
+}
+
+static int record_slip(Solver *self, const int *slip)
+{
+    State *st = &self->st;
+    EventColumns *ev = &self->ev;
+    for (int j = 0; j < self->m.n1; j++) {
         if (slip[j] == st->slip[j])
             continue;
         st->event_count++;
-        if (events != Py_None) {
-            PyObject *ev = PyObject_CallFunction(
-                m->event_type, "diOO", st->time, j, PyTuple_GET_ITEM(m->slips, st->slip[j] + 1),
-                PyTuple_GET_ITEM(m->slips, slip[j] + 1));
-            if (ev == NULL)
+        if (self->record) {
+            if (ev->len == ev->cap && grow_events(ev) < 0) {
+                PyErr_NoMemory();
                 return -1;
-            int rc = PyList_Append(events, ev);
-            Py_DECREF(ev);
-            if (rc < 0)
-                return -1;
+            }
+            ev->time[ev->len] = st->time;
+            ev->leg[ev->len] = j;
+            ev->before[ev->len] = (int8_t)st->slip[j];
+            ev->after[ev->len] = (int8_t)slip[j];
+            ev->len++;
         }
         st->slip[j] = slip[j];
     }
     return 0;
 }
 
-static int advance(const Model *m, Scratch *s, Motion *mo, State *st, const double *rate,
-                   double duration, int *slip, int *hits, int *faces, PyObject *events)
+/* -- evolution: the face-to-face walk ------------------------------------------------------- */
+
+static int sign_of(double v) { return (v > 0.0) - (v < 0.0); }
+
+/* Hold `rate` for `duration`, exactly: project, find the first face the tension ray meets,
+ * move there, repeat. Calls `self->on_segment(t0)` after each stretch when set. */
+static int advance(Solver *self, const double *rate, double duration)
 {
+    const Model *m = &self->m;
+    Motion *mo = &self->mo;
+    State *st = &self->st;
     int n = m->n, n1 = m->n1;
+    int *slip = self->slip, *hits = self->hits, *faces = self->faces;
+    memcpy(st->eps_rate, rate, sizeof(double) * n);
     if (duration == 0.0)
         return 0;
     double remaining = duration;
     for (long it = 0; it < m->max_contacts; it++) {
-        if (project(m, s, st->active, rate, mo) < 0)
+        if (project(m, &self->s, st->active, rate, mo) < 0)
             return -1;
+        /* the first face the tension ray meets: F_j(t) = F_j + t w_j reaches a bound */
         double hit_time = INFINITY;
         int nhits = 0;
         for (int j = 0; j < n1; j++) {
@@ -386,7 +499,7 @@ static int advance(const Model *m, Scratch *s, Motion *mo, State *st, const doub
             int face = (wj > 0.0) ? -1 : 1;
             double fj = (j ? st->tension[j - 1] : 0.0) - (j < n ? st->tension[j] : 0.0);
             double dt = (bound - fj) / wj;
-            if (dt < 0.0)
+            if (dt < 0.0) /* already on (round-off beyond) the bound */
                 dt = 0.0;
             if (dt < hit_time * (1.0 - m->tie)) {
                 hit_time = dt;
@@ -405,7 +518,7 @@ static int advance(const Model *m, Scratch *s, Motion *mo, State *st, const doub
                 slip[j] = sign_of(mo->udot[j]);
                 changed |= slip[j] != st->slip[j];
             }
-            if (changed && record_slip(m, st, slip, events) < 0)
+            if (changed && record_slip(self, slip) < 0)
                 return -1;
             memcpy(st->velocity, mo->udot, sizeof(double) * n1);
             st->unique_now = mo->unique;
@@ -427,6 +540,12 @@ static int advance(const Model *m, Scratch *s, Motion *mo, State *st, const doub
             st->work += work * step;
             st->dissipated += mo->dissipation * step;
             st->time += step;
+            if (self->on_segment != NULL) {
+                PyObject *r = PyObject_CallFunction(self->on_segment, "d", st->time - step);
+                if (r == NULL)
+                    return -1;
+                Py_DECREF(r);
+            }
         }
         remaining -= step;
         memcpy(st->active, mo->active, sizeof(int) * n1);
@@ -438,177 +557,706 @@ static int advance(const Model *m, Scratch *s, Motion *mo, State *st, const doub
         if (remaining <= 0.0)
             return 0;
     }
-    PyErr_Format(PyExc_RuntimeError, "more than %ld face contacts in one interval",
-                 m->max_contacts);
+    PyErr_Format(PyExc_RuntimeError, "more than %ld face contacts per leg in one interval",
+                 m->max_contacts_per_leg);
     return -1;
 }
 
-/* -- the Python entry point --------------------------------------------------------------- */
+/* -- schedules: where the next step comes from ---------------------------------------------- */
 
-static PyObject *kernel_run(PyObject *self, PyObject *args)
+typedef struct {
+    /* either a list of Step-like objects ... */
+    PyObject **items;
+    /* ... or columns (durations[m], rates[m * n]) and an optional program of repeats */
+    const double *durations, *rates;
+    const int64_t *ops;
+    Py_ssize_t count, pc, nops;
+    int64_t *frames; /* per open repeat: start, end, remaining */
+    Py_ssize_t depth, max_depth;
+} Source;
+
+enum { SOURCE_END = 0, SOURCE_STEP = 1, SOURCE_BAD_LENGTH = 2, SOURCE_ERROR = -1 };
+
+/* A program is a sequence of ops: i >= 0 plays step i; -1, count, length repeats the next
+ * `length` ops `count` times (repeats nest). */
+static int next_step(Source *src, int n, double *duration, double *rate)
 {
-    (void)self;
-    PyObject *model_t, *eps_l, *legs_l, *tension_l, *active_t, *slip_t, *velocity_t;
-    PyObject *steps_o, *events;
-    double time0, work0, dissipated0;
-    long long event_count;
-    int unique_now, unique;
-    if (!PyArg_ParseTuple(args, "O!O!O!O!dddLppOOOOO", &PyTuple_Type, &model_t,
-                          &PyList_Type, &eps_l, &PyList_Type, &legs_l, &PyList_Type,
-                          &tension_l, &time0, &work0, &dissipated0, &event_count, &unique_now,
-                          &unique, &active_t, &slip_t, &velocity_t, &steps_o, &events))
+    if (src->items != NULL) {
+        if (src->pc >= src->count)
+            return SOURCE_END;
+        PyObject *item = src->items[src->pc];
+        PyObject *d = PyObject_GetAttr(item, str_duration);
+        if (d == NULL)
+            return SOURCE_ERROR;
+        *duration = PyFloat_AsDouble(d);
+        Py_DECREF(d);
+        if (*duration == -1.0 && PyErr_Occurred())
+            return SOURCE_ERROR;
+        PyObject *r = PyObject_GetAttr(item, str_eps_rate);
+        if (r == NULL)
+            return SOURCE_ERROR;
+        int length_ok = PyTuple_Check(r) && PyTuple_GET_SIZE(r) == n;
+        if (length_ok)
+            for (Py_ssize_t i = 0; i < n; i++)
+                rate[i] = PyFloat_AsDouble(PyTuple_GET_ITEM(r, i));
+        Py_DECREF(r);
+        if (PyErr_Occurred())
+            return SOURCE_ERROR;
+        if (!length_ok)
+            return SOURCE_BAD_LENGTH;
+        src->pc++;
+        return SOURCE_STEP;
+    }
+    Py_ssize_t index;
+    if (src->ops == NULL) {
+        if (src->pc >= src->count)
+            return SOURCE_END;
+        index = src->pc++;
+    } else {
+        for (;;) {
+            if (src->depth > 0 && src->pc == src->frames[3 * src->depth - 2]) {
+                int64_t *f = src->frames + 3 * (src->depth - 1);
+                if (--f[2] > 0)
+                    src->pc = (Py_ssize_t)f[0];
+                else
+                    src->depth--;
+                continue;
+            }
+            if (src->pc >= src->nops)
+                return SOURCE_END;
+            int64_t op = src->ops[src->pc];
+            if (op >= 0) {
+                if (op >= src->count) {
+                    PyErr_SetString(PyExc_ValueError, "program: step index out of range");
+                    return SOURCE_ERROR;
+                }
+                src->pc++;
+                index = (Py_ssize_t)op;
+                break;
+            }
+            int64_t limit = src->depth ? src->frames[3 * src->depth - 2] : src->nops;
+            if (op != -1 || src->pc + 2 >= src->nops || src->ops[src->pc + 1] < 0 ||
+                src->ops[src->pc + 2] < 0 ||
+                src->ops[src->pc + 2] > limit - (src->pc + 3)) {
+                PyErr_SetString(PyExc_ValueError, "program: malformed repeat");
+                return SOURCE_ERROR;
+            }
+            int64_t start = src->pc + 3, end = start + src->ops[src->pc + 2];
+            int64_t times = src->ops[src->pc + 1];
+            if (times == 0 || end == start) {
+                src->pc = (Py_ssize_t)end;
+                continue;
+            }
+            if (src->depth == src->max_depth) {
+                PyErr_SetString(PyExc_ValueError, "program: repeats nested too deep");
+                return SOURCE_ERROR;
+            }
+            int64_t *f = src->frames + 3 * src->depth++;
+            f[0] = start;
+            f[1] = end;
+            f[2] = times;
+            src->pc = (Py_ssize_t)start;
+        }
+    }
+    *duration = src->durations[index];
+    memcpy(rate, src->rates + (size_t)index * (size_t)n, sizeof(double) * (size_t)n);
+    return SOURCE_STEP;
+}
+
+/* Play every step of `src`, at most `limit` (< 0: no limit). Every `every` steps: Ctrl-C is
+ * honoured (the state is left at a step boundary) and `on_progress(played)` is called.
+ * Sets *bad_length when a step's eps_rate has another length than N (play stops before it). */
+static int play(Solver *self, Source *src, long long limit, PyObject *on_progress,
+                long long every, long long *played, int *bad_length)
+{
+    double duration;
+    *bad_length = 0;
+    for (;;) {
+        if (limit >= 0 && *played >= limit)
+            return 0;
+        int got = next_step(src, self->m.n, &duration, self->rate);
+        if (got == SOURCE_END)
+            return 0;
+        if (got == SOURCE_ERROR)
+            return -1;
+        if (got == SOURCE_BAD_LENGTH) {
+            *bad_length = 1;
+            return 0;
+        }
+        if (advance(self, self->rate, duration) < 0)
+            return -1;
+        ++*played;
+        if (*played % every == 0) {
+            if (PyErr_CheckSignals() < 0)
+                return -1;
+            if (on_progress != NULL && on_progress != Py_None) {
+                PyObject *r = PyObject_CallFunction(on_progress, "L", *played);
+                if (r == NULL)
+                    return -1;
+                Py_DECREF(r);
+            }
+        }
+    }
+}
+
+/* -- the Solver type ------------------------------------------------------------------------ */
+
+static int load_model(Solver *self, PyObject *spring, PyObject *stiffness, PyObject *length,
+                      PyObject *fp, PyObject *fm, double snap_tol, double tie,
+                      long per_leg)
+{
+    Model *m = &self->m;
+    Py_ssize_t n = m->n, n1 = m->n1;
+    if (read_vector(spring, m->a, n, "spring") < 0 ||
+        read_vector(stiffness, m->k, n, "stiffness") < 0 ||
+        read_vector(length, m->len, n, "rest_length") < 0 ||
+        read_vector(fp, m->fp, n1, "friction_forward") < 0 ||
+        read_vector(fm, m->fm, n1, "friction_backward") < 0)
+        return -1;
+    m->stiffest = 0.0;
+    for (int j = 0; j < n1; j++) {
+        m->lower[j] = -m->fp[j];
+        m->upper[j] = m->fm[j];
+        /* diag[j] = a[j-1] + a[j], the diagonal of the chain Laplacian D A D^T */
+        m->diag[j] = ((j >= 1) ? m->a[j - 1] : 0.0) + ((j < n) ? m->a[j] : 0.0);
+        if (m->diag[j] > m->stiffest)
+            m->stiffest = m->diag[j];
+    }
+    m->snap_tol = snap_tol;
+    m->tie = tie;
+    m->max_contacts_per_leg = per_leg;
+    m->max_contacts = per_leg * n1 + 2;
+    return 0;
+}
+
+static void Solver_dealloc(Solver *self)
+{
+    PyMem_Free(self->block);
+    PyMem_Free(self->ev.time);
+    PyMem_Free(self->ev.leg);
+    PyMem_Free(self->ev.before);
+    PyMem_Free(self->ev.after);
+    Py_TYPE(self)->tp_free((PyObject *)self);
+}
+
+static int Solver_init(Solver *self, PyObject *args, PyObject *kwds)
+{
+    static char *names[] = {"spring", "stiffness", "rest_length", "friction_forward",
+                            "friction_backward", "snap_tol", "tie", "max_contacts_per_leg",
+                            NULL};
+    PyObject *spring, *stiffness, *length, *fp, *fm;
+    double snap_tol, tie;
+    long per_leg;
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOOddl", names, &spring, &stiffness,
+                                     &length, &fp, &fm, &snap_tol, &tie, &per_leg))
+        return -1;
+    if (self->block != NULL) {
+        PyErr_SetString(PyExc_TypeError, "Solver: already initialised");
+        return -1;
+    }
+    Py_ssize_t n = PyObject_Length(spring);
+    if (n < 0)
+        return -1;
+    if (n < 1 || n > 100000 || per_leg < 1 || per_leg > 1000) {
+        PyErr_SetString(PyExc_ValueError, "Solver: 1 to 100000 segments, 1 to 1000 contacts");
+        return -1;
+    }
+    int n1 = (int)n + 1;
+    /* one block for every array: model 8, scratch 6, motion 3, state 5, rate 1, marks 3 */
+    size_t doubles = 26 * (size_t)n1;
+    size_t ints = 10 * (size_t)n1; /* scratch 4, motion 1, state 2, advance 3 */
+    char *block = PyMem_Calloc(1, doubles * sizeof(double) + ints * sizeof(int));
+    if (block == NULL) {
+        PyErr_NoMemory();
+        return -1;
+    }
+    self->block = block;
+    double *d = (double *)block;
+    int *iv = (int *)(d + doubles);
+    Model *m = &self->m;
+    m->n = (int)n;
+    m->n1 = n1;
+    m->a = d; m->k = d + n1; m->len = d + 2 * n1; m->fp = d + 3 * n1; m->fm = d + 4 * n1;
+    m->lower = d + 5 * n1; m->upper = d + 6 * n1; m->diag = d + 7 * n1;
+    Scratch s = {d + 8 * n1, d + 9 * n1, d + 10 * n1, d + 11 * n1, d + 12 * n1, d + 13 * n1,
+                 iv, iv + n1, iv + 2 * n1, iv + 3 * n1};
+    self->s = s;
+    Motion mo = {d + 14 * n1, d + 15 * n1, d + 16 * n1, iv + 4 * n1, 1, 0.0};
+    self->mo = mo;
+    State st = {0.0, 0.0, 0.0, 0, 1, 1, d + 17 * n1, d + 18 * n1, d + 19 * n1, d + 20 * n1,
+                d + 21 * n1, iv + 5 * n1, iv + 6 * n1};
+    self->st = st;
+    self->rate = d + 22 * n1;
+    self->mark_legs = d + 23 * n1;
+    self->mark_eps = d + 24 * n1;
+    self->mark_tension = d + 25 * n1;
+    self->slip = iv + 7 * n1;
+    self->hits = iv + 8 * n1;
+    self->faces = iv + 9 * n1;
+    self->record = 1;
+    return load_model(self, spring, stiffness, length, fp, fm, snap_tol, tie, per_leg);
+}
+
+static int ready(Solver *self)
+{
+    if (self->block == NULL) {
+        PyErr_SetString(PyExc_TypeError, "Solver: not initialised");
+        return 0;
+    }
+    return 1;
+}
+
+static PyObject *Solver_set_model(Solver *self, PyObject *args)
+{
+    PyObject *spring, *stiffness, *length, *fp, *fm;
+    double snap_tol, tie;
+    long per_leg;
+    if (!ready(self) || !PyArg_ParseTuple(args, "OOOOOddl", &spring, &stiffness, &length, &fp,
+                                          &fm, &snap_tol, &tie, &per_leg))
         return NULL;
-    if (!PyList_Check(steps_o) && !PyTuple_Check(steps_o)) {
+    if (per_leg < 1 || per_leg > 1000) {
+        PyErr_SetString(PyExc_ValueError, "set_model: 1 to 1000 contacts per leg");
+        return NULL;
+    }
+    if (load_model(self, spring, stiffness, length, fp, fm, snap_tol, tie, per_leg) < 0)
+        return NULL;
+    Py_RETURN_NONE;
+}
+
+/* reset(eps, legs, tension, active): a fresh start (time, energy, events cleared). */
+static PyObject *Solver_reset(Solver *self, PyObject *args)
+{
+    PyObject *eps, *legs, *tension, *active;
+    if (!ready(self) || !PyArg_ParseTuple(args, "OOOO", &eps, &legs, &tension, &active))
+        return NULL;
+    State *st = &self->st;
+    int n = self->m.n, n1 = self->m.n1;
+    if (read_vector(eps, st->eps, n, "eps") < 0 || read_vector(legs, st->legs, n1, "legs") < 0 ||
+        read_vector(tension, st->tension, n, "tension") < 0 ||
+        read_ints(active, st->active, n1, "active") < 0)
+        return NULL;
+    st->time = st->work = st->dissipated = 0.0;
+    st->event_count = 0;
+    st->unique_now = st->unique = 1;
+    for (int j = 0; j < n1; j++) {
+        st->slip[j] = 0;
+        st->velocity[j] = 0.0;
+    }
+    for (int i = 0; i < n; i++)
+        st->eps_rate[i] = 0.0;
+    self->ev.len = 0;
+    Py_RETURN_NONE;
+}
+
+/* set_tension(tension, active): after new parameters, the same legs and eps. */
+static PyObject *Solver_set_tension(Solver *self, PyObject *args)
+{
+    PyObject *tension, *active;
+    if (!ready(self) || !PyArg_ParseTuple(args, "OO", &tension, &active))
+        return NULL;
+    double *t = self->rate; /* scratch: nothing is changed unless both read */
+    int *a = self->slip;
+    if (read_vector(tension, t, self->m.n, "tension") < 0 ||
+        read_ints(active, a, self->m.n1, "active") < 0)
+        return NULL;
+    memcpy(self->st.tension, t, sizeof(double) * self->m.n);
+    memcpy(self->st.active, a, sizeof(int) * self->m.n1);
+    Py_RETURN_NONE;
+}
+
+/* advance(eps_rate, duration, on_segment=None) */
+static PyObject *Solver_advance(Solver *self, PyObject *args)
+{
+    PyObject *rate, *on_segment = Py_None;
+    double duration;
+    if (!ready(self) || !PyArg_ParseTuple(args, "Od|O", &rate, &duration, &on_segment))
+        return NULL;
+    if (read_vector(rate, self->rate, self->m.n, "eps_rate") < 0)
+        return NULL;
+    if (!(duration >= 0.0) || !isfinite(duration)) {
+        PyErr_SetString(PyExc_ValueError, "duration: must be finite and >= 0");
+        return NULL;
+    }
+    self->on_segment = (on_segment == Py_None) ? NULL : on_segment;
+    int rc = advance(self, self->rate, duration);
+    self->on_segment = NULL;
+    if (rc < 0)
+        return NULL;
+    Py_RETURN_NONE;
+}
+
+static PyObject *finish_play(Solver *self, int rc, long long played, int bad_length)
+{
+    self->on_segment = NULL;
+    if (rc < 0)
+        return NULL;
+    return Py_BuildValue("LO", played, bad_length ? Py_True : Py_False);
+}
+
+/* run_steps(steps, on_progress=None, every=4096, on_segment=None) -> (played, bad_length)
+ * `steps`: a list or tuple of objects with `duration` and `eps_rate` (a tuple). */
+static PyObject *Solver_run_steps(Solver *self, PyObject *args)
+{
+    PyObject *steps, *on_progress = Py_None, *on_segment = Py_None;
+    long long every = 4096;
+    if (!ready(self) || !PyArg_ParseTuple(args, "O|OLO", &steps, &on_progress, &every,
+                                          &on_segment))
+        return NULL;
+    if (!PyList_Check(steps) && !PyTuple_Check(steps)) {
         PyErr_SetString(PyExc_TypeError, "steps: expected a list or tuple");
         return NULL;
     }
-    if (events != Py_None && !PyList_Check(events)) {
-        PyErr_SetString(PyExc_TypeError, "events: expected a list or None");
+    if (every < 1)
+        every = 1;
+    /* a private copy of the item pointers: a callback may change the list */
+    PyObject *fast = PySequence_Tuple(steps);
+    if (fast == NULL)
         return NULL;
-    }
-    if (PyTuple_GET_SIZE(model_t) != 13) {
-        PyErr_SetString(PyExc_TypeError, "model: expected a 13-tuple");
-        return NULL;
-    }
-    Model m;
-    Py_ssize_t n = PyList_GET_SIZE(eps_l);
-    if (n < 1 || n > 100000) {
-        PyErr_SetString(PyExc_ValueError, "eps: bad length");
-        return NULL;
-    }
-    m.n = (int)n;
-    m.n1 = m.n + 1;
-    int n1 = m.n1;
-    /* one block for every array: model, scratch, motion, state, the step's rate */
-    size_t doubles = (size_t)(8 * n1 + 6 * n1 + 3 * n1 + 4 * n1 + n1);
-    size_t ints = (size_t)(4 * n1 + n1 + 2 * n1 + 3 * n1);
-    char *block = PyMem_Calloc(1, doubles * sizeof(double) + ints * sizeof(int));
-    if (block == NULL)
-        return PyErr_NoMemory();
-    double *d = (double *)block;
-    int *iv = (int *)(d + doubles);
-    m.a = d; m.k = d + n1; m.len = d + 2 * n1; m.fp = d + 3 * n1; m.fm = d + 4 * n1;
-    m.lower = d + 5 * n1; m.upper = d + 6 * n1; m.diag = d + 7 * n1;
-    Scratch s = {d + 8 * n1, d + 9 * n1, d + 10 * n1, d + 11 * n1, d + 12 * n1, d + 13 * n1,
-                 iv, iv + n1, iv + 2 * n1, iv + 3 * n1};
-    Motion mo = {d + 14 * n1, d + 15 * n1, d + 16 * n1, iv + 4 * n1, 1, 0.0};
-    State st = {time0, work0, dissipated0, event_count, unique_now, unique,
-                d + 17 * n1, d + 18 * n1, d + 19 * n1, d + 20 * n1, iv + 5 * n1, iv + 6 * n1};
-    int *slip = iv + 7 * n1, *hits = iv + 8 * n1, *faces = iv + 9 * n1;
-    double *rate = d + 21 * n1;
+    Source src = {0};
+    src.items = PySequence_Fast_ITEMS(fast);
+    src.count = PyTuple_GET_SIZE(fast);
+    long long played = 0;
+    int bad = 0;
+    self->on_segment = (on_segment == Py_None) ? NULL : on_segment;
+    int rc = play(self, &src, -1, on_progress, every, &played, &bad);
+    Py_DECREF(fast);
+    return finish_play(self, rc, played, bad);
+}
 
-    int ok = 0;
-    Py_ssize_t played = 0;
-    PyObject *result = NULL;
-    if (read_vector(PyTuple_GET_ITEM(model_t, 0), m.a, n, "spring") < 0 ||
-        read_vector(PyTuple_GET_ITEM(model_t, 1), m.k, n, "stiffness") < 0 ||
-        read_vector(PyTuple_GET_ITEM(model_t, 2), m.len, n, "rest_length") < 0 ||
-        read_vector(PyTuple_GET_ITEM(model_t, 3), m.fp, n1, "friction_forward") < 0 ||
-        read_vector(PyTuple_GET_ITEM(model_t, 4), m.fm, n1, "friction_backward") < 0 ||
-        read_vector(PyTuple_GET_ITEM(model_t, 5), m.lower, n1, "lower") < 0 ||
-        read_vector(PyTuple_GET_ITEM(model_t, 6), m.upper, n1, "upper") < 0)
-        goto done;
-    m.snap_tol = PyFloat_AsDouble(PyTuple_GET_ITEM(model_t, 7));
-    m.tie = PyFloat_AsDouble(PyTuple_GET_ITEM(model_t, 8));
-    m.max_contacts = PyLong_AsLong(PyTuple_GET_ITEM(model_t, 9));
-    m.bounds = PyTuple_GET_ITEM(model_t, 10);
-    m.slips = PyTuple_GET_ITEM(model_t, 11);
-    m.event_type = PyTuple_GET_ITEM(model_t, 12);
-    if (PyErr_Occurred())
-        goto done;
-    if (!PyTuple_Check(m.bounds) || PyTuple_GET_SIZE(m.bounds) != 3 ||
-        !PyTuple_Check(m.slips) || PyTuple_GET_SIZE(m.slips) != 3) {
-        PyErr_SetString(PyExc_TypeError, "model: bounds and slips must be 3-tuples");
-        goto done;
+/* run_program(durations, rates, ops=None, on_progress=None, every=4096, limit=-1,
+ *             on_segment=None) -> (played, False)
+ * `durations`: float64[m]; `rates`: float64[m * N]; `ops`: int64 program (see next_step) or
+ * None to play the m steps in order. */
+static PyObject *Solver_run_program(Solver *self, PyObject *args)
+{
+    PyObject *dur_o, *rates_o, *ops_o = Py_None, *on_progress = Py_None,
+             *on_segment = Py_None;
+    long long every = 4096, limit = -1;
+    if (!ready(self) || !PyArg_ParseTuple(args, "OO|OOLLO", &dur_o, &rates_o, &ops_o,
+                                          &on_progress, &every, &limit, &on_segment))
+        return NULL;
+    if (every < 1)
+        every = 1;
+    Py_buffer dur, rates, ops;
+    if (get_buffer(dur_o, &dur, -1, 'd', "durations") < 0)
+        return NULL;
+    Py_ssize_t m = dur.len / 8;
+    if (get_buffer(rates_o, &rates, m * self->m.n, 'd', "rates") < 0) {
+        PyBuffer_Release(&dur);
+        return NULL;
     }
-    /* diag[j] = a[j-1] + a[j], summed in the order projection.py does */
-    m.stiffest = 0.0;
-    for (int j = 0; j < n1; j++) {
-        m.diag[j] = ((j >= 1) ? m.a[j - 1] : 0.0) + ((j < m.n) ? m.a[j] : 0.0);
-        if (m.diag[j] > m.stiffest)
-            m.stiffest = m.diag[j];
+    Source src = {0};
+    src.durations = dur.buf;
+    src.rates = rates.buf;
+    src.count = m;
+    int have_ops = ops_o != Py_None;
+    if (have_ops) {
+        if (get_buffer(ops_o, &ops, -1, 'q', "ops") < 0) {
+            PyBuffer_Release(&dur);
+            PyBuffer_Release(&rates);
+            return NULL;
+        }
+        src.ops = ops.buf;
+        src.nops = ops.len / 8;
+        src.max_depth = src.nops / 3 + 1;
+        src.frames = PyMem_Malloc(sizeof(int64_t) * 3 * (size_t)src.max_depth);
+        if (src.frames == NULL) {
+            PyBuffer_Release(&dur);
+            PyBuffer_Release(&rates);
+            PyBuffer_Release(&ops);
+            return PyErr_NoMemory();
+        }
+    }
+    for (Py_ssize_t i = 0; i < m; i++) {
+        if (!(src.durations[i] >= 0.0) || !isfinite(src.durations[i])) {
+            PyErr_SetString(PyExc_ValueError, "durations: must be finite and >= 0");
+            limit = 0;
+            break;
+        }
+    }
+    long long played = 0;
+    int bad = 0, rc = PyErr_Occurred() ? -1 : 0;
+    self->on_segment = (on_segment == Py_None) ? NULL : on_segment;
+    if (rc == 0)
+        rc = play(self, &src, limit, on_progress, every, &played, &bad);
+    PyBuffer_Release(&dur);
+    PyBuffer_Release(&rates);
+    if (have_ops) {
+        PyBuffer_Release(&ops);
+        PyMem_Free(src.frames);
+    }
+    return finish_play(self, rc, played, bad);
+}
+
+/* -- periodic: whole periods until the state repeats --------------------------------------- */
+
+static void mark(Solver *self)
+{
+    memcpy(self->mark_legs, self->st.legs, sizeof(double) * self->m.n1);
+    memcpy(self->mark_eps, self->st.eps, sizeof(double) * self->m.n);
+    memcpy(self->mark_tension, self->st.tension, sizeof(double) * self->m.n);
+}
+
+static int close_to(double a, double b, double tol)
+{
+    return fabs(a - b) <= tol * fmax(1.0, fmax(fabs(a), fabs(b)));
+}
+
+/* Is the state the marked one up to a common translation of the legs (relative `tol`)? Shapes
+ * z_i = u_{i+1} - u_i are compared relative to the body length, tensions to the largest
+ * friction bound, eps to 1. */
+static int repeats_mark(Solver *self, double tol)
+{
+    const Model *m = &self->m;
+    const State *st = &self->st;
+    double body = 0.0, force = 0.0;
+    for (int i = 0; i < m->n; i++)
+        body += m->len[i];
+    for (int j = 0; j < m->n1; j++)
+        force = fmax(force, fmax(m->fp[j], m->fm[j]));
+    for (int i = 0; i < m->n; i++) {
+        double z = st->legs[i + 1] - st->legs[i];
+        double z0 = self->mark_legs[i + 1] - self->mark_legs[i];
+        if (!close_to(z / body, z0 / body, tol) || !close_to(st->eps[i], self->mark_eps[i], tol) ||
+            !close_to(st->tension[i] / force, self->mark_tension[i] / force, tol))
+            return 0;
+    }
+    return 1;
+}
+
+/* periodic(durations, rates, max_periods, tol=1e-12)
+ *   -> (periods_run, periodic_at or None, displacement, events, dissipated)
+ * Plays the period (flat columns) until the state after period p equals the one after p - 1
+ * up to a translation, or max_periods; the last three are measured over the last period. */
+static PyObject *Solver_periodic(Solver *self, PyObject *args)
+{
+    PyObject *dur_o, *rates_o;
+    long long max_periods;
+    double tol = 1e-12;
+    if (!ready(self) || !PyArg_ParseTuple(args, "OOL|d", &dur_o, &rates_o, &max_periods, &tol))
+        return NULL;
+    if (max_periods < 1) {
+        PyErr_SetString(PyExc_ValueError, "max_periods: must be >= 1");
+        return NULL;
+    }
+    Py_buffer dur, rates;
+    if (get_buffer(dur_o, &dur, -1, 'd', "durations") < 0)
+        return NULL;
+    Py_ssize_t count = dur.len / 8;
+    if (get_buffer(rates_o, &rates, count * self->m.n, 'd', "rates") < 0) {
+        PyBuffer_Release(&dur);
+        return NULL;
+    }
+    const double *d = dur.buf, *r = rates.buf;
+    int rc = 0;
+    for (Py_ssize_t i = 0; i < count; i++)
+        if (!(d[i] >= 0.0) || !isfinite(d[i])) {
+            PyErr_SetString(PyExc_ValueError, "durations: must be finite and >= 0");
+            rc = -1;
+        }
+    long long p = 0, periodic_at = -1, events0 = 0;
+    double dissipated0 = 0.0, displacement = 0.0;
+    int n = self->m.n, n1 = self->m.n1;
+    while (rc == 0 && p < max_periods) {
+        mark(self);
+        events0 = self->st.event_count;
+        dissipated0 = self->st.dissipated;
+        for (Py_ssize_t i = 0; i < count && rc == 0; i++)
+            rc = advance(self, r + (size_t)i * (size_t)n, d[i]);
+        if (rc < 0 || (rc = PyErr_CheckSignals()) < 0)
+            break;
+        p++;
+        if (repeats_mark(self, tol)) {
+            periodic_at = p;
+            break;
+        }
+    }
+    PyBuffer_Release(&dur);
+    PyBuffer_Release(&rates);
+    if (rc < 0)
+        return NULL;
+    for (int j = 0; j < n1; j++)
+        displacement += self->st.legs[j] - self->mark_legs[j];
+    displacement /= n1;
+    PyObject *at = periodic_at < 0 ? Py_None : PyLong_FromLongLong(periodic_at);
+    if (at == NULL)
+        return NULL;
+    if (at == Py_None)
+        Py_INCREF(at);
+    return Py_BuildValue("LNdLd", p, at, displacement, self->st.event_count - events0,
+                         self->st.dissipated - dissipated0);
+}
+
+/* project(active, epsdot) -> (udot, tdot, w, active_after, unique, dissipation) */
+static PyObject *Solver_project(Solver *self, PyObject *args)
+{
+    PyObject *active_o, *rate_o;
+    if (!ready(self) || !PyArg_ParseTuple(args, "OO", &active_o, &rate_o))
+        return NULL;
+    int *active = self->slip; /* scratch */
+    if (read_ints(active_o, active, self->m.n1, "active") < 0 ||
+        read_vector(rate_o, self->rate, self->m.n, "epsdot") < 0)
+        return NULL;
+    if (project(&self->m, &self->s, active, self->rate, &self->mo) < 0)
+        return NULL;
+    int n = self->m.n, n1 = self->m.n1;
+    return Py_BuildValue("NNNNOd", float_tuple(self->mo.udot, n1),
+                         float_tuple(self->mo.tdot, n), float_tuple(self->mo.w, n1),
+                         member_tuple(bound_members, self->mo.active, n1),
+                         self->mo.unique ? Py_True : Py_False, self->mo.dissipation);
+}
+
+/* events() -> (time float64, leg int32, before int8, after int8) as bytes columns */
+static PyObject *Solver_events(Solver *self, PyObject *noargs)
+{
+    (void)noargs;
+    EventColumns *ev = &self->ev;
+    Py_ssize_t k = ev->len;
+    return Py_BuildValue("y#y#y#y#", (const char *)ev->time, k * 8, (const char *)ev->leg,
+                         k * 4, (const char *)ev->before, k, (const char *)ev->after, k);
+}
+
+static PyObject *Solver_clear_events(Solver *self, PyObject *noargs)
+{
+    (void)noargs;
+    self->ev.len = 0;
+    Py_RETURN_NONE;
+}
+
+/* event(i) -> (time, leg, before, after), before/after as Slip members */
+static PyObject *Solver_event(Solver *self, PyObject *arg)
+{
+    Py_ssize_t i = PyLong_AsSsize_t(arg);
+    if (i == -1 && PyErr_Occurred())
+        return NULL;
+    if (i < 0)
+        i += self->ev.len;
+    if (i < 0 || i >= self->ev.len) {
+        PyErr_SetString(PyExc_IndexError, "event index out of range");
+        return NULL;
+    }
+    int ba[2] = {self->ev.before[i], self->ev.after[i]};
+    PyObject *members = member_tuple(slip_members, ba, 2);
+    if (members == NULL)
+        return NULL;
+    PyObject *out = Py_BuildValue("diOO", self->ev.time[i], (int)self->ev.leg[i],
+                                  PyTuple_GET_ITEM(members, 0), PyTuple_GET_ITEM(members, 1));
+    Py_DECREF(members);
+    return out;
+}
+
+#define GETTER(name, expr)                                                  \
+    static PyObject *get_##name(Solver *self, void *closure)                \
+    {                                                                       \
+        (void)closure;                                                      \
+        if (!ready(self))                                                   \
+            return NULL;                                                    \
+        return expr;                                                        \
     }
 
-    if (read_vector(eps_l, st.eps, n, "eps") < 0 ||
-        read_vector(legs_l, st.legs, n1, "legs") < 0 ||
-        read_vector(tension_l, st.tension, n, "tension") < 0 ||
-        read_vector(velocity_t, st.velocity, n1, "velocity") < 0 ||
-        read_ints(active_t, st.active, n1, "active") < 0 ||
-        read_ints(slip_t, st.slip, n1, "slip") < 0)
-        goto done;
-    ok = 1;
-    Py_ssize_t count = PySequence_Fast_GET_SIZE(steps_o);
-    PyObject **items = PySequence_Fast_ITEMS(steps_o);
-    for (; played < count; played++) {
-        PyObject *duration_o = PyObject_GetAttr(items[played], str_duration);
-        if (duration_o == NULL) {
-            ok = 0;
-            break;
-        }
-        double duration = PyFloat_AsDouble(duration_o);
-        Py_DECREF(duration_o);
-        if (duration == -1.0 && PyErr_Occurred()) {
-            ok = 0;
-            break;
-        }
-        PyObject *rate_o = PyObject_GetAttr(items[played], str_eps_rate);
-        if (rate_o == NULL) {
-            ok = 0;
-            break;
-        }
-        int length_ok = PyTuple_Check(rate_o) && PyTuple_GET_SIZE(rate_o) == n;
-        if (length_ok) {
-            for (Py_ssize_t i = 0; i < n; i++)
-                rate[i] = PyFloat_AsDouble(PyTuple_GET_ITEM(rate_o, i));
-        }
-        Py_DECREF(rate_o);
-        if (PyErr_Occurred()) {
-            ok = 0;
-            break;
-        }
-        if (!length_ok)
-            break; /* the caller says what is wrong with this step */
-        if (advance(&m, &s, &mo, &st, rate, duration, slip, hits, faces, events) < 0) {
-            ok = 0;
-            break;
-        }
+GETTER(eps, float_list(self->st.eps, self->m.n))
+GETTER(legs, float_list(self->st.legs, self->m.n1))
+GETTER(tension, float_list(self->st.tension, self->m.n))
+GETTER(velocity, float_tuple(self->st.velocity, self->m.n1))
+GETTER(eps_rate, float_tuple(self->st.eps_rate, self->m.n))
+GETTER(active, member_tuple(bound_members, self->st.active, self->m.n1))
+GETTER(slip, member_tuple(slip_members, self->st.slip, self->m.n1))
+GETTER(time, PyFloat_FromDouble(self->st.time))
+GETTER(work, PyFloat_FromDouble(self->st.work))
+GETTER(dissipated, PyFloat_FromDouble(self->st.dissipated))
+GETTER(event_count, PyLong_FromLongLong(self->st.event_count))
+GETTER(event_len, PyLong_FromSsize_t(self->ev.len))
+GETTER(unique_now, PyBool_FromLong(self->st.unique_now))
+GETTER(unique, PyBool_FromLong(self->st.unique))
+GETTER(record, PyBool_FromLong(self->record))
+GETTER(segments, PyLong_FromLong(self->m.n))
+
+static int set_record(Solver *self, PyObject *value, void *closure)
+{
+    (void)closure;
+    int v = value == NULL ? -1 : PyObject_IsTrue(value);
+    if (v < 0) {
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_TypeError, "record: cannot delete");
+        return -1;
     }
-    /* write the state back, also after an error: the Python solver mutates as it goes */
-    {
-        PyObject *saved_type, *saved_value, *saved_tb;
-        PyErr_Fetch(&saved_type, &saved_value, &saved_tb);
-        int wrote = write_list(eps_l, st.eps, n) == 0 && write_list(legs_l, st.legs, n1) == 0 &&
-                    write_list(tension_l, st.tension, n) == 0;
-        if (saved_type != NULL)
-            PyErr_Restore(saved_type, saved_value, saved_tb);
-        if (!wrote || !ok)
-            goto done;
+    self->record = v;
+    return 0;
+}
+
+static PyGetSetDef Solver_getset[] = {
+    {"eps", (getter)get_eps, NULL, "eps_i (list)", NULL},
+    {"legs", (getter)get_legs, NULL, "absolute leg positions (list)", NULL},
+    {"tension", (getter)get_tension, NULL, "T_i (list)", NULL},
+    {"velocity", (getter)get_velocity, NULL, "leg velocities of the last stretch", NULL},
+    {"eps_rate", (getter)get_eps_rate, NULL, "the rate last applied", NULL},
+    {"active", (getter)get_active, NULL, "per leg, the face of K it sits on", NULL},
+    {"slip", (getter)get_slip, NULL, "per leg, its slip in the last stretch", NULL},
+    {"time", (getter)get_time, NULL, NULL, NULL},
+    {"work", (getter)get_work, NULL, "actuator work", NULL},
+    {"dissipated", (getter)get_dissipated, NULL, NULL, NULL},
+    {"event_count", (getter)get_event_count, NULL, "slip events since reset", NULL},
+    {"event_len", (getter)get_event_len, NULL, "recorded events held", NULL},
+    {"unique_now", (getter)get_unique_now, NULL, NULL, NULL},
+    {"unique", (getter)get_unique, NULL, NULL, NULL},
+    {"record", (getter)get_record, (setter)set_record, "record events as columns", NULL},
+    {"segments", (getter)get_segments, NULL, NULL, NULL},
+    {NULL, NULL, NULL, NULL, NULL},
+};
+
+static PyMethodDef Solver_methods[] = {
+    {"set_model", (PyCFunction)Solver_set_model, METH_VARARGS, "New parameters, same N."},
+    {"reset", (PyCFunction)Solver_reset, METH_VARARGS, "A fresh state."},
+    {"set_tension", (PyCFunction)Solver_set_tension, METH_VARARGS, "Tension and faces."},
+    {"advance", (PyCFunction)Solver_advance, METH_VARARGS, "Hold a rate, exactly."},
+    {"run_steps", (PyCFunction)Solver_run_steps, METH_VARARGS, "Play a list of steps."},
+    {"run_program", (PyCFunction)Solver_run_program, METH_VARARGS, "Play columns/repeats."},
+    {"periodic", (PyCFunction)Solver_periodic, METH_VARARGS, "Periods until periodic."},
+    {"project", (PyCFunction)Solver_project, METH_VARARGS, "One projection."},
+    {"events", (PyCFunction)Solver_events, METH_NOARGS, "Event columns as bytes."},
+    {"event", (PyCFunction)Solver_event, METH_O, "One recorded event."},
+    {"clear_events", (PyCFunction)Solver_clear_events, METH_NOARGS, "Drop recorded events."},
+    {NULL, NULL, 0, NULL},
+};
+
+static PyTypeObject SolverType = {
+    PyVarObject_HEAD_INIT(NULL, 0)
+    .tp_name = "crawler_ros.model._kernel.Solver",
+    .tp_doc = "The exact solver of one crawler: its model and its state.",
+    .tp_basicsize = sizeof(Solver),
+    .tp_flags = Py_TPFLAGS_DEFAULT,
+    .tp_new = PyType_GenericNew,
+    .tp_init = (initproc)Solver_init,
+    .tp_dealloc = (destructor)Solver_dealloc,
+    .tp_methods = Solver_methods,
+    .tp_getset = Solver_getset,
+};
+
+/* members(bounds, slips): the enum members for -1, 0, +1 that getters return. */
+static PyObject *kernel_members(PyObject *self, PyObject *args)
+{
+    (void)self;
+    PyObject *bounds, *slips;
+    if (!PyArg_ParseTuple(args, "O!O!", &PyTuple_Type, &bounds, &PyTuple_Type, &slips))
+        return NULL;
+    if (PyTuple_GET_SIZE(bounds) != 3 || PyTuple_GET_SIZE(slips) != 3) {
+        PyErr_SetString(PyExc_ValueError, "members: expected two 3-tuples");
+        return NULL;
     }
-    {
-        PyObject *active_out = member_tuple(m.bounds, st.active, n1);
-        PyObject *slip_out = member_tuple(m.slips, st.slip, n1);
-        PyObject *velocity_out = float_tuple(st.velocity, n1);
-        if (active_out && slip_out && velocity_out)
-            result = Py_BuildValue("ndddLOOOOO", played, st.time, st.work, st.dissipated,
-                                   st.event_count, st.unique_now ? Py_True : Py_False,
-                                   st.unique ? Py_True : Py_False, active_out, slip_out,
-                                   velocity_out);
-        Py_XDECREF(active_out);
-        Py_XDECREF(slip_out);
-        Py_XDECREF(velocity_out);
-    }
-done:
-    PyMem_Free(block);
-    return result;
+    Py_INCREF(bounds);
+    Py_INCREF(slips);
+    Py_XSETREF(bound_members, bounds);
+    Py_XSETREF(slip_members, slips);
+    Py_RETURN_NONE;
 }
 
 static PyMethodDef kernel_methods[] = {
-    {"run", kernel_run, METH_VARARGS, "Play a batch of constant-rate intervals exactly."},
+    {"members", kernel_members, METH_VARARGS, "Set the enum members for -1, 0, +1."},
     {NULL, NULL, 0, NULL},
 };
 
 static struct PyModuleDef kernel_module = {
-    PyModuleDef_HEAD_INIT, "_kernel", "Compiled kernel of the exact crawler solver.", -1,
+    PyModuleDef_HEAD_INIT, "_kernel", "The exact solver of the crawler model.", -1,
     kernel_methods, NULL, NULL, NULL, NULL,
 };
 
@@ -616,7 +1264,16 @@ PyMODINIT_FUNC PyInit__kernel(void)
 {
     str_duration = PyUnicode_InternFromString("duration");
     str_eps_rate = PyUnicode_InternFromString("eps_rate");
-    if (str_duration == NULL || str_eps_rate == NULL)
+    if (str_duration == NULL || str_eps_rate == NULL || PyType_Ready(&SolverType) < 0)
         return NULL;
-    return PyModule_Create(&kernel_module);
+    PyObject *mod = PyModule_Create(&kernel_module);
+    if (mod == NULL)
+        return NULL;
+    Py_INCREF(&SolverType);
+    if (PyModule_AddObject(mod, "Solver", (PyObject *)&SolverType) < 0) {
+        Py_DECREF(&SolverType);
+        Py_DECREF(mod);
+        return NULL;
+    }
+    return mod;
 }

@@ -1,10 +1,15 @@
-"""Per-leg slip states, the regime of the crawler, and slip events."""
+"""Per-leg slip states, the regime of the crawler, and slip events.
+
+The solver records events in ``record_slip()`` of ``_kernel.c``, as columns; ``EventLog``
+turns them into ``Event`` tuples only when asked.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from .polytope import Bound, Face
 
@@ -66,3 +71,55 @@ class Regime:
     def stasis(self) -> bool:
         """True if no leg slides."""
         return all(s == Slip.STILL for s in self.slip)
+
+
+class EventLog:
+    """The slip events a ``Crawler`` recorded, held as columns by the solver.
+
+    A sequence of ``Event`` (made on demand, one per access); ``columns()`` gives numpy
+    arrays without making any. ``clear()`` drops them (the count in ``event_count`` stays).
+    """
+
+    def __init__(self, solver: object) -> None:
+        self._solver = solver
+
+    def __len__(self) -> int:
+        return self._solver.event_len  # type: ignore[attr-defined, no-any-return]
+
+    def __getitem__(self, i: int) -> Event:
+        return Event(*self._solver.event(i))  # type: ignore[attr-defined]
+
+    def __iter__(self) -> Iterator[Event]:
+        get = self._solver.event  # type: ignore[attr-defined]
+        return (Event(*get(i)) for i in range(len(self)))
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, (EventLog, list, tuple)):
+            return list(self) == list(other)
+        return NotImplemented
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return f"EventLog({len(self)} events)"
+
+    def clear(self) -> None:
+        """Drop the recorded events."""
+        self._solver.clear_events()  # type: ignore[attr-defined]
+
+    def columns(self) -> EventColumns:
+        """``time`` (float64), ``leg`` (int32, 0-based), ``before``/``after`` (int8 slips)."""
+        import numpy as np
+
+        t, leg, before, after = self._solver.events()  # type: ignore[attr-defined]
+        return EventColumns(np.frombuffer(t, np.float64), np.frombuffer(leg, np.int32),
+                            np.frombuffer(before, np.int8), np.frombuffer(after, np.int8))
+
+
+class EventColumns(NamedTuple):
+    """Recorded events as numpy columns (read-only views)."""
+
+    time: Any
+    leg: Any
+    before: Any
+    after: Any

@@ -2,24 +2,25 @@
 
 Within one constant-rate interval the projected tension rate is constant until the tension
 reaches a new face of K, so the motion is piecewise linear with finitely many events. The
-integrator walks from face to face: project (``Projector``), find the first face the
-tension ray meets (exact division, no time step), advance, repeat.
+integrator walks from face to face: project (``project()`` in ``_kernel.c``, see
+``projection``), find the first face the tension ray meets (exact division, no time step),
+advance, repeat (``advance()`` in ``_kernel.c``). ``Crawler`` is the binding: it validates
+inputs, owns the parameters and the stasis domain, and keeps its state in one compiled
+``Solver`` made once per crawler (and per ``reconfigure``).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from itertools import islice
-from types import ModuleType
-from typing import NamedTuple
+from typing import Any
 
 from . import kernel
-from .events import Event, Regime, Slip
+from .events import EventLog, Regime
 from .params import CrawlerParams, ModelError, finite_vector
-from .polytope import Bound, StasisDomain, friction_forces
-from .projection import Projector
+from .polytope import StasisDomain, friction_forces
 from .schedule import Schedule, Step
 
 #: Safety net: a constant-rate interval meets at most this many faces per leg.
@@ -30,7 +31,7 @@ MAX_EVENTS_PER_LEG = 8
 SNAP = 1e-13
 #: Contacts whose times agree to this relative precision happen together.
 TIE = 1e-13
-#: Steps handed to the compiled kernel at once (bounds memory; progress is reported per batch).
+#: Progress is reported (and Ctrl-C honoured) every this many intervals.
 BATCH = 4096
 
 
@@ -67,11 +68,15 @@ class CrawlerState:
 SegmentCallback = Callable[[float, "Crawler"], None]
 
 
-class _Interval(NamedTuple):
-    """A checked (duration, eps_rate) pair, read like a Step by the compiled kernel."""
+def solver_model(params: CrawlerParams) -> tuple[Any, ...]:
+    """The arguments of ``_kernel.Solver`` (and ``set_model``) for ``params``."""
+    return (params.spring, params.stiffness, params.rest_length, params.friction_forward,
+            params.friction_backward, SNAP * params.force_scale, TIE, MAX_EVENTS_PER_LEG)
 
-    duration: float
-    eps_rate: tuple[float, ...]
+
+def new_solver(params: CrawlerParams) -> Any:
+    """A compiled solver for ``params`` (KernelMissingError if it was not built)."""
+    return kernel.require().Solver(*solver_model(params))
 
 
 def _initial_state(params: CrawlerParams, domain: StasisDomain, eps: Sequence[float] | None,
@@ -89,10 +94,9 @@ class Crawler:
     """The crawler and its exact solver.
 
     ``eps`` defaults to zeros, ``legs`` (absolute positions) to the reference positions X_j.
-    Raises ModelError if the initial tension lies outside the stasis domain.
-    ``compiled`` picks the solver: None (default) the compiled kernel when it was built,
-    True the compiled kernel or RuntimeError, False the Python reference solver. Both give
-    the same results; stretch callbacks (``on_segment``) always run the Python one.
+    Raises ModelError if the initial tension lies outside the stasis domain, KernelMissingError
+    (a ModelError) if the compiled solver was not built. ``record_events`` keeps every slip
+    event (as columns, see ``events``); ``event_count`` counts them either way.
     """
 
     def __init__(
@@ -101,18 +105,13 @@ class Crawler:
         eps: Sequence[float] | None = None,
         legs: Sequence[float] | None = None,
         record_events: bool = True,
-        compiled: bool | None = None,
     ) -> None:
         domain = StasisDomain(params)
         self._initial = _initial_state(params, domain, eps, legs)
-        self._max_contacts = MAX_EVENTS_PER_LEG * params.legs + 2
-        self._kernel: ModuleType | None = (
-            kernel.default_kernel() if compiled is None else
-            kernel.require_kernel() if compiled else None)
-        self._use(params, domain)
-        self.record_events = record_events
+        self._solver = new_solver(params)
+        self._solver.record = record_events
+        self.params, self.domain = params, domain
         self._n = params.segments
-        self._transitions: dict[tuple[tuple[Slip, ...], tuple[Slip, ...]], tuple[int, ...]] = {}
         self.reset()
 
     # -- state -------------------------------------------------------------------------------
@@ -120,22 +119,9 @@ class Crawler:
     def reset(self) -> None:
         """Back to the initial state, clearing time, energy and events."""
         eps0, legs0 = self._initial
-        n = self.params.segments
-        self.time = 0.0
-        self.eps = list(eps0)
-        self.legs = list(legs0)
-        self.tension = list(self.params.tension(legs0, eps0))
-        self.active: tuple[Bound, ...] = self.domain.active(self.tension)
-        self.slip: tuple[Slip, ...] = (Slip.STILL,) * (n + 1)
-        self.velocity: tuple[float, ...] = (0.0,) * (n + 1)
-        self.eps_rate: tuple[float, ...] = (0.0,) * n
-        self.unique_now = True
-        self.unique = True  # False once the leg motion was not unique at some moment
-        self.events: list[Event] = []
-        self.event_count = 0
-        self.initial_energy = self.params.stored_energy(self.tension)
-        self.work = 0.0
-        self.dissipated = 0.0
+        tension = self.params.tension(legs0, eps0)
+        self._solver.reset(eps0, legs0, tension, self.domain.active(tension))
+        self.initial_energy = self.params.stored_energy(tension)
 
     def reconfigure(self, params: CrawlerParams, eps: Sequence[float] | None = None,
                     legs: Sequence[float] | None = None, dry_run: bool = False) -> None:
@@ -156,28 +142,45 @@ class Crawler:
         if dry_run:
             return
         old = self.params.stored_energy(self.tension)
-        self._use(params, domain)
-        self._initial = initial
-        self.tension[:] = tension
-        self.active = domain.active(tension)
+        self._solver.set_model(*solver_model(params))
+        self._solver.set_tension(tension, domain.active(tension))
+        self.params, self.domain, self._initial = params, domain, initial
         self.initial_energy += params.stored_energy(tension) - old
 
-    def _use(self, params: CrawlerParams, domain: StasisDomain) -> None:
-        """Adopt ``params`` and what the solver derives from them."""
-        self.params, self.domain, self.projector = params, domain, Projector(params)
-        self._snap_tol = SNAP * params.force_scale
-        self._lower, self._upper = domain.lower, domain.upper
-        # what the compiled kernel needs to know of the model, in its argument order
-        self._kernel_model = (
-            params.spring, params.stiffness, params.rest_length, params.friction_forward,
-            params.friction_backward, domain.lower, domain.upper, self._snap_tol, TIE,
-            self._max_contacts, (Bound.BACKWARD, Bound.NONE, Bound.FORWARD),
-            (Slip.BACKWARD, Slip.STILL, Slip.FORWARD), Event)
+    # the state lives in the solver; these read it (lists and tuples are fresh copies)
+    time = property(lambda self: self._solver.time, doc="seconds since reset")
+    eps = property(lambda self: self._solver.eps, doc="eps_i (a new list)")
+    legs = property(lambda self: self._solver.legs, doc="absolute leg positions (a new list)")
+    tension = property(lambda self: self._solver.tension, doc="T_i (a new list)")
+    velocity = property(lambda self: self._solver.velocity,
+                        doc="leg velocities in the last stretch of motion")
+    eps_rate = property(lambda self: self._solver.eps_rate, doc="the epsdot last applied")
+    active = property(lambda self: self._solver.active,
+                      doc="per leg, the Bound (face of K) it sits on")
+    slip = property(lambda self: self._solver.slip, doc="per leg, its Slip in the last stretch")
+    unique_now = property(lambda self: self._solver.unique_now,
+                          doc="False while the leg motion is not unique")
+    unique = property(lambda self: self._solver.unique,
+                      doc="False once the leg motion was not unique at some moment")
+    event_count = property(lambda self: self._solver.event_count,
+                           doc="slip events since reset (recorded or not)")
+    work = property(lambda self: self._solver.work, doc="actuator work since reset")
+    dissipated = property(lambda self: self._solver.dissipated,
+                          doc="energy dissipated by friction since reset")
 
     @property
-    def compiled(self) -> bool:
-        """True if this crawler runs the compiled kernel (where no callback asks otherwise)."""
-        return self._kernel is not None
+    def record_events(self) -> bool:
+        """True if slip events are kept (``events``); the count is kept either way."""
+        return bool(self._solver.record)
+
+    @record_events.setter
+    def record_events(self, value: bool) -> None:
+        self._solver.record = bool(value)
+
+    @property
+    def events(self) -> EventLog:
+        """The recorded slip events (a live view; ``.columns()`` for numpy arrays)."""
+        return EventLog(self._solver)
 
     @property
     def regime(self) -> Regime:
@@ -187,19 +190,26 @@ class Crawler:
     @property
     def energy(self) -> EnergyBudget:
         """Stored, dissipated and actuator work since the initial state."""
-        stored = self.params.stored_energy(self.tension)
-        return EnergyBudget(self.initial_energy, stored, self.dissipated, self.work)
+        s = self._solver
+        stored = self.params.stored_energy(s.tension)
+        return EnergyBudget(self.initial_energy, stored, s.dissipated, s.work)
 
     def state(self) -> CrawlerState:
         """A snapshot of the current state."""
+        tension = tuple(self.tension)
         return CrawlerState(
             time=self.time, eps=tuple(self.eps), legs=tuple(self.legs),
-            tension=tuple(self.tension), friction=friction_forces(self.tension),
+            tension=tension, friction=friction_forces(tension),
             velocity=self.velocity, eps_rate=self.eps_rate, regime=self.regime,
             energy=self.energy,
         )
 
     # -- evolution ---------------------------------------------------------------------------
+
+    def _segment_hook(self, on_segment: SegmentCallback | None) -> Callable[[float], None] | None:
+        if on_segment is None:
+            return None
+        return lambda t0: on_segment(t0, self)
 
     def advance(self, eps_rate: Sequence[float], duration: float,
                 on_segment: SegmentCallback | None = None) -> None:
@@ -217,122 +227,7 @@ class Crawler:
             raise ModelError("eps_rate", f"expected {n} finite values, got {rate}")
         if not (duration >= 0.0 and math.isfinite(duration)):
             raise ModelError("duration", f"must be finite and >= 0, got {duration!r}")
-        if self._kernel is not None and on_segment is None:
-            self._run_compiled((_Interval(float(duration), rate),))
-        else:
-            self._advance(rate, float(duration), on_segment)
-
-    def _run_compiled(self, steps: Sequence[Step | _Interval]) -> None:
-        """Play ``steps`` (finite, checked) in the compiled kernel.
-
-        Raises ModelError at the first step whose ``eps_rate`` does not have N values, after
-        playing the steps before it (as the Python loop does).
-        """
-        (played, self.time, self.work, self.dissipated, self.event_count, self.unique_now,
-         self.unique, self.active, self.slip, self.velocity) = self._kernel.run(
-            self._kernel_model, self.eps, self.legs, self.tension, self.time, self.work,
-            self.dissipated, self.event_count, self.unique_now, self.unique, self.active,
-            self.slip, self.velocity, steps, self.events if self.record_events else None)
-        if played:
-            self.eps_rate = tuple(steps[played - 1].eps_rate)
-        if played < len(steps):
-            raise ModelError("eps_rate", f"expected {self._n} values, "
-                                         f"got {steps[played].eps_rate}")
-
-    def _advance(self, rate: tuple[float, ...], duration: float,
-                 on_segment: SegmentCallback | None) -> None:
-        """``advance`` without the input checks (``rate``: N finite floats)."""
-        n = self._n
-        self.eps_rate = rate
-        if duration == 0.0:
-            return
-        remaining = duration
-        project = self.projector.project
-        tension, legs, eps = self.tension, self.legs, self.eps
-        for _ in range(self._max_contacts):
-            proj = project(self.active, rate)
-            # the first face the tension ray meets: F_j(t) = F_j + t w_j reaches a bound
-            hit_time = math.inf
-            hits: list[tuple[int, Bound]] = []
-            for j, wj, bound, face in proj.approaching:
-                fj = (tension[j - 1] if j else 0.0) - (tension[j] if j < n else 0.0)
-                dt = (bound - fj) / wj
-                if dt < 0.0:  # already on (round-off beyond) the bound
-                    dt = 0.0
-                if dt < hit_time * (1.0 - TIE):
-                    hit_time = dt
-                    hits = [(j, face)]
-                elif dt <= hit_time * (1.0 + TIE):
-                    hits.append((j, face))
-            step = hit_time if hit_time <= remaining else remaining
-            if step > 0.0:
-                if proj.slip != self.slip:
-                    self._record_slip(proj.slip)
-                self.velocity = proj.udot
-                self.unique_now = proj.unique
-                if not proj.unique:
-                    self.unique = False
-                work = 0.0
-                for i, c, td in proj.power:
-                    t0 = tension[i]
-                    work += c * (t0 + 0.5 * td * step)
-                    tension[i] = t0 + td * step
-                    eps[i] += rate[i] * step
-                for j, v in proj.moving:
-                    legs[j] += v * step
-                self.work += work * step
-                self.dissipated += proj.dissipation * step
-                self.time += step
-                if on_segment is not None:
-                    on_segment(self.time - step, self)
-            remaining -= step
-            if hit_time > step:
-                self.active = proj.active
-                return
-            active = list(proj.active)
-            for j, face in hits:
-                active[j] = face
-            self._snap(active, tension)
-            self.active = tuple(active)
-            if remaining <= 0.0:
-                return  # the interval ends on a new face
-        raise RuntimeError(  # pragma: no cover - bounded by the geometry of K
-            f"more than {MAX_EVENTS_PER_LEG} face contacts per leg in one interval")
-
-    def _snap(self, active: list[Bound], tension: Sequence[float]) -> None:
-        """Put on its face every leg whose friction force is on a bound (within SNAP).
-
-        Contacts that coincide in exact arithmetic (a vertex of K) arrive a few ulps apart
-        in floating point; going by time alone, one of them can be missed, and with it the
-        non-uniqueness at a degenerate vertex. Going by position catches them all, including
-        a leg whose force sits on its bound without moving toward it.
-        """
-        snap = self._snap_tol
-        lower, upper = self._lower, self._upper
-        prev = 0.0
-        n = len(tension)
-        for j in range(n + 1):
-            nxt = tension[j] if j < n else 0.0
-            if not active[j]:
-                f = prev - nxt
-                if abs(f - lower[j]) <= snap:
-                    active[j] = Bound.FORWARD
-                elif abs(f - upper[j]) <= snap:
-                    active[j] = Bound.BACKWARD
-            prev = nxt
-
-    def _record_slip(self, slip: tuple[Slip, ...]) -> None:
-        key = (self.slip, slip)
-        changed = self._transitions.get(key)
-        if changed is None:  # few distinct transitions recur: remember which legs change
-            changed = tuple(j for j, (a, b) in enumerate(zip(self.slip, slip)) if a != b)
-            if len(self._transitions) < 4096:
-                self._transitions[key] = changed
-        self.event_count += len(changed)
-        if self.record_events:
-            t = self.time
-            self.events.extend(Event(t, j, self.slip[j], slip[j]) for j in changed)
-        self.slip = slip
+        self._solver.advance(rate, float(duration), self._segment_hook(on_segment))
 
     def run(self, steps: Schedule | Iterable[Step],
             on_step: Callable[[Step, Crawler], None] | None = None,
@@ -341,32 +236,57 @@ class Crawler:
         """Play every step of a schedule; return the final state.
 
         ``on_step(step, crawler)`` after each step, ``on_segment`` after each stretch of
-        constant motion (both run the Python solver), ``on_progress(steps_done)`` now and then.
+        constant motion, ``on_progress(steps_done)`` every ``BATCH`` steps. A schedule's
+        repeats are expanded inside the solver. Ctrl-C (KeyboardInterrupt) stops the run
+        between two steps, the state left consistent.
         """
-        todo = iter(steps.steps() if isinstance(steps, Schedule) else steps)
-        if self._kernel is not None and on_step is None and on_segment is None:
-            self._run_batches(todo, on_progress)
-            return self.state()
-        n = self._n
-        for done, step in enumerate(todo, 1):
-            if len(step.eps_rate) != n:  # Steps are validated, except for their length
-                raise ModelError("eps_rate", f"expected {n} values, got {step.eps_rate}")
-            self._advance(step.eps_rate, step.duration, on_segment)
-            if on_step is not None:
-                on_step(step, self)
-            if on_progress is not None and done % BATCH == 0:
-                on_progress(done)
-        return self.state()
-
-    def _run_batches(self, todo: Iterator[Step],
-                     on_progress: Callable[[int], None] | None) -> None:
-        done = 0
-        while True:
-            batch = list(islice(todo, BATCH))
-            if batch:
-                self._run_compiled(batch)
+        hook = self._segment_hook(on_segment)
+        if on_step is not None:
+            self._run_each(steps.steps() if isinstance(steps, Schedule) else steps, on_step,
+                           hook, on_progress)
+        elif isinstance(steps, Schedule):
+            self._check_segments(steps)
+            durations, rates, ops = steps.program()
+            played, _ = self._solver.run_program(durations, rates, ops, on_progress, BATCH, -1,
+                                                 hook)
+            if on_progress is not None:
+                on_progress(played)
+        elif isinstance(steps, (list, tuple)):
+            self._run_list(steps, 0, on_progress, hook)
+            if on_progress is not None:
+                on_progress(len(steps))
+        else:
+            done, todo = 0, iter(steps)
+            while batch := list(islice(todo, BATCH)):
+                self._run_list(batch, done, None, hook)
                 done += len(batch)
                 if on_progress is not None:
                     on_progress(done)
-            if len(batch) < BATCH:
-                return
+        return self.state()
+
+    def _check_segments(self, schedule: Schedule) -> None:
+        if schedule.segments != self._n:
+            raise ModelError("schedule", f"made for {schedule.segments} segments, the crawler "
+                                         f"has {self._n}")
+
+    def _run_list(self, steps: Sequence[Step], offset: int,
+                  on_progress: Callable[[int], None] | None,
+                  hook: Callable[[float], None] | None) -> None:
+        played, bad = self._solver.run_steps(steps, on_progress, BATCH, hook)
+        if bad:
+            raise ModelError("eps_rate", f"step {offset + played}: expected {self._n} values, "
+                                         f"got {steps[played].eps_rate}")
+
+    def _run_each(self, steps: Iterable[Step], on_step: Callable[[Step, Crawler], None],
+                  hook: Callable[[float], None] | None,
+                  on_progress: Callable[[int], None] | None) -> None:
+        advance, n = self._solver.advance, self._n
+        for done, step in enumerate(steps, 1):
+            if len(step.eps_rate) != n:  # Steps are validated, except for their length
+                raise ModelError("eps_rate", f"step {done - 1}: expected {n} values, "
+                                             f"got {step.eps_rate}")
+            advance(step.eps_rate, step.duration, hook)
+            on_step(step, self)
+            if on_progress is not None and done % BATCH == 0:
+                on_progress(done)
+

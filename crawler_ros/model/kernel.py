@@ -1,40 +1,46 @@
-"""The compiled kernel of the solver (``_kernel.c``), when the build produced it.
+"""The compiled solver (``_kernel.c``): the one implementation of projection and evolution.
 
-It runs the same algorithm as ``projection.py`` and ``evolution.py``, operation for operation,
-on batches of constant-rate intervals; those Python modules stay the reference (and the
-fallback where no C compiler was found at install time). ``CRAWLER_ROS_PURE_PYTHON=1`` makes
-every ``Crawler`` use the Python solver.
+Building it needs a C compiler and the Python headers at install time. Without them the
+package still imports (parameters, schedules, the stasis domain all work), and the first
+attempt to simulate raises ``KernelMissingError``, a ModelError that names what to install.
 """
 
 from __future__ import annotations
 
-import os
 from types import ModuleType
+
+from .events import Slip
+from .params import ModelError
+from .polytope import Bound
 
 try:
     from . import _kernel as _compiled
 except ImportError:  # built without a C compiler or Python headers
     _compiled = None
+else:
+    # the kernel hands back faces and slips as these enum members (values -1, 0, +1)
+    _compiled.members((Bound.BACKWARD, Bound.NONE, Bound.FORWARD),
+                      (Slip.BACKWARD, Slip.STILL, Slip.FORWARD))
 
-#: Environment variable that switches the compiled kernel off.
-PURE_PYTHON_ENV = "CRAWLER_ROS_PURE_PYTHON"
+INSTALL_HINT = ("the compiled solver crawler_ros.model._kernel was not built: install a C "
+                "compiler and the Python headers (e.g. `apt install gcc python3-dev`), then "
+                "reinstall crawler_ros (`pip install .` or `colcon build`)")
+
+
+class KernelMissingError(ModelError):
+    """The compiled solver is absent: simulating is impossible until it is built."""
+
+    def __init__(self) -> None:
+        super().__init__("solver", INSTALL_HINT)
 
 
 def available() -> bool:
-    """True if the compiled kernel was built and can be imported."""
+    """True if the compiled solver was built and can be imported."""
     return _compiled is not None
 
 
-def default_kernel() -> ModuleType | None:
-    """The kernel a new ``Crawler`` uses: compiled unless absent or switched off."""
-    if os.environ.get(PURE_PYTHON_ENV, "") not in ("", "0"):
-        return None
-    return _compiled
-
-
-def require_kernel() -> ModuleType:
-    """The compiled kernel, or RuntimeError saying why it is missing."""
+def require() -> ModuleType:
+    """The compiled solver module, or KernelMissingError saying what to install."""
     if _compiled is None:
-        raise RuntimeError("the compiled solver kernel was not built (a C compiler and the "
-                           "Python headers, e.g. python3-dev, are needed at install time)")
+        raise KernelMissingError()
     return _compiled

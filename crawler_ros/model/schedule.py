@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from array import array
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Union
 
 from .params import ModelError, finite_number, finite_vector
@@ -59,6 +61,37 @@ class Schedule:
     def duration(self) -> float:
         """The total duration in seconds."""
         return _duration(self.items)
+
+    @cached_property
+    def _program(self) -> tuple[array, array, array]:  # type: ignore[type-arg]
+        durations, rates, ops = array("d"), array("d"), array("q")
+
+        def emit(items: Sequence[Item]) -> None:
+            for item in items:
+                if isinstance(item, Step):
+                    if len(item.eps_rate) != self.segments:
+                        raise ModelError("eps_rate", f"expected {self.segments} values, "
+                                                     f"got {item.eps_rate}")
+                    ops.append(len(durations))
+                    durations.append(item.duration)
+                    rates.extend(item.eps_rate)
+                else:
+                    ops.extend((-1, item.count, 0))
+                    start = len(ops)
+                    emit(item.body)
+                    ops[start - 1] = len(ops) - start
+
+        emit(self.items)
+        return durations, rates, ops
+
+    def program(self) -> tuple[array, array, array]:  # type: ignore[type-arg]
+        """The schedule as the solver plays it: columns and a program of repeats.
+
+        ``durations`` (float64, one per written step), ``rates`` (float64, N per step) and
+        ``ops`` (int64): ``i >= 0`` plays step i; ``-1, count, length`` repeats the next
+        ``length`` ops ``count`` times. Repeats are expanded by the solver, never in memory.
+        """
+        return self._program
 
 
 def _iter(items: Sequence[Item]) -> Iterator[Step]:
