@@ -1,51 +1,123 @@
 """``crawler-ros demo``: simulator, gait and recorder together, then a plot and a summary.
 
 All three nodes run in this one process on one executor: the simulator in ``lockstep``
-(as fast as possible unless ``--live``), the gait answering every ``/clock`` tick, the
+(as fast as possible unless ``--real-time``), the gait answering every ``/clock`` tick, the
 recorder writing everything to a bag. Then the bag is read back, re-simulated, plotted.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
+import shutil
 import sys
+import textwrap
 import time
 from pathlib import Path
 
 import yaml
 
 from ..bag import new_bag_path
-from ..model import ModelError
-from ..model.strategies import GAITS, gait_steps
+from ..model import CrawlerParams, ModelError
+from ..model.strategies import GAITS, gait_phases, gait_steps
 from ..ros_env import Domain, localhost_only
 
 #: The topics the recorder must have subscribed to before the demo starts moving.
 RECORDED = ("state/legs", "state/segments", "state/regime", "state/events", "state/model",
             "state/centroid", "/clock", "actuation/eps_rate", "gait/phase")
 
-DIRECTION = {"backward": "backward", "forward": "forward", "both_ways": "forward",
-             "both_ways_reverse": "forward", "sawtooth": "forward", "lean": "backward"}
+ALL_GAITS = (*GAITS, "lean")
+#: Bounds that keep a demo a demo (a larger run: crawler-ros simulate, or the nodes).
+MAX_SEGMENTS, MAX_PERIODS = 64, 1000
+TAU = 0.5  # s per phase: a multiple of the simulator's 10 ms tick
+
+
+def default_gaits(segments: int) -> str:
+    """Gaits that move a crawler of ``segments`` segments with the demo's friction (F- = 1.5)."""
+    if segments == 2:
+        return "backward,forward"  # the paper's two strategies, one after the other
+    return "sawtooth" if segments == 1 else "lean"  # lean backward needs F- < N F+
+
+
+def gait_segments(gait: str) -> int | None:
+    """The one N a gait is defined for, or None if it takes any N."""
+    def takes(n: int) -> bool:
+        try:
+            gait_phases(gait, n)
+        except ModelError:
+            return False
+        return True
+
+    if takes(1) and takes(3):
+        return None
+    return next(n for n in range(1, 9) if takes(n))
+
+
+def _gait_help() -> str:
+    fixed: dict[int, list[str]] = {}
+    anyn = []
+    for g in ALL_GAITS:
+        n = gait_segments(g)
+        (anyn if n is None else fixed.setdefault(n, [])).append(g)
+    parts = [f"N = {n}: {', '.join(gs)}" for n, gs in sorted(fixed.items())]
+    return "; ".join([*parts, f"any N: {', '.join(anyn)}"])
+
+
+EPILOG = f"""\
+{textwrap.fill(f"gaits by number of segments: {_gait_help()}.", 88)}
+default gaits: backward,forward for N = 2, lean for N >= 3, sawtooth for N = 1.
+
+examples:
+  crawler-ros demo
+  crawler-ros demo --segments 5                   lean, one leg back at a time
+  crawler-ros demo --gait both_ways --amplitude 8
+  crawler-ros demo --output runs/mine --real-time
+
+Writes the bag OUTPUT/, the plot OUTPUT.png and the gait played OUTPUT.gait.yaml; none of
+them is replaced unless --force is given. Needs the ros and plot extras.
+"""
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Register ``demo``."""
-    p = sub.add_parser("demo", help="run simulator + gait + recorder; write a bag and a plot")
-    p.add_argument("--gait", default="backward,forward",
-                   help="gait, or two gaits played one after the other (default: "
-                        "backward,forward)")
-    p.add_argument("--amplitude", type=float, default=6.0, help="eta*tau (default 6)")
+    p = sub.add_parser(
+        "demo", help="run simulator + gait + recorder; write a bag and a plot",
+        description="Run crawler_sim (lock-step), crawler_gait and crawler_recorder together\n"
+                    "in this process, then read the bag back, re-simulate it, plot it, and\n"
+                    "compare the displacement per period with the closed forms.",
+        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--gait", default=None,
+                   help="a gait, or several separated by commas, played one after the other "
+                        "(default: backward,forward for N = 2, lean otherwise; see below)")
+    p.add_argument("--amplitude", type=float, default=6.0,
+                   help="eta*tau, the change of eps per phase (default 6)")
     p.add_argument("--periods", type=int, default=4, help="periods of each gait (default 4)")
-    p.add_argument("--segments", type=int, default=2, help="N (default 2)")
-    p.add_argument("--friction-backward", type=float, default=1.5, help="F- (F+ = 1)")
+    p.add_argument("--segments", type=int, default=2, metavar="N",
+                   help=f"number of segments, 1 to {MAX_SEGMENTS} (default 2)")
+    p.add_argument("--friction-backward", type=float, default=1.5, metavar="F_MINUS",
+                   help="F-, with F+ = 1 (default 1.5)")
     p.add_argument("--output", type=Path, default=None,
                    help="bag directory (default: a new runs/demo_<timestamp>)")
-    p.add_argument("--live", action="store_true", help="real time instead of fast as possible")
+    p.add_argument("--force", action="store_true",
+                   help="replace an existing OUTPUT bag, OUTPUT.png and OUTPUT.gait.yaml")
+    p.add_argument("--real-time", action="store_true",
+                   help="run at real time instead of as fast as possible")
+    p.add_argument("--live", action="store_true", dest="live_deprecated",
+                   help=argparse.SUPPRESS)  # the old name of --real-time
     p.set_defaults(func=run)
 
 
 def expected(gait: str, amp: float, fm: float, n: int) -> float | None:
-    """MODEL.md's closed form per period (k = L = F+ = 1), where one exists."""
+    """The closed form of the displacement per period (k = L = F+ = 1), where one exists.
+
+    From docs/model.md: the paper's strategies for N = 2 and F+ < F- < 2F+, and the sawtooth
+    on eps_1 (N = 1 in both regimes; N = 2 with F- > 2F+, and zero for F- < 2F+).
+    """
+    if gait == "sawtooth" and n == 1:
+        return max(0.0, amp - 2.0)
+    if gait == "sawtooth" and n == 2 and fm != 2.0:
+        return max(0.0, amp - 3.0) if fm > 2.0 else 0.0
     if n != 2 or not 1.0 < fm < 2.0:
         return None
     forms = {"backward": -max(0.0, amp - (4 * fm - 2)),
@@ -55,24 +127,89 @@ def expected(gait: str, amp: float, fm: float, n: int) -> float | None:
     return forms.get(gait)
 
 
+def _beside(output: Path, suffix: str) -> Path:
+    """``runs/x`` -> ``runs/x.png`` (a dot in the name stays: ``runs/x.1.png``)."""
+    return output.parent / (output.name + suffix)
+
+
+def _outputs(output: Path) -> list[Path]:
+    return [output, _beside(output, ".png"), _beside(output, ".gait.yaml")]
+
+
+def _is_a_bag(path: Path) -> bool:
+    """Only a directory of .mcap files and metadata.yaml may be replaced by --force."""
+    if path.is_symlink() or not path.is_dir():
+        return False
+    entries = list(path.iterdir())
+    return bool(entries) and all(
+        p.is_file() and not p.is_symlink()
+        and (p.name == "metadata.yaml" or p.suffix in (".mcap", ".broken")) for p in entries)
+
+
+def _clear_outputs(output: Path, force: bool) -> None:
+    """Refuse existing outputs, or (``--force``) remove them and say so."""
+    existing = [p for p in _outputs(output) if p.exists() or p.is_symlink()]
+    if not existing:
+        return
+    names = ", ".join(str(p) for p in existing)
+    if not force:
+        one = len(existing) == 1
+        raise ModelError("output", f"{names} {'exists' if one else 'exist'}; nothing is ever "
+                                   f"overwritten (--force replaces {'it' if one else 'them'})")
+    for p in existing:
+        if p == output and not _is_a_bag(p):
+            raise ModelError("output", f"{p} exists and is not a bag (only .mcap files and "
+                                       "metadata.yaml); not replacing it even with --force")
+        if p != output and p.is_dir() and not p.is_symlink():
+            raise ModelError("output", f"{p} is a directory; not replacing it")
+    print(f"crawler-ros demo: --force: replacing {names}", file=sys.stderr)
+    for p in existing:
+        if p == output:
+            shutil.rmtree(p)
+        else:
+            p.unlink()
+
+
+def _check(args: argparse.Namespace) -> list[str]:
+    """Validate every option before anything is written; the gaits to play."""
+    n = args.segments
+    if not 1 <= n <= MAX_SEGMENTS:
+        raise ModelError("--segments", f"expected 1 to {MAX_SEGMENTS}, got {n}")
+    if not 1 <= args.periods <= MAX_PERIODS:
+        raise ModelError("--periods", f"expected 1 to {MAX_PERIODS}, got {args.periods}")
+    if not (math.isfinite(args.amplitude) and args.amplitude > 0):
+        raise ModelError("--amplitude", f"expected a finite number > 0, got {args.amplitude}")
+    CrawlerParams([1.0] * n, [1.0] * n, 1.0, args.friction_backward)  # names a bad F-
+    spec = args.gait if args.gait is not None else default_gaits(n)
+    gaits = [g.strip() for g in spec.split(",") if g.strip()]
+    if not gaits:
+        raise ModelError("--gait", "no gait given")
+    for g in gaits:
+        if g not in ALL_GAITS:
+            raise ModelError("--gait", f"unknown gait {g!r}; known: {', '.join(ALL_GAITS)}")
+        want = gait_segments(g)
+        if want is not None and want != n:
+            raise ModelError("--gait", f"{g!r} is defined for {want} segments, not {n} "
+                                       f"(for N = {n}: {default_gaits(n)}; see --help)")
+    return gaits
+
+
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``crawler-ros demo``."""
-    gaits = [g.strip() for g in args.gait.split(",") if g.strip()]
-    for g in gaits:
-        if g not in GAITS and g != "lean":
-            raise ModelError("gait", f"unknown gait {g!r}")
-    if args.periods < 1:
-        raise ModelError("periods", "must be >= 1")
+    if args.live_deprecated:
+        print("crawler-ros demo: --live is now --real-time (--live will start the Foxglove "
+              "bridge)", file=sys.stderr)
+        args.real_time = True
+    gaits = _check(args)
     n = args.segments
-    tau = 0.5
-    phases = [s for g in gaits for s in gait_steps(g, args.amplitude, tau, n) * args.periods]
+    phases = [s for g in gaits for s in gait_steps(g, args.amplitude, TAU, n) * args.periods]
     output: Path = args.output or new_bag_path("runs", "demo")
-    if output.exists():
-        raise ModelError("output", f"{output} exists; a recording is never overwritten")
+    _clear_outputs(output, args.force)
     output.parent.mkdir(parents=True, exist_ok=True)
-    gait_file = output.with_suffix(".gait.yaml")
-    gait_file.write_text(yaml.safe_dump([{"duration": s.duration, "eps_rate": list(s.eps_rate)}
-                                         for s in phases]))
+    gait_file = _beside(output, ".gait.yaml")
+    with open(gait_file, "x", encoding="utf-8") as f:  # "x": never through a planted file
+        yaml.safe_dump([{"duration": s.duration, "eps_rate": list(s.eps_rate)}
+                        for s in phases], f)
     localhost_only()
     domain = None
     if "ROS_DOMAIN_ID" not in os.environ:
@@ -85,7 +222,7 @@ def run(args: argparse.Namespace) -> int:
         if domain is not None:
             domain.close()
     elapsed = time.monotonic() - t0
-    return _report(args, gaits, output, tau, elapsed)
+    return _report(args, gaits, output, TAU, elapsed)
 
 
 def _play(args: argparse.Namespace, n: int, gait_file: Path, output: Path,
@@ -110,7 +247,7 @@ def _play(args: argparse.Namespace, n: int, gait_file: Path, output: Path,
             Parameter("output", value=str(output)), sim_time]))
         nodes.append(CrawlerSimNode(parameter_overrides=[
             Parameter("clock_mode", value="lockstep"), Parameter("rate", value=100.0),
-            Parameter("real_time_factor", value=1.0 if args.live else 0.0),
+            Parameter("real_time_factor", value=1.0 if args.real_time else 0.0),
             Parameter("command_timeout", value=0.0), Parameter("lockstep_timeout", value=5.0),
             Parameter("start_paused", value=True), *model]))
         sim = nodes[-1]
@@ -129,7 +266,9 @@ def _play(args: argparse.Namespace, n: int, gait_file: Path, output: Path,
         while not wanted <= set(recorder.received) and time.monotonic() < ready:
             executor.spin_once(timeout_sec=0.02)
         sim.set_paused(False)
-        deadline = time.monotonic() + (duration_s * 3 + 60 if args.live else 120)
+        # bounded in time: real time with room to spare, or at least 500 ticks/s
+        deadline = time.monotonic() + (duration_s * 3 + 60 if args.real_time
+                                       else 120 + duration_s * 100 / 500)
         while not gait.finished and time.monotonic() < deadline:  # bounded in time
             executor.spin_once(timeout_sec=0.05)
         settle = time.monotonic() + 0.5
@@ -149,7 +288,9 @@ def _report(args: argparse.Namespace, gaits: list[str], output: Path, tau: float
     from .plot import plot_run
 
     run = load_run(output)
-    figure = output.with_suffix(".png")
+    if not run.legs:
+        raise ModelError("output", f"{output} holds no crawler states: the run did not start")
+    figure = _beside(output, ".png")
     plot_run(run, figure, title=f"crawler-ros demo: {', '.join(gaits)} "
                                 f"(amplitude {args.amplitude:g})")
     resim = resimulate(run)
@@ -170,8 +311,8 @@ def _report(args: argparse.Namespace, gaits: list[str], output: Path, tau: float
         measured = sum(y - x for x, y in zip(a, b)) / len(a)
         want = expected(g, args.amplitude, args.friction_backward, args.segments)
         form = f"closed form {want:+.6f}" if want is not None else "no closed form"
-        print(f"  {g:<18} displacement per period {measured:+.6f} ({form}; "
-              f"{DIRECTION.get(g, '')})")
+        way = "backward" if measured < -1e-9 else "forward" if measured > 1e-9 else "still"
+        print(f"  {g:<18} displacement per period {measured:+.6f} ({form}; {way})")
     deviation = max(resim.max_leg_deviation, resim.max_tension_deviation)
     print(f"  events {resim.events}, energy dissipated {resim.dissipated:.6g}, "
           f"re-simulation deviation {deviation:.3g}")

@@ -1,45 +1,249 @@
-"""``crawler-ros``: offline tools for the crawler (simulate, ...)."""
+"""``crawler-ros``: the command line of crawler_ros (simulate, demo, bag tools, sweeps).
+
+Every sub-command fails the same way: one line on stderr, ``crawler-ros: error: ...``, exit
+status 2, never a traceback. A sub-command that needs an optional extra it lacks says which,
+in one line, before it starts anything.
+"""
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
+import os
+import stat
 import sys
-from collections.abc import Sequence
+import textwrap
+from collections.abc import Callable, Sequence
 
+from .. import __version__
 from ..model import ModelError
-from . import bagtools, demo, plot, simulate
+
+PROG = "crawler-ros"
+
+DESCRIPTION = """\
+An exact simulator of the bio-inspired N-segment crawler of Gidoni and DeSimone, with
+ROS 2 nodes and tools for the MCAP bags they record. The commands below work without ROS,
+except demo (it runs the nodes).
+"""
+
+EPILOG = """\
+examples:
+  crawler-ros demo                                   simulator + gait + recorder, bag and plot
+  crawler-ros simulate config/demo_schedule.yaml     a schedule through the exact solver
+  crawler-ros info runs/demo_20261214-101500         what a recorded bag holds
+  crawler-ros plot runs/demo_20261214-101500 -o run.png
+
+crawler-ros COMMAND --help shows the options of each command.
+"""
+
+#: Optional extras of setup.py: what each brings (for the message) and the modules it provides.
+EXTRAS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "ros": ("the ROS 2 wheels", ("rclpy", "rcl_interfaces", "builtin_interfaces", "std_msgs",
+                                 "std_srvs", "sensor_msgs", "geometry_msgs",
+                                 "visualization_msgs", "rosgraph_msgs", "diagnostic_msgs")),
+    "plot": ("matplotlib", ("matplotlib",)),
+    "sweep": ("dask, distributed and pyarrow", ("dask", "distributed", "pyarrow")),
+    "live": ("the Foxglove SDK", ("foxglove",)),
+}
+
+#: The extras a sub-command needs before it starts (checked up front: nothing half-done).
+NEEDS: dict[str, tuple[str, ...]] = {"demo": ("ros", "plot"), "plot": ("plot",),
+                                     "sweep": ("sweep",)}
+
+#: Help for sub-commands whose own parser has none: (description, epilog with examples).
+HELP: dict[str, tuple[str, str]] = {
+    "simulate": (
+        "Run a schedule file (YAML, or JSON by suffix) through the exact solver, offline:\n"
+        "no time step, every slip event located exactly. Prints a summary, or one JSON\n"
+        "object with --json; --trace writes the state after every stretch of constant motion.",
+        "examples:\n"
+        "  crawler-ros simulate config/demo_schedule.yaml\n"
+        "  crawler-ros simulate run.yaml --json | python -m json.tool\n"
+        "  crawler-ros simulate run.yaml --trace run.csv\n\n"
+        "The file format is in the README (section crawler-ros simulate)."),
+    "info": (
+        "Print what a recorded run holds: files, duration, message count, compression, and\n"
+        "every topic with its count and type.",
+        "example:\n  crawler-ros info runs/demo_20261214-101500"),
+    "resim": (
+        "Re-simulate a recorded run from its recorded eps rates and stamps with the exact\n"
+        "solver, and compare with the recorded legs and tensions. Exit 0 when the largest\n"
+        "deviation is within 1e-9, 1 above it.",
+        "examples:\n  crawler-ros resim runs/demo_20261214-101500\n"
+        "  crawler-ros resim runs/two --namespace /robot1"),
+    "export": (
+        "Write the crawler topics of a run as CSV files in DIR: legs.csv, segments.csv,\n"
+        "regime.csv. Existing files are never overwritten.",
+        "example:\n  crawler-ros export runs/demo_20261214-101500 --csv out/"),
+    "repair": (
+        "Complete a recording that was interrupted (SIGKILL, power loss, full disk): every\n"
+        "readable message is kept, the index and metadata.yaml are rewritten, and the\n"
+        "original files are kept beside them.",
+        "example:\n  crawler-ros repair runs/crawler_20261214-101500"),
+    "plot": (
+        "Plot a run in the style of the paper's figures: legs against time, the tension\n"
+        "path in the stasis domain K (N = 2), and which leg slides when. Needs matplotlib\n"
+        "(the plot extra). An existing figure is never overwritten.",
+        "example:\n  crawler-ros plot runs/demo_20261214-101500 -o run.png"),
+    "sweep": (
+        "Run many simulations over a grid of parameters in parallel (dask) and collect the\n"
+        "results (Parquet). Needs the sweep extra.",
+        "examples:\n  crawler-ros sweep config/sweep.yaml --out runs/sweep1\n"
+        "  crawler-ros sweep config/sweep.yaml --out runs/sweep1 --scheduler "
+        "tcp://127.0.0.1:8786"),
+}
+
+
+class MissingExtraError(Exception):
+    """A sub-command needs an optional extra that is not installed."""
+
+
+def missing_extras(*extras: str) -> list[str]:
+    """The extras among ``extras`` some of whose modules cannot be found (nothing imported)."""
+    return [x for x in extras
+            if any(importlib.util.find_spec(m) is None for m in EXTRAS[x][1])]
+
+
+def require(command: str, *extras: str) -> None:
+    """Raise ``MissingExtraError`` with the one line to show if ``command`` lacks an extra."""
+    missing = missing_extras(*extras)
+    if missing:
+        what = " and ".join(EXTRAS[x][0] for x in missing)
+        raise MissingExtraError(f"{PROG} {command} needs {what}: "
+                           f"pip install 'crawler_ros[{','.join(missing)}]'")
+
+
+def _extra_of(module: str | None) -> str | None:
+    top = (module or "").split(".")[0]
+    return next((x for x, (_w, mods) in EXTRAS.items() if top in mods), None)
+
+
+def _add_sweep(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """``sweep`` comes from ``cli/sweep.py``; without its dependencies it says what to install."""
+    try:
+        from . import sweep
+    except ModuleNotFoundError as e:
+        if e.name == f"{__package__}.sweep":
+            return  # not part of this build
+        if _extra_of(e.name) is None:
+            raise
+        p = sub.add_parser("sweep", help="run a parameter sweep in parallel (needs the sweep "
+                                         "extra)", add_help=False)
+        p.add_argument("rest", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
+        p.set_defaults(func=lambda _args: 0)
+        return
+    sweep.add_parser(sub)
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with every sub-command."""
-    parser = argparse.ArgumentParser(prog="crawler-ros", description=__doc__)
+    from . import bagtools, demo, plot, simulate
+
+    parser = argparse.ArgumentParser(prog=PROG, description=DESCRIPTION, epilog=EPILOG,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    demo.add_parser(sub)
     simulate.add_parser(sub)
     bagtools.add_parsers(sub)
     plot.add_parser(sub)
-    demo.add_parser(sub)
+    _add_sweep(sub)
+    for name, p in sub.choices.items():  # fill in the help a sub-command's parser lacks
+        description, epilog = HELP.get(name, ("", ""))
+        if p.formatter_class is argparse.HelpFormatter and (description or epilog):
+            # raw, for the examples' line breaks; a description of its own is wrapped here
+            p.formatter_class = argparse.RawDescriptionHelpFormatter
+            if p.description:
+                p.description = textwrap.fill(" ".join(p.description.split()), 88)
+        p.description = p.description or description
+        p.epilog = p.epilog or epilog
     return parser
+
+
+def error(*parts: object) -> str:
+    """``crawler-ros: error: a: b: c``, leaving out empty parts (never ``error: : x``)."""
+    return f"{PROG}: error: " + ": ".join(str(p) for p in parts if p not in (None, ""))
+
+
+def _os_error(e: OSError) -> str:
+    if e.strerror:
+        return error(e.filename, e.filename2, e.strerror)
+    return error(e)
+
+
+def _stdout_is_a_pipe() -> bool:
+    try:
+        return stat.S_ISFIFO(os.fstat(sys.stdout.fileno()).st_mode)
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def _quiet_stdout() -> None:
+    """The reader went away (``| head``): send the rest to /dev/null, as Unix tools do."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+def _missing_module(command: str, e: ModuleNotFoundError) -> str:
+    extra = _extra_of(e.name)
+    if extra is None:
+        return error(f"missing Python module {e.name!r} (reinstall crawler_ros)")
+    who = f"{PROG} {command}" if command else PROG
+    return f"{who} needs {EXTRAS[extra][0]}: pip install 'crawler_ros[{extra}]'"
+
+
+def _run(func: Callable[[argparse.Namespace], int], args: argparse.Namespace) -> int:
+    """Run a sub-command; its errors become one line and exit 2."""
+    where = getattr(args, "schedule", None) or getattr(args, "run", None)
+    try:
+        require(args.command, *NEEDS.get(args.command, ()))
+        return int(func(args))
+    except MissingExtraError as e:
+        print(e, file=sys.stderr)
+    except ModuleNotFoundError as e:  # an import deep inside a command
+        print(_missing_module(args.command, e), file=sys.stderr)
+    except ModelError as e:
+        print(error(where, e.field, e.reason), file=sys.stderr)
+    except BrokenPipeError:
+        raise  # main's: the reader of stdout went away
+    except OSError as e:
+        print(_os_error(e), file=sys.stderr)
+    except ValueError as e:  # e.g. a file that is not a bag
+        print(error(where if where is not None and str(where) not in str(e) else None, e),
+              file=sys.stderr)
+    return 2
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one sub-command; bad input exits 2 with a one-line reason, never a traceback."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    command = ""
     try:
-        return int(args.func(args))
-    except ModelError as e:
-        where = getattr(args, "schedule", None) or getattr(args, "run", None)
-        print(f"crawler-ros: error: {where}: {e}" if where else f"crawler-ros: error: {e}",
-              file=sys.stderr)
-        return 2
-    except OSError as e:
-        print(f"crawler-ros: error: {e.filename or ''}: {e.strerror or e}", file=sys.stderr)
-        return 2
-    except ValueError as e:  # e.g. a file that is not a bag
-        print(f"crawler-ros: error: {e}", file=sys.stderr)
+        args = build_parser().parse_args(argv)
+        command = args.command
+        code = _run(args.func, args)
+        sys.stdout.flush()  # a closed pipe shows here at the latest, inside the handler
+        return code
+    except BrokenPipeError:
+        if not _stdout_is_a_pipe():
+            print(error("broken pipe"), file=sys.stderr)
+            return 2
+        _quiet_stdout()  # `crawler-ros simulate ... | head`: exit quietly, as Unix tools do
+        return 128 + 13  # the status of a writer killed by SIGPIPE
+    except ModuleNotFoundError as e:  # a sub-command module that imports an extra
+        print(_missing_module(command, e), file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
+    except Exception as e:  # a bug: still one line; the traceback on request
+        if os.environ.get("CRAWLER_ROS_DEBUG"):
+            raise
+        print(f"{PROG}: internal error: {type(e).__name__}: {e} (CRAWLER_ROS_DEBUG=1 shows "
+              f"the traceback; please report it)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":
