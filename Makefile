@@ -22,8 +22,7 @@ $(STAMP): setup.py setup.cfg package.xml crawler_ros/model/_kernel.c
 	  $(call apt,python3-venv,$(PYTHON) -m venv failed: python3-venv is missing) && \
 	  $(PYTHON) -m venv $(VENV); }
 	@{ command -v cc >/dev/null && $(PYTHON) -c 'import os, sys, sysconfig; sys.exit(not os.path.exists(os.path.join(sysconfig.get_paths()["include"], "Python.h")))'; } || { \
-	  $(call apt,gcc python3-dev,no C compiler or Python headers for the solver's compiled kernel); } || \
-	  echo "going on without them: the solver will run in pure Python" >&2
+	  $(call apt,gcc python3-dev,the solver is compiled C: no C compiler or Python headers); }
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e ".[ros,plot,test]"
 	@touch $@
