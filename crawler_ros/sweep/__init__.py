@@ -6,7 +6,7 @@ periodic entry point, ``store`` owns the output directory, ``execute`` schedules
 """
 
 from .execute import default_workers, run_sweep
-from .spec import Sweep, SpecError, load_sweep, sweep_from_dict
+from .spec import SpecError, Sweep, load_sweep, sweep_from_dict
 from .store import SweepDir
 
 __all__ = ["SpecError", "Sweep", "SweepDir", "default_workers", "load_sweep", "run_sweep",

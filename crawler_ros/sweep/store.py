@@ -26,7 +26,7 @@ import numpy as np
 
 from .. import __version__
 from .compute import RESULT_COLUMNS
-from .spec import Sweep, SpecError
+from .spec import SpecError, Sweep
 
 SPEC_NAME = "spec.yaml"
 MANIFEST = "sweep.json"

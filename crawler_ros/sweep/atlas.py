@@ -1,0 +1,189 @@
+"""``atlas.png``: motility maps of a sweep, with the closed-form thresholds where they apply.
+
+One panel per gait (and per closed-loop setting if it is varied). Over the first two numeric
+varied parameters the chosen column is a colour map (displacement: blue backward, red
+forward, grey where the crawler does not move at all); with one numeric parameter, a line
+per panel. Varied parameters beyond those are held at their first value (said in the title).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .spec import SpecError, Sweep
+
+#: |displacement per period| at most this (relative to the largest rest length) is no motion.
+ZERO = 1e-12
+DERIVED = {"displacement_per_stroke": ("displacement_per_period", "stroke_per_period")}
+LABELS = {"friction_backward": "F-", "friction_forward": "F+", "amplitude": "amplitude eta tau",
+          "stiffness": "k", "rest_length": "L", "segments": "N", "phase_duration": "tau"}
+
+
+def threshold(gait: str, n: int, k: float, length: float, fp: float, fm: float
+              ) -> tuple[float, str] | None:
+    """The closed-form amplitude threshold of MODEL.md for this crawler, if one applies.
+
+    Uniform k, L, F+, F- (segment 1 for the sawtooth with N = 2). Returns the amplitude and
+    what it marks, or None where MODEL gives no formula.
+    """
+    if n == 1 and gait == "sawtooth":
+        return 2 * fp / k, "2F+/k"
+    if n != 2:
+        return None
+    if gait == "sawtooth" and fm > 2 * fp:
+        return 3 * fp / k, "3F+/k"
+    if not fp < fm < 2 * fp:
+        return None
+    if gait == "backward":
+        return (4 * fm - 2 * fp) / k, "(4F- - 2F+)/k"
+    if gait == "forward":
+        return (5 * fp - fm) / (2 * k), "(5F+ - F-)/2k"
+    if gait in ("both_ways", "both_ways_reverse"):
+        return 3 * fm / k, "3F-/k (full stride)"
+    return None
+
+
+def _column(data: Mapping[str, list[Any]], column: str) -> np.ndarray:
+    if column in DERIVED:
+        a, b = DERIVED[column]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.asarray(data[a], float) / np.asarray(data[b], float)
+    return np.array([math.nan if v is None else v for v in data[column]], float)
+
+
+def _uniform(v: object) -> float | None:
+    if isinstance(v, (tuple, list)):
+        return float(v[0]) if len(set(v)) == 1 else None
+    return float(v)  # type: ignore[arg-type]
+
+
+def _threshold_curve(sweep: Sweep, fixed: Mapping[str, object], x: str, y: str,
+                     xs: Sequence[float], ys: Sequence[float]) -> tuple[list, list, str] | None:
+    """Points (x, y) of the threshold in this panel: one axis must be the amplitude."""
+    if "amplitude" not in (x, y) or fixed.get("closed_loop"):
+        return None
+    other = y if x == "amplitude" else x
+    line = np.linspace(min(xs if other == x else ys), max(xs if other == x else ys), 200)
+    base = {**sweep.crawler, **sweep.gait, **fixed}
+    n = int(base.get("segments") or _segments(sweep))  # type: ignore[call-overload]
+    px, py, label = [], [], ""
+    for v in line:
+        p = {**base, other: float(v)}
+        k, length = _uniform(p["stiffness"]), _uniform(p["rest_length"])
+        fp, fm = _uniform(p["friction_forward"]), _uniform(p["friction_backward"])
+        if None in (k, length, fp, fm):
+            return None
+        t = threshold(str(p.get("gait", p["name"])), n, k, length, fp, fm)  # type: ignore[arg-type]
+        amp = math.nan if t is None else t[0]
+        label = t[1] if t is not None else label
+        px.append(amp if x == "amplitude" else v)
+        py.append(v if x == "amplitude" else amp)
+    if not label:
+        return None
+    return px, py, label
+
+
+def _segments(sweep: Sweep) -> int:
+    for key in ("stiffness", "rest_length"):
+        v = sweep.crawler[key]
+        if isinstance(v, tuple):
+            return len(v)
+    return 2
+
+
+def draw_atlas(sweep: Sweep, results: str | Path, output: str | Path,
+               column: str = "displacement_per_period") -> None:
+    """Draw the motility maps of ``results`` (the sweep's results.parquet) into ``output``."""
+    try:
+        import matplotlib
+    except ImportError:
+        raise SpecError("atlas", "needs matplotlib: pip install 'crawler_ros[plot]' "
+                                 "(or --no-atlas)") from None
+    import pyarrow.parquet as pq
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import TwoSlopeNorm
+
+    data = pq.read_table(results).to_pydict()
+    kinds = sweep.column_types()
+    numeric = [n for n in sweep.names if kinds[n] in ("float", "int")]
+    split = [n for n in ("gait", "closed_loop") if n in kinds]
+    panels: list[dict[str, object]] = [{}]
+    for n in split:
+        seen = list(dict.fromkeys(data[n]))
+        panels = [{**p, n: v} for p in panels for v in seen]
+    axes_names = numeric[:2]
+    rest = [n for n in sweep.names if n not in axes_names and n not in split]
+    fixed_rest = {n: data[n][0] for n in rest}
+    values = _column(data, column)
+    is_motion = column in ("displacement_per_period", "displacement_per_stroke")
+    cols = min(len(panels), 3)
+    rows = -(-len(panels) // cols)
+    fig, axs = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.5 * rows), squeeze=False)
+    finite = values[np.isfinite(values)]
+    scale = float(np.max(np.abs(finite))) if finite.size else 1.0
+    lmax = max(max(v) if isinstance(v, tuple) else v  # type: ignore[type-var]
+               for v in [sweep.crawler["rest_length"]] + list(data.get("rest_length", [])))
+    zero_tol = ZERO * float(lmax)  # type: ignore[arg-type]
+    mappable = None
+    for ax, panel in zip(axs.flat, panels):
+        keep = [all(data[n][i] == v for n, v in {**panel, **fixed_rest}.items())
+                for i in range(len(values))]
+        idx = np.flatnonzero(keep)
+        title = ", ".join(f"{n}={v}" for n, v in {**panel, **fixed_rest}.items()) or column
+        ax.set_title(title, fontsize=9)
+        if len(axes_names) == 1 or (len(axes_names) == 0):
+            x = axes_names[0] if axes_names else None
+            xs = np.asarray(data[x], float)[idx] if x else np.arange(len(idx))
+            order = np.argsort(xs, kind="stable")
+            ax.plot(xs[order], values[idx][order], marker=".", lw=1.2)
+            ax.set_xlabel(LABELS.get(x or "", x or "point"))
+            ax.set_ylabel(column)
+            ax.grid(alpha=0.3)
+            continue
+        x, y = axes_names
+        xs = np.asarray(data[x], float)[idx]
+        ys = np.asarray(data[y], float)[idx]
+        vs = values[idx]
+        if is_motion:
+            norm = TwoSlopeNorm(0.0, -scale - 1e-300, scale + 1e-300)
+            cmap = "RdBu_r"
+        else:
+            norm, cmap = None, "viridis"
+        ux, uy = np.unique(xs), np.unique(ys)
+        if sweep.random_count is None and len(ux) * len(uy) == len(idx) and len(ux) > 1 < len(uy):
+            grid = np.full((len(uy), len(ux)), np.nan)
+            grid[np.searchsorted(uy, ys), np.searchsorted(ux, xs)] = vs
+            mappable = ax.pcolormesh(ux, uy, grid, cmap=cmap, norm=norm, shading="nearest")
+            if is_motion:
+                still = np.where(np.abs(grid) <= zero_tol, 1.0, np.nan)
+                ax.pcolormesh(ux, uy, still, cmap="Greys", vmin=0, vmax=3, shading="nearest")
+        else:
+            mappable = ax.scatter(xs, ys, c=vs, cmap=cmap, norm=norm, s=8)
+            if is_motion:
+                z = np.abs(vs) <= zero_tol
+                ax.scatter(xs[z], ys[z], c="#bbbbbb", s=8)
+        curve = _threshold_curve(sweep, {**panel, **fixed_rest}, x, y, xs, ys)
+        if curve is not None:
+            ax.plot(curve[0], curve[1], "k--", lw=1.2, label=curve[2])
+            ax.legend(loc="best", fontsize=7)
+            ax.set_xlim(xs.min(), xs.max())
+            ax.set_ylim(ys.min(), ys.max())
+        for name, setter in ((x, ax.set_xscale), (y, ax.set_yscale)):
+            if any(a.name == name and a.log for a in sweep.axes):
+                setter("log")
+        ax.set_xlabel(LABELS.get(x, x))
+        ax.set_ylabel(LABELS.get(y, y))
+    for ax in list(axs.flat)[len(panels):]:
+        ax.set_visible(False)
+    if mappable is not None:
+        bar = fig.colorbar(mappable, ax=axs, shrink=0.85)
+        bar.set_label(column + (" (grey: no motion)" if is_motion else ""))
+    fig.savefig(output, dpi=80)
+    plt.close(fig)

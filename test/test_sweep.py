@@ -1,0 +1,264 @@
+"""``crawler-ros sweep``: closed forms, local vs Dask, resume after a kill, bad SPECs.
+
+Every expected displacement is a formula of MODEL.md written out here, never the sweep's
+own code. Processes are real (a process pool, a distributed.LocalCluster on 127.0.0.1, a
+killed sweep subprocess); every wait is on a condition and bounded.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pa = pytest.importorskip("pyarrow")
+pq = pytest.importorskip("pyarrow.parquet")
+
+from crawler_ros.cli.sweep import main as sweep_main  # noqa: E402
+
+BASE = """crawler: {stiffness: 1.0, rest_length: 1.0, friction_forward: 1.0, friction_backward: 1.5}
+gait: {name: backward, amplitude: 6.0, phase_duration: 1.0}
+"""
+
+
+def run_spec(tmp_path: Path, text: str, *args: str, name: str = "out") -> dict[str, list]:
+    spec = tmp_path / f"{name}.yaml"
+    spec.write_text(text)
+    assert sweep_main(["sweep", str(spec), "--out", str(tmp_path / name), "--no-atlas",
+                       *args]) == 0
+    return pq.read_table(tmp_path / name / "results.parquet").to_pydict()
+
+
+def same(a: dict[str, list], b: dict[str, list]) -> bool:
+    """Column-wise equality, exact, with NaN equal to NaN (a point that does not move)."""
+    def eq(x: object, y: object) -> bool:
+        return x == y or (x != x and y != y)  # noqa: PLR0124 - NaN test
+
+    return list(a) == list(b) and all(
+        len(a[c]) == len(b[c]) and all(eq(x, y) for x, y in zip(a[c], b[c])) for c in a)
+
+
+def rows(data: dict[str, list]) -> list[dict[str, object]]:
+    return [dict(zip(data, r)) for r in zip(*data.values())]
+
+
+# -- closed forms ----------------------------------------------------------------------------
+
+
+def test_hexagon_backward_forward_closed_forms(tmp_path: Path) -> None:
+    """F+ < F- < 2F+: backward -L max(0, A - (4F- - 2F+)/k), forward L max(0, A - (5F+ - F-)/2k)."""
+    data = run_spec(tmp_path, """
+crawler: {stiffness: 1.6, rest_length: 0.8, friction_forward: 0.9, friction_backward: 1.2}
+gait: {name: backward, amplitude: 6.0, phase_duration: 0.7}
+periods: 30
+vary:
+  gait: [backward, forward]
+  friction_backward: [1.2, 1.6]
+  amplitude: [0.6, 1.4, 2.2, 2.5, 3.1, 4.0, 6.5, 9.0]
+""", "--workers", "1")
+    k, length, fp = 1.6, 0.8, 0.9
+    below = 0
+    for r in rows(data):
+        fm, amp = r["friction_backward"], r["amplitude"]
+        if r["gait"] == "backward":
+            if amp < (fp + fm) / k:
+                continue  # below the strategy's own range (MODEL gives no formula there)
+            want = -length * max(0.0, amp - (4 * fm - 2 * fp) / k)
+        else:
+            want = length * max(0.0, amp - (5 * fp - fm) / (2 * k))
+        below += want == 0.0
+        assert r["displacement_per_period"] == pytest.approx(want, abs=1e-12), r
+        assert r["stroke_per_period"] == pytest.approx(4 * amp, rel=1e-15)
+    assert below >= 5  # the grid holds points below threshold: zero motion
+
+
+def test_sawtooth_both_regimes_and_one_segment(tmp_path: Path) -> None:
+    """Sawtooth: N = 2 forward L1 max(0, d - 3F+/k1) if F- > 2F+, zero if F- < 2F+;
+    N = 1: L max(0, d - 2F+/k) in both regimes."""
+    data = run_spec(tmp_path, """
+crawler: {stiffness: 1.3, rest_length: 0.7, friction_forward: 0.8, friction_backward: 1.2}
+gait: {name: sawtooth, amplitude: 1.0}
+periods: 30
+vary:
+  segments: [1, 2]
+  friction_backward: [1.2, 2.4]
+  amplitude: [0.5, 1.5, 2.0, 4.0, 7.5]
+""", "--workers", "1")
+    k, length, fp = 1.3, 0.7, 0.8
+    zero = 0
+    for r in rows(data):
+        n, fm, d = r["segments"], r["friction_backward"], r["amplitude"]
+        if n == 1:
+            want = length * max(0.0, d - 2 * fp / k)
+        elif fm > 2 * fp:
+            want = length * max(0.0, d - 3 * fp / k)
+        else:
+            want = 0.0
+        zero += want == 0.0
+        assert r["displacement_per_period"] == pytest.approx(want, abs=1e-12), r
+    assert zero >= 5
+
+
+def test_closed_loop_backward_against_its_calibration(tmp_path: Path) -> None:
+    """The calibrated backward gait (N = 2, uniform k, L, F-) slides every leg by
+    delta = L (A - 3F-/(2k)) per period: stroke 4A, minus the steering 6F-/k, over 4/L."""
+    data = run_spec(tmp_path, BASE + """periods: 10
+vary:
+  closed_loop: [false, true]
+  amplitude: [2.0, 3.5, 6.0]
+""", "--workers", "1")
+    k, length, fp, fm = 1.0, 1.0, 1.0, 1.5
+    for r in rows(data):
+        amp = r["amplitude"]
+        if r["closed_loop"]:
+            want = -length * max(0.0, amp - 1.5 * fm / k)
+        elif amp < (fp + fm) / k:
+            continue
+        else:
+            want = -length * max(0.0, amp - (4 * fm - 2 * fp) / k)
+        assert r["displacement_per_period"] == pytest.approx(want, abs=1e-12), r
+
+
+def test_random_points_inside_ranges_and_independent_of_chunking(tmp_path: Path) -> None:
+    spec = BASE + """periods: 5
+random: {count: 40, seed: 7}
+vary:
+  friction_backward: {from: 1.1, to: 1.9}
+  amplitude: {from: 0.5, to: 20, log: true}
+  gait: [backward, forward]
+"""
+    a = run_spec(tmp_path, spec + "chunk_points: 3\n", "--workers", "1", name="a")
+    b = run_spec(tmp_path, spec + "chunk_points: 40\n", "--workers", "1", name="b")
+    assert same(a, b)
+    assert all(1.1 <= v <= 1.9 for v in a["friction_backward"])
+    assert all(0.5 <= v <= 20 for v in a["amplitude"])
+    assert set(a["gait"]) == {"backward", "forward"}
+    assert len(set(a["amplitude"])) == 40
+
+
+# -- local vs Dask ---------------------------------------------------------------------------
+
+SPEC_CLUSTER = BASE + """periods: 20
+chunk_points: 16
+vary:
+  gait: [backward, forward, both_ways]
+  friction_backward: {from: 1.05, to: 1.95, count: 8}
+  amplitude: {from: 0.5, to: 9.0, count: 6}
+"""
+
+
+def test_local_pool_and_dask_cluster_identical(tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    local = run_spec(tmp_path, SPEC_CLUSTER, "--workers", "2", name="local")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  host="127.0.0.1", dashboard_address=None) as cluster:
+        remote = run_spec(tmp_path, SPEC_CLUSTER, "--scheduler", cluster.scheduler_address,
+                          name="dask")
+    assert len(local["point"]) == 144
+    assert same(local, remote)
+    assert ((tmp_path / "local" / "results.parquet").read_bytes()
+            == (tmp_path / "dask" / "results.parquet").read_bytes())
+
+
+# -- resume ----------------------------------------------------------------------------------
+
+SPEC_RESUME = BASE + """periods: 40
+chunk_points: 2
+vary:
+  gait: [backward, forward]
+  friction_backward: {from: 1.05, to: 1.95, count: 10}
+  amplitude: {from: 0.5, to: 9.0, count: 12}
+"""
+
+
+def test_killed_sweep_resumes_every_point_once(tmp_path: Path) -> None:
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(SPEC_RESUME)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "crawler_ros.cli.sweep", "sweep", str(spec), "--out", str(out),
+           "--no-atlas", "--workers", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and proc.poll() is None:
+            if any((out / "chunks").glob("part-*.parquet")):
+                break
+            time.sleep(0.005)
+        assert proc.poll() is None, "the sweep finished before it could be interrupted"
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.kill()
+        proc.wait(timeout=30)
+    parts = list((out / "chunks").glob("part-*.parquet"))
+    assert 1 <= len(parts) < 120 and not (out / "results.parquet").exists()
+    resumed = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert resumed.returncode == 0, resumed.stderr
+    assert "resuming" in resumed.stderr
+    data = pq.read_table(out / "results.parquet").to_pydict()
+    assert data["point"] == list(range(240))  # every point, once, in order
+    fresh = run_spec(tmp_path, SPEC_RESUME, "--workers", "1", name="fresh")
+    assert same(data, fresh)
+    # the same SPEC again: complete, nothing recomputed; another SPEC in this DIR: refused
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    assert again.returncode == 0 and "complete" in again.stderr
+    other = tmp_path / "other.yaml"
+    other.write_text(SPEC_RESUME.replace("periods: 40", "periods: 41"))
+    refused = subprocess.run([*cmd[:4], str(other), *cmd[5:]], capture_output=True, text=True,
+                             timeout=60)
+    assert refused.returncode == 2 and "different SPEC" in refused.stderr
+    assert len(refused.stderr.strip().splitlines()) == 1
+
+
+# -- bad SPECs -------------------------------------------------------------------------------
+
+BAD = {
+    "unknown parameter": (BASE + "periods: 3\nvary: {frction: [1, 2]}\n", "unknown parameter"),
+    "empty range": (BASE + "periods: 3\nvary: {amplitude: {from: 5, to: 1, count: 3}}\n",
+                    "empty range"),
+    "empty list": (BASE + "periods: 3\nvary: {amplitude: []}\n", "empty list"),
+    "count 0": (BASE + "periods: 3\nvary: {amplitude: {from: 1, to: 5, count: 0}}\n",
+                "count: must be between 1"),
+    "negative friction": (BASE + "periods: 3\nvary: {friction_forward: [1.0, -0.5]}\n",
+                          "must be > 0"),
+    "negative base friction": (BASE.replace("friction_forward: 1.0", "friction_forward: -1")
+                               + "periods: 3\nvary: {amplitude: [1]}\n", "must be > 0"),
+    "gait not for N": (BASE + "periods: 3\nvary: {segments: [2, 3]}\n",
+                       "defined for 2 segments, not 3"),
+    "unknown gait": (BASE + "periods: 3\nvary: {gait: [backward, moonwalk]}\n", "unknown gait"),
+    "too many points": (BASE + "periods: 3\nvary:\n"
+                        "  amplitude: {from: 1, to: 5, count: 100000}\n"
+                        "  stiffness: {from: 1, to: 5, count: 100000}\n", "50000000 points"),
+    "alias bomb": ("a: &a [1, 1]\nb: &b [*a, *a]\n" + BASE + "periods: 3\nvary: {amplitude: [1]}\n",
+                   "aliases"),
+    "no vary": (BASE + "periods: 3\n", "missing 'vary'"),
+    "periods 0": (BASE + "periods: 0\nvary: {amplitude: [1]}\n", "periods: must be between"),
+    "closed loop gait": (BASE + "periods: 3\nvary: {gait: [sawtooth], closed_loop: [true]}\n",
+                         "closed loop knows"),
+    "not yaml": ("crawler: [\n", "not valid YAML"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_spec_refused_with_one_line(case: str, tmp_path: Path,
+                                        capsys: pytest.CaptureFixture[str]) -> None:
+    text, reason = BAD[case]
+    spec = tmp_path / "bad.yaml"
+    spec.write_text(text)
+    assert sweep_main(["sweep", str(spec), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and reason in err, err
+    assert not (tmp_path / "out").exists()  # refused before anything is written
+
+
+def test_bad_spec_subprocess_exit_2_no_traceback(tmp_path: Path) -> None:
+    spec = tmp_path / "bad.yaml"
+    spec.write_text(BAD["gait not for N"][0])
+    r = subprocess.run([sys.executable, "-m", "crawler_ros.cli.sweep", "sweep", str(spec),
+                        "--out", str(tmp_path / "o")], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
