@@ -21,7 +21,8 @@ pq = pytest.importorskip("pyarrow.parquet")
 
 from crawler_ros.cli.sweep import main as sweep_main  # noqa: E402
 
-BASE = """crawler: {stiffness: 1.0, rest_length: 1.0, friction_forward: 1.0, friction_backward: 1.5}
+BASE = """crawler: {stiffness: 1.0, rest_length: 1.0, friction_forward: 1.0,
+          friction_backward: 1.5}
 gait: {name: backward, amplitude: 6.0, phase_duration: 1.0}
 """
 
@@ -51,7 +52,8 @@ def rows(data: dict[str, list]) -> list[dict[str, object]]:
 
 
 def test_hexagon_backward_forward_closed_forms(tmp_path: Path) -> None:
-    """F+ < F- < 2F+: backward -L max(0, A - (4F- - 2F+)/k), forward L max(0, A - (5F+ - F-)/2k)."""
+    """F+ < F- < 2F+: backward -L max(0, A - (4F- - 2F+)/k),
+    forward L max(0, A - (5F+ - F-)/2k)."""
     data = run_spec(tmp_path, """
 crawler: {stiffness: 1.6, rest_length: 0.8, friction_forward: 0.9, friction_backward: 1.2}
 gait: {name: backward, amplitude: 6.0, phase_duration: 0.7}
@@ -233,8 +235,8 @@ BAD = {
     "too many points": (BASE + "periods: 3\nvary:\n"
                         "  amplitude: {from: 1, to: 5, count: 100000}\n"
                         "  stiffness: {from: 1, to: 5, count: 100000}\n", "50000000 points"),
-    "alias bomb": ("a: &a [1, 1]\nb: &b [*a, *a]\n" + BASE + "periods: 3\nvary: {amplitude: [1]}\n",
-                   "aliases"),
+    "alias bomb": ("a: &a [1, 1]\nb: &b [*a, *a]\n" + BASE
+                   + "periods: 3\nvary: {amplitude: [1]}\n", "aliases"),
     "no vary": (BASE + "periods: 3\n", "missing 'vary'"),
     "periods 0": (BASE + "periods: 0\nvary: {amplitude: [1]}\n", "periods: must be between"),
     "closed loop gait": (BASE + "periods: 3\nvary: {gait: [sawtooth], closed_loop: [true]}\n",
