@@ -76,6 +76,7 @@ vary:
         below += want == 0.0
         assert r["displacement_per_period"] == pytest.approx(want, abs=1e-12), r
         assert r["stroke_per_period"] == pytest.approx(4 * amp, rel=1e-15)
+        assert r["periodic"] and r["unique"] and r["periods_to_periodic"] <= r["periods_run"]
     assert below >= 5  # the grid holds points below threshold: zero motion
 
 

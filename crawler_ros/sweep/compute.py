@@ -12,15 +12,16 @@ from typing import Any
 
 import numpy as np
 
-from ..control.calibrated import CalibratedGait
+from ..control import CalibratedGait, PhaseTable
 from ..model import Crawler, CrawlerParams, ModelError, Step
+from ..model.periodic import PeriodicResult, run_periodic, run_periodic_many
 from .spec import CLOSED_LOOP_GAITS, Point, Sweep
 
 #: The result columns, after the varied parameters, with their Arrow type.
 RESULT_COLUMNS = {
     "displacement_per_period": "float",
     "periodic": "bool",
-    "periods_to_periodic": "int",  # null when not periodic within ``periods``
+    "periods_to_periodic": "int",  # first p: state after p == after p - 1; null if never
     "events_per_period": "int",
     "dissipated_per_period": "float",
     "stroke_per_period": "float",
@@ -30,15 +31,6 @@ RESULT_COLUMNS = {
 }
 #: Closed loop: at most this many controller ticks to record its steady period.
 MAX_CLOSED_LOOP_TICKS = 100_000
-
-
-def _solver() -> Any:
-    """The batched periodic entry point of the model (``run_periodic_many``)."""
-    try:
-        from ..model import periodic
-    except ImportError:
-        return None
-    return periodic
 
 
 def closed_loop_period(params: CrawlerParams, steps: Sequence[Step], name: str,
@@ -53,7 +45,7 @@ def closed_loop_period(params: CrawlerParams, steps: Sequence[Step], name: str,
     Ticks last one phase duration: the motion is rate independent and the controller
     meets its targets exactly within a tick, so the tick length does not change the path.
     """
-    stroke = sum(sum(abs(r) for r in s.eps_rate) * s.duration for s in steps)
+    stroke = PhaseTable(steps).stroke_per_period()
     max_rate = max(max(abs(r) for r in s.eps_rate) for s in steps)
     gait = CalibratedGait(params, stroke, max_rate, CLOSED_LOOP_GAITS[name])
     dt = steps[0].duration
@@ -112,17 +104,19 @@ def solve_points(points: Sequence[Point], periods: int) -> list[dict[str, Any]]:
 
 def _run_periodic(items: Sequence[tuple[CrawlerParams, Sequence[Step]]],
                   starts: Sequence[tuple[tuple[float, ...] | None, tuple[float, ...] | None]],
-                  periods: int) -> list[Any]:
-    periodic = _solver()
-    if periodic is None:
-        return [_interim_periodic(p, s, periods, e, g) for (p, s), (e, g) in zip(items, starts)]
-    if all(e is None for e, _ in starts):
-        return periodic.run_periodic_many(items, periods)
-    return [periodic.run_periodic(p, s, periods, eps0=e, legs0=g)
-            for (p, s), (e, g) in zip(items, starts)]
+                  periods: int) -> list[PeriodicResult]:
+    """The model's batched entry point for points from rest; closed-loop points start later."""
+    rest = [i for i, (e, _) in enumerate(starts) if e is None]
+    out: list[PeriodicResult | None] = [None] * len(items)
+    for i, r in zip(rest, run_periodic_many([items[i] for i in rest], periods)):
+        out[i] = r
+    for i, ((params, steps), (eps0, legs0)) in enumerate(zip(items, starts)):
+        if eps0 is not None:
+            out[i] = run_periodic(params, steps, periods, eps0=eps0, legs0=legs0)
+    return out  # type: ignore[return-value]
 
 
-def _row(r: Any) -> dict[str, Any]:
+def _row(r: PeriodicResult) -> dict[str, Any]:
     d = float(r.displacement_per_period)
     diss = float(r.dissipated_per_period)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -130,7 +124,7 @@ def _row(r: Any) -> dict[str, Any]:
     return {
         "displacement_per_period": d,
         "periodic": bool(r.periodic),
-        "periods_to_periodic": int(r.periods_to_periodic) if r.periodic else None,
+        "periods_to_periodic": r.periods_to_periodic,
         "events_per_period": int(r.events_per_period),
         "dissipated_per_period": diss,
         "stroke_per_period": float(r.stroke_per_period),
@@ -145,43 +139,3 @@ def _infeasible() -> dict[str, Any]:
     return {"displacement_per_period": nan, "periodic": False, "periods_to_periodic": None,
             "events_per_period": 0, "dissipated_per_period": nan, "stroke_per_period": nan,
             "cost_of_transport": nan, "unique": True, "periods_run": 0}
-
-
-class _Interim:
-    """The fields of the model's PeriodicResult that the sweep reads."""
-
-    __slots__ = tuple(RESULT_COLUMNS) + ("periods_to_periodic",)
-
-
-def _interim_periodic(params: CrawlerParams, steps: Sequence[Step], max_periods: int,
-                      eps0: Sequence[float] | None, legs0: Sequence[float] | None) -> Any:
-    """INTERIM per-point loop, until ``crawler_ros.model.periodic`` lands; remove it then.
-
-    Plays period after period; the motion is periodic once the state that drives the
-    solver (eps, tension, active faces, slip) after a period equals, exactly, the state
-    after the one before (legs then only translate).
-    """
-    crawler = Crawler(params, eps0, legs0, record_events=False)
-    stroke = sum(sum(abs(r) for r in s.eps_rate) * s.duration for s in steps)
-    r = _Interim()
-    r.periodic, r.periods_to_periodic = False, 0
-
-    def key() -> tuple[object, ...]:
-        return (tuple(crawler.eps), tuple(crawler.tension), crawler.active, crawler.slip)
-
-    before = key()
-    for done in range(1, max_periods + 1):
-        legs, events, diss = list(crawler.legs), crawler.event_count, crawler.dissipated
-        crawler.run(steps)
-        now = key()
-        r.displacement_per_period = sum(b - a for a, b in zip(legs, crawler.legs)) / len(legs)
-        r.events_per_period = crawler.event_count - events
-        r.dissipated_per_period = crawler.dissipated - diss
-        r.periods_run = done
-        if now == before:
-            r.periodic, r.periods_to_periodic = True, done - 1
-            break
-        before = now
-    r.stroke_per_period = stroke
-    r.unique = crawler.unique
-    return r
