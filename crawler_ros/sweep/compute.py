@@ -70,7 +70,8 @@ def compute_chunk(sweep: Sweep, chunk: int) -> dict[str, list[Any]]:
     """Columns (point, varied parameters, results) of chunk ``chunk``, in point order."""
     indices = sweep.chunk_range(chunk)
     values = sweep.values(indices)
-    points = [sweep.point(i, v) for i, v in zip(indices, values)]
+    cache: dict[object, object] = {}
+    points = [sweep.point(i, v, cache) for i, v in zip(indices, values)]
     results = solve_points(points, sweep.periods)
     columns: dict[str, list[Any]] = {"point": list(indices)}
     for name in sweep.names:

@@ -167,16 +167,25 @@ class Axis:
         """Points along this axis in a grid."""
         return len(self.values) if self.values is not None else self.count
 
-    def grid(self) -> list[object]:
-        """The axis values of a grid, in order."""
+    def at(self, k: int) -> object:
+        """The ``k``-th grid value (0 <= k < size); the end points are exact."""
         if self.values is not None:
-            return list(self.values)
+            return self.values[k]
         if self.name == "segments":
-            return list(range(int(self.low), int(self.high) + 1))
-        if self.count == 1:
-            return [self.low]
-        space = np.geomspace if self.log else np.linspace
-        return [float(x) for x in space(self.low, self.high, self.count)]
+            return int(self.low) + k
+        if k == self.count - 1:
+            return self.high
+        if k == 0:
+            return self.low
+        f = k / (self.count - 1)
+        if self.log:
+            lo = math.log(self.low)
+            return math.exp(lo + f * (math.log(self.high) - lo))
+        return self.low + f * (self.high - self.low)
+
+    def grid(self) -> list[object]:
+        """Every grid value, in order (only for small axes: lists and N)."""
+        return [self.at(k) for k in range(self.size)]
 
     def draw(self, u: np.ndarray) -> list[object]:
         """Map uniform draws in [0, 1) to values inside the range (or among the list)."""
@@ -295,14 +304,12 @@ class Sweep:
         if not indices:
             return []
         if self.random_count is None:
-            grids = [a.grid() for a in self.axes]
-            sizes = [len(g) for g in grids]
             out = []
             for i in indices:
                 row, rest = {}, i
-                for a, g, s in zip(reversed(self.axes), reversed(grids), reversed(sizes)):
-                    rest, k = divmod(rest, s)
-                    row[a.name] = g[k]
+                for a in reversed(self.axes):  # the last axis varies fastest
+                    rest, k = divmod(rest, a.size)
+                    row[a.name] = a.at(k)
                 out.append({n: row[n] for n in self.names})
             return out
         out = []
@@ -317,22 +324,36 @@ class Sweep:
                        for r in range(hi - lo))
         return out
 
-    def point(self, index: int, values: Mapping[str, object]) -> Point:
-        """The crawler and one period of its gait at these varied values."""
+    def point(self, index: int, values: Mapping[str, object],
+              cache: dict[object, object] | None = None) -> Point:
+        """The crawler and one period of its gait at these varied values.
+
+        ``cache`` (one per chunk) shares the parameters and steps of points that differ
+        only elsewhere: consecutive grid points usually share the crawler.
+        """
+        cache = {} if cache is None else cache
         merged = {**self.crawler, **self.gait, **values}
         n = merged.get("segments")
         if n is None:
             n = _segments_of(self.crawler)
         assert isinstance(n, int)
-        parts = {}
-        for key in CRAWLER_KEYS:
-            size = n if key in ("stiffness", "rest_length") else n + 1
-            parts[key] = _broadcast(key, merged[key], size)
-        params = CrawlerParams(**parts)  # type: ignore[arg-type]
-        name = str(merged["name"] if "gait" not in values else values["gait"])
-        steps = tuple(gait_steps(name, merged["amplitude"],  # type: ignore[arg-type]
-                                 merged["phase_duration"], n))  # type: ignore[arg-type]
-        return Point(index, params, steps, name, bool(merged["closed_loop"]))
+        key = ("params", n, *(merged[k] for k in CRAWLER_KEYS))
+        params = cache.get(key)
+        if params is None:
+            parts = {}
+            for k in CRAWLER_KEYS:
+                parts[k] = _broadcast(k, merged[k], n if k in ("stiffness", "rest_length")
+                                      else n + 1)
+            params = cache[key] = CrawlerParams(**parts)  # type: ignore[arg-type]
+        name = str(values["gait"] if "gait" in values else merged["name"])
+        key = ("steps", name, n, merged["amplitude"], merged["phase_duration"])
+        steps = cache.get(key)
+        if steps is None:
+            steps = cache[key] = tuple(gait_steps(
+                name, merged["amplitude"], merged["phase_duration"], n))  # type: ignore[arg-type]
+        if len(cache) > 4096:  # bounded: a chunk of all-distinct points
+            cache.clear()
+        return Point(index, params, steps, name, bool(merged["closed_loop"]))  # type: ignore[arg-type]
 
     def column_types(self) -> dict[str, str]:
         """Per varied parameter: float, list (per segment/leg lists), int, str or bool."""
