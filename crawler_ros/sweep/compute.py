@@ -10,8 +10,6 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
-import numpy as np
-
 from ..control import CalibratedGait, PhaseTable
 from ..model import Crawler, CrawlerParams, ModelError, Step
 from ..model.periodic import PeriodicResult, run_periodic, run_periodic_many
@@ -77,11 +75,11 @@ def compute_chunk(sweep: Sweep, chunk: int) -> dict[str, list[Any]]:
     for name in sweep.names:
         columns[name] = [v[name] for v in values]
     for name in RESULT_COLUMNS:
-        columns[name] = [r[name] for r in results]
+        columns[name] = [getattr(r, name) for r in results]
     return columns
 
 
-def solve_points(points: Sequence[Point], periods: int) -> list[dict[str, Any]]:
+def solve_points(points: Sequence[Point], periods: int) -> list[_Row]:
     """The result columns of every point (closed-loop points that cannot run get NaNs)."""
     items: list[tuple[CrawlerParams, Sequence[Step]]] = []
     starts: list[tuple[tuple[float, ...] | None, tuple[float, ...] | None]] = []
@@ -100,7 +98,7 @@ def solve_points(points: Sequence[Point], periods: int) -> list[dict[str, Any]]:
             starts.append((None, None))
         where.append(len(items) - 1)
     solved = _run_periodic(items, starts, periods)
-    return [_row(solved[w]) if w is not None else _infeasible() for w in where]
+    return [_Row(solved[w] if w is not None else None) for w in where]
 
 
 def _run_periodic(items: Sequence[tuple[CrawlerParams, Sequence[Step]]],
@@ -117,26 +115,27 @@ def _run_periodic(items: Sequence[tuple[CrawlerParams, Sequence[Step]]],
     return out  # type: ignore[return-value]
 
 
-def _row(r: PeriodicResult) -> dict[str, Any]:
-    d = float(r.displacement_per_period)
-    diss = float(r.dissipated_per_period)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        cot = float(np.float64(diss) / np.float64(abs(d)))
-    return {
-        "displacement_per_period": d,
-        "periodic": bool(r.periodic),
-        "periods_to_periodic": r.periods_to_periodic,
-        "events_per_period": int(r.events_per_period),
-        "dissipated_per_period": diss,
-        "stroke_per_period": float(r.stroke_per_period),
-        "cost_of_transport": cot,
-        "unique": bool(r.unique),
-        "periods_run": int(r.periods_run),
-    }
+class _Row:
+    """The result columns of one point (the model's PeriodicResult, plus cost of transport)."""
 
+    __slots__ = tuple(RESULT_COLUMNS)
 
-def _infeasible() -> dict[str, Any]:
-    nan = math.nan
-    return {"displacement_per_period": nan, "periodic": False, "periods_to_periodic": None,
-            "events_per_period": 0, "dissipated_per_period": nan, "stroke_per_period": nan,
-            "cost_of_transport": nan, "unique": True, "periods_run": 0}
+    def __init__(self, r: PeriodicResult | None) -> None:
+        if r is None:  # a closed loop that cannot run here
+            nan = math.nan
+            self.displacement_per_period = self.dissipated_per_period = nan
+            self.stroke_per_period = self.cost_of_transport = nan
+            self.periodic, self.periods_to_periodic, self.unique = False, None, True
+            self.events_per_period = self.periods_run = 0
+            return
+        d, diss = r.displacement_per_period, r.dissipated_per_period
+        self.displacement_per_period = d
+        self.periodic = r.periodic
+        self.periods_to_periodic = r.periods_to_periodic
+        self.events_per_period = r.events_per_period
+        self.dissipated_per_period = diss
+        self.stroke_per_period = r.stroke_per_period
+        self.cost_of_transport = (diss / abs(d) if d else
+                                  math.inf if diss > 0 else math.nan)
+        self.unique = r.unique
+        self.periods_run = r.periods_run

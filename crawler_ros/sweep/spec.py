@@ -304,14 +304,15 @@ class Sweep:
         if not indices:
             return []
         if self.random_count is None:
-            out = []
-            for i in indices:
-                row, rest = {}, i
-                for a in reversed(self.axes):  # the last axis varies fastest
-                    rest, k = divmod(rest, a.size)
-                    row[a.name] = a.at(k)
-                out.append({n: row[n] for n in self.names})
-            return out
+            cols = []
+            ind = np.arange(indices.start, indices.stop, dtype=np.int64)
+            for a in reversed(self.axes):  # the last axis varies fastest
+                ind, k = np.divmod(ind, a.size)
+                uniq, inverse = np.unique(k, return_inverse=True)
+                vals = [a.at(int(u)) for u in uniq]
+                cols.append([vals[i] for i in inverse])
+            names = list(reversed(self.names))
+            return [dict(zip(names, row)) for row in zip(*cols)]
         out = []
         first, last = indices[0] // RANDOM_BLOCK, (indices[-1]) // RANDOM_BLOCK
         for block in range(first, last + 1):
