@@ -74,7 +74,8 @@ setup(
             "pymcap-cli",
         ],
     },
-    # the solver's compiled kernel; optional: without a C compiler the Python solver runs
+    # the compiled solver; optional so that a machine without a C compiler still installs the
+    # bag tools (simulating then says in one line what to install)
     ext_modules=[Extension(
         f"{PACKAGE}.model._kernel", [f"{PACKAGE}/model/_kernel.c"],
         extra_compile_args=["-O2", "-ffp-contract=off"], optional=True)],

@@ -14,20 +14,33 @@ pytest.importorskip("rclpy")
 from ros_helpers import ros_env  # noqa: E402
 from test_recorder import doctor, metadata_counts, read_with_rosbags  # noqa: E402
 
+CRAWLER_ROS = str(Path(sys.executable).with_name("crawler-ros"))
+
+
+def demo(domain: int, tmp_path: Path, *args: str | Path,
+         timeout: float = 120) -> subprocess.CompletedProcess[str]:
+    """``crawler-ros demo ARGS`` in a subprocess on the test's domain."""
+    return subprocess.run([CRAWLER_ROS, "demo", *map(str, args)], capture_output=True,
+                          text=True, timeout=timeout, env=ros_env(domain, tmp_path))
+
+
+def displacements(stdout: str) -> list[tuple[str, float, str]]:
+    """(gait, measured displacement per period, closed form or 'none') of the summary."""
+    rows = re.findall(r"^  (\w+)\s+displacement per period ([-+.\d]+) \((?:closed form "
+                      r"([-+.\d]+)|no closed form);", stdout, re.M)
+    return [(g, float(m), f or "none") for g, m, f in rows]
+
 
 def test_demo_writes_a_bag_a_plot_and_a_summary(domain: int, tmp_path: Path) -> None:
     out = tmp_path / "runs" / "demo"
-    res = subprocess.run([str(Path(sys.executable).with_name("crawler-ros")), "demo",
-                          "--output", str(out)], capture_output=True, text=True, timeout=120,
-                         env=ros_env(domain, tmp_path))
+    res = demo(domain, tmp_path, "--output", out)
     assert res.returncode == 0, res.stdout + res.stderr
     assert "Traceback" not in res.stderr
-    # measured displacement per period equals MODEL.md's closed form, both gaits
-    rows = re.findall(r"(backward|forward)\s+displacement per period ([-+.\d]+) \(closed form "
-                      r"([-+.\d]+)", res.stdout)
-    assert [r[0] for r in rows] == ["backward", "forward"], res.stdout
-    for _g, measured, want in rows:
-        assert float(measured) == pytest.approx(float(want), abs=1e-6)
+    # measured displacement per period equals the closed form of docs/model.md, both gaits:
+    # backward -max(0, 6 - (4*1.5 - 2)) = -2, forward max(0, 6 - (5 - 1.5)/2) = 4.25
+    assert [(g, m) for g, m, _f in displacements(res.stdout)] == [
+        ("backward", pytest.approx(-2.0, abs=1e-6)), ("forward", pytest.approx(4.25, abs=1e-6))]
+    assert [f for _g, _m, f in displacements(res.stdout)] == ["-2.000000", "+4.250000"]
     assert "re-simulation deviation 0" in res.stdout
     counts = metadata_counts(out)
     assert read_with_rosbags(out) == {t: n for t, n in counts.items() if n}
@@ -35,7 +48,61 @@ def test_demo_writes_a_bag_a_plot_and_a_summary(domain: int, tmp_path: Path) -> 
     assert doctor(out / "demo_0.mcap").returncode == 0
     png = out.with_suffix(".png")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 30000
-    again = subprocess.run([str(Path(sys.executable).with_name("crawler-ros")), "demo",
-                            "--output", str(out)], capture_output=True, text=True, timeout=60,
-                           env=ros_env(domain, tmp_path))
-    assert again.returncode == 2 and "never overwritten" in again.stderr  # nothing lost
+    before = {p: p.stat().st_mtime_ns for p in (png, out.with_suffix(".gait.yaml"))}
+    again = demo(domain, tmp_path, "--output", out, timeout=60)
+    assert again.returncode == 2 and "nothing is ever overwritten" in again.stderr  # nothing lost
+    assert len(again.stderr.strip().splitlines()) == 1, again.stderr
+    assert before == {p: p.stat().st_mtime_ns for p in before}
+
+
+def test_every_segment_count_has_working_default_gaits_and_force_replaces(
+        domain: int, tmp_path: Path) -> None:
+    out = tmp_path / "n3"
+    res = demo(domain, tmp_path, "--segments", "3", "--output", out)
+    assert res.returncode == 0, res.stdout + res.stderr
+    rows = displacements(res.stdout)
+    assert [g for g, _m, _f in rows] == ["lean"] and rows[0][1] < -0.1, res.stdout  # backward
+    # N = 1 over the same output: refused, then replaced with --force, said out loud; the
+    # sawtooth of amplitude 6 moves max(0, 6 - 2F+/k) = 4 per cycle (docs/model.md)
+    assert demo(domain, tmp_path, "--segments", "1", "--output", out).returncode == 2
+    res = demo(domain, tmp_path, "--segments", "1", "--output", out, "--force")
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert f"--force: replacing {out}, {out}.png, {out}.gait.yaml" in res.stderr
+    assert [(g, m, f) for g, m, f in displacements(res.stdout)] == [
+        ("sawtooth", pytest.approx(4.0, abs=1e-9), "+4.000000")]
+    assert metadata_counts(out)["/state/legs"] == 402  # 8 phases of 0.5 s: the new run only
+
+
+def test_demo_refuses_before_starting_anything(domain: int, tmp_path: Path) -> None:
+    out = tmp_path / "x"
+    out.with_suffix(".png").write_bytes(b"precious")
+    res = demo(domain, tmp_path, "--output", out, timeout=60)
+    assert res.returncode == 2 and res.stderr.strip() == (
+        f"crawler-ros: error: output: {out}.png exists; nothing is ever overwritten "
+        "(--force replaces it)"), res.stderr
+    assert out.with_suffix(".png").read_bytes() == b"precious" and not out.exists()
+    assert not out.with_suffix(".gait.yaml").exists()
+    # --force replaces a bag, never a directory that is not one
+    keep = tmp_path / "home"
+    (keep / "notes.txt").parent.mkdir()
+    (keep / "notes.txt").write_text("mine")
+    res = demo(domain, tmp_path, "--output", keep, "--force", timeout=60)
+    assert res.returncode == 2 and "not a bag" in res.stderr and (keep / "notes.txt").exists()
+    for args, says in ((["--segments", "3", "--gait", "backward"],
+                        "'backward' is defined for 2 segments, not 3"),
+                       (["--segments", "0"], "--segments: expected 1 to 64, got 0"),
+                       (["--amplitude", "nan"], "--amplitude: expected a finite number > 0"),
+                       (["--gait", "moonwalk"], "unknown gait 'moonwalk'")):
+        res = demo(domain, tmp_path, *args, "--output", tmp_path / "bad", timeout=60)
+        assert res.returncode == 2 and says in res.stderr, (args, res.stderr)
+        assert len(res.stderr.strip().splitlines()) == 1 and not list(tmp_path.glob("bad*"))
+
+
+def test_demo_help_says_which_gait_takes_which_n() -> None:
+    res = subprocess.run([CRAWLER_ROS, "demo", "--help"], capture_output=True, text=True,
+                         timeout=60)
+    assert res.returncode == 0
+    text = " ".join(res.stdout.split())
+    assert "N = 2: backward, forward, both_ways, both_ways_reverse" in text
+    assert "any N: sawtooth, lean" in text
+    assert "--real-time" in text and "--force" in text

@@ -194,6 +194,15 @@ def _check(args: argparse.Namespace) -> list[str]:
     return gaits
 
 
+def _node_classes() -> tuple[type, type, type]:
+    """The three nodes (imported before anything is written: a broken install fails first)."""
+    from ..nodes.gait_node import CrawlerGaitNode
+    from ..nodes.recorder_node import CrawlerRecorderNode
+    from ..nodes.sim_node import CrawlerSimNode
+
+    return CrawlerGaitNode, CrawlerRecorderNode, CrawlerSimNode
+
+
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``crawler-ros demo``."""
     if args.live_deprecated:
@@ -201,6 +210,7 @@ def run(args: argparse.Namespace) -> int:
               "bridge)", file=sys.stderr)
         args.real_time = True
     gaits = _check(args)
+    _node_classes()
     n = args.segments
     phases = [s for g in gaits for s in gait_steps(g, args.amplitude, TAU, n) * args.periods]
     output: Path = args.output or new_bag_path("runs", "demo")
@@ -231,11 +241,9 @@ def _play(args: argparse.Namespace, n: int, gait_file: Path, output: Path,
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
-    from ..nodes.gait_node import CrawlerGaitNode
-    from ..nodes.recorder_node import CrawlerRecorderNode
     from ..nodes.runner import destroy
-    from ..nodes.sim_node import CrawlerSimNode
 
+    CrawlerGaitNode, CrawlerRecorderNode, CrawlerSimNode = _node_classes()  # noqa: N806
     model = [Parameter("stiffness", value=[1.0] * n), Parameter("rest_length", value=[1.0] * n),
              Parameter("friction_forward", value=[1.0]),
              Parameter("friction_backward", value=[args.friction_backward])]
