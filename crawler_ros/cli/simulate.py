@@ -5,27 +5,40 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import math
+import os
 import sys
 from pathlib import Path
 from typing import TextIO
 
-from ..model import Crawler, CrawlerState, Scenario, load_scenario
+from ..model import Crawler, CrawlerState, ModelError, Scenario, load_scenario
+from ..model.events import write_events_json
 from .progress import Progress
+
+#: Constant-rate intervals a run may hold: about 3 to 4 minutes at the measured 5M/s.
+MAX_INTERVALS = 1_000_000_000
+#: The speed quoted when a schedule is refused (N = 2, measured by bench/solver.py).
+QUOTED_RATE = 5e6
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Register the ``simulate`` sub-command."""
     p = sub.add_parser("simulate", help="run a schedule file through the exact solver",
-                       description="Run a YAML/JSON schedule file through the exact solver.")
+                       description="Run a YAML/JSON schedule file through the exact solver. "
+                                   "Ctrl-C stops it with a partial summary (exit 130).")
     p.add_argument("schedule", type=Path, help="schedule file (YAML, or JSON by suffix)")
     p.add_argument("--json", action="store_true", help="print one JSON object to stdout")
     p.add_argument("--trace", type=Path, metavar="FILE.csv",
-                   help="write the state after every stretch of constant motion to a CSV file")
+                   help="write the state after every stretch of constant motion to a new CSV "
+                        "file")
+    p.add_argument("--force", action="store_true",
+                   help="let --trace replace an existing file (never the schedule itself, "
+                        "never through a symlink)")
     p.set_defaults(func=run)
 
 
 def result_dict(crawler: Crawler, initial_legs: tuple[float, ...]) -> dict[str, object]:
-    """The final state as a JSON-friendly dict."""
+    """The final state as a JSON-friendly dict (events not included: see ``write_json``)."""
     s: CrawlerState = crawler.state()
     n1 = len(s.legs)
     return {
@@ -39,15 +52,37 @@ def result_dict(crawler: Crawler, initial_legs: tuple[float, ...]) -> dict[str, 
         "faces": [f.name for f in s.regime.faces],
         "unique": crawler.unique,
         "event_count": crawler.event_count,
-        "events": [e.as_dict() for e in crawler.events],
         "energy": {"stored": s.energy.stored, "dissipated": s.energy.dissipated,
                    "work": s.energy.work, "initial": s.energy.initial,
                    "imbalance": s.energy.imbalance},
     }
 
 
+def check_finite(result: dict[str, object]) -> None:
+    """ModelError if a number of ``result`` is not finite (strict JSON has no NaN/Infinity)."""
+    def walk(where: str, v: object) -> None:
+        if isinstance(v, float) and not math.isfinite(v):
+            raise ModelError("results", f"{where} is {v!r}: the inputs overflow float64")
+        if isinstance(v, dict):
+            for k, x in v.items():
+                walk(f"{where}.{k}" if where else k, x)
+        elif isinstance(v, list):
+            for i, x in enumerate(v):
+                walk(f"{where}[{i}]", x)
+
+    walk("", result)
+
+
+def write_json(result: dict[str, object], crawler: Crawler, out: TextIO) -> None:
+    """``result`` plus ``events`` (every recorded event) as one strict JSON object, streamed."""
+    head = json.dumps(result, allow_nan=False)
+    out.write(head[:-1] + ', "events": ')
+    write_events_json(crawler.events, out)
+    out.write("}\n")
+
+
 class TraceWriter:
-    """CSV rows at the start, after every stretch of constant motion, and at step ends."""
+    """CSV rows at the start and after every stretch of constant motion."""
 
     def __init__(self, stream: TextIO, crawler: Crawler) -> None:
         n = crawler.params.segments
@@ -65,34 +100,81 @@ class TraceWriter:
                               *map(repr, c.velocity), c.regime.code])
 
 
-def simulate(scenario: Scenario, trace: TextIO | None = None,
-             progress: Progress | None = None, record_events: bool = True) -> Crawler:
-    """Run ``scenario``; optionally trace it and report progress."""
-    crawler = scenario.crawler(record_events=record_events)
-    writer = TraceWriter(trace, crawler) if trace is not None else None
-    crawler.run(scenario.schedule, on_segment=writer.row if writer is not None else None,
-                on_progress=progress.update if progress is not None else None)
-    return crawler
+def open_trace(path: Path, schedule: Path, force: bool) -> TextIO:
+    """A new file at ``path`` for writing; never through a symlink, never the schedule.
+
+    Without ``force`` an existing file is refused (O_EXCL); with it, replaced, unless it is
+    the schedule file itself (checked on the opened file, so no race can swap it in).
+    """
+    flags = os.O_WRONLY | os.O_CREAT | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0)
+    if not force:
+        flags |= os.O_EXCL
+    try:
+        fd = os.open(path, flags, 0o644)
+    except FileExistsError:
+        raise ModelError("trace", f"{path} exists; pass --force to replace it") from None
+    except OSError as e:
+        if os.path.islink(path):
+            raise ModelError("trace", f"{path} is a symbolic link; not followed") from None
+        raise ModelError("trace", f"cannot create {path}: {e.strerror or e}") from None
+    try:
+        st = os.fstat(fd)
+        try:
+            src = os.stat(schedule)
+        except OSError:
+            src = None
+        if src is not None and (st.st_dev, st.st_ino) == (src.st_dev, src.st_ino):
+            raise ModelError("trace", f"{path} is the schedule file; refusing to overwrite it")
+        os.ftruncate(fd, 0)
+        return os.fdopen(fd, "w", newline="", encoding="utf-8")
+    except BaseException:
+        os.close(fd)
+        raise
+
+
+def check_size(scenario: Scenario) -> int:
+    """The number of constant-rate intervals, or ModelError if it cannot finish in time."""
+    total = scenario.schedule.step_count
+    if total > MAX_INTERVALS:
+        hours = total / QUOTED_RATE / 3600
+        raise ModelError("schedule", f"{total:.3g} constant-rate intervals, about {hours:,.3g} "
+                                     f"h at {QUOTED_RATE:.0e} intervals/s; at most "
+                                     f"{MAX_INTERVALS:.0e} per run")
+    return total
 
 
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``crawler-ros simulate``."""
     scenario = load_scenario(args.schedule)
-    progress = Progress(scenario.schedule.step_count, "simulate")
-    initial_legs = tuple(scenario.crawler(record_events=False).legs)
+    total = check_size(scenario)
     # only the JSON lists every event; the summary needs their count
-    if args.trace is not None:
-        with open(args.trace, "w", newline="", encoding="utf-8") as f:
-            crawler = simulate(scenario, f, progress, record_events=args.json)
-    else:
-        crawler = simulate(scenario, None, progress, record_events=args.json)
-    progress.close()
+    crawler = scenario.crawler(record_events=args.json)
+    initial_legs = tuple(crawler.legs)
+    trace = open_trace(args.trace, args.schedule, args.force) if args.trace else None
+    progress = Progress(total, "simulate")
+    interrupted = False
+    try:
+        writer = TraceWriter(trace, crawler) if trace is not None else None
+        crawler.run(scenario.schedule, on_segment=writer.row if writer is not None else None,
+                    on_progress=progress.update)
+    except KeyboardInterrupt:  # the solver stops between steps: the state is consistent
+        interrupted = True
+    finally:
+        progress.close()
+        if trace is not None:
+            trace.close()
     result = result_dict(crawler, initial_legs)
+    check_finite(result)
+    if interrupted:
+        result["interrupted"] = True
     if args.json:
-        json.dump(result, sys.stdout)
-        sys.stdout.write("\n")
+        write_json(result, crawler, sys.stdout)
     else:
         print_summary(result, sys.stdout)
+    if interrupted:
+        print(f"crawler-ros: interrupted at t = {crawler.time:.6g} s; the summary is partial",
+              file=sys.stderr)
+        return 130
     return 0
 
 
@@ -105,7 +187,8 @@ def print_summary(r: dict[str, object], out: TextIO) -> None:
         assert isinstance(v, list)
         return "[" + ", ".join(f"{x:.6g}" for x in v) + "]"
 
-    out.write(f"time          {r['time']:.6g} s\n")
+    stopped = "  (interrupted)" if r.get("interrupted") else ""
+    out.write(f"time          {r['time']:.6g} s{stopped}\n")
     out.write(f"legs          {vec(r['legs'])}\n")
     out.write(f"displacement  {r['displacement']:.6g} (mean over legs)\n")
     out.write(f"eps           {vec(r['eps'])}\n")

@@ -67,6 +67,29 @@ def _friction(field: str, value: FrictionSpec, legs: int) -> tuple[float, ...]:
     return out
 
 
+#: Magnitudes past this are refused: the solver's sums and products must stay finite.
+LARGEST = 1e150
+
+
+def _check_ranges(k: tuple[float, ...], length: tuple[float, ...], fp: tuple[float, ...],
+                  fm: tuple[float, ...]) -> None:
+    """Refuse parameters whose derived quantities (k/L, L/k, sums) leave float64's range."""
+    for i, (ki, li) in enumerate(zip(k, length)):
+        a = ki / li
+        if not (1.0 / LARGEST <= a <= LARGEST):
+            raise ModelError(f"stiffness[{i}]", f"k/L = {ki!r}/{li!r} = {a!r} is outside "
+                                                f"[1e-150, 1e150]: results would not be finite")
+        for field, x in (("stiffness", ki), ("rest_length", li)):
+            if x > LARGEST:
+                raise ModelError(f"{field}[{i}]", f"{x!r} is above 1e150: results would not "
+                                                  f"be finite")
+    for field, values in (("friction_forward", fp), ("friction_backward", fm)):
+        for j, x in enumerate(values):
+            if not (1.0 / LARGEST <= x <= LARGEST):
+                raise ModelError(f"{field}[{j}]", f"{x!r} is outside [1e-150, 1e150]: results "
+                                                  f"would not be finite")
+
+
 @dataclass(frozen=True)
 class CrawlerParams:
     """Mechanical parameters of an N-segment, (N+1)-leg crawler.
@@ -97,6 +120,7 @@ class CrawlerParams:
         object.__setattr__(self, "rest_length", length)
         fp = _friction("friction_forward", friction_forward, legs)
         fm = _friction("friction_backward", friction_backward, legs)
+        _check_ranges(k, length, fp, fm)
         object.__setattr__(self, "friction_forward", fp)
         object.__setattr__(self, "friction_backward", fm)
 

@@ -7,9 +7,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from .evolution import Crawler
-from .params import CrawlerParams, ModelError, finite_vector
-from .schedule import Schedule, Step, parse_schedule
+from .evolution import Crawler, _initial_state
+from .params import LARGEST, CrawlerParams, ModelError, finite_vector
+from .polytope import StasisDomain
+from .schedule import MAX_DEPTH, Item, Schedule, Step, parse_schedule, stroke
 from .strategies import gait_schedule
 
 DEFAULT_CRAWLER = {
@@ -74,7 +75,7 @@ def scenario_from_dict(data: object) -> Scenario:
     if ("schedule" in top) == ("gait" in top):
         raise ModelError("file", "needs exactly one of 'schedule' or 'gait'")
     if "schedule" in top:
-        schedule = parse_schedule(top["schedule"], n)
+        schedule = parse_schedule(top["schedule"], n, eps0=eps)
     else:
         gait = _mapping("gait", top["gait"])
         _reject_unknown("gait", gait, {"name", "amplitude", "phase_duration", "periods"})
@@ -83,28 +84,115 @@ def scenario_from_dict(data: object) -> Scenario:
         schedule = gait_schedule(str(gait["name"]), gait["amplitude"],  # type: ignore[arg-type]
                                  gait.get("phase_duration", 1.0),  # type: ignore[arg-type]
                                  gait.get("periods", 1), n)  # type: ignore[arg-type]
-    scenario = Scenario(params, eps, legs, schedule)
-    scenario.crawler(record_events=False)  # validates the initial tension
-    return scenario
+    _initial_state(params, StasisDomain(params), eps, legs)  # the initial tension is in K
+    check_finite(params, schedule)
+    return Scenario(params, eps, legs, schedule)
+
+
+def _check_rates(params: CrawlerParams, items: tuple[Item, ...], field: str) -> None:
+    for item in items:
+        if isinstance(item, Step):
+            for i, (r, k) in enumerate(zip(item.eps_rate, params.stiffness)):
+                if abs(r) * max(k, 1.0) > LARGEST:
+                    raise ModelError(f"{field}.eps_rate[{i}]",
+                                     f"{r!r} times stiffness {k!r} is above 1e150: results "
+                                     f"would not be finite")
+        else:
+            _check_rates(params, item.body, field)
+
+
+def check_finite(params: CrawlerParams, schedule: Schedule, field: str = "schedule") -> None:
+    """Refuse a schedule whose results could leave float64's range (ModelError with why).
+
+    Rates times stiffness, each segment's total stroke times its length, and the total
+    duration must stay below 1e150 (their products, below 1e300, stay finite).
+    """
+    _check_rates(params, schedule.items, field)
+    duration = schedule.duration
+    if not duration <= LARGEST:
+        raise ModelError(field, f"lasts {duration:.3g} s, above 1e150: results would not be "
+                                f"finite")
+    for i, (total, length) in enumerate(zip(stroke(schedule.items, params.segments),
+                                            params.rest_length)):
+        if not total * max(length, 1.0) <= LARGEST:
+            raise ModelError(field, f"segment {i + 1} strokes {total:.3g} in all (length "
+                                    f"{length:.3g}): above 1e150, results would not be finite")
 
 
 #: A gait file is unrolled into phases; a bound keeps a typo (repeat: 1e9) from eating memory.
 MAX_GAIT_PHASES = 100_000
 
 
-def _read(path: Path) -> object:
-    text = path.read_text(encoding="utf-8")
-    if path.suffix.lower() == ".json":
-        try:
-            return json.loads(text)
-        except json.JSONDecodeError as e:
-            raise ModelError("file", f"not valid JSON: {e}") from None
+#: Files larger than this are refused before reading.
+MAX_FILE_BYTES = 256 * 1024 * 1024
+#: YAML nodes after expanding aliases (a 1e5-step flat schedule has about 8e5).
+MAX_YAML_NODES = 5_000_000
+#: Nesting of YAML/JSON collections (a repeat nests two: its mapping and its steps list).
+MAX_NESTING = 2 * MAX_DEPTH + 8
+
+
+def _yaml_loader() -> type:
     import yaml
 
+    return getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml: 100x faster
+
+
+def _check_yaml_shape(text: str) -> None:
+    """Count nodes as aliases expand them and the nesting depth, from the event stream.
+
+    Aliases are shared by the loader, so a small file can stand for an exponential tree
+    (an alias bomb) that any walk over it never finishes: refuse it before loading.
+    """
+    import yaml
+
+    sizes: dict[str, int] = {}
+    stack: list[list] = [[0, None]]  # per open collection: expanded node count, anchor
+    total = 0
+    for event in yaml.parse(text, Loader=_yaml_loader()):
+        if isinstance(event, (yaml.ScalarEvent, yaml.AliasEvent)):
+            size = 1 if isinstance(event, yaml.ScalarEvent) else sizes.get(event.anchor, 1)
+            if isinstance(event, yaml.ScalarEvent) and event.anchor:
+                sizes[event.anchor] = 1
+            stack[-1][0] += size
+            total += size
+        elif isinstance(event, yaml.CollectionStartEvent):
+            if len(stack) > MAX_NESTING:
+                raise ModelError("file", f"nested deeper than {MAX_NESTING} levels")
+            stack.append([1, event.anchor])
+            total += 1
+        elif isinstance(event, yaml.CollectionEndEvent):
+            size, anchor = stack.pop()
+            if anchor:
+                sizes[anchor] = size
+            stack[-1][0] += size
+        if total > MAX_YAML_NODES:
+            raise ModelError("file", f"more than {MAX_YAML_NODES:,} YAML nodes once aliases "
+                                     f"are expanded (an alias bomb?)")
+
+
+def _read(path: Path) -> object:
+    size = path.stat().st_size
+    if size > MAX_FILE_BYTES:
+        raise ModelError("file", f"{size:,} bytes; at most {MAX_FILE_BYTES:,}")
     try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        raise ModelError("file", f"not valid YAML: {' '.join(str(e).split())}") from None
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise ModelError("file", f"not UTF-8 text: {e.reason} at byte {e.start}") from None
+    try:
+        if path.suffix.lower() == ".json":
+            try:
+                return json.loads(text)
+            except json.JSONDecodeError as e:
+                raise ModelError("file", f"not valid JSON: {e}") from None
+        import yaml
+
+        try:
+            _check_yaml_shape(text)
+            return yaml.load(text, Loader=_yaml_loader())  # noqa: S506 - a safe loader
+        except yaml.YAMLError as e:
+            raise ModelError("file", f"not valid YAML: {' '.join(str(e).split())}") from None
+    except RecursionError:
+        raise ModelError("file", f"nested too deep (at most {MAX_NESTING} levels)") from None
 
 
 def load_schedule_file(path: str | Path, segments: int) -> list[Step]:

@@ -111,37 +111,103 @@ def _duration(items: Sequence[Item]) -> float:
     return sum(i.duration if isinstance(i, Step) else i.count * _duration(i.body) for i in items)
 
 
-def parse_schedule(data: object, segments: int, field: str = "schedule") -> Schedule:
+#: Repeats nest at most this deep in a schedule file.
+MAX_DEPTH = 100
+
+
+def stroke(items: Sequence[Item], segments: int) -> list[float]:
+    """Per segment, the total variation of eps over ``items`` (repeats counted, not expanded)."""
+    out = [0.0] * segments
+    for item in items:
+        if isinstance(item, Step):
+            for i, r in enumerate(item.eps_rate[:segments]):
+                out[i] += abs(r) * item.duration
+        else:
+            for i, v in enumerate(stroke(item.body, segments)):
+                out[i] += item.count * v
+    return out
+
+
+def parse_schedule(data: object, segments: int, field: str = "schedule",
+                   eps0: Sequence[float] | None = None) -> Schedule:
     """Build a Schedule from the ``schedule:`` list of a schedule file.
 
-    Each entry is ``{duration: s, eps_rate: [...]}`` or ``{repeat: n, steps: [...]}``.
+    Each entry is one of ``{duration: s, eps_rate: [...]}``, ``{repeat: n, steps: [...]}``,
+    ``{targets: [...], eps_rate_limit: r}`` (optionally ``duration: s``) or
+    ``{trajectory: {points: [{time_from_start: t, positions: [...]}, ...]}}``; the last two
+    are turned into exact constant-rate steps (``commands``), from the eps the schedule has
+    reached there, starting at ``eps0`` (zeros by default). Repeats nest at most MAX_DEPTH.
     """
-    return Schedule(segments, _parse_items(data, segments, field))
+    eps = [0.0] * segments if eps0 is None else list(finite_vector("initial.eps", eps0, segments))
+    items, _ = _parse_items(data, segments, field, eps, 0)
+    return Schedule(segments, items)
 
 
-def _parse_items(data: object, segments: int, field: str) -> tuple[Item, ...]:
+def _parse_items(data: object, segments: int, field: str, eps: list[float],
+                 depth: int) -> tuple[tuple[Item, ...], bool]:
+    """The items of one list, and whether it holds a targets/trajectory step; moves ``eps``."""
     if not isinstance(data, Sequence) or isinstance(data, (str, bytes)):
         raise ModelError(field, "expected a list of steps")
     if not data:
         raise ModelError(field, "is empty")
-    return tuple(_parse_item(d, segments, f"{field}[{i}]") for i, d in enumerate(data))
+    out: list[Item] = []
+    commands = False
+    for i, d in enumerate(data):
+        items, command = _parse_item(d, segments, f"{field}[{i}]", eps, depth)
+        out.extend(items)
+        commands |= command
+    return tuple(out), commands
 
 
-def _parse_item(data: object, segments: int, field: str) -> Item:
+def _keys(field: str, data: Mapping[object, object]) -> set[str]:
+    keys = set()
+    for k in data:
+        if not isinstance(k, str):
+            raise ModelError(field, f"keys must be names, got {k!r}")
+        keys.add(k)
+    return keys
+
+
+def _parse_item(data: object, segments: int, field: str, eps: list[float],
+                depth: int) -> tuple[list[Item], bool]:
+    from . import commands  # commands builds Steps: imported late to avoid a cycle
+
     if not isinstance(data, Mapping):
         raise ModelError(field, f"expected a mapping, got {data!r}")
-    keys = set(data)
+    keys = _keys(field, data)
     if keys == {"repeat", "steps"}:
         count = data["repeat"]
         if isinstance(count, bool) or not isinstance(count, int) or count < 0:
             raise ModelError(f"{field}.repeat", f"expected a whole number >= 0, got {count!r}")
-        return Repeat(count, _parse_items(data["steps"], segments, f"{field}.steps"))
+        if depth >= MAX_DEPTH:
+            raise ModelError(field, f"repeats nested more than {MAX_DEPTH} deep")
+        start = list(eps)
+        body, command = _parse_items(data["steps"], segments, f"{field}.steps", eps, depth + 1)
+        delta = [b - a for a, b in zip(start, eps)]
+        if command and count > 1 and any(
+                abs(d) > 1e-12 * (1.0 + abs(a)) for d, a in zip(delta, start)):
+            raise ModelError(field, "a targets or trajectory step inside a repeat needs the "
+                                    "repeated steps to bring eps back to where they started")
+        eps[:] = [a + count * d for a, d in zip(start, delta)]
+        return [Repeat(count, body)], command
     if keys == {"duration", "eps_rate"}:
         duration = finite_number(f"{field}.duration", data["duration"])
         if duration < 0.0:
             raise ModelError(f"{field}.duration", f"must be >= 0, got {duration!r}")
         rate = finite_vector(f"{field}.eps_rate", data["eps_rate"], segments)
-        return Step(duration, rate)
-    raise ModelError(
-        field, f"expected keys {{duration, eps_rate}} or {{repeat, steps}}, got {sorted(keys)}"
-    )
+        steps: list[Item] = [Step(duration, rate)]
+    elif keys in ({"targets", "eps_rate_limit"}, {"targets", "eps_rate_limit", "duration"}):
+        steps = list(commands.target_steps(eps, data["targets"], data["eps_rate_limit"],
+                                           data.get("duration"), f"{field}.targets"))
+    elif keys == {"trajectory"}:
+        points = commands.parse_points(data["trajectory"], segments, f"{field}.trajectory")
+        steps = list(commands.trajectory_steps(eps, points, field=f"{field}.trajectory"))
+    else:
+        raise ModelError(field, "expected keys {duration, eps_rate}, {repeat, steps}, "
+                                "{targets, eps_rate_limit[, duration]} or {trajectory}, "
+                                f"got {sorted(keys)}")
+    for step in steps:
+        assert isinstance(step, Step)
+        for i, r in enumerate(step.eps_rate):
+            eps[i] += r * step.duration
+    return steps, keys != {"duration", "eps_rate"}
