@@ -1,64 +1,167 @@
-"""Runs read back from bags: states, model, offline re-simulation. No ROS import."""
+"""Runs read back from bags: states, model, offline re-simulation. No ROS import.
+
+One time base everywhere: the simulation's. Legs and segments carry it in their header
+stamps, events in their own stamps; a ``state/regime`` text has no stamp, so each takes the
+stamp of the ``state/legs`` message of the same tick (the simulator publishes both in one
+tick: the legs message received closest to it). Every state text is read with the topic
+dialect (``crawler_ros.dialect``); a message that does not follow it is a one-line
+``DialectError``.
+"""
 
 from __future__ import annotations
 
-import json
+import bisect
+import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .bag import BagReader
+from . import dialect
+from .bag import BagError, BagReader
 from .model import Crawler, CrawlerParams, params_from_dict
 from .model.scenario import DEFAULT_CRAWLER
 
+Row = tuple[int, list[float], list[float], list[float]]
 
-def _stamp(msg: object) -> int:
-    s = msg.header.stamp  # type: ignore[attr-defined]
-    return int(s.sec) * 1_000_000_000 + int(s.nanosec)
+_KINDS = {dialect.LEGS: "legs", dialect.SEGMENTS: "segments", dialect.REGIME: "regime",
+          dialect.EVENTS: "events", dialect.MODEL: "model"}
+_STATE = re.compile(r"^(.*)/(state/(?:legs|segments|regime|events|model))$")
 
 
 @dataclass
 class Run:
-    """What a recording says about one crawler (topics under ``prefix``)."""
+    """What a recording says about one crawler (topics under ``prefix``).
 
-    legs: list[tuple[int, list[float], list[float], list[float]]] = field(default_factory=list)
-    segments: list[tuple[int, list[float], list[float], list[float]]] = field(
-        default_factory=list)
-    regime: list[tuple[int, str]] = field(default_factory=list)  # (log time, code)
-    resets: list[int] = field(default_factory=list)  # stamps (ns) of resets
+    Every time is a simulation stamp in nanoseconds.
+    """
+
+    legs: list[Row] = field(default_factory=list)
+    segments: list[Row] = field(default_factory=list)
+    regime: list[tuple[int, str]] = field(default_factory=list)  # (stamp, code)
+    resets: list[int] = field(default_factory=list)  # stamps of resets
     model: dict[str, object] | None = None
+    namespace: str = ""
 
     @property
     def params(self) -> CrawlerParams:
         """The crawler parameters recorded on state/model (the paper's defaults if absent)."""
         if self.model is None:
             return params_from_dict(DEFAULT_CRAWLER)
-        # state/model also carries the initial state and clock settings: take the four keys
-        return params_from_dict({k: v for k, v in self.model.items() if k in DEFAULT_CRAWLER},
-                                "state/model")
+        return params_from_dict(dialect.model_params(self.model), dialect.MODEL)
+
+    @property
+    def start_ns(self) -> int:
+        """The first stamp of the run (time zero of plots)."""
+        stamps = [r[0] for r in self.legs[:1] + self.segments[:1]] + [s for s, _ in
+                                                                       self.regime[:1]]
+        return min(stamps, default=0)
 
 
-def load_run(path: str | Path, prefix: str = "") -> Run:
-    """Decode the crawler topics of a bag (``prefix`` is a namespace like ``/robot1``)."""
+def crawlers(reader: BagReader) -> list[str]:
+    """The namespaces of the crawlers whose state topics the bag holds ('' = the root)."""
+    found = {m.group(1) for t in reader.topics() if (m := _STATE.match(t))}
+    return sorted(found)
+
+
+def find_namespace(reader: BagReader, namespace: str | None = None) -> str:
+    """The crawler to read: ``namespace`` if given, else the only one in the bag.
+
+    BagError if there is none, if there are several (listed: pick one with --namespace),
+    or if ``namespace`` holds no crawler.
+    """
+    found = crawlers(reader)
+    if namespace is not None and namespace != "":
+        ns = "/" + namespace.strip("/")
+        if ns not in found:
+            listed = ", ".join(f or "/" for f in found) or "none"
+            raise BagError(f"{reader.path}: no crawler under {ns} (crawlers in the bag: "
+                           f"{listed})")
+        return ns
+    if not found:
+        raise BagError(f"{reader.path}: no crawler state topics (state/legs, ...) in the bag")
+    if len(found) > 1:
+        raise BagError(f"{reader.path}: {len(found)} crawlers in the bag "
+                       f"({', '.join(f or '/' for f in found)}): choose one with --namespace")
+    return found[0]
+
+
+def _row(msg: object, width: int | None, topic: str) -> Row:
+    pos = list(msg.position)  # type: ignore[attr-defined]
+    vel = list(msg.velocity)  # type: ignore[attr-defined]
+    eff = list(msg.effort)  # type: ignore[attr-defined]
+    if not pos or len(vel) != len(pos) or len(eff) != len(pos) or \
+            (width is not None and len(pos) != width):
+        raise dialect.DialectError(
+            f"{topic}: a message with {len(pos)} positions, {len(vel)} velocities and "
+            f"{len(eff)} efforts (expected {width or 'the same number'} of each)")
+    return dialect.stamp_ns(msg.header.stamp), pos, vel, eff  # type: ignore[attr-defined]
+
+
+def load_run(path: str | Path, prefix: str | None = None) -> Run:
+    """Decode the crawler topics of a bag (``prefix``: a namespace like ``/robot1``; by
+    default the bag's only crawler). BagError / DialectError (ValueErrors) if unusable."""
     reader = BagReader(path)
-    names = {f"{prefix}/state/{t}": t for t in ("legs", "segments", "regime", "events",
-                                                 "model")}
+    ns = find_namespace(reader, prefix)
+    names = {f"{ns}/{t}": k for t, k in _KINDS.items()}
     present = [t for t in names if t in reader.topics()]
-    run = Run()
+    run = Run(namespace=ns)
+    regime_log: list[tuple[int, str]] = []
+    legs_log: list[tuple[int, int]] = []  # (log time, stamp)
+    width: dict[str, int] = {}
     for bm, msg in reader.decoded(present):
         kind = names[bm.topic]
         if kind in ("legs", "segments"):
-            row = (_stamp(msg), list(msg.position), list(msg.velocity),  # type: ignore
-                   list(msg.effort))  # type: ignore[attr-defined]
-            (run.legs if kind == "legs" else run.segments).append(row)
+            row = _row(msg, width.get(kind), bm.topic)
+            width.setdefault(kind, len(row[1]))
+            if kind == "legs":
+                run.legs.append(row)
+                legs_log.append((bm.log_time_ns, row[0]))
+            else:
+                run.segments.append(row)
         elif kind == "regime":
-            run.regime.append((bm.log_time_ns, msg.data.split()[0]))  # type: ignore
+            code = dialect.parse_regime(msg.data).code  # type: ignore[attr-defined]
+            regime_log.append((bm.log_time_ns, code))
         elif kind == "events":
-            data = json.loads(msg.data)  # type: ignore[attr-defined]
-            if data.get("reset"):
-                run.resets.append(round(float(data["stamp"]) * 1e9))
+            event = dialect.parse_event(msg.data)  # type: ignore[attr-defined]
+            if event.reset:
+                run.resets.append(event.stamp_ns)
         elif kind == "model" and run.model is None:
-            run.model = json.loads(msg.data)  # type: ignore[attr-defined]
+            run.model = dialect.parse_model(msg.data)  # type: ignore[attr-defined]
+    if run.model is not None:
+        run.params  # noqa: B018 - a junk model is refused here, in one line
+    legs_width = width.get("legs")
+    bad = next((c for _t, c in regime_log if legs_width and len(c) != legs_width), None)
+    if bad is not None:
+        raise dialect.DialectError(f"{ns}/{dialect.REGIME}: code {bad[:40]!r} has "
+                                   f"{len(bad)} legs, state/legs has {legs_width}")
+    run.regime = _stamp_regimes(regime_log, legs_log)
     return run
+
+
+def _stamp_regimes(regimes: list[tuple[int, str]], legs: list[tuple[int, int]]
+                   ) -> list[tuple[int, str]]:
+    """Each regime text with the stamp of the legs message received closest to it."""
+    if not legs:
+        return []
+    legs = sorted(legs)
+    times = [t for t, _ in legs]
+    out = []
+    for t, code in regimes:
+        i = bisect.bisect_left(times, t)
+        best = min((j for j in (i - 1, i) if 0 <= j < len(times)),
+                   key=lambda j: abs(times[j] - t))
+        out.append((legs[best][1], code))
+    out.sort(key=lambda r: r[0])
+    return out
+
+
+def _worst(so_far: float, a: list[float], b: list[float]) -> float:
+    """The largest |a_i - b_i| and ``so_far``; NaN counts as infinite (never hidden)."""
+    for x, y in zip(a, b):
+        d = abs(x - y)
+        if not d <= so_far:
+            so_far = d if d == d else math.inf
+    return so_far
 
 
 @dataclass(frozen=True)
@@ -88,6 +191,10 @@ def resimulate(run: Run) -> Resim:
     for stamp, eps, rate, tension in sorted(run.segments, key=lambda r: r[0]):
         if stamp not in legs_at:
             continue
+        if len(eps) != params.segments or len(legs_at[stamp]) != params.segments + 1:
+            raise dialect.DialectError(
+                f"the recorded states have {len(eps)} segments and {len(legs_at[stamp])} "
+                f"legs; state/model says {params.segments} segments")
         if resets and stamp >= resets[0]:
             while resets and stamp >= resets[0]:
                 resets.pop(0)
@@ -101,8 +208,8 @@ def resimulate(run: Run) -> Resim:
             continue
         crawler.advance(rate, (stamp - prev) * 1e-9)
         prev = stamp
-        dev_x = max(dev_x, max(abs(a - b) for a, b in zip(crawler.legs, legs_at[stamp])))
-        dev_t = max(dev_t, max(abs(a - b) for a, b in zip(crawler.tension, tension)))
+        dev_x = _worst(dev_x, crawler.legs, legs_at[stamp])
+        dev_t = _worst(dev_t, crawler.tension, tension)
         compared += 1
     if not compared or crawler is None:
         raise ValueError("no consecutive state/segments and state/legs messages to compare")

@@ -5,37 +5,86 @@ No ROS import: this sets up the environment before rclpy reads it.
 
 from __future__ import annotations
 
+import errno
 import fcntl
 import os
+import stat
 import tempfile
 from pathlib import Path
-from typing import IO
 
 LOCK_DIR = Path(tempfile.gettempdir()) / "crawler_ros_domains"
+
+
+class LockFileError(RuntimeError):
+    """A lock directory or file that is not safely ours (one line)."""
+
+
+def _lock_dir(path: Path) -> int:
+    """The lock directory, opened (created 0700 if missing); refused unless it is a real
+    directory of this user that others cannot write to."""
+    try:
+        os.mkdir(path, 0o700)
+    except FileExistsError:
+        pass
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
+    except OSError as e:
+        raise LockFileError(f"{path}: not a directory of ours ({e.strerror})") from None
+    st = os.fstat(fd)
+    if st.st_uid != os.geteuid() or st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        os.close(fd)
+        raise LockFileError(f"{path}: owned by another user or writable by others; "
+                            "remove it or set TMPDIR")
+    return fd
+
+
+def _open_lock(dir_fd: int, name: str) -> int:
+    """A lock file inside the directory: never through a symlink, never truncated, only a
+    regular file of this user."""
+    fd = os.open(name, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o600,
+                 dir_fd=dir_fd)
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode) or st.st_uid != os.geteuid():
+        os.close(fd)
+        raise LockFileError(f"{LOCK_DIR}/{name}: not a regular file of ours")
+    return fd
 
 
 class Domain:
     """A ROS_DOMAIN_ID in 10..99 that no other process holds (a lock file each)."""
 
-    def __init__(self) -> None:
-        LOCK_DIR.mkdir(exist_ok=True)
-        start = os.getpid() % 90
-        for i in range(90):  # bounded
-            domain = 10 + (start + i) % 90
-            f: IO[str] = open(LOCK_DIR / f"{domain}.lock", "w")  # noqa: SIM115 - held open
-            try:
-                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
-                f.close()
-                continue
-            self.id, self._file = domain, f
-            return
+    def __init__(self, lock_dir: Path | None = None) -> None:
+        directory = LOCK_DIR if lock_dir is None else lock_dir
+        dir_fd = _lock_dir(directory)
+        try:
+            start = os.getpid() % 90
+            for i in range(90):  # bounded
+                domain = 10 + (start + i) % 90
+                try:
+                    fd = _open_lock(dir_fd, f"{domain}.lock")
+                except OSError as e:
+                    if e.errno == errno.ELOOP:  # a planted symlink: not ours, skip it
+                        continue
+                    raise
+                except LockFileError:
+                    continue
+                try:
+                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                except OSError:
+                    os.close(fd)
+                    continue
+                self.id, self._fd = domain, fd
+                return
+        finally:
+            os.close(dir_fd)
         raise RuntimeError("no free ROS_DOMAIN_ID in 10..99")
 
     def close(self) -> None:
         """Release the domain."""
-        fcntl.flock(self._file, fcntl.LOCK_UN)
-        self._file.close()
+        if self._fd >= 0:
+            fcntl.flock(self._fd, fcntl.LOCK_UN)
+            os.close(self._fd)
+            self._fd = -1
 
 
 def localhost_only() -> None:

@@ -1,133 +1,193 @@
-"""Make an interrupted recording (SIGKILL, power loss) a complete bag again.
+"""Make an interrupted recording (SIGKILL, power loss, full disk) a complete bag again.
 
-Each .mcap file without a summary is read as a stream up to the last complete record; what
-was read is written to a new complete file, and the original is kept beside it as
-``<file>.broken`` (nothing is deleted). metadata.yaml is then rebuilt from the files.
+Rules, in this order:
+
+- A complete bag (every file has its summary, metadata.yaml readable and naming them) is
+  never changed: ``repair`` says so and writes nothing.
+- The only copy is never destroyed. Each incomplete file is read as a stream (bounded, as
+  every read in ``mcapio``) up to its last complete record, and what was read is written to a
+  new file beside it (``<file>.repairing``), fsynced, and only then renamed over the
+  original, which is kept as ``<file>.broken`` (a hard link made before the rename). A
+  failure at any step (a full disk) removes the partial new file and leaves the bag as it
+  was: repair can be run again, on the same disk once there is room, or with ``output`` on
+  another disk, where the complete bag is written and the original is not touched at all.
+- A rerun after a failed or interrupted repair uses ``<file>.broken`` when it is there (it is
+  the original).
+- Every QoS dialect the reader reads is read; the channel metadata is copied unchanged.
+- metadata.yaml is rebuilt from the files; the one it replaces is kept as
+  ``metadata.yaml.orig`` and its ``custom_data`` is carried over.
 """
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
-from mcap.reader import make_reader
 from mcap.records import Channel, Message, Schema
-from mcap.stream_reader import StreamReader
 from mcap.writer import Writer
 
-from .metadata import BagInfo, FileRecord, TopicRecord
-from .qos import QosProfile
+from .mcapio import DEFAULT_LIMITS, BagError, Limits, is_complete, iter_records, read_summary
+from .metadata import BagInfo, FileRecord, TopicRecord, fsync_dir, read_metadata, write_atomic
+from .qos import QosError, parse_offered_qos
 from .reader import _index
 from .writer import INDEXES
 
 
-def _complete(path: Path) -> bool:
-    try:
-        with open(path, "rb") as stream:
-            return make_reader(stream).get_summary() is not None
-    except Exception:  # noqa: BLE001 - any parse failure means: not complete
-        return False
-
-
 def _topic(channel: Channel, schemas: dict[int, Schema]) -> TopicRecord:
-    import yaml
-
     schema = schemas.get(channel.schema_id)
-    qos = [QosProfile(**_flatten(q)) for q in
-           (yaml.safe_load(channel.metadata.get("offered_qos_profiles", "[]")) or [])]
+    try:
+        qos = parse_offered_qos(channel.metadata.get("offered_qos_profiles", ""))
+    except QosError:
+        qos = []  # unreadable QoS never costs the messages: the channel keeps its text
     return TopicRecord(channel.topic, schema.name if schema else "", qos,
                        channel.metadata.get("topic_type_hash", ""))
 
 
-def _salvage(path: Path, out: Path) -> tuple[FileRecord, dict[str, TopicRecord]]:
-    """Copy every readable record of ``path`` into a complete file ``out``."""
+def _salvage(path: Path, out: Path, limits: Limits
+             ) -> tuple[FileRecord, dict[str, TopicRecord]]:
+    """Copy every readable record of ``path`` into a complete, fsynced file ``out``."""
     record = FileRecord(out.name)
     topics: dict[str, TopicRecord] = {}
-    with open(path, "rb") as src, open(out, "xb") as dst:
+    with open(out, "xb") as dst:
         writer = Writer(dst, index_types=INDEXES)
         writer.start(profile="ros2", library="crawler_ros repair")
         schemas: dict[int, Schema] = {}
         new_schema: dict[int, int] = {}
         channels: dict[int, tuple[int, str]] = {}
-        try:
-            for rec in StreamReader(src, validate_crcs=True).records:
-                if isinstance(rec, Schema) and rec.id not in schemas:
-                    schemas[rec.id] = rec
-                    new_schema[rec.id] = writer.register_schema(rec.name, rec.encoding,
-                                                                rec.data)
-                elif isinstance(rec, Channel) and rec.id not in channels:
-                    cid = writer.register_channel(rec.topic, rec.message_encoding,
-                                                  new_schema.get(rec.schema_id, 0),
-                                                  dict(rec.metadata))
-                    channels[rec.id] = (cid, rec.topic)
-                    topics.setdefault(rec.topic, _topic(rec, schemas))
-                elif isinstance(rec, Message) and rec.channel_id in channels:
-                    cid, topic = channels[rec.channel_id]
-                    writer.add_message(cid, rec.log_time, rec.data, rec.publish_time,
-                                       rec.sequence)
-                    record.add(rec.log_time)
-                    topics[topic].count += 1
-        except Exception:  # noqa: BLE001 - the truncated tail: keep what came before
-            pass
+        for rec in iter_records(path, limits, tolerate_truncation=True):
+            if isinstance(rec, Schema) and rec.id not in schemas:
+                schemas[rec.id] = rec
+                new_schema[rec.id] = writer.register_schema(rec.name, rec.encoding, rec.data)
+            elif isinstance(rec, Channel) and rec.id not in channels:
+                cid = writer.register_channel(rec.topic, rec.message_encoding,
+                                              new_schema.get(rec.schema_id, 0),
+                                              dict(rec.metadata))
+                channels[rec.id] = (cid, rec.topic)
+                topics.setdefault(rec.topic, _topic(rec, schemas))
+            elif isinstance(rec, Message) and rec.channel_id in channels:
+                cid, topic = channels[rec.channel_id]
+                writer.add_message(cid, rec.log_time, rec.data, rec.publish_time, rec.sequence)
+                record.add(rec.log_time)
+                topics[topic].count += 1
         info = BagInfo(topics, [record])
         writer.add_metadata("rosbag2", {"serialized_metadata": info.dump()})
         writer.finish()
+        dst.flush()
+        os.fsync(dst.fileno())
     return record, topics
 
 
-def repair_bag(directory: str | Path) -> list[str]:
-    """Repair ``directory`` in place (originals kept as .broken); returns what was done."""
+def _scan(path: Path, limits: Limits) -> tuple[FileRecord, dict[str, TopicRecord]]:
+    """File and topic statistics of a complete file, from its summary."""
+    record = FileRecord(path.name)
+    topics: dict[str, TopicRecord] = {}
+    summary = read_summary(path, limits)
+    stats = summary.statistics
+    for cid, ch in summary.channels.items():
+        t = topics.setdefault(ch.topic, _topic(ch, summary.schemas))
+        t.count += stats.channel_message_counts.get(cid, 0) if stats else 0
+    if stats and stats.message_count:
+        record.count = stats.message_count
+        record.start_ns, record.end_ns = stats.message_start_time, stats.message_end_time
+    return record, topics
+
+
+def _bag_files(directory: Path) -> list[Path]:
+    """The bag's .mcap files (and those only a previous repair's .broken copy is left of)."""
+    names = {p.name for p in directory.glob("*.mcap") if p.is_file() and not p.is_symlink()}
+    names |= {p.name[:-len(".broken")] for p in directory.glob("*.mcap.broken")
+              if p.is_file() and not p.is_symlink()}
+    return sorted((directory / n for n in names), key=_index)
+
+
+def _metadata_ok(directory: Path, files: list[Path]) -> bool:
+    try:
+        return sorted(read_metadata(directory).files) == sorted(files)
+    except BagError:
+        return False
+
+
+def repair_bag(directory: str | Path, output: str | Path | None = None,
+               limits: Limits = DEFAULT_LIMITS) -> list[str]:
+    """Repair the bag ``directory`` (in place, or into the new directory ``output``).
+
+    Returns what was done, one line each. OSError (a full disk) or BagError leaves the bag
+    as it was; the same call can be made again.
+    """
     directory = Path(directory)
-    files = sorted(directory.glob("*.mcap"), key=_index)
+    if not directory.is_dir():
+        raise BagError(f"{directory}: not a bag directory")
+    files = _bag_files(directory)
     if not files:
-        raise FileNotFoundError(f"{directory}: no .mcap files")
-    report = []
-    info = BagInfo()
+        raise BagError(f"{directory}: no .mcap files")
+    broken = {f: f.with_name(f.name + ".broken") for f in files}
+    incomplete = [f for f in files if not f.is_file() or not is_complete(f, limits)]
+    if not incomplete and _metadata_ok(directory, files) and output is None:
+        return [f"{directory}: the bag is complete; nothing to repair (nothing was changed)"]
+    custom: dict[str, str] = {}
+    try:
+        custom = read_metadata(directory).custom_data
+    except BagError:
+        pass
+    target = Path(output) if output is not None else directory
+    if output is not None:
+        if target.exists():
+            raise BagError(f"{target} exists; the repaired bag goes into a new directory")
+        target.mkdir(parents=True)
+    report: list[str] = []
+    info = BagInfo(custom_data=custom)
     for f in files:
-        if _complete(f):
-            record, topics = _scan(f)
+        source = broken[f] if broken[f].is_file() and f in incomplete else f
+        dest = target / f.name
+        if f in incomplete:
+            tmp = dest.with_name(dest.name + ".repairing")
+            tmp.unlink(missing_ok=True)  # a previous run's leftover: never the only copy
+            try:
+                record, topics = _salvage(source, tmp, limits)
+            except BaseException:
+                tmp.unlink(missing_ok=True)
+                raise
+            record.path = f.name
+            if output is None:
+                if not broken[f].exists():
+                    os.link(f, broken[f])  # the original stays, under its .broken name
+                tmp.replace(f)
+                fsync_dir(directory)
+                kept = f" (original kept as {broken[f].name})"
+            else:
+                tmp.replace(dest)
+                kept = ""
+            report.append(f"{f.name}: salvaged {record.count} messages{kept}")
         else:
-            broken = f.with_name(f.name + ".broken")
-            if broken.exists():
-                raise FileExistsError(f"{broken} exists; not overwriting it")
-            f.rename(broken)
-            record, topics = _salvage(broken, f)
-            report.append(f"{f.name}: salvaged {record.count} messages "
-                          f"(original kept as {broken.name})")
+            record, topics = _scan(f, limits)
+            if output is not None:
+                _copy(f, dest)
         info.files.append(record)
         for name, t in topics.items():
             have = info.topics.setdefault(name, TopicRecord(t.name, t.type, t.qos,
                                                             t.type_hash))
             have.count += t.count
-    info.write(directory)
-    report.append(f"metadata.yaml rebuilt: {sum(f.count for f in info.files)} messages "
-                  f"in {len(files)} file(s)")
+    meta = target / "metadata.yaml"
+    if output is None and meta.exists() and not (target / "metadata.yaml.orig").exists():
+        write_atomic(target / "metadata.yaml.orig", meta.read_bytes())
+        report.append("previous metadata.yaml kept as metadata.yaml.orig")
+    info.write(target, fsync=True)
+    report.append(f"{target}/metadata.yaml written: {sum(r.count for r in info.files)} "
+                  f"messages in {len(files)} file(s)")
     return report
 
 
-def _scan(path: Path) -> tuple[FileRecord, dict[str, TopicRecord]]:
-    """File and topic statistics of a complete file."""
-    record = FileRecord(path.name)
-    topics: dict[str, TopicRecord] = {}
-    with open(path, "rb") as stream:
-        reader = make_reader(stream)
-        summary = reader.get_summary()
-        assert summary is not None
-        for cid, ch in summary.channels.items():
-            t = topics.setdefault(ch.topic, _topic(ch, summary.schemas))
-            t.count += summary.statistics.channel_message_counts.get(cid, 0)
-        for _schema, _channel, msg in reader.iter_messages():
-            record.add(msg.log_time)
-    return record, topics
+def _copy(src: Path, dest: Path) -> None:
+    """Copy a complete file into the repaired bag (fsynced)."""
+    import shutil
 
-
-def _flatten(q: dict[str, object]) -> dict[str, object]:
-    """A rosbag2 QoS dict (v9) back into QosProfile's fields."""
-    def ns(d: object) -> int:
-        assert isinstance(d, dict)
-        return int(d["sec"]) * 1_000_000_000 + int(d["nsec"])
-
-    return {"history": q["history"], "depth": q["depth"], "reliability": q["reliability"],
-            "durability": q["durability"], "deadline_ns": ns(q["deadline"]),
-            "lifespan_ns": ns(q["lifespan"]), "liveliness": q["liveliness"],
-            "liveliness_lease_duration_ns": ns(q["liveliness_lease_duration"]),
-            "avoid_ros_namespace_conventions": q["avoid_ros_namespace_conventions"]}
+    tmp = dest.with_name(dest.name + ".repairing")
+    try:
+        with open(src, "rb") as a, open(tmp, "xb") as b:
+            shutil.copyfileobj(a, b, 1 << 20)
+            b.flush()
+            os.fsync(b.fileno())
+        tmp.replace(dest)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise

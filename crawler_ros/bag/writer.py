@@ -4,6 +4,9 @@ Per file: header profile ``ros2``; one ``ros2msg`` schema per type with the full
 one ``cdr`` channel per topic with ``offered_qos_profiles`` and ``topic_type_hash``; zstd (or
 lz4, or no) chunk compression; at the end a ``rosbag2`` metadata record and the summary.
 Beside the files, ``metadata.yaml``. Never overwrites: an existing path is refused.
+
+``durable_count`` counts the messages of flushed chunks: those a reader (after ``repair`` if
+the process dies) will find. A write error leaves it at what was flushed before.
 """
 
 from __future__ import annotations
@@ -66,6 +69,9 @@ class BagWriter:
         self._stream = None
         self._file: FileRecord | None = None
         self._since_check = 0
+        #: messages in finished files, and in the current file up to its last flush
+        self.durable_count = 0
+        self._durable_files = 0
         self._open_file()
 
     # -- files ---------------------------------------------------------------------------
@@ -84,18 +90,29 @@ class BagWriter:
         for topic in self.info.topics.values():
             self._register(topic)
 
-    def _close_file(self) -> None:
+    def _close_file(self, fsync: bool = False) -> None:
         assert self._writer is not None and self._stream is not None
-        self._writer.add_metadata("rosbag2", {"serialized_metadata": self.info.dump()})
-        self._writer.finish()
-        self._stream.close()
-        self._writer = self._stream = None
+        stream, self._stream = self._stream, None
+        writer, self._writer = self._writer, None
+        try:
+            writer.add_metadata("rosbag2", {"serialized_metadata": self.info.dump()})
+            writer.finish()
+            stream.flush()
+            if fsync:
+                os.fsync(stream.fileno())
+        finally:
+            try:
+                stream.close()
+            except OSError:
+                pass  # the error that matters was raised above
+        self._durable_files += self._file.count if self._file else 0
+        self.durable_count = self._durable_files
 
-    def split(self) -> None:
+    def split(self, fsync: bool = False) -> None:
         """Finish the current file and go on in a new one."""
-        self._close_file()
+        self._close_file(fsync)
         self._open_file()
-        self.info.write(self.directory)
+        self.info.write(self.directory, fsync)
 
     # -- topics and messages -------------------------------------------------------------
 
@@ -141,18 +158,24 @@ class BagWriter:
     def flush(self, fsync: bool = False) -> None:
         """Finish the chunk in progress and hand everything to the OS (and the disk)."""
         assert self._writer is not None and self._stream is not None
-        self._writer.flush()
+        self._writer.flush()  # finishes the chunk, writes it and flushes the stream
         if fsync:
             os.fsync(self._stream.fileno())
+        self.durable_count = self._durable_files + (self._file.count if self._file else 0)
 
     @property
     def message_count(self) -> int:
         """Messages written so far."""
         return sum(f.count for f in self.info.files)
 
-    def close(self) -> None:
+    @property
+    def closed(self) -> bool:
+        """True once the bag is finished (or its last file failed)."""
+        return self._writer is None
+
+    def close(self, fsync: bool = False) -> None:
         """Finish the file (summary, index, rosbag2 record) and write metadata.yaml."""
         if self._writer is None:
             return
-        self._close_file()
-        self.info.write(self.directory)
+        self._close_file(fsync)
+        self.info.write(self.directory, fsync)

@@ -1,4 +1,7 @@
-"""``crawler-ros plot RUN -o FIG.png``: the run in the style of the paper's figures."""
+"""``crawler-ros plot RUN -o FIG.png``: the run in the style of the paper's figures.
+
+One time axis, the simulation's (state stamps; the regime takes the stamp of its tick).
+"""
 
 from __future__ import annotations
 
@@ -6,6 +9,7 @@ import argparse
 from pathlib import Path
 
 from ..analysis import Run, load_run
+from ..bag import BagError
 from ..model import StasisDomain
 
 COLOURS = {"+": "#1f5fff", "-": "#e8331a", "0": "#bbbbbb"}
@@ -13,10 +17,21 @@ COLOURS = {"+": "#1f5fff", "-": "#e8331a", "0": "#bbbbbb"}
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Register ``plot``."""
-    p = sub.add_parser("plot", help="plot a run: legs, tension path in K, regime timeline")
-    p.add_argument("run", type=Path)
-    p.add_argument("-o", "--output", type=Path, required=True, metavar="FIG.png")
-    p.add_argument("--namespace", default="")
+    p = sub.add_parser(
+        "plot", help="plot a run: legs, tension path in K, regime timeline",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Plot a recorded run in the style of the paper's figures: leg positions\n"
+                    "against simulated time, the tension path in the stasis domain K of the\n"
+                    "recorded crawler (N = 2), and which leg slides when, on the same time\n"
+                    "axis. Needs matplotlib (the plot extra). An existing figure is never\n"
+                    "overwritten; a run without crawler states is an error, not an empty plot.",
+        epilog="examples:\n  crawler-ros plot runs/demo_20261214-101500 -o run.png\n"
+               "  crawler-ros plot runs/two_crawlers --namespace /robot1 -o robot1.png")
+    p.add_argument("run", type=Path, help="bag directory or .mcap file")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="FIG.png",
+                   help="figure to write (the suffix picks the format: .png, .svg, .pdf)")
+    p.add_argument("--namespace", default=None,
+                   help="crawler namespace, e.g. /robot1 (default: the bag's only crawler)")
     p.set_defaults(func=main)
 
 
@@ -32,7 +47,7 @@ def plot_run(run: Run, output: Path, title: str = "") -> None:
     ax_legs = fig.add_subplot(grid[0, 0])
     ax_k = fig.add_subplot(grid[:, 1])
     ax_reg = fig.add_subplot(grid[1, 0], sharex=ax_legs)
-    t0 = run.legs[0][0] if run.legs else 0
+    t0 = run.start_ns  # one time base for every panel: the simulation's
     times = [(s - t0) * 1e-9 for s, *_ in run.legs]
     n1 = len(run.legs[0][1]) if run.legs else 0
     for j in range(n1):
@@ -43,9 +58,8 @@ def plot_run(run: Run, output: Path, title: str = "") -> None:
     ax_legs.grid(alpha=0.3)
     # regime timeline: one band per leg, coloured by slip
     if run.regime:
-        r0 = run.regime[0][0]
         for j in range(len(run.regime[0][1])):
-            xs = [(t - r0) * 1e-9 for t, _ in run.regime]
+            xs = [(t - t0) * 1e-9 for t, _ in run.regime]
             cs = [COLOURS.get(code[j], "#000000") if j < len(code) else "#000000"
                   for _t, code in run.regime]
             ax_reg.scatter(xs, [j + 1] * len(xs), c=cs, marker="|", s=120, linewidths=1.5)
@@ -85,10 +99,12 @@ def plot_run(run: Run, output: Path, title: str = "") -> None:
 
 def main(args: argparse.Namespace) -> int:
     """Entry point of ``crawler-ros plot``."""
-    if args.output.exists():
-        print(f"crawler-ros: error: {args.output} exists; not overwriting it")
-        return 2
+    if args.output.exists() or args.output.is_symlink():
+        raise BagError(f"{args.output} exists; not overwriting it")
     run = load_run(args.run, args.namespace)
+    if not run.legs:
+        raise BagError(f"{args.run}: no state/legs messages of the crawler "
+                       f"{run.namespace or '/'}; nothing to plot")
     plot_run(run, args.output, title=str(args.run))
     print(f"wrote {args.output}")
     return 0
