@@ -15,7 +15,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
         "sweep", help="sweep parameters through the exact solver; results.parquet + atlas.png",
         description="Run every point of a SPEC (YAML: crawler, gait, periods, vary[, random]) "
                     "to its periodic regime. Locally on every core by default, or on a Dask "
-                    "cluster. The same SPEC and DIR resume an interrupted sweep.")
+                    "cluster. The same SPEC and DIR resume an interrupted sweep.",
+        epilog="examples:\n"
+               "  crawler-ros sweep config/sweeps/paper.yaml --out runs/paper\n"
+               "  crawler-ros sweep config/sweeps/paper.yaml --out runs/paper "
+               "--column periods_to_periodic --atlas settling.png\n"
+               "  crawler-ros sweep config/sweeps/paper.yaml --out runs/paper "
+               "--scheduler tcp://127.0.0.1:8786\n\n"
+               "SPEC format and results columns: docs/atlas.md",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("spec", type=Path, help="sweep SPEC (YAML)")
     p.add_argument("--out", type=Path, required=True, metavar="DIR",
                    help="output directory (new, or the one of an interrupted run of this SPEC)")
@@ -25,7 +33,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="run on a Dask distributed cluster, e.g. tcp://127.0.0.1:8786")
     p.add_argument("--column", default="displacement_per_period", metavar="NAME",
                    help="the result column atlas.png maps (default: displacement_per_period)")
-    p.add_argument("--no-atlas", action="store_true", help="do not draw atlas.png")
+    p.add_argument("--atlas", type=Path, default=None, metavar="FIG.png",
+                   help="where to draw the maps (default: DIR/atlas.png)")
+    p.add_argument("--no-atlas", action="store_true", help="do not draw the maps")
     p.set_defaults(func=run)
 
 
@@ -66,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
             finally:
                 progress.close()
             out.merge()
-        atlas = out.path / "atlas.png"
+        atlas = args.atlas or out.path / "atlas.png"
         if not args.no_atlas:
             from ..sweep.atlas import draw_atlas
 

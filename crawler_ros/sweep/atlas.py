@@ -17,8 +17,14 @@ import numpy as np
 
 from .spec import SpecError, Sweep
 
-#: |displacement per period| at most this (relative to the largest rest length) is no motion.
-ZERO = 1e-12
+#: |displacement per period| at most this (relative to the largest rest length) is no motion:
+#: a gait that settles geometrically onto zero motion is found periodic (model.periodic's
+#: relative tolerance) while still moving ~1e-12 per period.
+ZERO = 1e-9
+#: Columns mapped on a log scale (counts and ratios spanning decades).
+LOG_COLUMNS = ("periods_to_periodic", "periods_run", "cost_of_transport")
+#: A varied parameter beyond the two axes with at most this many values gets panels.
+MAX_PANEL_VALUES = 6
 DERIVED = {"displacement_per_stroke": ("displacement_per_period", "stroke_per_period")}
 LABELS = {"friction_backward": "F-", "friction_forward": "F+", "amplitude": "amplitude eta tau",
           "stiffness": "k", "rest_length": "L", "segments": "N", "phase_duration": "tau"}
@@ -88,6 +94,19 @@ def _threshold_curve(sweep: Sweep, fixed: Mapping[str, object], x: str, y: str,
     return px, py, label
 
 
+def _lean_bound(sweep: Sweep, fixed: Mapping[str, object], x: str, y: str
+                ) -> tuple[str, float] | None:
+    """Backward motility needs F- < N F+ (MODEL): where an F- axis crosses it, for lean."""
+    base = {**sweep.crawler, **sweep.gait, **fixed}
+    if str(base.get("gait", base["name"])) != "lean" or "friction_backward" not in (x, y):
+        return None
+    fp = _uniform(base["friction_forward"])
+    if fp is None or "friction_forward" in (x, y):
+        return None
+    n = int(base.get("segments") or _segments(sweep))  # type: ignore[call-overload]
+    return ("x" if x == "friction_backward" else "y"), n * fp
+
+
 def _segments(sweep: Sweep) -> int:
     for key in ("stiffness", "rest_length"):
         v = sweep.crawler[key]
@@ -108,41 +127,59 @@ def draw_atlas(sweep: Sweep, results: str | Path, output: str | Path,
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.colors import TwoSlopeNorm
+    from matplotlib.colors import LogNorm, Normalize, TwoSlopeNorm
 
     data = pq.read_table(results).to_pydict()
     kinds = sweep.column_types()
     numeric = [n for n in sweep.names if kinds[n] in ("float", "int")]
-    split = [n for n in ("gait", "closed_loop") if n in kinds]
+    # maps: a panel per gait and closed-loop setting; lines: a panel per gait, a line each
+    split = [n for n in ("gait", "closed_loop") if n in kinds and (n == "gait" or
+                                                                   len(numeric) >= 2)]
+    series = [n for n in ("closed_loop",) if n in kinds and n not in split]
+    split += [n for n in sweep.names if n not in split + series + numeric[:2]
+              and len(set(map(str, data[n]))) <= MAX_PANEL_VALUES]
     panels: list[dict[str, object]] = [{}]
     for n in split:
-        seen = list(dict.fromkeys(data[n]))
+        seen = sorted(set(data[n]), key=lambda v: (str(type(v)), v))
         panels = [{**p, n: v} for p in panels for v in seen]
     axes_names = numeric[:2]
-    rest = [n for n in sweep.names if n not in axes_names and n not in split]
+    rest = [n for n in sweep.names if n not in axes_names and n not in split + series]
     fixed_rest = {n: data[n][0] for n in rest}
     values = _column(data, column)
     is_motion = column in ("displacement_per_period", "displacement_per_stroke")
-    cols = min(len(panels), 3)
+    cols = math.ceil(math.sqrt(len(panels)))
     rows = -(-len(panels) // cols)
-    fig, axs = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.5 * rows), squeeze=False)
+    fig, axs = plt.subplots(rows, cols, figsize=(3.6 * cols + 1.2, 3.0 * rows), squeeze=False,
+                            layout="constrained")
     finite = values[np.isfinite(values)]
     scale = float(np.max(np.abs(finite))) if finite.size else 1.0
     lmax = max(max(v) if isinstance(v, tuple) else v  # type: ignore[type-var]
                for v in [sweep.crawler["rest_length"]] + list(data.get("rest_length", [])))
     zero_tol = ZERO * float(lmax)  # type: ignore[arg-type]
     mappable = None
+    if is_motion:
+        shared = TwoSlopeNorm(0.0, -scale - 1e-300, scale + 1e-300)
+    elif column in LOG_COLUMNS and finite.size and finite.min() > 0:
+        shared = LogNorm(finite.min(), max(finite.max(), finite.min() * 10))
+    else:
+        shared = Normalize(*(finite.min(), finite.max()) if finite.size else (0, 1))
     for ax, panel in zip(axs.flat, panels):
         keep = [all(data[n][i] == v for n, v in {**panel, **fixed_rest}.items())
                 for i in range(len(values))]
         idx = np.flatnonzero(keep)
         title = ", ".join(f"{n}={v}" for n, v in {**panel, **fixed_rest}.items()) or column
         ax.set_title(title, fontsize=9)
-        if len(axes_names) == 1 or (len(axes_names) == 0):
+        if len(axes_names) < 2:
             x = axes_names[0] if axes_names else None
-            xs = np.asarray(data[x], float)[idx] if x else np.arange(len(idx))
-            order = np.argsort(xs, kind="stable")
-            ax.plot(xs[order], values[idx][order], marker=".", lw=1.2)
+            groups = sorted({tuple(data[n][i] for n in series) for i in idx})
+            for g in groups:
+                sel = [i for i in idx if tuple(data[n][i] for n in series) == g]
+                xs = np.asarray(data[x], float)[sel] if x else np.arange(len(sel))
+                order = np.argsort(xs, kind="stable")
+                label = ", ".join(f"{n}={v}" for n, v in zip(series, g)) or None
+                ax.plot(xs[order], values[sel][order], marker=".", lw=1.2, label=label)
+            if series:
+                ax.legend(loc="best", fontsize=7)
             ax.set_xlabel(LABELS.get(x or "", x or "point"))
             ax.set_ylabel(column)
             ax.grid(alpha=0.3)
@@ -151,11 +188,7 @@ def draw_atlas(sweep: Sweep, results: str | Path, output: str | Path,
         xs = np.asarray(data[x], float)[idx]
         ys = np.asarray(data[y], float)[idx]
         vs = values[idx]
-        if is_motion:
-            norm = TwoSlopeNorm(0.0, -scale - 1e-300, scale + 1e-300)
-            cmap = "RdBu_r"
-        else:
-            norm, cmap = None, "viridis"
+        norm, cmap = shared, "RdBu_r" if is_motion else "viridis"
         ux, uy = np.unique(xs), np.unique(ys)
         if sweep.random_count is None and len(ux) * len(uy) == len(idx) and len(ux) > 1 < len(uy):
             grid = np.full((len(uy), len(ux)), np.nan)
@@ -175,6 +208,11 @@ def draw_atlas(sweep: Sweep, results: str | Path, output: str | Path,
             ax.legend(loc="best", fontsize=7)
             ax.set_xlim(xs.min(), xs.max())
             ax.set_ylim(ys.min(), ys.max())
+        bound = _lean_bound(sweep, {**panel, **fixed_rest}, x, y)
+        if bound is not None:
+            (ax.axvline if bound[0] == "x" else ax.axhline)(bound[1], color="k", ls=":",
+                                                            lw=1.2, label="F- = N F+")
+            ax.legend(loc="best", fontsize=7)
         for name, setter in ((x, ax.set_xscale), (y, ax.set_yscale)):
             if any(a.name == name and a.log for a in sweep.axes):
                 setter("log")
@@ -185,5 +223,5 @@ def draw_atlas(sweep: Sweep, results: str | Path, output: str | Path,
     if mappable is not None:
         bar = fig.colorbar(mappable, ax=axs, shrink=0.85)
         bar.set_label(column + (" (grey: no motion)" if is_motion else ""))
-    fig.savefig(output, dpi=80)
+    fig.savefig(output, dpi=72)
     plt.close(fig)

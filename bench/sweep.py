@@ -1,0 +1,161 @@
+"""Benchmark: the sweep against its baselines, measured in the same run, printed as ratios.
+
+1. Solver throughput: intervals per second per core of a sweep (every point, chunk files
+   and merge included) against one long single-crawler run of the compiled solver without
+   events (goal >= 0.5). Two sweeps: the paper's atlas (points settle in 1-3 periods, so the
+   per-point set-up weighs) and a slowly settling one (forward gait below its threshold).
+2. Points per second of the sweep (local default: one process per core) against a plain
+   Python loop of ``Crawler(params).run(gait_schedule(..., periods))`` over the same points
+   (goal >= 20x); the loop runs the SPEC's ``periods`` as a user without the periodicity
+   test would.
+3. Scaling on a local Dask cluster (127.0.0.1): 1 worker against 2 (efficiency
+   t1 / (2 t2), goal >= 0.8).
+4. A one-million-point sweep, measured (``--quick``: extrapolated from 200k points, and said).
+
+Run: ``python bench/sweep.py`` (about a minute on 2 cores); ``--quick`` for a shorter run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from crawler_ros.model import Crawler, CrawlerParams, gait_schedule  # noqa: E402
+from crawler_ros.model.strategies import gait_phases, gait_steps  # noqa: E402
+from crawler_ros.sweep import SweepDir, default_workers, run_sweep, sweep_from_dict  # noqa: E402
+from crawler_ros.sweep.spec import parse_yaml  # noqa: E402
+
+BASE = """crawler: {stiffness: 1.0, rest_length: 1.0, friction_forward: 1.0,
+          friction_backward: 1.5}
+gait: {name: backward, amplitude: 6.0, phase_duration: 1.0}
+"""
+ATLAS = BASE + """periods: 60
+vary:
+  gait: [backward, forward, both_ways, sawtooth]
+  friction_backward: {from: 1.02, to: 3.0, count: %d}
+  amplitude: {from: 0.25, to: 10, count: 50}
+"""
+SETTLING = BASE + """periods: 200
+vary:
+  gait: [forward]
+  friction_backward: {from: 1.05, to: 1.95, count: %d}
+  amplitude: {from: 0.5, to: 1.5, count: 20}
+"""
+
+
+def sweep_of(text: str):  # noqa: ANN201 - a Sweep and its text
+    return sweep_from_dict(parse_yaml(text)), text
+
+
+def timed_sweep(text: str, workers: int | None = None, scheduler: str | None = None
+                ) -> tuple[float, dict[str, list]]:
+    """(seconds, results) of a whole sweep into a fresh directory."""
+    import pyarrow.parquet as pq
+
+    sweep, spec = sweep_of(text)
+    tmp = Path(tempfile.mkdtemp(prefix="bench-sweep-"))
+    try:
+        out = SweepDir(tmp / "out", sweep, spec)
+        t0 = time.perf_counter()
+        run_sweep(out, workers, scheduler)
+        out.merge()
+        seconds = time.perf_counter() - t0
+        out.close()
+        return seconds, pq.read_table(out.results).to_pydict()
+    finally:
+        shutil.rmtree(tmp)
+
+
+def intervals(data: dict[str, list], segments: int = 2) -> int:
+    """Intervals the solver played: periods run times phases per period, over all points."""
+    phases = {g: len(gait_phases(g, segments)) for g in set(data["gait"])}
+    return sum(p * phases[g] for p, g in zip(data["periods_run"], data["gait"]))
+
+
+def single_crawler_rate() -> float:
+    """Intervals/s of one long compiled run without events (best of 3)."""
+    params = CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5)
+    steps = gait_steps("backward", 8.0, 1.0) * 100_000
+    best = float("inf")
+    for _ in range(3):
+        c = Crawler(params, record_events=False)
+        t0 = time.perf_counter()
+        c.run(steps)
+        best = min(best, time.perf_counter() - t0)
+    return len(steps) / best
+
+
+def plain_loop_rate(data: dict[str, list], periods: int, sample: int) -> float:
+    """Points/s of ``Crawler(...).run(gait_schedule(...))`` over every k-th point."""
+    idx = list(range(0, len(data["point"]), max(1, len(data["point"]) // sample)))
+    t0 = time.perf_counter()
+    for i in idx:
+        params = CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, data["friction_backward"][i])
+        Crawler(params).run(gait_schedule(data["gait"][i], data["amplitude"][i], 1.0, periods))
+    return len(idx) / (time.perf_counter() - t0)
+
+
+def dask_scaling(text: str) -> tuple[float, float]:
+    """Seconds of the same sweep on a local Dask cluster of 1 and of 2 worker processes."""
+    from distributed import LocalCluster
+
+    times = []
+    for n in (1, 2):
+        with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                          dashboard_address=None) as cluster:
+            times.append(timed_sweep(text, scheduler=cluster.scheduler_address)[0])
+    return times[0], times[1]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true")
+    args = parser.parse_args()
+    cores = default_workers()
+    print(f"cores: {cores}, load average: {os.getloadavg()[0]:.2f}")
+    single = single_crawler_rate()
+    print(f"single crawler, compiled, no events: {single / 1e6:.2f} M intervals/s")
+
+    print("\n1. solver throughput per core, sweep vs single crawler (goal >= 0.5)")
+    for name, text in (("atlas", ATLAS % (20 if args.quick else 50)),
+                       ("settling", SETTLING % (10 if args.quick else 25))):
+        t1, data = timed_sweep(text, workers=1)
+        rate = intervals(data) / t1
+        per_point = t1 / len(data["point"]) * 1e6
+        print(f"   {name:9s} {len(data['point']):6d} points, {intervals(data):8d} intervals, "
+              f"1 core: {rate / 1e6:.2f} M intervals/s = {rate / single:.2f}x "
+              f"({per_point:.1f} us/point)")
+
+    print("\n2. points/s, sweep (all cores) vs plain Crawler(...).run loop (goal >= 20x)")
+    text = ATLAS % (20 if args.quick else 50)
+    t_all, data = timed_sweep(text)
+    sweep_rate = len(data["point"]) / t_all
+    loop_rate = plain_loop_rate(data, 60, 100 if args.quick else 300)
+    print(f"   sweep {sweep_rate:,.0f} points/s on {cores} cores; loop {loop_rate:,.0f} "
+          f"points/s (60 periods, events recorded): {sweep_rate / loop_rate:.0f}x")
+
+    print("\n3. local Dask cluster, 1 vs 2 workers (goal >= 0.8)")
+    big = ATLAS % (200 if args.quick else 500)  # 40k / 100k points
+    t1, t2 = dask_scaling(big)
+    print(f"   {sweep_of(big)[0].total} points: 1 worker {t1:.2f} s, 2 workers {t2:.2f} s: "
+          f"efficiency {t1 / (2 * t2):.2f}")
+
+    print("\n4. one million points (atlas spec, local, all cores)")
+    count = 1000 if args.quick else 5000  # 200k or 1M points
+    t, data = timed_sweep(ATLAS % count)
+    n = len(data["point"])
+    verb = "measured" if n == 1_000_000 else f"extrapolated from {n:,} points measured"
+    print(f"   {n:,} points in {t:.1f} s ({n / t:,.0f} points/s); 1M points: "
+          f"{t * 1e6 / n:.1f} s ({verb})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
