@@ -2,8 +2,9 @@
 
 1. Solver throughput: intervals per second per core of a sweep (every point, chunk files
    and merge included) against one long single-crawler run of the compiled solver without
-   events (goal >= 0.5). Two sweeps: the paper's atlas (points settle in 1-3 periods, so the
-   per-point set-up weighs) and a slowly settling one (forward gait below its threshold).
+   events on the same gait and crawler (goal >= 0.5). Three sweeps: the paper's atlas
+   (points settle in 1-3 periods: the per-point set-up weighs), MODEL's slow settler (forward
+   below threshold, ~35 periods) and an N = 8 lean gait (~250 intervals per point).
 2. Points per second of the sweep (local default: one process per core) against a plain
    Python loop of ``Crawler(params).run(gait_schedule(..., periods))`` over the same points
    (goal >= 20x); the loop runs the SPEC's ``periods`` as a user without the periodicity
@@ -28,7 +29,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from crawler_ros.model import Crawler, CrawlerParams, gait_schedule  # noqa: E402
-from crawler_ros.model.strategies import gait_phases, gait_steps  # noqa: E402
+from crawler_ros.model.strategies import gait_phases  # noqa: E402
 from crawler_ros.sweep import SweepDir, default_workers, run_sweep, sweep_from_dict  # noqa: E402
 from crawler_ros.sweep.spec import parse_yaml  # noqa: E402
 
@@ -42,11 +43,23 @@ vary:
   friction_backward: {from: 1.02, to: 3.0, count: %d}
   amplitude: {from: 0.25, to: 10, count: 50}
 """
-SETTLING = BASE + """periods: 200
+#: MODEL's slow settler: the forward gait below threshold reaches its fixed point ~35 periods in
+SETTLING = """crawler: {stiffness: 1.234, rest_length: 1.255, friction_forward: 1.0,
+          friction_backward: 1.173}
+gait: {name: forward, amplitude: 1.236, phase_duration: 1.0}
+periods: 200
 vary:
-  gait: [forward]
-  friction_backward: {from: 1.05, to: 1.95, count: %d}
-  amplitude: {from: 0.5, to: 1.5, count: 20}
+  friction_backward: {from: 1.1, to: 1.3, count: %d}
+  amplitude: {from: 1.2, to: 1.5, count: 20}
+"""
+#: N = 8 lean: 9 phases per period, ~30 periods to settle
+LEAN8 = """crawler: {stiffness: [1, 1, 1, 1, 1, 1, 1, 1], rest_length: [1, 1, 1, 1, 1, 1, 1, 1],
+          friction_forward: 1.0, friction_backward: 2.0}
+gait: {name: lean, amplitude: 5.0, phase_duration: 1.0}
+periods: 200
+vary:
+  friction_backward: {from: 1.5, to: 3.0, count: %d}
+  amplitude: {from: 4.0, to: 8.0, count: 20}
 """
 
 
@@ -73,19 +86,21 @@ def timed_sweep(text: str, workers: int | None = None, scheduler: str | None = N
         shutil.rmtree(tmp)
 
 
-def intervals(data: dict[str, list], segments: int = 2) -> int:
+def intervals(sweep: object, data: dict[str, list]) -> int:
     """Intervals the solver played: periods run times phases per period, over all points."""
-    phases = {g: len(gait_phases(g, segments)) for g in set(data["gait"])}
-    return sum(p * phases[g] for p, g in zip(data["periods_run"], data["gait"]))
+    n = sweep.point(0, sweep.values(range(1))[0]).params.segments  # type: ignore[attr-defined]
+    gaits = data.get("gait", [sweep.gait["name"]] * len(data["point"]))  # type: ignore[attr-defined]
+    phases = {g: len(gait_phases(g, n)) for g in set(gaits)}
+    return sum(p * phases[g] for p, g in zip(data["periods_run"], gaits))
 
 
-def single_crawler_rate() -> float:
-    """Intervals/s of one long compiled run without events (best of 3)."""
-    params = CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5)
-    steps = gait_steps("backward", 8.0, 1.0) * 100_000
+def single_crawler_rate(sweep: object) -> float:
+    """Intervals/s of one long compiled run without events of the sweep's first point."""
+    point = sweep.point(0, sweep.values(range(1))[0])  # type: ignore[attr-defined]
+    steps = list(point.steps) * (300_000 // len(point.steps))
     best = float("inf")
     for _ in range(3):
-        c = Crawler(params, record_events=False)
+        c = Crawler(point.params, record_events=False)
         t0 = time.perf_counter()
         c.run(steps)
         best = min(best, time.perf_counter() - t0)
@@ -120,18 +135,19 @@ def main() -> int:
     args = parser.parse_args()
     cores = default_workers()
     print(f"cores: {cores}, load average: {os.getloadavg()[0]:.2f}")
-    single = single_crawler_rate()
-    print(f"single crawler, compiled, no events: {single / 1e6:.2f} M intervals/s")
-
-    print("\n1. solver throughput per core, sweep vs single crawler (goal >= 0.5)")
+    print("\n1. solver throughput per core: sweep (1 process, files included) vs one long run of")
+    print("   its first point's gait, compiled, no events (goal >= 0.5)")
     for name, text in (("atlas", ATLAS % (20 if args.quick else 50)),
-                       ("settling", SETTLING % (10 if args.quick else 25))):
+                       ("settling", SETTLING % (25 if args.quick else 100)),
+                       ("lean N=8", LEAN8 % (10 if args.quick else 50))):
+        sweep = sweep_of(text)[0]
+        single = single_crawler_rate(sweep)
         t1, data = timed_sweep(text, workers=1)
-        rate = intervals(data) / t1
-        per_point = t1 / len(data["point"]) * 1e6
-        print(f"   {name:9s} {len(data['point']):6d} points, {intervals(data):8d} intervals, "
-              f"1 core: {rate / 1e6:.2f} M intervals/s = {rate / single:.2f}x "
-              f"({per_point:.1f} us/point)")
+        played = intervals(sweep, data)
+        rate = played / t1
+        print(f"   {name:9s} {len(data['point']):6d} points, {played / len(data['point']):6.1f} "
+              f"intervals/point: {rate / 1e6:.2f} M intervals/s vs {single / 1e6:.2f} M = "
+              f"{rate / single:.2f}x ({t1 / len(data['point']) * 1e6:.1f} us/point)")
 
     print("\n2. points/s, sweep (all cores) vs plain Crawler(...).run loop (goal >= 20x)")
     text = ATLAS % (20 if args.quick else 50)
