@@ -1,0 +1,387 @@
+"""``crawler_foxglove`` over a real WebSocket: simulator and bridge in their own processes,
+an independent Foxglove client here (``websockets``, written from the protocol specification,
+github.com/foxglove/ws-protocol docs/spec.md), and an rclpy subscriber as the reference.
+
+The client decodes what the bridge sends with readers of its own choosing: ``mcap_ros2``
+for the ROS 2 messages (cdr + ros2msg schema), ``protobuf`` for the scene (the advertised
+FileDescriptorSet). Every wait is bounded.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import socket
+import struct
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+pytest.importorskip("rclpy")
+pytest.importorskip("foxglove")
+pytest.importorskip("websockets")
+
+from mcap.records import Schema  # noqa: E402
+from mcap_ros2.decoder import DecoderFactory  # noqa: E402
+from ros_helpers import BIN, wait_until  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray, String  # noqa: E402
+from websockets.exceptions import ConnectionClosed  # noqa: E402
+from websockets.sync.client import ClientConnection, connect  # noqa: E402
+
+SUBPROTOCOL = "foxglove.sdk.v1"
+
+
+
+class FoxgloveClient:
+    """One connection; ``json``, ``data``, ``times`` and ``responses`` fill as messages come."""
+
+    def __init__(self, url: str, timeout: float = 30.0) -> None:
+        deadline = time.monotonic() + timeout
+        while True:  # the server may still be starting: bounded retries
+            try:
+                # the context-manager form: what every websockets version supports
+                self._connection = connect(url, subprotocols=[SUBPROTOCOL], open_timeout=5,
+                                           max_size=1 << 24)
+                self.ws: ClientConnection = self._connection.__enter__()
+                break
+            except (OSError, TimeoutError):
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.1)
+        self.lock = threading.Lock()
+        self.json: list[dict[str, Any]] = []
+        self.data: dict[int, list[tuple[int, bytes]]] = {}
+        self.times: list[int] = []
+        self.responses: dict[int, tuple[int, str, bytes]] = {}
+        self._stop = False
+        self._thread = threading.Thread(target=self._read, daemon=True)
+        self._thread.start()
+
+    def _read(self) -> None:
+        while not self._stop:
+            try:
+                msg = self.ws.recv(timeout=0.2)
+            except TimeoutError:
+                continue
+            except ConnectionClosed:
+                return
+            with self.lock:
+                if isinstance(msg, str):
+                    self.json.append(json.loads(msg))
+                    continue
+                op = msg[0]
+                if op == 1:
+                    sub, log_time = struct.unpack_from("<IQ", msg, 1)
+                    self.data.setdefault(sub, []).append((log_time, bytes(msg[13:])))
+                elif op == 2:
+                    self.times.append(struct.unpack_from("<Q", msg, 1)[0])
+                elif op == 3:
+                    service, call, n = struct.unpack_from("<III", msg, 1)
+                    encoding = msg[13:13 + n].decode()
+                    self.responses[call] = (service, encoding, bytes(msg[13 + n:]))
+
+    def wait(self, predicate: Callable[[], Any], timeout: float = 20.0) -> Any:
+        """The first truthy value of ``predicate`` within ``timeout`` s (None if none)."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            with self.lock:
+                value = predicate()
+            if value:
+                return value
+            time.sleep(0.01)
+        with self.lock:
+            return predicate()
+
+    def ops(self, op: str) -> list[dict[str, Any]]:
+        """Every JSON message of type ``op`` so far (call under ``wait`` or ``lock``)."""
+        return [m for m in self.json if m.get("op") == op]
+
+    def send(self, message: dict[str, Any]) -> None:
+        """A JSON control message."""
+        self.ws.send(json.dumps(message))
+
+    def call(self, service_id: int, call_id: int, payload: bytes,
+             encoding: str = "json") -> None:
+        """A service call request (binary opcode 2)."""
+        enc = encoding.encode()
+        self.ws.send(struct.pack("<BIII", 2, service_id, call_id, len(enc)) + enc + payload)
+
+    def close(self) -> None:
+        """Close the connection and stop reading."""
+        self._stop = True
+        self._connection.__exit__(None, None, None)
+        self._thread.join(timeout=5)
+
+
+# -- helpers -----------------------------------------------------------------------------------
+
+PERIOD_NS = 50_000_000  # rate 20 Hz
+#: K for k = L = 1, F+ = 1, F- = 1.5 (MODEL.md's inequalities, solved by hand), in (T1, T2)
+HEXAGON = {(-1.5, -1.0), (-1.5, -0.5), (0.5, -1.0), (1.0, -0.5), (1.0, 1.5), (0.5, 1.5)}
+FORCE_SCALE, POLYGON_Y = 1.5, -1.5  # the scene draws K in units of max(F+, F-), below the body
+
+
+def free_port() -> int:
+    """A port no one listens on (bound to 0, then released)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def listening_on(port: int) -> set[str]:
+    """The local IPv4/IPv6 addresses a socket LISTENs on at ``port`` (from /proc/net)."""
+    found = set()
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        for line in Path(table).read_text().splitlines()[1:]:
+            local, state = line.split()[1], line.split()[3]
+            address, port_hex = local.split(":")
+            if state == "0A" and int(port_hex, 16) == port:
+                if len(address) == 8:
+                    found.add(socket.inet_ntop(socket.AF_INET, bytes.fromhex(address)[::-1]))
+                else:
+                    raw = b"".join(bytes.fromhex(address[i:i + 8])[::-1] for i in range(0, 32, 8))
+                    found.add(socket.inet_ntop(socket.AF_INET6, raw))
+    return found
+
+
+def start_bridge(launch: Callable[..., Any], *params: str) -> Any:
+    """``crawler_foxglove --ros-args -p ...`` (by module while the script is not installed)."""
+    args = ["--ros-args", *[x for p in params for x in ("-p", p)]]
+    if (BIN / "crawler_foxglove").exists():
+        return launch("crawler_foxglove", *args)
+    return launch("python", "-m", "crawler_ros.nodes.foxglove_node", *args,
+                  name="crawler_foxglove")
+
+
+def ns_of(stamp: Any) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def ros_decoder(channel: dict[str, Any]) -> Callable[[bytes], Any]:
+    """mcap_ros2's decoder for a cdr channel, from its advertised ros2msg schema."""
+    assert channel["encoding"] == "cdr" and channel["schemaEncoding"] == "ros2msg"
+    schema = Schema(id=1, name=channel["schemaName"], encoding="ros2msg",
+                    data=channel["schema"].encode())
+    decoder = DecoderFactory().decoder_for("cdr", schema)
+    assert decoder is not None
+    return decoder
+
+
+def protobuf_class(channel: dict[str, Any]) -> Any:
+    """The protobuf message class of a channel, from its advertised FileDescriptorSet."""
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+    assert channel["encoding"] == "protobuf" and channel["schemaEncoding"] == "protobuf"
+    files = descriptor_pb2.FileDescriptorSet.FromString(base64.b64decode(channel["schema"]))
+    pool = descriptor_pool.DescriptorPool()
+    for f in files.file:
+        pool.Add(f)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName(channel["schemaName"]))
+
+
+def settled(box: list[Any], quiet: float = 0.4, timeout: float = 10.0) -> bool:
+    """True once ``box`` has not grown for ``quiet`` seconds (bounded by ``timeout``)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        n = len(box)
+        if not wait_until(lambda n=n: len(box) != n, quiet):
+            return True
+    return False
+
+
+def values_of(fox: FoxgloveClient, request_id: str) -> dict[str, Any] | None:
+    """name -> value of the parameterValues answering ``request_id`` (None before it)."""
+    for m in fox.ops("parameterValues"):
+        if m.get("id") == request_id:
+            return {p["name"]: p["value"] for p in m["parameters"]}
+    return None
+
+
+def statuses(fox: FoxgloveClient) -> list[str]:
+    """The messages of every error status so far."""
+    return [m["message"] for m in fox.ops("status") if m.get("level") == 2]
+
+
+# -- the test ----------------------------------------------------------------------------------
+
+STATE = ["/state/legs", "/state/segments", "/state/centroid", "/state/regime",
+         "/state/events", "/state/model", "/actuation/eps_rate", "/diagnostics",
+         "/crawler_sim/rejected"]
+SCENE = ["/live/scene", "/live/transforms"]
+
+
+def test_live_view_over_websocket(client, launch) -> None:
+    legs = client.subscribe(JointState, "state/legs")
+    segs = client.subscribe(JointState, "state/segments")
+    regimes = client.subscribe(String, "state/regime")
+    models = client.subscribe(String, "state/model")
+    clocks = client.subscribe(Clock, "/clock")
+    pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
+    sim = launch("crawler_sim", "--ros-args", "-p", "clock_mode:=sim", "-p", "rate:=20.0",
+                 "-p", "command_timeout:=0.0")
+    port = free_port()
+    bridge = start_bridge(launch, f"port:={port}")
+    assert wait_until(lambda: len(legs) > 2, 30.0), sim.output
+    assert wait_until(lambda: pub.get_subscription_count() > 0, 10.0)
+    pub.publish(Float64MultiArray(data=[0.0, -2.0]))  # the crawler moves: eps, T, regime
+    fox = FoxgloveClient(f"ws://127.0.0.1:{port}")
+    try:
+        _check_live_view(fox, bridge, client, legs, segs, regimes, models, clocks, port)
+    finally:
+        fox.close()
+    assert bridge.alive(), bridge.output
+    assert "Traceback" not in bridge.output, bridge.output
+
+
+def _check_live_view(fox, bridge, client, legs, segs, regimes, models, clocks, port) -> None:
+    # the server: what it can do, where it listens, its channels and services
+    info = fox.wait(lambda: fox.ops("serverInfo"))
+    assert info, bridge.output
+    assert {"parameters", "services", "time"} <= set(info[0]["capabilities"])
+    assert "json" in info[0]["supportedEncodings"]
+    assert listening_on(port) == {"127.0.0.1"}
+
+    def advertised() -> dict[str, dict[str, Any]]:
+        return {c["topic"]: c for m in fox.ops("advertise") for c in m["channels"]}
+
+    assert fox.wait(lambda: set(STATE + SCENE) <= set(advertised())), advertised().keys()
+    channels = advertised()
+    assert channels["/state/legs"]["schemaName"] == "sensor_msgs/msg/JointState"
+    assert channels["/state/model"]["schemaName"] == "std_msgs/msg/String"
+    assert channels["/live/scene"]["schemaName"] == "foxglove.SceneUpdate"
+    assert channels["/live/transforms"]["schemaName"] == "foxglove.FrameTransforms"
+    services = fox.wait(lambda: {s["name"]: s for m in fox.ops("advertiseServices")
+                                 for s in m["services"]})
+    assert {"/crawler_sim/reset", "/crawler_sim/pause", "/crawler_sim/step"} <= set(services)
+
+    # subscribe; what arrives decodes to what the simulator publishes, exactly
+    topics = ["/state/legs", "/state/segments", "/state/regime", "/live/scene",
+              "/live/transforms"]
+    fox.send({"op": "subscribe", "subscriptions": [
+        {"id": i, "channelId": channels[t]["id"]} for i, t in enumerate(topics)]})
+    decode_legs = ros_decoder(channels["/state/legs"])
+    decode_regime = ros_decoder(channels["/state/regime"])
+    scene_class = protobuf_class(channels["/live/scene"])
+
+    def matched(sub: int, box: list[Any]) -> list[tuple[Any, Any]]:
+        ref = {ns_of(m.header.stamp): m for m in list(box)}
+        pairs = [(d, ref.get(ns_of(d.header.stamp)))
+                 for d in (decode_legs(p) for _t, p in list(fox.data.get(sub, [])))]
+        return [(d, r) for d, r in pairs if r is not None]
+
+    assert fox.wait(lambda: len(matched(0, legs)) >= 5 and len(matched(1, segs)) >= 5
+                    and len(fox.data.get(3, [])) >= 2), bridge.output
+    for sub, box in ((0, legs), (1, segs)):
+        pairs = matched(sub, box)
+        for d, r in pairs:
+            assert list(d.position) == list(r.position)
+            assert list(d.velocity) == list(r.velocity)
+            assert list(d.effort) == list(r.effort)
+            assert list(d.name) == list(r.name)
+    eps = [list(d.position) for d, _r in matched(1, segs)]
+    assert eps[0] != eps[-1]  # the crawler moved while we watched
+    texts = {m.data for m in list(regimes)}
+    assert fox.wait(lambda: fox.data.get(2))
+    assert all(decode_regime(p).data in texts for _t, p in list(fox.data[2]))
+
+    # the scene: legs where the simulator has them, K and the tension for N = 2
+    scene = scene_class.FromString(fox.data[3][-1][1])
+    body = next(e for e in scene.entities if e.id == "crawler/body")
+    stamp = body.timestamp.seconds * 1_000_000_000 + body.timestamp.nanos
+    ref = next(m for m in list(legs) if ns_of(m.header.stamp) == stamp)
+    assert [s.pose.position.x for s in body.spheres] == list(ref.position)
+    assert body.frame_id == ref.header.frame_id
+    stasis = next(e for e in scene.entities if e.id == "crawler/stasis")
+    corners = {(round(p.x * FORCE_SCALE, 12), round((p.y - POLYGON_Y) * FORCE_SCALE, 12))
+               for p in stasis.lines[0].points}
+    assert corners == HEXAGON
+    dot = stasis.spheres[0].pose.position
+    tension = (dot.x * FORCE_SCALE, (dot.y - POLYGON_Y) * FORCE_SCALE)
+    assert any(abs(tension[0] - m.effort[0]) < 1e-12 and abs(tension[1] - m.effort[1]) < 1e-12
+               for m in list(segs))
+
+    # the time: /clock, exactly
+    clock_ns = {ns_of(m.clock) for m in list(clocks)}
+    assert fox.wait(lambda: len(fox.times) >= 5)
+    assert wait_until(lambda: set(fox.times[-5:]) <= {ns_of(m.clock) for m in list(clocks)},
+                      5.0), (fox.times[-5:], sorted(clock_ns)[-5:])
+    assert fox.times[-5:] == sorted(fox.times[-5:])
+
+    # services: pause, step (one tick, exactly one period later), resume
+    def call(name: str, call_id: int, payload: bytes) -> dict[str, Any]:
+        fox.call(services[name]["id"], call_id, payload)
+        got = fox.wait(lambda: fox.responses.get(call_id) or [
+            m for m in fox.ops("serviceCallFailure") if m["callId"] == call_id])
+        assert got, f"no answer to {name}"
+        assert not isinstance(got, list), got[0]["message"]
+        assert got[1] == "json"
+        return json.loads(got[2])
+
+    assert call("/crawler_sim/pause", 1, b'{"data": true}')["success"] is True
+    assert settled(legs)
+    count, last = len(legs), ns_of(legs[-1].header.stamp)
+    assert call("/crawler_sim/step", 2, b"{}")["success"] is True
+    assert wait_until(lambda: len(legs) == count + 1, 10.0)
+    assert ns_of(legs[-1].header.stamp) == last + PERIOD_NS
+    assert settled(legs) and len(legs) == count + 1
+
+    # parameters: read them all, set one and see it take effect in the simulator
+    fox.send({"op": "getParameters", "parameterNames": [], "id": "all"})
+    every = fox.wait(lambda: values_of(fox, "all"))
+    assert every, statuses(fox)
+    assert every["/crawler_sim.rate"] == 20.0 and every["/crawler_sim.clock_mode"] == "sim"
+    assert every["/crawler_sim.friction_backward"] == [1.5]
+    fox.send({"op": "setParameters", "id": "set", "parameters": [
+        {"name": "/crawler_sim.rate", "value": 40, "type": "float64"}]})
+    assert fox.wait(lambda: values_of(fox, "set")) == {"/crawler_sim.rate": 40.0}, \
+        (statuses(fox), bridge.output)
+    assert wait_until(lambda: any(json.loads(m.data)["rate"] == 40.0 for m in list(models)),
+                      10.0)
+    from rcl_interfaces.srv import GetParameters
+
+    got = client.call(GetParameters, "/crawler_sim/get_parameters",
+                      GetParameters.Request(names=["rate"]))
+    assert got.values[0].double_value == 40.0
+    last = ns_of(legs[-1].header.stamp)
+    assert call("/crawler_sim/step", 7, b"{}")["success"] is True  # a tick is now 25 ms
+    assert wait_until(lambda: ns_of(legs[-1].header.stamp) == last + PERIOD_NS // 2, 10.0)
+
+    # refused: the table's reason (range), the simulator's own reason (cross-parameter)
+    fox.send({"op": "setParameters", "id": "bad", "parameters": [
+        {"name": "/crawler_sim.rate", "value": -5}]})
+    assert fox.wait(lambda: values_of(fox, "bad")) == {"/crawler_sim.rate": 40.0}
+    assert any("rate" in s and "-5" in s for s in statuses(fox)), statuses(fox)
+    want = client.set_parameters("/crawler_sim", {"friction_forward": [1.0, 1.0]})[0]
+    assert not want.successful and want.reason
+    fox.send({"op": "setParameters", "id": "cross", "parameters": [
+        {"name": "/crawler_sim.friction_forward", "value": [1.0, 1.0],
+         "type": "float64_array"}]})
+    assert fox.wait(lambda: values_of(fox, "cross")) == {"/crawler_sim.friction_forward": [1.0]}
+    assert fox.wait(lambda: want.reason in statuses(fox)), (want.reason, statuses(fox))
+
+    # hostile input: answered with a reason, the bridge stays up and keeps serving
+    fox.call(services["/crawler_sim/pause"]["id"], 3, b'{"data": "yes"}')
+    fox.call(services["/crawler_sim/pause"]["id"], 4, b"\xff\xfe")
+    fox.call(services["/crawler_sim/step"]["id"], 5, b'{"data": true, "x": 1}')
+    failures = fox.wait(lambda: {m["callId"]: m["message"] for m in fox.ops("serviceCallFailure")
+                                 if m["callId"] in (3, 4, 5)} if len(
+        [m for m in fox.ops("serviceCallFailure") if m["callId"] in (3, 4, 5)]) == 3 else None)
+    assert failures and "true or false" in failures[3] and "JSON" in failures[4], failures
+    fox.send({"op": "setParameters", "id": "junk", "parameters": [
+        {"name": "/crawler_sim.nope", "value": 1},
+        {"name": "/crawler_sim.max_eps_rate", "value": [1.0] * 20_000, "type": "float64_array"},
+        {"name": "/crawler_sim.clock_mode", "value": "wall"}]})
+    assert fox.wait(lambda: values_of(fox, "junk")) == {"/crawler_sim.max_eps_rate": 100.0,
+                                                        "/crawler_sim.clock_mode": "sim"}
+    assert fox.wait(lambda: any("nope" in s for s in statuses(fox))
+                    and any("max_eps_rate" in s for s in statuses(fox))
+                    and any("clock_mode" in s for s in statuses(fox))), statuses(fox)
+    assert call("/crawler_sim/pause", 6, b'{"data": false}')["success"] is True
+    n = len(fox.data[0])
+    assert fox.wait(lambda: len(fox.data[0]) > n + 3), "the bridge stopped serving"
