@@ -7,6 +7,7 @@ says in one line what to install) without starting anything.
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import sys
 from collections.abc import Sequence
 
@@ -19,6 +20,7 @@ NODES = {
     "crawler_gait": "crawler_ros.nodes.gait_node",
     "crawler_recorder": "crawler_ros.nodes.recorder_node",
     "crawler_replay": "crawler_ros.nodes.replay_node",
+    "crawler_foxglove": "crawler_ros.nodes.foxglove_node",
 }
 
 ROS_HINT = ("pip install 'crawler_ros[ros]' (the ROS 2 Jazzy wheels), or source a ROS 2 "
@@ -74,3 +76,17 @@ def recorder() -> int:
 def replay() -> int:
     """``crawler_replay``."""
     return start("crawler_replay")
+
+
+LIVE_HINT = "pip install 'crawler_ros[live]' (foxglove-sdk)"
+
+
+def foxglove() -> int:
+    """``crawler_foxglove`` (says in one line what to install if foxglove-sdk is missing)."""
+    code = early_exit(TABLES["crawler_foxglove"], sys.argv[1:])
+    if code is not None:
+        return code
+    if importlib.util.find_spec("foxglove") is None:
+        print(f"crawler_foxglove: needs the Foxglove SDK: {LIVE_HINT}", file=sys.stderr)
+        return 2
+    return start("crawler_foxglove")

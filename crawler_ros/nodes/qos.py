@@ -68,3 +68,8 @@ def from_bag(profiles: list[QosProfile], min_depth: int = 100) -> QoSProfile:
     if 0 < deadline < INFINITE_NS:
         q.deadline = Duration(nanoseconds=deadline)
     return q
+
+
+#: A viewer's subscriptions (the Foxglove bridge): it takes what arrives and never holds a
+#: publisher back; a reliable publisher serves it too.
+VIEW = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)

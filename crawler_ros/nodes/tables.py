@@ -184,5 +184,40 @@ REPLAY = ParamTable(
     notes="Every recorded topic is published under its recorded name (or its remap).",
 )
 
+FOXGLOVE = ParamTable(
+    node="crawler_foxglove",
+    summary="The live view: serves a running crawler (or a replay) to Foxglove over its "
+            "WebSocket protocol (foxglove-sdk): the state topics, a 3D scene, the simulator's "
+            "parameters and services, the simulation time.",
+    params=(
+        Param("host", S, "127.0.0.1", "address to listen on; anything but a loopback address "
+              "lets whoever reaches the port set the simulator's parameters and call its "
+              "services", read_only=True),
+        Param("port", INT, 8765, "TCP port (0 = any free port; the log says which)", low=0,
+              high=65535, read_only=True),
+        Param("namespace", S, "", "the crawler's namespace (empty = this node's own)",
+              read_only=True),
+        Param("sim_node", S, "crawler_sim", "the simulator's node name, in that namespace",
+              read_only=True),
+        Param("scene_rate", D, 20.0, "3D scene and time updates per wall second (0 = no scene)",
+              low=0.0, high=1000.0, read_only=True),
+        Param("call_timeout", D, 3.0, "wall seconds to wait for the simulator to answer a "
+              "parameter or service request", low=0.01, high=60.0, read_only=True),
+    ),
+    interfaces=(
+        Interface("state/*, actuation/*, gait/phase, <sim_node>/rejected", "(as published)",
+                  "sub", "forwarded as they are (cdr, ros2msg schemas)"),
+        Interface("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "sub", "forwarded"),
+        Interface("/clock", "rosgraph_msgs/msg/Clock", "sub", "the time sent to Foxglove"),
+        Interface("/parameter_events", "rcl_interfaces/msg/ParameterEvent", "sub",
+                  "the simulator's parameter changes, pushed to Foxglove"),
+        Interface("<sim_node>/reset, pause, step", "std_srvs", "service",
+                  "called for Foxglove clients (JSON requests)"),
+    ),
+    notes="Foxglove channels: every forwarded topic under its full ROS name, live/scene "
+          "(foxglove.SceneUpdate) and\nlive/transforms (the frame 'crawler' at the centroid). "
+          "Parameters: '<sim node>.<name>'. See docs/live.md.",
+)
+
 #: Node name -> table, for --help, the docs and the launch-file test.
-TABLES: dict[str, ParamTable] = {t.node: t for t in (SIM, GAIT, RECORDER, REPLAY)}
+TABLES: dict[str, ParamTable] = {t.node: t for t in (SIM, GAIT, RECORDER, REPLAY, FOXGLOVE)}
