@@ -55,7 +55,9 @@ setup(
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml") + glob("config/*.json"))),
         (f"share/{PACKAGE}/launch", sorted(glob("launch/*.launch.xml"))),
     ],
-    install_requires=["numpy", "pyyaml", "mcap>=1.1", "mcap-ros2-support>=0.5"],
+    # lz4 and zstandard come with mcap, but the bag reader imports them itself
+    install_requires=["numpy", "pyyaml", "mcap>=1.1", "mcap-ros2-support>=0.5", "lz4",
+                      "zstandard"],
     extras_require={
         "ros": ROS,
         "plot": PLOT,

@@ -1,0 +1,158 @@
+"""The launch files in launch/ against what our nodes declare (no ROS install needed).
+
+``ros2 launch`` is not on PyPI, so the files are XML and this test reads them with the
+standard library, resolving ``$(var ...)`` and ``$(find-pkg-share crawler_ros)`` itself. It
+checks what would make a launch fail or misbehave: the package and executables exist as our
+console scripts, every parameter is one the node declares (from the node's parameter table,
+the one the node declares from) with a value of the declared type, as launch_ros would type
+it (YAML), every remapping names a real topic of that node, and every parameter file exists
+and names only declared parameters.
+"""
+
+from __future__ import annotations
+
+import re
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+import yaml
+
+from crawler_ros.nodes.tables import TABLES
+
+ROOT = Path(__file__).resolve().parents[1]
+LAUNCH_FILES = sorted((ROOT / "launch").glob("*.launch.xml"))
+#: Parameters rclpy declares in every node.
+BUILT_IN = {"use_sim_time"}
+#: Elements and attributes of the ROS 2 XML launch format these files may use.
+ELEMENTS = {"launch": set(), "arg": {"name", "default", "description"},
+            "node": {"pkg", "exec", "name", "namespace", "output", "if", "unless"},
+            "param": {"name", "value", "from"}, "remap": {"from", "to"}}
+
+
+def console_scripts() -> set[str]:
+    text = (ROOT / "setup.py").read_text()
+    return set(re.findall(r'"([\w-]+) = crawler_ros\.[\w.]+:\w+"', text))
+
+
+def substitute(text: str, args: dict[str, str]) -> str:
+    """``$(var x)`` with the argument's default, ``$(find-pkg-share crawler_ros)`` -> the tree
+    (the installed share/crawler_ros holds config/ and launch/ as they are here)."""
+    def one(m: re.Match[str]) -> str:
+        kind, _, rest = m.group(1).partition(" ")
+        if kind == "var":
+            assert rest in args, f"$(var {rest}) is not a declared <arg>"
+            return args[rest]
+        if kind == "find-pkg-share":
+            assert rest == "crawler_ros", f"find-pkg-share of another package: {rest}"
+            return str(ROOT)
+        raise AssertionError(f"substitution not understood here: $({m.group(1)})")
+
+    return re.sub(r"\$\(([^)]*)\)", one, text)
+
+
+def launch_value(text: str) -> object:
+    """A ``<param value=...>`` as launch_ros types it: YAML, non-empty, uniform sequences."""
+    value = yaml.safe_load(text)
+    assert value is not None and value != [], f"launch_ros refuses the empty value {text!r}"
+    if isinstance(value, list):
+        assert len({type(v) for v in value}) == 1, f"mixed types in {text!r}"
+    assert isinstance(value, (bool, int, float, str, list)), text
+    return value
+
+
+def topics_of(node: str) -> set[str]:
+    """The relative or absolute topic names the node publishes or subscribes."""
+    return {i.name for i in TABLES[node].interfaces if i.role in ("pub", "sub")}
+
+
+def nodes_of(path: Path) -> list[dict[str, object]]:
+    root = ET.parse(path).getroot()
+    assert root.tag == "launch"
+    args: dict[str, str] = {}
+    nodes = []
+    for el in root.iter():
+        assert el.tag in ELEMENTS, f"{path.name}: <{el.tag}>"
+        assert set(el.attrib) <= ELEMENTS[el.tag], f"{path.name}: <{el.tag}> {el.attrib}"
+    for el in root:
+        if el.tag == "arg":
+            assert el.get("description"), f"{path.name}: arg {el.get('name')} undocumented"
+            args[el.get("name")] = substitute(el.get("default", ""), args)  # type: ignore
+        elif el.tag == "node":
+            params: dict[str, object] = {}
+            files = []
+            for p in el.findall("param"):
+                if p.get("from") is not None:
+                    files.append(Path(substitute(p.get("from"), args)))  # type: ignore[arg-type]
+                else:
+                    params[p.get("name")] = launch_value(  # type: ignore[index]
+                        substitute(p.get("value"), args))  # type: ignore[arg-type]
+            nodes.append({
+                "pkg": el.get("pkg"), "exec": el.get("exec"), "name": el.get("name"),
+                "namespace": substitute(el.get("namespace", ""), args).strip("/"),
+                "condition": substitute(el.get("if", "true"), args), "params": params,
+                "files": files, "remaps": [(r.get("from"), substitute(r.get("to"), args))
+                                           for r in el.findall("remap")]})
+        else:
+            raise AssertionError(f"{path.name}: <{el.tag}> at the top level")
+    return nodes
+
+
+def test_the_three_launch_files_exist() -> None:
+    assert {p.name for p in LAUNCH_FILES} == {"sim.launch.xml", "lockstep.launch.xml",
+                                              "two_crawlers.launch.xml"}
+
+
+@pytest.mark.parametrize("path", LAUNCH_FILES, ids=lambda p: p.name)
+def test_launch_file_matches_the_nodes(path: Path) -> None:
+    scripts = console_scripts()
+    nodes = nodes_of(path)
+    assert nodes, path.name
+    for node in nodes:
+        assert node["pkg"] == "crawler_ros"
+        exe = node["exec"]
+        assert exe in scripts and exe in TABLES, f"{path.name}: {exe} is not one of our nodes"
+        table = TABLES[exe]  # type: ignore[index]
+        assert node["name"] == table.node  # the name the parameter files and docs use
+        assert node["condition"] in ("true", "false")
+        for name, value in node["params"].items():  # type: ignore[attr-defined]
+            assert name in BUILT_IN or name in table.names(), \
+                f"{path.name}: {exe} declares no parameter {name!r}"
+            if name in table.names():
+                table[name].check(value)  # the value launch_ros hands over is accepted
+        for file in node["files"]:  # type: ignore[attr-defined]
+            assert file.is_file(), f"{path.name}: {file}"
+            for section in yaml.safe_load(file.read_text()).values():
+                for name in section["ros__parameters"]:
+                    assert name in BUILT_IN or name in table.names(), f"{file.name}: {name}"
+        for src, dest in node["remaps"]:  # type: ignore[attr-defined]
+            assert src in topics_of(exe), f"{path.name}: {exe} has no topic {src!r} to remap"  # type: ignore[arg-type]
+            assert dest and not dest.endswith("/"), (src, dest)
+
+
+def test_lockstep_launch_is_the_demo() -> None:
+    nodes = {n["exec"]: n for n in nodes_of(ROOT / "launch" / "lockstep.launch.xml")}
+    assert set(nodes) == {"crawler_sim", "crawler_gait", "crawler_recorder"}
+    assert nodes["crawler_sim"]["params"]["clock_mode"] == "lockstep"  # type: ignore[index]
+    assert "use_sim_time" not in nodes["crawler_sim"]["params"]  # it publishes /clock
+    for follower in ("crawler_gait", "crawler_recorder"):  # they live on the sim's clock
+        assert nodes[follower]["params"]["use_sim_time"] is True  # type: ignore[index]
+
+
+def test_two_crawlers_have_their_own_namespaces_and_one_recorder_takes_both() -> None:
+    nodes = nodes_of(ROOT / "launch" / "two_crawlers.launch.xml")
+    crawlers = {(n["namespace"], n["exec"]) for n in nodes if n["exec"] != "crawler_recorder"}
+    assert crawlers == {(ns, exe) for ns in ("robot1", "robot2")
+                        for exe in ("crawler_sim", "crawler_gait")}
+    for n in nodes:  # one /clock per domain: two simulators stay off the sim clock modes
+        assert n["params"].get("clock_mode", "wall") == "wall"  # type: ignore[attr-defined]
+        assert n["params"].get("use_sim_time", False) is False  # type: ignore[attr-defined]
+    (recorder,) = [n for n in nodes if n["exec"] == "crawler_recorder"]
+    regex = re.compile(recorder["params"]["regex"])  # type: ignore[index]
+    ours = {t for exe in ("crawler_sim", "crawler_gait") for t in topics_of(exe)
+            if not t.startswith("/")}
+    for ns in ("robot1", "robot2"):  # every topic of both crawlers is recorded ...
+        for topic in ours:
+            name = f"/{ns}/{topic.replace('~', 'crawler_sim')}"
+            assert regex.search(name), name
+    assert not regex.search("/robot3/state/legs") and not regex.search("/rosout")  # ... only
