@@ -9,6 +9,7 @@ range; what depends on several parameters at once is the node's own validation o
 
 from __future__ import annotations
 
+import array
 import math
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -106,6 +107,8 @@ class Param:
             return value
         if value is None:
             return []
+        if isinstance(value, array.array):  # rclpy's double arrays from a set request
+            value = value.tolist()
         if not isinstance(value, (list, tuple)):
             raise self._type_error(value)
         if len(value) > MAX_ARRAY:

@@ -195,6 +195,7 @@ def test_lockstep_services_and_parameters(client, launch) -> None:
     changes must still be answered between ticks."""
     legs = client.subscribe(JointState, "state/legs")
     clock = client.subscribe(Clock, "/clock")
+    client.publisher(Float64MultiArray, "actuation/eps_rate")  # a controller that is silent
     node = launch("crawler_sim", "--ros-args", "-p", "clock_mode:=lockstep",
                   "-p", "rate:=100.0", "-p", "lockstep_timeout:=0.02",
                   "-p", "command_timeout:=0.0")
@@ -273,16 +274,16 @@ def test_parameter_changes_validated_through_service(client, launch) -> None:
     assert wait_until(lambda: segs[-1].effort[1] == pytest.approx(1.5, abs=1e-9), 10.0)
     pub.publish(command([0.0, 0.0]))
     bad = [
-        ({"friction_forward": [0.0]}, "friction_forward[0]: must be > 0"),
-        ({"friction_forward": [-1.0, 1.0, 1.0]}, "friction_forward[0]: must be > 0"),
+        ({"friction_forward": [0.0]}, "'friction_forward[0]': must be > 0"),
+        ({"friction_forward": [-1.0, 1.0, 1.0]}, "'friction_forward[0]': must be > 0"),
         ({"friction_backward": [1.0, 2.0]}, "one per leg"),
         ({"stiffness": [1.0]}, "one value per segment"),
-        ({"stiffness": [1.0, math.nan]}, "stiffness[1]: must be finite"),
-        ({"stiffness": "stiff"}, "stiffness: expected a list of numbers"),
-        ({"rest_length": [1.0, 0.0]}, "rest_length[1]: must be > 0"),
+        ({"stiffness": [1.0, math.nan]}, "'stiffness[1]': must be finite"),
+        ({"stiffness": "stiff"}, "'stiffness': expected a list of numbers"),
+        ({"rest_length": [1.0, 0.0]}, "'rest_length[1]': must be > 0"),
         ({"friction_backward": [1.2]}, "outside the stasis domain"),
         ({"initial_legs": [0.0, 5.0, 6.0]}, "outside the stasis domain"),
-        ({"initial_eps": [0.0]}, "initial_eps: expected 2 values"),
+        ({"initial_eps": [0.0]}, "'initial_eps': expected 2 values"),
         ({"rate": -1.0}, ""),  # range of the descriptor
         ({"rate": "fast"}, ""),  # type of the descriptor
         ({"publish_every": 0}, ""),
@@ -341,8 +342,8 @@ def test_params_file_is_loaded(client, launch, tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("arg,message", [
-    ("friction_forward:=[0.0]", "friction_forward[0]: must be > 0"),
-    ("clock_mode:=fast", "clock_mode: must be one of wall, sim, lockstep"),
+    ("friction_forward:=[0.0]", "'friction_forward[0]': must be > 0"),
+    ("clock_mode:=fast", "'clock_mode': must be one of wall, sim, lockstep"),
     ("initial_legs:=[0.0,4.0,5.0]", "outside the stasis domain"),
 ])
 def test_invalid_startup_parameters_exit_2_with_one_line(launch, arg: str, message: str) -> None:

@@ -21,6 +21,9 @@ from collections.abc import Sequence
 
 from ..model import CrawlerParams, ModelError
 
+#: The gaits a calibrated closed loop exists for, and their direction (-1 backward).
+CLOSED_LOOP_GAITS = {"backward": -1, "lean": -1, "forward": 1}
+
 
 class CalibratedGait:
     """Closed-loop controller: ``rate(tension, dt)`` for the next tick of length ``dt``."""

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import signal
 import sys
+import time
 from collections.abc import Callable, Iterable, Sequence
 from typing import TypeVar
 
@@ -21,6 +22,13 @@ from ..parameters import ConfigError, ParamTable
 from .launcher import early_exit
 
 T = TypeVar("T")
+
+#: How long a node looks at the graph for a namesake before it starts (discovery settles).
+NAME_CHECK_S = 0.5
+
+
+class StartupError(RuntimeError):
+    """A node that must not start (a name clash, ...): one line, exit 2."""
 
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
@@ -47,6 +55,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
         if code is not None:
             return code
     own_signals = events is not False
+    done_code: list[int] = []
     options = SignalHandlerOptions.NO if own_signals else SignalHandlerOptions.ALL
     rclpy.init(args=argv, signal_handler_options=options)
     stop: list[int] = []
@@ -60,14 +69,21 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
         use_events = events(node) if callable(events) else events
         executor = _events_executor() if use_events else SingleThreadedExecutor()
         executor.add_node(node)
-        if own_signals:
-            while not stop and rclpy.ok():
+        done = getattr(node, "done", None)  # a threading.Event: the node's work is over
+        if own_signals or done is not None:
+            while not stop and rclpy.ok() and not (done is not None and done.is_set()):
                 executor.spin_once(timeout_sec=0.1)
+            if done is not None and done.is_set():
+                done_code.append(int(getattr(node, "exit_code", 0)))
         else:
             executor.spin()
     except (ConfigError, ModelError) as e:
         name = table.node if table is not None else "node"
         print(f"[FATAL] {name}: invalid parameters: {e}", file=sys.stderr)
+        code = 2
+    except StartupError as e:
+        name = table.node if table is not None else "node"
+        print(f"[FATAL] {name}: {e}", file=sys.stderr)
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -79,7 +95,35 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
         if node is not None:
             destroy(node)
         rclpy.try_shutdown()
-    return code
+    return done_code[0] if done_code and code == 0 else code
+
+
+def unique_name(node: Node, at_start: bool = True) -> None:
+    """Refuse to start next to a node of the same name and namespace (StartupError), or, once
+    running, say loudly (once) that one appeared: two namesakes interleave their topics and
+    share their services.
+
+    At start the graph is watched for NAME_CHECK_S (bounded) while discovery settles.
+    """
+    me = (node.get_name(), node.get_namespace())
+
+    def namesakes() -> int:
+        return sum(1 for n in node.get_node_names_and_namespaces() if tuple(n) == me)
+
+    full = node.get_fully_qualified_name()
+    if at_start:
+        deadline = time.monotonic() + NAME_CHECK_S
+        while time.monotonic() < deadline:
+            if namesakes() > 1:
+                raise StartupError(f"another node named {full} is running on this ROS "
+                                   "domain: refusing to start (rename: --ros-args -r "
+                                   "__node:=NAME, or -r __ns:=/NAMESPACE)")
+            time.sleep(0.05)
+        return
+    if namesakes() > 1 and not getattr(node, "_namesake_said", False):
+        node._namesake_said = True  # type: ignore[attr-defined]
+        node.get_logger().error(f"another node named {full} appeared on this ROS domain: "
+                                "its topics and services mix with ours; stop one of them")
 
 
 def destroy(node: Node) -> None:
@@ -145,6 +189,17 @@ def watch(node: Node, table: ParamTable, validate: Callable[[dict[str, object]],
             node.get_logger().info(
                 f"parameters changed: {', '.join(p.name for p in changes)}")
 
+    def pre_set(changes: list[Parameter]) -> list[Parameter]:
+        # rclpy refuses read-only parameters itself, before on_set: log those here
+        names = ", ".join(p.name for p in changes)
+        for p in changes:
+            if p.name in table and table[p.name].read_only:
+                error = ConfigError(p.name, "is read-only while the node runs")
+                node.get_logger().warn(f"rejected parameter change ({names}): {error}")
+                break
+        return changes
+
+    node.add_pre_set_parameters_callback(pre_set)
     node.add_on_set_parameters_callback(on_set)
     node.add_post_set_parameters_callback(post_set)
 

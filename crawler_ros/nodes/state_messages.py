@@ -1,8 +1,10 @@
-"""Solver state -> standard ROS messages (JointState, PointStamped, String, MarkerArray)."""
+"""An engine tick -> standard ROS messages (JointState, PointStamped, String, MarkerArray).
+
+Texts and names come from the dialect (``crawler_ros.dialect``); this module only fills
+messages.
+"""
 
 from __future__ import annotations
-
-import json
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, PointStamped
@@ -10,34 +12,20 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA, String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ..model import Crawler, Event, Slip, StasisDomain, friction_forces
+from .. import dialect
+from ..model import CrawlerParams, Regime, Slip, StasisDomain, friction_forces
+from ..sim import TickResult
 
 
 def stamp_of(ns: int) -> Time:
     """builtin_interfaces/Time from integer nanoseconds."""
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    sec, nanosec = dialect.split_ns(ns)
+    return Time(sec=sec, nanosec=nanosec)
 
 
-def regime_text(crawler: Crawler) -> str:
-    """``state/regime``: the per-leg code, then ``faces=...`` and ``nonunique`` when they apply.
-
-    Examples: ``000`` (stasis, inside K), ``0+0 faces=leg_2+``, ``-++ faces=leg_1-,leg_2+,leg_3+
-    nonunique``. The first token is always one character per leg.
-    """
-    regime = crawler.regime
-    text = regime.code
-    faces = regime.faces
-    if faces:
-        text += " faces=" + ",".join(f.name for f in faces)
-    if not regime.unique:
-        text += " nonunique"
-    return text
-
-
-def event_text(event: Event, stamp_s: float) -> str:
-    """``state/events``: one JSON object per slip event, with its exact time."""
-    return json.dumps({"stamp": stamp_s, "leg": event.leg + 1, "from": event.before.char,
-                       "to": event.after.char})
+def regime_text(regime: Regime) -> str:
+    """``state/regime`` of a regime (the dialect's text)."""
+    return dialect.regime_text(regime.code, [f.name for f in regime.faces], regime.unique)
 
 
 class StateMessages:
@@ -46,30 +34,31 @@ class StateMessages:
     def __init__(self, segments: int, frame_id: str) -> None:
         self.legs = JointState()
         self.legs.header.frame_id = frame_id
-        self.legs.name = [f"leg_{j + 1}" for j in range(segments + 1)]
+        self.legs.name = dialect.leg_names(segments)
         self.segments = JointState()
         self.segments.header.frame_id = frame_id
-        self.segments.name = [f"segment_{i + 1}" for i in range(segments)]
+        self.segments.name = dialect.segment_names(segments)
         self.centroid = PointStamped()
         self.centroid.header.frame_id = frame_id
         self.regime = String()
 
-    def fill(self, crawler: Crawler, stamp: Time, leg_velocity: list[float],
-             applied_rate: tuple[float, ...]) -> None:
-        """Write the crawler's state; ``leg_velocity`` is the mean over the last tick."""
+    def fill(self, tick: TickResult) -> Time:
+        """Write one tick's state; returns its stamp."""
+        stamp = stamp_of(tick.stamp_ns)
         legs = self.legs
         legs.header.stamp = stamp
-        legs.position = list(crawler.legs)
-        legs.velocity = leg_velocity
-        legs.effort = list(friction_forces(crawler.tension))
+        legs.position = tick.legs
+        legs.velocity = tick.velocity
+        legs.effort = list(friction_forces(tick.tension))
         seg = self.segments
         seg.header.stamp = stamp
-        seg.position = list(crawler.eps)
-        seg.velocity = list(applied_rate)
-        seg.effort = list(crawler.tension)
+        seg.position = tick.eps
+        seg.velocity = list(tick.rate)
+        seg.effort = tick.tension
         self.centroid.header.stamp = stamp
-        self.centroid.point.x = sum(crawler.legs) / len(crawler.legs)
-        self.regime.data = regime_text(crawler)
+        self.centroid.point.x = sum(tick.legs) / len(tick.legs)
+        self.regime.data = regime_text(tick.regime)
+        return stamp
 
 
 _SLIP_COLOURS = {
@@ -82,19 +71,21 @@ _SLIP_COLOURS = {
 class MarkerBuilder:
     """The body (segments, legs coloured by slip) and, for N = 2, the stasis polygon.
 
-    The polygon is drawn in the plane z = 0 below the body (y = -1.5), in units of the largest
-    friction bound, with the current tension as a sphere; the text above the body is the regime.
+    The polygon is drawn in the plane z = 0 beside the body (y = -1.5), centred under the
+    crawler's centroid so that a view following the crawler keeps it in sight, in units of
+    the largest friction bound, with the current tension as a sphere; the text above the
+    body is the regime.
     """
 
     POLYGON_OFFSET_Y = -1.5
 
-    def __init__(self, crawler: Crawler, frame_id: str, namespace: str = "crawler") -> None:
+    def __init__(self, params: CrawlerParams, frame_id: str, namespace: str = "crawler") -> None:
         self.frame_id = frame_id
         self.ns = namespace
         self.polygon: list[tuple[float, ...]] = []
-        if crawler.params.segments == 2:
-            self.polygon = StasisDomain(crawler.params).vertices()
-        self.scale = 1.0 / crawler.params.force_scale
+        if params.segments == 2:
+            self.polygon = StasisDomain(params).vertices()
+        self.scale = 1.0 / params.force_scale
 
     def _marker(self, mid: int, kind: int, stamp: Time) -> Marker:
         m = Marker()
@@ -107,10 +98,11 @@ class MarkerBuilder:
         m.pose.orientation.w = 1.0
         return m
 
-    def build(self, crawler: Crawler, stamp: Time) -> MarkerArray:
-        """A full MarkerArray for the current state."""
+    def build(self, tick: TickResult, stamp: Time) -> MarkerArray:
+        """A full MarkerArray for one tick's state."""
         out = MarkerArray()
-        points = [Point(x=x) for x in crawler.legs]
+        points = [Point(x=x) for x in tick.legs]
+        centroid = sum(tick.legs) / len(tick.legs)
         body = self._marker(0, Marker.LINE_STRIP, stamp)
         body.scale.x = 0.04
         body.color = ColorRGBA(r=0.2, g=0.7, b=0.3, a=1.0)
@@ -118,17 +110,18 @@ class MarkerBuilder:
         legs = self._marker(1, Marker.SPHERE_LIST, stamp)
         legs.scale.x = legs.scale.y = legs.scale.z = 0.15
         legs.points = points
-        legs.colors = [_SLIP_COLOURS[s] for s in crawler.slip]
+        legs.colors = [_SLIP_COLOURS[s] for s in tick.regime.slip]
         label = self._marker(2, Marker.TEXT_VIEW_FACING, stamp)
-        label.pose.position.x = sum(crawler.legs) / len(crawler.legs)
+        label.pose.position.x = centroid
         label.pose.position.z = 0.5
         label.scale.z = 0.2
         label.color = ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0)
-        label.text = regime_text(crawler)
+        label.text = regime_text(tick.regime)
         out.markers = [body, legs, label]
         if self.polygon:
             s, y0 = self.scale, self.POLYGON_OFFSET_Y
             poly = self._marker(3, Marker.LINE_STRIP, stamp)
+            poly.pose.position.x = centroid  # the polygon follows the crawler
             poly.scale.x = 0.02
             poly.color = ColorRGBA(r=0.9, g=0.3, b=0.3, a=1.0)
             poly.points = [Point(x=v[0] * s, y=y0 + v[1] * s) for v in
@@ -136,7 +129,7 @@ class MarkerBuilder:
             dot = self._marker(4, Marker.SPHERE, stamp)
             dot.scale.x = dot.scale.y = dot.scale.z = 0.08
             dot.color = ColorRGBA(r=1.0, g=0.9, b=0.1, a=1.0)
-            dot.pose.position.x = crawler.tension[0] * s
-            dot.pose.position.y = y0 + crawler.tension[1] * s
+            dot.pose.position.x = centroid + tick.tension[0] * s
+            dot.pose.position.y = y0 + tick.tension[1] * s
             out.markers += [poly, dot]
         return out

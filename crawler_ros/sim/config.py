@@ -1,0 +1,128 @@
+"""The simulator's configuration: the SIM table's checked values, plus the rules that tie
+several parameters together, and the validation of commands. No ROS import."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+from ..model import Crawler, CrawlerParams, ModelError
+from ..nodes.tables import SIM
+from ..parameters import ConfigError
+
+#: Largest serialised command a subscription accepts beyond 8 bytes per value (header,
+#: layout, joint names): checked on the raw bytes before anything is deserialised.
+COMMAND_SLACK_BYTES = 64 * 1024
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """A validated parameter set of the simulator."""
+
+    params: CrawlerParams
+    initial_eps: tuple[float, ...] | None
+    initial_legs: tuple[float, ...] | None
+    rate: float
+    command_timeout: float
+    max_eps_rate: float
+    eps_rate_limit: float
+    clock_mode: str
+    real_time_factor: float
+    lockstep_timeout: float
+    frame_id: str
+    publish_every: int
+    marker_rate: float
+    start_paused: bool
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, object]) -> SimConfig:
+        """Validate a parameter set (missing names at their defaults); ConfigError or
+        ModelError names the first bad one. ``use_sim_time`` is refused in wall mode."""
+        v = SIM.check(values)
+        if values.get("use_sim_time") is True and v["clock_mode"] == "wall":
+            raise ConfigError("use_sim_time", "clock_mode wall runs on wall time: use "
+                                              "clock_mode:=sim (or lockstep) for simulated time")
+        k, length = v["stiffness"], v["rest_length"]
+        assert isinstance(k, list) and isinstance(length, list)
+        if len(k) != len(length):
+            raise ConfigError("stiffness", f"stiffness and rest_length need one value per "
+                                           f"segment each: got {len(k)} and {len(length)}")
+        params = CrawlerParams(k, length, v["friction_forward"],  # type: ignore[arg-type]
+                               v["friction_backward"])  # type: ignore[arg-type]
+        n = params.segments
+        eps = tuple(v["initial_eps"])  # type: ignore[arg-type]
+        legs = tuple(v["initial_legs"])  # type: ignore[arg-type]
+        if eps and len(eps) != n:
+            raise ConfigError("initial_eps", f"expected {n} values (or none), got {len(eps)}")
+        if legs and len(legs) != n + 1:
+            raise ConfigError("initial_legs",
+                              f"expected {n + 1} values (or none), got {len(legs)}")
+        try:
+            Crawler(params, eps or None, legs or None, record_events=False)
+        except ModelError as e:
+            raise ConfigError("initial_legs" if legs else "initial_eps", e.reason) from None
+        limit, top = float(v["eps_rate_limit"]), float(v["max_eps_rate"])  # type: ignore
+        if limit > top:
+            raise ConfigError("eps_rate_limit", f"must be <= max_eps_rate {top:g}, "
+                                                f"got {limit:g}")
+        if not v["frame_id"]:
+            raise ConfigError("frame_id", "must not be empty")
+        return cls(
+            params=params, initial_eps=eps or None, initial_legs=legs or None,
+            rate=float(v["rate"]), command_timeout=float(v["command_timeout"]),  # type: ignore
+            max_eps_rate=float(v["max_eps_rate"]),  # type: ignore[arg-type]
+            eps_rate_limit=float(v["eps_rate_limit"]),  # type: ignore[arg-type]
+            clock_mode=str(v["clock_mode"]),
+            real_time_factor=float(v["real_time_factor"]),  # type: ignore[arg-type]
+            lockstep_timeout=float(v["lockstep_timeout"]),  # type: ignore[arg-type]
+            frame_id=str(v["frame_id"]), publish_every=int(v["publish_every"]),  # type: ignore
+            marker_rate=float(v["marker_rate"]),  # type: ignore[arg-type]
+            start_paused=bool(v["start_paused"]))
+
+    @property
+    def segments(self) -> int:
+        """N."""
+        return self.params.segments
+
+    @property
+    def period_ns(self) -> int:
+        """The tick of the sim modes in integer nanoseconds (stamps are exact multiples)."""
+        return max(1, round(1e9 / self.rate))
+
+    @property
+    def pace_ns(self) -> int:
+        """Wall nanoseconds between ticks (0: as fast as possible)."""
+        if self.clock_mode == "wall":
+            return self.period_ns
+        if self.real_time_factor == 0.0:
+            return 0
+        return max(1, round(1e9 / (self.rate * self.real_time_factor)))
+
+    @property
+    def command_bytes(self) -> int:
+        """The largest serialised command accepted (see COMMAND_SLACK_BYTES)."""
+        return COMMAND_SLACK_BYTES + 8 * self.segments
+
+    def check_rate(self, data: Sequence[float]) -> tuple[float, ...]:
+        """Validate an ``actuation/eps_rate`` command; ModelError with the reason."""
+        values = self._numbers("eps_rate", data)
+        for i, x in enumerate(values):
+            if abs(x) > self.max_eps_rate:
+                raise ModelError(f"eps_rate[{i}]",
+                                 f"|{x:g}| exceeds max_eps_rate {self.max_eps_rate:g}")
+        return values
+
+    def check_target(self, data: Sequence[float]) -> tuple[float, ...]:
+        """Validate an ``actuation/eps`` target; ModelError with the reason."""
+        return self._numbers("eps", data)
+
+    def _numbers(self, what: str, data: Sequence[float]) -> tuple[float, ...]:
+        n = self.segments
+        if len(data) != n:
+            raise ModelError(what, f"expected {n} values, got {len(data)}")
+        values = tuple(float(x) for x in data)
+        for i, x in enumerate(values):
+            if not math.isfinite(x):
+                raise ModelError(f"{what}[{i}]", f"must be finite, got {x!r}")
+        return values
