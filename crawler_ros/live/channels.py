@@ -8,6 +8,7 @@ one Foxglove layout serves a live run and a bag alike.
 
 from __future__ import annotations
 
+import ipaddress
 import re
 from dataclasses import dataclass
 
@@ -85,3 +86,13 @@ def resolve(ns: str, name: str) -> str:
 def forwarded_topics(ns: str, sim: str) -> list[tuple[str, Forwarded]]:
     """(absolute ROS topic name, what it is) of every forwarded topic."""
     return [(resolve(ns, f.name.format(sim=sim)), f) for f in FORWARDED]
+
+
+def is_loopback(host: str) -> bool:
+    """True if a server bound to ``host`` is reachable from this machine only."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False

@@ -12,7 +12,6 @@ one line (a status message, or the service call's failure), never as an exceptio
 from __future__ import annotations
 
 import importlib
-import ipaddress
 import json
 import threading
 import time
@@ -68,16 +67,6 @@ def _message_class(type_name: str) -> Any:
     """The Python class of ``pkg/msg/Type`` (ImportError/AttributeError if not installed)."""
     package, _, name = type_name.split("/")
     return getattr(importlib.import_module(f"{package}.msg"), name)
-
-
-def is_loopback(host: str) -> bool:
-    """True if ``host`` only listens on this machine."""
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
 
 
 class _Listener(ServerListener):
@@ -160,7 +149,7 @@ class LiveBridge:
                                         clock=RclClock(clock_type=ClockType.STEADY_TIME))
         self._scene_period_ns = round(1e9 / self.scene_rate) if self.scene_rate > 0 else 0
         self._next_scene = 0
-        if not is_loopback(host):
+        if not channels.is_loopback(host):
             self.log.warn(
                 f"listening on {host}:{self.port}, beyond this machine: anyone who can reach "
                 f"the port sees the run, sets {self.sim}'s parameters and calls its services")
