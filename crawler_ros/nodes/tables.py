@@ -34,14 +34,18 @@ SIM = ParamTable(
         Param("command_timeout", D, 0.5, "seconds without a valid rate command before the "
               "rates drop to 0 (node clock; 0 disables)", low=0.0, high=3600.0),
         Param("max_eps_rate", D, 100.0, "commands with any |epsdot_i| above this are "
-              "rejected (1/s)", low=1e-9, high=1e9),
+              "rejected (1/s), also trajectories that would need it", low=1e-9, high=1e9),
+        Param("eps_rate_limit", D, 1.0, "actuation/eps: the speed (1/s, per segment, "
+              "<= max_eps_rate) at which each eps_i moves to its target", low=0.0,
+              low_open=True, high=1e9),
         Param("clock_mode", S, "wall", "wall: wall-clock ticks; sim: publish /clock, fixed "
               "1/rate steps; lockstep: sim plus one command per clock tick",
               choices=CLOCK_MODES, read_only=True),
         Param("real_time_factor", D, 1.0, "speed of sim and lockstep time; 0 = as fast as "
               "possible", low=0.0, high=1e6),
-        Param("lockstep_timeout", D, 1.0, "lockstep: wall seconds to wait for a command "
-              "before going on with the last rate", low=1e-3, high=3600.0),
+        Param("lockstep_timeout", D, 1.0, "lockstep: wall seconds to wait for the "
+              "controller's answer before going on with the last command (no controller: "
+              "time holds)", low=1e-3, high=3600.0),
         Param("frame_id", S, "world", "frame of the published states and markers"),
         Param("publish_every", INT, 1, "publish the state every k-th tick", low=1,
               high=1_000_000),
@@ -52,7 +56,14 @@ SIM = ParamTable(
     ),
     interfaces=(
         Interface("actuation/eps_rate", "std_msgs/msg/Float64MultiArray", "sub",
-                  "N distortion rates epsdot_i (1/s); hold until replaced"),
+                  "N distortion rates epsdot_i (1/s); held until replaced (watchdog: "
+                  "command_timeout)"),
+        Interface("actuation/eps", "std_msgs/msg/Float64MultiArray", "sub",
+                  "N target distortions: each eps_i moves there at eps_rate_limit, then holds"),
+        Interface("actuation/joint_trajectory", "trajectory_msgs/msg/JointTrajectory", "sub",
+                  "joints segment_1..segment_N (a subset keeps the others), positions = eps, "
+                  "time_from_start after header.stamp (0 = now); followed piecewise-linearly, "
+                  "a new one replaces the rest of the old"),
         Interface("state/legs", "sensor_msgs/msg/JointState", "pub",
                   "leg_1..leg_N+1: position, mean velocity over the tick, friction force"),
         Interface("state/segments", "sensor_msgs/msg/JointState", "pub",
@@ -68,7 +79,7 @@ SIM = ParamTable(
         Interface("markers", "visualization_msgs/msg/MarkerArray", "pub",
                   "body, legs coloured by regime, the stasis polygon (N = 2)"),
         Interface("~/rejected", "std_msgs/msg/String", "pub",
-                  "the reason for every rejected command"),
+                  "the reason for every rejected command (any of the three topics)"),
         Interface("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "pub",
                   "1 Hz status: tick rate, commands, watchdog, events"),
         Interface("/clock", "rosgraph_msgs/msg/Clock", "pub",
@@ -77,6 +88,14 @@ SIM = ParamTable(
         Interface("~/pause", "std_srvs/srv/SetBool", "service", "pause (true) / resume (false)"),
         Interface("~/step", "std_srvs/srv/Trigger", "service", "one tick while paused"),
     ),
+    notes="Commands: the latest valid command on any of the three actuation topics wins; "
+          "a command larger than the\nlimit is refused before it is deserialised. Lockstep: "
+          "the simulator starts as soon as a controller is\nthere (a /clock subscriber and a "
+          "publisher on a command topic), publishes /clock after each tick and\nticks again "
+          "when the controller answers on any command topic (or after lockstep_timeout with "
+          "the last\ncommand). Without a controller, time holds and the node says so once; it "
+          "goes on when one appears.\nuse_sim_time is refused in wall mode. Two simulators of "
+          "the same name and namespace: the newcomer\nrefuses to start (exit 2).",
 )
 
 GAIT_NAMES = ("backward", "forward", "both_ways", "both_ways_reverse", "sawtooth", "lean",
