@@ -2,7 +2,7 @@
 
 1. Solver throughput: intervals per second per core of a sweep (every point, chunk files
    and merge included) against one long single-crawler run of the compiled solver without
-   events on the same gait and crawler (goal >= 0.5). Three sweeps: the paper's atlas
+   events on the sweep's middle point (goal >= 0.5). Three sweeps: the paper's atlas
    (points settle in 1-3 periods: the per-point set-up weighs), MODEL's slow settler (forward
    below threshold, ~35 periods) and an N = 8 lean gait (~250 intervals per point).
 2. Points per second of the sweep (local default: one process per core) against a plain
@@ -95,8 +95,9 @@ def intervals(sweep: object, data: dict[str, list]) -> int:
 
 
 def single_crawler_rate(sweep: object) -> float:
-    """Intervals/s of one long compiled run without events of the sweep's first point."""
-    point = sweep.point(0, sweep.values(range(1))[0])  # type: ignore[attr-defined]
+    """Intervals/s of one long compiled run without events of the sweep's middle point."""
+    mid = sweep.total // 2  # type: ignore[attr-defined]
+    point = sweep.point(mid, sweep.values(range(mid, mid + 1))[0])  # type: ignore[attr-defined]
     steps = list(point.steps) * (300_000 // len(point.steps))
     best = float("inf")
     for _ in range(3):
@@ -125,7 +126,8 @@ def dask_scaling(text: str) -> tuple[float, float]:
     for n in (1, 2):
         with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
                           dashboard_address=None) as cluster:
-            times.append(timed_sweep(text, scheduler=cluster.scheduler_address)[0])
+            times.append(min(timed_sweep(text, scheduler=cluster.scheduler_address)[0]
+                             for _ in range(2)))  # best of 2: the machine is shared
     return times[0], times[1]
 
 
@@ -136,7 +138,7 @@ def main() -> int:
     cores = default_workers()
     print(f"cores: {cores}, load average: {os.getloadavg()[0]:.2f}")
     print("\n1. solver throughput per core: sweep (1 process, files included) vs one long run of")
-    print("   its first point's gait, compiled, no events (goal >= 0.5)")
+    print("   its middle point's gait, compiled, no events (goal >= 0.5)")
     for name, text in (("atlas", ATLAS % (20 if args.quick else 50)),
                        ("settling", SETTLING % (25 if args.quick else 100)),
                        ("lean N=8", LEAN8 % (10 if args.quick else 50))):

@@ -243,6 +243,9 @@ BAD = {
     "closed loop gait": (BASE + "periods: 3\nvary: {gait: [sawtooth], closed_loop: [true]}\n",
                          "closed loop knows"),
     "not yaml": ("crawler: [\n", "not valid YAML"),
+    "deep nesting": ("[" * 100 + "]" * 100, "nested deeper"),
+    "deep block nesting": ("".join(f"{' ' * i}k:\n" for i in range(60)) + " " * 60 + "1\n",
+                           "nested deeper"),
 }
 
 

@@ -23,6 +23,7 @@ from ..model.strategies import gait_phases, gait_steps
 #: The SPEC file: at most this many bytes and YAML events (a grid is given by ranges, not lists).
 MAX_SPEC_BYTES = 1 << 20
 MAX_SPEC_EVENTS = 200_000
+MAX_SPEC_DEPTH = 16  # nesting of mappings and lists (the constructor recurses)
 #: At most this many points per sweep (about 2 days on one core at the measured rate; see docs).
 MAX_POINTS = 50_000_000
 #: At most this many periods per point, and segments per crawler.
@@ -31,8 +32,12 @@ MAX_SEGMENTS = 64
 #: Random draws come in blocks of this many points, each from its own seeded stream, so a
 #: point's values depend only on (seed, its index), never on the chunking or the count.
 RANDOM_BLOCK = 4096
-#: Points per chunk (the unit of work and of resume) aim at this many solver intervals.
-CHUNK_INTERVALS = 400_000
+#: Points per chunk (the unit of work and of resume): about CHUNK_SECONDS of one core, from a
+#: cost model measured on the bench (set-up per point + solver per interval, at most
+#: ``periods`` periods), so that scheduling and files cost little; at least 8 chunks.
+CHUNK_SECONDS = 0.25
+POINT_SECONDS = 25e-6
+INTERVAL_SECONDS = 0.2e-6
 MAX_CHUNK_POINTS = 4096
 
 CRAWLER_KEYS = ("stiffness", "rest_length", "friction_forward", "friction_backward")
@@ -78,12 +83,19 @@ def parse_yaml(text: str) -> object:
     import yaml
 
     loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+    depth = 0
     try:
         for count, event in enumerate(yaml.parse(text, Loader=loader)):
             if isinstance(event, yaml.AliasEvent):
                 raise SpecError("spec", "YAML aliases (*name) are not accepted")
             if count > MAX_SPEC_EVENTS:
                 raise SpecError("spec", f"more than {MAX_SPEC_EVENTS} YAML nodes")
+            if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+                depth += 1
+                if depth > MAX_SPEC_DEPTH:
+                    raise SpecError("spec", f"nested deeper than {MAX_SPEC_DEPTH} levels")
+            elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+                depth -= 1
         return yaml.load(text, Loader=loader)  # noqa: S506 - a safe loader
     except yaml.YAMLError as e:
         raise SpecError("spec", f"not valid YAML: {' '.join(str(e).split())}") from None
@@ -441,8 +453,8 @@ def sweep_from_dict(data: object) -> Sweep:
     chunk = top.get("chunk_points")
     if chunk is None:
         phases = max(len(gait_phases(g, n)) for g, n in _gaits_and_segments(crawler, gait, axes))
-        per_point = periods * phases
-        chunk = max(1, min(MAX_CHUNK_POINTS, CHUNK_INTERVALS // per_point, -(-total // 8)))
+        cost = POINT_SECONDS + periods * phases * INTERVAL_SECONDS
+        chunk = max(1, min(MAX_CHUNK_POINTS, int(CHUNK_SECONDS / cost), -(-total // 8)))
     else:
         chunk = _whole("chunk_points", chunk, 1, MAX_CHUNK_POINTS)
     canonical = json.dumps(_canonical(top), sort_keys=True, separators=(",", ":"))
