@@ -122,3 +122,170 @@ def test_bad_files_exit_nonzero_with_one_line(tmp_path: Path, name: str, text: s
     assert "Traceback" not in out.stderr
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], out.stderr
+
+
+# -- hostile and careless inputs (issue 12) --------------------------------------------------
+
+HEADER = EXAMPLE.split("schedule:")[0]
+
+
+def alias_bomb() -> str:
+    """The billion laughs for YAML: 9 levels of 9 aliases, about 1.3 KB."""
+    lines = ['a0: &a0 [{duration: 1.0, eps_rate: [1.0, 0.0]}]']
+    for i in range(1, 10):
+        lines.append(f"a{i}: &a{i} [{', '.join(f'*a{i - 1}' for _ in range(9))}]")
+    return "\n".join(lines) + "\nschedule: *a9\n"
+
+
+def nested(depth: int) -> str:
+    text = "{duration: 1.0, eps_rate: [1.0, 0.0]}"
+    for _ in range(depth):
+        text = "{repeat: 1, steps: [" + text + "]}"
+    return HEADER + "schedule: [" + text + "]\n"
+
+
+HOSTILE = [
+    ("bomb.yaml", alias_bomb(), "alias bomb"),
+    ("deep.yaml", nested(300), "nested deeper than"),
+    ("deep101.yaml", nested(101), "repeats nested more than 100 deep"),
+    ("deep.json", None, "nested"),
+    ("huge_repeat.yaml", HEADER + "schedule:\n  - repeat: 1000000000000\n    steps: "
+     "[{duration: 1.0, eps_rate: [1.0, -1.0]}]\n", "at most 1e+09 per run"),
+    ("float_repeat.yaml", HEADER + "schedule:\n  - repeat: 1e12\n    steps: "
+     "[{duration: 1.0, eps_rate: [1.0, -1.0]}]\n", "expected a whole number"),
+    ("int_key.yaml", HEADER + "schedule:\n  - {1: 2, duration: 1.0}\n", "keys must be names"),
+    ("underflow.yaml", EXAMPLE.replace("stiffness: [1.0, 1.0]", "stiffness: [1e-300, 1.0]")
+     .replace("rest_length: [1.0, 1.0]", "rest_length: [1e300, 1.0]"), "k/L"),
+    ("overflow.yaml", EXAMPLE.replace("stiffness: [1.0, 1.0]", "stiffness: [1.0e300, 1.0]"),
+     "results would not be finite"),
+    ("rate.yaml", EXAMPLE.replace("eps_rate: [0.0, -1.0]", "eps_rate: [0.0, 1e308]"),
+     "results would not be finite"),
+    ("long.yaml", EXAMPLE.replace("duration: 5.0, eps_rate: [0.0, -1.0]",
+                                  "duration: 1e+200, eps_rate: [0.0, 0.0]"), "above 1e150"),
+    ("junk_duration.yaml", EXAMPLE.replace("duration: 2.0", "duration: two"),
+     "expected a number"),
+    ("quoted.yaml", EXAMPLE.replace("duration: 2.0", "duration: '2e0'"),
+     "text, not a number"),
+    ("junk_rate.yaml", EXAMPLE.replace("eps_rate: [0.0, -1.0]", "eps_rate: {a: 1}"),
+     "expected a number"),
+    ("junk_steps.yaml", HEADER + "schedule: 7\n", "expected a list of steps"),
+    ("junk_top.yaml", "17\n", "expected a mapping"),
+    ("empty.yaml", "", "expected a mapping"),
+    ("binary.yaml", None, "not UTF-8"),
+    ("junk_gait.yaml", "gait: {name: backward, amplitude: 1, periods: [1]}\n",
+     "expected a whole number"),
+]
+
+
+@pytest.mark.parametrize("name,text,message", HOSTILE, ids=[h[0] for h in HOSTILE])
+def test_hostile_files_exit_2_with_one_line(tmp_path: Path, name: str, text: str | None,
+                                            message: str) -> None:
+    path = tmp_path / name
+    if name == "deep.json":
+        path.write_text('{"schedule": ' + "[" * 5000 + "]" * 5000 + "}")
+    elif name == "binary.yaml":
+        path.write_bytes(b"schedule: \xff\xfe\x00")
+    else:
+        path.write_text(text or "")
+    out = cli("simulate", str(path), "--json")
+    assert out.returncode == 2, out.stderr
+    assert out.stdout == ""
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], out.stderr
+    assert "Traceback" not in out.stderr
+
+
+def strict_json(text: str) -> object:
+    def refuse(name: str) -> None:
+        raise ValueError(f"not strict JSON: {name}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_json_is_strict_and_events_are_streamed_in_full(tmp_path: Path) -> None:
+    path = tmp_path / "run.yaml"
+    path.write_text(EXAMPLE)
+    r = strict_json(cli("simulate", str(path), "--json").stdout)
+    assert isinstance(r, dict)
+    c = Crawler(CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5))
+    c.advance((0.0, -1.0), 5.0)
+    for _ in range(6):
+        c.advance((1.0, 0.0), 5.0)
+        c.advance((-1.0, 0.5), 2.0)
+    assert r["events"] == [e.as_dict() for e in c.events]
+
+
+def test_targets_and_trajectory_schedule_end_on_the_command(tmp_path: Path) -> None:
+    path = tmp_path / "cmd.yaml"
+    path.write_text(HEADER + """schedule:
+  - {targets: [0.5, -0.25], eps_rate_limit: 0.1}
+  - trajectory:
+      points:
+        - {time_from_start: 1.0, positions: [1.0, 1.0]}
+        - {time_from_start: 3.0, positions: [-0.75, 0.125]}
+""")
+    r = strict_json(cli("simulate", str(path), "--json").stdout)
+    assert isinstance(r, dict)
+    assert r["eps"] == pytest.approx([-0.75, 0.125], abs=1e-12)
+    assert r["time"] == pytest.approx(5.0 + 3.0, abs=1e-12)  # 0.5 at 0.1/s, then 3 s
+
+
+def test_trace_never_overwrites(tmp_path: Path) -> None:
+    path = tmp_path / "run.yaml"
+    path.write_text(EXAMPLE)
+    trace = tmp_path / "trace.csv"
+    trace.write_text("keep me\n")
+    out = cli("simulate", str(path), "--trace", str(trace))
+    assert out.returncode == 2 and "exists; pass --force" in out.stderr
+    assert trace.read_text() == "keep me\n"
+    target = tmp_path / "target.txt"
+    target.write_text("precious\n")
+    link = tmp_path / "link.csv"
+    link.symlink_to(target)
+    for extra in ((), ("--force",)):
+        out = cli("simulate", str(path), "--trace", str(link), *extra)
+        assert out.returncode == 2 and "symbolic link" in out.stderr, out.stderr
+        assert target.read_text() == "precious\n"
+    out = cli("simulate", str(path), "--trace", str(path), "--force")
+    assert out.returncode == 2 and "is the schedule file" in out.stderr
+    assert path.read_text() == EXAMPLE
+    hard = tmp_path / "hard.csv"
+    os.link(path, hard)
+    out = cli("simulate", str(path), "--trace", str(hard), "--force")
+    assert out.returncode == 2 and "is the schedule file" in out.stderr
+    assert path.read_text() == EXAMPLE
+    out = cli("simulate", str(path), "--trace", str(trace), "--force")
+    assert out.returncode == 0, out.stderr
+    assert trace.read_text().startswith("time,eps_1")
+
+
+def test_ctrl_c_stops_with_a_partial_summary(tmp_path: Path) -> None:
+    """SIGINT once the run is under way (its trace has rows): exit 130, a partial summary."""
+    import signal
+    import time
+
+    path = tmp_path / "long.yaml"
+    path.write_text(HEADER + "schedule:\n  - repeat: 100000000\n    steps: "
+                    "[{duration: 1.0, eps_rate: [3.0, -3.0]}, "
+                    "{duration: 1.0, eps_rate: [-3.0, 3.0]}]\n")
+    trace = tmp_path / "trace.csv"
+    exe = Path(sys.executable).with_name("crawler-ros")
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "crawler_ros.cli.main"]
+    proc = subprocess.Popen([*cmd, "simulate", str(path), "--trace", str(trace)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    try:
+        deadline = time.monotonic() + 60.0
+        while not (trace.exists() and trace.stat().st_size > 10000):
+            assert proc.poll() is None and time.monotonic() < deadline, "run did not start"
+            time.sleep(0.05)  # polling a condition, bounded by the deadline
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, err
+    assert "(interrupted)" in out and "displacement" in out
+    assert err.strip().splitlines() == [err.strip()] and "interrupted at t =" in err
+    assert "Traceback" not in err

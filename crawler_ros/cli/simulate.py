@@ -109,6 +109,8 @@ def open_trace(path: Path, schedule: Path, force: bool) -> TextIO:
     flags = os.O_WRONLY | os.O_CREAT | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0)
     if not force:
         flags |= os.O_EXCL
+    if os.path.islink(path):  # O_NOFOLLOW refuses it too, this only says it clearly
+        raise ModelError("trace", f"{path} is a symbolic link; not followed")
     try:
         fd = os.open(path, flags, 0o644)
     except FileExistsError:

@@ -1112,6 +1112,9 @@ static PyObject *Solver_events(Solver *self, PyObject *noargs)
     (void)noargs;
     EventColumns *ev = &self->ev;
     Py_ssize_t k = ev->len;
+    if (k == 0) /* the columns may not be allocated yet (NULL would give None) */
+        return Py_BuildValue("y#y#y#y#", "", (Py_ssize_t)0, "", (Py_ssize_t)0, "",
+                             (Py_ssize_t)0, "", (Py_ssize_t)0);
     return Py_BuildValue("y#y#y#y#", (const char *)ev->time, k * 8, (const char *)ev->leg,
                          k * 4, (const char *)ev->before, k, (const char *)ev->after, k);
 }

@@ -23,7 +23,14 @@ class ModelError(ValueError):
 def finite_number(field: str, value: object) -> float:
     """Return ``value`` as a finite float, or raise ModelError naming ``field``."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ModelError(field, f"expected a number, got {value!r}")
+        hint = ""
+        if isinstance(value, str):
+            try:
+                float(value)
+                hint = " (text, not a number: remove the quotes)"
+            except ValueError:
+                pass
+        raise ModelError(field, f"expected a number, got {value!r}{hint}")
     x = float(value)
     if not math.isfinite(x):
         raise ModelError(field, f"must be finite, got {x!r}")

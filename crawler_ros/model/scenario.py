@@ -131,43 +131,123 @@ MAX_YAML_NODES = 5_000_000
 MAX_NESTING = 2 * MAX_DEPTH + 8
 
 
+_YAML: tuple[type, object, object] | None = None
+_SCALARS = {"tag:yaml.org,2002:" + t for t in ("null", "bool", "int", "float", "str")}
+_STR = "tag:yaml.org,2002:str"
+_NO_KEY = object()
+
+
+def _yaml_tools() -> tuple[type, object, object]:
+    """(parser class, resolver, constructor): libyaml's parser where built (100x faster).
+
+    The resolver reads ``1e5`` and ``1.0e300`` as numbers, as YAML 1.2 and JSON do (YAML 1.1,
+    PyYAML's dialect, reads them as text for want of a dot and a sign).
+    """
+    global _YAML
+    if _YAML is None:
+        import re
+
+        import yaml
+
+        parser = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+        resolver_type = type("ScheduleResolver", (yaml.resolver.Resolver,), {})
+        resolver_type.add_implicit_resolver(  # type: ignore[attr-defined]
+            "tag:yaml.org,2002:float",
+            re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+            list("-+0123456789."))
+        _YAML = (parser, resolver_type(), yaml.constructor.SafeConstructor())
+    return _YAML
+
+
 def _yaml_loader() -> type:
-    import yaml
+    """The YAML parser class used (libyaml's where built)."""
+    return _yaml_tools()[0]
 
-    return getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml: 100x faster
 
+def load_yaml(text: str) -> object:
+    """Parse one YAML document into plain Python values, safely and in bounded work.
 
-def _check_yaml_shape(text: str) -> None:
-    """Count nodes as aliases expand them and the nesting depth, from the event stream.
-
-    Aliases are shared by the loader, so a small file can stand for an exponential tree
-    (an alias bomb) that any walk over it never finishes: refuse it before loading.
+    Built straight from the parser's event stream (no recursion, so any nesting is one clear
+    error past MAX_NESTING, and no per-node Python constructor, 5x faster on big files).
+    Aliases share their anchor's value, and the nodes they stand for are counted as if
+    expanded: a small file standing for a huge tree (an alias bomb), which any walk over it
+    would never finish, is refused past MAX_YAML_NODES. Only the plain scalar types (null,
+    bool, int, float, str) are built; any other tag is refused.
     """
     import yaml
 
-    sizes: dict[str, int] = {}
-    stack: list[list] = [[0, None]]  # per open collection: expanded node count, anchor
-    total = 0
-    for event in yaml.parse(text, Loader=_yaml_loader()):
-        if isinstance(event, (yaml.ScalarEvent, yaml.AliasEvent)):
-            size = 1 if isinstance(event, yaml.ScalarEvent) else sizes.get(event.anchor, 1)
-            if isinstance(event, yaml.ScalarEvent) and event.anchor:
-                sizes[event.anchor] = 1
-            stack[-1][0] += size
+    parser, resolver, constructor = _yaml_tools()
+    anchors: dict[str, tuple[object, int]] = {}
+    stack: list[list] = []  # per open collection: value, anchor, size, pending key
+    root: object = None
+    total = documents = 0
+
+    def add(value: object, size: int) -> None:
+        nonlocal root
+        if not stack:
+            root = value
+            return
+        frame = stack[-1]
+        frame[2] += size
+        container = frame[0]
+        if isinstance(container, list):
+            container.append(value)
+        elif frame[3] is _NO_KEY:
+            if isinstance(value, (list, dict)):
+                raise ModelError("file", "a YAML mapping key must be a plain value")
+            frame[3] = value
+        else:
+            container[frame[3]] = value
+            frame[3] = _NO_KEY
+
+    for event in yaml.parse(text, Loader=parser):
+        if isinstance(event, yaml.ScalarEvent):
+            tag = event.tag
+            if tag is None or tag == "!":
+                tag = resolver.resolve(yaml.ScalarNode, event.value, event.implicit)
+                if tag not in _SCALARS:  # a date, say: kept as the text it is
+                    tag = _STR
+            if tag == _STR:
+                value: object = event.value
+            elif tag in _SCALARS:
+                value = constructor.yaml_constructors[tag](  # type: ignore[attr-defined]
+                    constructor, yaml.ScalarNode(tag, event.value))
+            else:
+                raise ModelError("file", f"unsupported YAML tag {tag!r}")
+            if event.anchor:
+                anchors[event.anchor] = (value, 1)
+            add(value, 1)
+            total += 1
+        elif isinstance(event, yaml.AliasEvent):
+            if event.anchor not in anchors:
+                raise ModelError("file", f"YAML alias *{event.anchor} has no anchor before it")
+            value, size = anchors[event.anchor]
+            add(value, size)
             total += size
         elif isinstance(event, yaml.CollectionStartEvent):
-            if len(stack) > MAX_NESTING:
+            tag = event.tag
+            if tag not in (None, "!", "tag:yaml.org,2002:seq", "tag:yaml.org,2002:map"):
+                raise ModelError("file", f"unsupported YAML tag {tag!r}")
+            if len(stack) >= MAX_NESTING:
                 raise ModelError("file", f"nested deeper than {MAX_NESTING} levels")
-            stack.append([1, event.anchor])
+            container = [] if isinstance(event, yaml.SequenceStartEvent) else {}
+            if event.anchor:
+                anchors[event.anchor] = (container, 1)  # an alias inside itself: a cycle
+            stack.append([container, event.anchor, 1, _NO_KEY])
             total += 1
         elif isinstance(event, yaml.CollectionEndEvent):
-            size, anchor = stack.pop()
+            container, anchor, size, _ = stack.pop()
             if anchor:
-                sizes[anchor] = size
-            stack[-1][0] += size
+                anchors[anchor] = (container, size)
+            add(container, size)
+        elif isinstance(event, yaml.DocumentStartEvent):
+            documents += 1
+            if documents > 1:
+                raise ModelError("file", "more than one YAML document")
         if total > MAX_YAML_NODES:
             raise ModelError("file", f"more than {MAX_YAML_NODES:,} YAML nodes once aliases "
                                      f"are expanded (an alias bomb?)")
+    return root
 
 
 def _read(path: Path) -> object:
@@ -187,8 +267,7 @@ def _read(path: Path) -> object:
         import yaml
 
         try:
-            _check_yaml_shape(text)
-            return yaml.load(text, Loader=_yaml_loader())  # noqa: S506 - a safe loader
+            return load_yaml(text)
         except yaml.YAMLError as e:
             raise ModelError("file", f"not valid YAML: {' '.join(str(e).split())}") from None
     except RecursionError:
