@@ -150,13 +150,15 @@ def listening_on(port: int) -> set[str]:
     return found
 
 
-def start_bridge(launch: Callable[..., Any], *params: str) -> Any:
-    """``crawler_foxglove --ros-args -p ...`` (by module while the script is not installed)."""
-    args = ["--ros-args", *[x for p in params for x in ("-p", p)]]
+def start_bridge(launch: Callable[..., Any], *params: str, ns: str = "",
+                 name: str = "crawler_foxglove") -> Any:
+    """``crawler_foxglove --ros-args [-r __ns:=NS] -p ...`` (by module while the console
+    script is not installed)."""
+    args = ["--ros-args", *(["-r", f"__ns:={ns}"] if ns else []),
+            *[x for p in params for x in ("-p", p)]]
     if (BIN / "crawler_foxglove").exists():
-        return launch("crawler_foxglove", *args)
-    return launch("python", "-m", "crawler_ros.nodes.foxglove_node", *args,
-                  name="crawler_foxglove")
+        return launch("crawler_foxglove", *args, name=name)
+    return launch("python", "-m", "crawler_ros.nodes.foxglove_node", *args, name=name)
 
 
 def ns_of(stamp: Any) -> int:
@@ -385,3 +387,60 @@ def _check_live_view(fox, bridge, client, legs, segs, regimes, models, clocks, p
     assert call("/crawler_sim/pause", 6, b'{"data": false}')["success"] is True
     n = len(fox.data[0])
     assert fox.wait(lambda: len(fox.data[0]) > n + 3), "the bridge stopped serving"
+
+
+def test_namespaced_crawler(client, launch) -> None:
+    """Simulator and bridge in /robot1: channels, services and parameters under that name."""
+    legs = client.subscribe(JointState, "/robot1/state/legs")
+    launch("crawler_sim", "--ros-args", "-r", "__ns:=/robot1", "-p", "clock_mode:=sim",
+           "-p", "rate:=20.0")
+    port = free_port()
+    # no namespace parameter: the crawler's is the bridge's own
+    bridge = start_bridge(launch, f"port:={port}", "scene_rate:=0.0", ns="/robot1")
+    fox = FoxgloveClient(f"ws://127.0.0.1:{port}")
+    try:
+        def advertised() -> dict[str, dict[str, Any]]:
+            return {c["topic"]: c for m in fox.ops("advertise") for c in m["channels"]}
+
+        assert fox.wait(lambda: {"/robot1/state/legs", "/robot1/live/scene",
+                                 "/robot1/crawler_sim/rejected"} <= set(advertised())), \
+            bridge.output
+        assert "/state/legs" not in advertised()
+        services = fox.wait(lambda: {s["name"] for m in fox.ops("advertiseServices")
+                                     for s in m["services"]})
+        assert {"/robot1/crawler_sim/pause", "/robot1/crawler_sim/step",
+                "/robot1/crawler_sim/reset"} == services
+        channel = advertised()["/robot1/state/legs"]
+        fox.send({"op": "subscribe", "subscriptions": [{"id": 7, "channelId": channel["id"]}]})
+        decode = ros_decoder(channel)
+
+        def matched() -> list[tuple[Any, Any]]:
+            ref = {ns_of(m.header.stamp): m for m in list(legs)}
+            got = [decode(p) for _t, p in list(fox.data.get(7, []))]
+            return [(d, ref[ns_of(d.header.stamp)]) for d in got
+                    if ns_of(d.header.stamp) in ref]
+
+        assert fox.wait(lambda: len(matched()) >= 3), bridge.output
+        assert all(list(d.position) == list(r.position) for d, r in matched())
+        fox.send({"op": "getParameters", "parameterNames": ["/robot1/crawler_sim.rate",
+                                                            "/crawler_sim.rate"], "id": "ns"})
+        assert fox.wait(lambda: values_of(fox, "ns")) == {"/robot1/crawler_sim.rate": 20.0}
+    finally:
+        fox.close()
+    assert "Traceback" not in bridge.output, bridge.output
+
+
+def test_bad_start_is_one_line(launch) -> None:
+    """A port that is taken, or a namespace that is none: exit 2 with one line, no trace."""
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        busy = start_bridge(launch, f"port:={port}", name="busy")
+        bad = start_bridge(launch, "port:=0", "namespace:=/1bad", name="bad")
+        assert busy.proc.wait(30) == 2 and bad.proc.wait(30) == 2
+    for proc, words in ((busy, f"cannot listen on 127.0.0.1:{port}"),
+                        (bad, "not a ROS namespace")):
+        lines = [line for line in proc.output.splitlines() if "FATAL" in line]
+        assert len(lines) == 1 and words in lines[0], proc.output
+        assert "Traceback" not in proc.output
