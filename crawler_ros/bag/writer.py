@@ -71,6 +71,7 @@ class BagWriter:
         self._since_check = 0
         #: messages in finished files, and in the current file up to its last flush
         self.durable_count = 0
+        self.durable_topics: dict[str, int] = {}
         self._durable_files = 0
         self._open_file()
 
@@ -106,7 +107,7 @@ class BagWriter:
             except OSError:
                 pass  # the error that matters was raised above
         self._durable_files += self._file.count if self._file else 0
-        self.durable_count = self._durable_files
+        self._mark_durable()
 
     def split(self, fsync: bool = False) -> None:
         """Finish the current file and go on in a new one."""
@@ -161,7 +162,12 @@ class BagWriter:
         self._writer.flush()  # finishes the chunk, writes it and flushes the stream
         if fsync:
             os.fsync(self._stream.fileno())
-        self.durable_count = self._durable_files + (self._file.count if self._file else 0)
+        self._mark_durable()
+
+    def _mark_durable(self) -> None:
+        self.durable_count = self._durable_files + (
+            self._file.count if self._file is not None and self._writer is not None else 0)
+        self.durable_topics = {t: r.count for t, r in self.info.topics.items()}
 
     @property
     def message_count(self) -> int:

@@ -7,66 +7,36 @@ with its publishers, and their offered QoS and type hash go into the bag.
 
 from __future__ import annotations
 
-import importlib
 import re
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
-from ..bag import BagExistsError, BagWriter, MessageDefinitionError, QosProfile, new_bag_path
-from ..model import ModelError
-from .runner import parameter_values, run_node
+from ..bag import DEFAULT_LIMITS, BagExistsError, BagWriter, MessageDefinitionError, new_bag_path
+from ..parameters import ConfigError
+from .message_types import message_class
+from .qos import to_bag
+from .runner import declare, run_node
+from .tables import RECORDER
 
-#: Recorded by default, relative names resolved in the recorder's namespace.
-DEFAULT_TOPICS = ["state/legs", "state/segments", "state/centroid", "state/regime",
-                  "state/events", "state/model", "markers", "actuation/eps_rate", "gait/phase",
-                  "crawler_sim/rejected", "/clock", "/diagnostics"]
-
-PARAMETERS: dict[str, tuple[object, str]] = {
-    "output": ("", "bag directory; empty = a new runs/<timestamp> (an existing path is refused)"),
-    "topics": (DEFAULT_TOPICS, "topics to record (relative names are in our namespace)"),
-    "regex": ("", "also record every topic whose full name matches this regex"),
-    "exclude": ([""], "topics never to record"),
-    "exclude_regex": ("", "never record topics whose full name matches this regex"),
-    "compression": ("zstd", "chunk compression: zstd | lz4 | none"),
-    "chunk_size": (1024 * 1024, "bytes per MCAP chunk"),
-    "split_size": (0, "start a new file after this many bytes (0 = never)"),
-    "split_duration": (0.0, "start a new file after this many seconds (0 = never)"),
-    "discovery_period": (0.2, "seconds between looks for new topics"),
-    "flush_period": (1.0, "seconds between forced chunk flushes (SIGKILL loses at most this)"),
-    "fsync": (False, "fsync at every flush (survives power loss, costs time)"),
-}
-
-_NAMES = {
-    "history": {HistoryPolicy.KEEP_LAST: "keep_last", HistoryPolicy.KEEP_ALL: "keep_all"},
-    "reliability": {ReliabilityPolicy.RELIABLE: "reliable",
-                    ReliabilityPolicy.BEST_EFFORT: "best_effort"},
-    "durability": {DurabilityPolicy.VOLATILE: "volatile",
-                   DurabilityPolicy.TRANSIENT_LOCAL: "transient_local"},
-}
+#: Smallest split sizes: below them a new file every few messages helps nobody.
+MIN_SPLIT_SIZE = 1 << 20
+MIN_SPLIT_DURATION = 1.0
 
 
-def bag_qos(q: QoSProfile) -> QosProfile:
-    """rclpy's QoS of a publisher, as the bag stores it."""
-    from rclpy.qos import LivelinessPolicy
-
-    live = {LivelinessPolicy.AUTOMATIC: "automatic",
-            LivelinessPolicy.MANUAL_BY_TOPIC: "manual_by_topic"}
-    return QosProfile(
-        history=_NAMES["history"].get(q.history, "unknown"), depth=q.depth,
-        reliability=_NAMES["reliability"].get(q.reliability, "unknown"),
-        durability=_NAMES["durability"].get(q.durability, "unknown"),
-        deadline_ns=q.deadline.nanoseconds, lifespan_ns=q.lifespan.nanoseconds,
-        liveliness=live.get(q.liveliness, "unknown"),
-        liveliness_lease_duration_ns=q.liveliness_lease_duration.nanoseconds,
-        avoid_ros_namespace_conventions=q.avoid_ros_namespace_conventions)
+def _regex(name: str, text: str) -> re.Pattern[str] | None:
+    if not text:
+        return None
+    try:
+        return re.compile(text)
+    except re.error as e:
+        raise ConfigError(name, f"not a regular expression ({e})") from None
 
 
 class CrawlerRecorderNode(Node):
@@ -74,28 +44,35 @@ class CrawlerRecorderNode(Node):
 
     def __init__(self, **kwargs: object) -> None:
         super().__init__("crawler_recorder", **kwargs)  # type: ignore[arg-type]
-        for name, (default, description) in PARAMETERS.items():
-            self.declare_parameter(name, default, ParameterDescriptor(
-                description=description, read_only=True))
-        p = parameter_values(self, PARAMETERS)
+        p = declare(self, RECORDER)
+        # everything is checked before the bag exists: a refused start leaves no file behind
+        self.regex = _regex("regex", str(p["regex"]))
+        self.exclude_regex = _regex("exclude_regex", str(p["exclude_regex"]))
+        self.wanted = self._names("topics", p["topics"])  # type: ignore[arg-type]
+        self.exclude = self._names("exclude", p["exclude"])  # type: ignore[arg-type]
+        if 0 < int(p["split_size"]) < MIN_SPLIT_SIZE:  # type: ignore[arg-type]
+            raise ConfigError("split_size", f"must be 0 (never) or >= {MIN_SPLIT_SIZE} bytes, "
+                                            f"got {p['split_size']}")
+        if 0 < float(p["split_duration"]) < MIN_SPLIT_DURATION:  # type: ignore[arg-type]
+            raise ConfigError("split_duration", f"must be 0 (never) or >= "
+                                                f"{MIN_SPLIT_DURATION:g} s, got "
+                                                f"{p['split_duration']:g}")
+        if not self.wanted and self.regex is None:
+            raise ConfigError("topics", "nothing to record (no topics and no regex)")
         try:
             output = Path(str(p["output"])) if p["output"] else new_bag_path()
         except BagExistsError as e:
-            raise ModelError("output", str(e)) from None
+            raise ConfigError("output", str(e)) from None
+        if output.exists() or output.is_symlink():
+            raise ConfigError("output", f"{output} exists; a recording is never overwritten")
         try:
             self.writer = BagWriter(
                 output, compression=str(p["compression"]), chunk_size=int(p["chunk_size"]),
                 split_size=int(p["split_size"]),
-                split_duration_ns=int(float(p["split_duration"]) * 1e9))
-        except BagExistsError as e:
-            raise ModelError("output", str(e)) from None
+                split_duration_ns=round(float(p["split_duration"]) * 1e9))  # type: ignore
         except (ValueError, OSError) as e:
-            raise ModelError("output", str(e)) from None
+            raise ConfigError("output", str(e)) from None
         self.output = output
-        self.wanted = {self._resolve(t) for t in p["topics"] if t}  # type: ignore[union-attr]
-        self.regex = re.compile(str(p["regex"])) if p["regex"] else None
-        self.exclude = {self._resolve(t) for t in p["exclude"] if t}  # type: ignore[union-attr]
-        self.exclude_regex = re.compile(str(p["exclude_regex"])) if p["exclude_regex"] else None
         self.fsync = bool(p["fsync"])
         # the node clock is system time unless use_sim_time; reading it directly is cheaper
         sim_time = bool(self.get_parameter("use_sim_time").value)
@@ -104,12 +81,15 @@ class CrawlerRecorderNode(Node):
         self.paused = False
         self.failed: str | None = None
         self.received: dict[str, int] = {}
-        self.lost = 0
+        self.paused_count = 0  # received while paused: not recorded, on purpose
+        self.too_big = 0  # messages above the reader's limit: a bag must stay readable
+        self.lost = 0  # received after the bag failed
         self._subs: dict[str, object] = {}
         self._skipped: set[str] = set()
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(float(p["discovery_period"]), self._discover, clock=steady)
-        self.create_timer(float(p["flush_period"]), self._flush, clock=steady)
+        self.create_timer(float(p["discovery_period"]), self._discover,  # type: ignore
+                          clock=steady)
+        self.create_timer(float(p["flush_period"]), self._flush, clock=steady)  # type: ignore
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_service(Trigger, "~/pause", self._on_pause)
@@ -117,6 +97,18 @@ class CrawlerRecorderNode(Node):
         self.create_service(Trigger, "~/split", self._on_split)
         self._discover()
         self.get_logger().info(f"recording to {output} ({p['compression']})")
+
+    def _names(self, param: str, names: Sequence[str]) -> set[str]:
+        out = set()
+        for t in names:
+            if not t:
+                continue
+            try:
+                out.add(self._resolve(t))
+            except Exception as e:  # noqa: BLE001 - rclpy's invalid-name errors vary
+                raise ConfigError(param, f"{t!r} is not a valid topic name "
+                                         f"({str(e).splitlines()[0][:80]})") from None
+        return out
 
     def _resolve(self, name: str) -> str:
         return self.resolve_topic_name(name)
@@ -148,11 +140,15 @@ class CrawlerRecorderNode(Node):
         offered = [i.qos_profile for i in infos]  # type: ignore[attr-defined]
         hashes = {str(_hash(i.topic_type_hash)) for i in infos}  # type: ignore[attr-defined]
         try:
-            self.writer.add_topic(topic, type_name, [bag_qos(q) for q in offered],
-                                  sorted(hashes)[0] if hashes else "")
+            # a peer's type name is input: only installed interface types (ament index)
             msg_type = message_class(type_name)
-        except (MessageDefinitionError, AttributeError, ModuleNotFoundError, ValueError) as e:
+            self.writer.add_topic(topic, type_name, [to_bag(q) for q in offered],
+                                  sorted(hashes)[0] if hashes else "")
+        except (MessageDefinitionError, ImportError, AttributeError) as e:
             self._skip(topic, str(e))
+            return
+        except OSError as e:
+            self._fail(e)
             return
         # like rosbag2: reliable only if every publisher is; transient-local likewise
         reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
@@ -177,9 +173,16 @@ class CrawlerRecorderNode(Node):
     def _record(self, topic: str, data: bytes) -> None:
         self.received[topic] += 1
         if self.paused:
+            self.paused_count += 1
             return
         if self.failed:
             self.lost += 1
+            return
+        if len(data) > DEFAULT_LIMITS.message:
+            self.too_big += 1
+            self.get_logger().warn(
+                f"not recording a {len(data)}-byte message on {topic}: above the "
+                f"{DEFAULT_LIMITS.message}-byte limit of bag readers", throttle_duration_sec=5.0)
             return
         try:
             # the EventsExecutor cannot hand over the message info (rclpy raises
@@ -187,13 +190,15 @@ class CrawlerRecorderNode(Node):
             self.writer.write(topic, data, self._now_ns())
         except OSError as e:
             self._fail(e)
-            self.lost += 1
 
     def _fail(self, e: OSError) -> None:
+        if self.failed:
+            return
         self.failed = f"{e.strerror or e} ({self.output})"
         self.get_logger().error(
             f"cannot write the bag any more: {self.failed}; recording stopped, the node "
-            "keeps running; what was flushed before stays readable (crawler-ros repair)")
+            f"keeps running; {self.writer.durable_count} messages flushed before stay "
+            f"readable (crawler-ros repair {self.output})")
 
     def _flush(self) -> None:
         if self.failed:
@@ -220,7 +225,7 @@ class CrawlerRecorderNode(Node):
             res.success, res.message = False, f"recording stopped: {self.failed}"
             return res
         try:
-            self.writer.split()
+            self.writer.split(self.fsync)
         except OSError as e:
             self._fail(e)
             res.success, res.message = False, str(e)
@@ -231,14 +236,24 @@ class CrawlerRecorderNode(Node):
     # -- reporting ----------------------------------------------------------------------
 
     def summary(self) -> str:
-        """One line: what was received and written, per topic."""
-        written = {t: r.count for t, r in self.writer.info.topics.items()}
-        per_topic = ", ".join(f"{t}={written.get(t, 0)}/{n}" for t, n in
+        """One line: what is durably in the bag (flushed), of what was received, and why
+        the rest is not."""
+        durable = self.writer.durable_topics
+        received = sum(self.received.values())
+        per_topic = ", ".join(f"{t}={durable.get(t, 0)}/{n}" for t, n in
                               sorted(self.received.items()))
-        lost = f" ({self.lost} lost: {self.failed})" if self.lost else ""
-        return (f"recorded {self.writer.message_count} of {sum(self.received.values())} "
-                f"received messages on {len(self.received)} topics to {self.output}{lost}: "
-                f"{per_topic} (written/received)")
+        missing = received - self.writer.durable_count
+        why = []
+        if self.paused_count:
+            why.append(f"{self.paused_count} while paused")
+        if self.too_big:
+            why.append(f"{self.too_big} above the message size limit")
+        if self.failed:
+            why.append(f"{missing - self.paused_count - self.too_big} lost: {self.failed}")
+        dropped = f"; not recorded: {missing} ({', '.join(why)})" if missing > 0 else ""
+        return (f"recorded {self.writer.durable_count} of {received} received messages on "
+                f"{len(self.received)} topics to {self.output}{dropped}: {per_topic} "
+                "(recorded/received)")
 
     def _publish_diagnostics(self) -> None:
         status = DiagnosticStatus(
@@ -247,6 +262,7 @@ class CrawlerRecorderNode(Node):
             message=self.failed or ("paused" if self.paused else "recording"),
             values=[KeyValue(key="output", value=str(self.output)),
                     KeyValue(key="messages_written", value=str(self.writer.message_count)),
+                    KeyValue(key="messages_flushed", value=str(self.writer.durable_count)),
                     KeyValue(key="messages_lost", value=str(self.lost)),
                     *(KeyValue(key=f"received {t}", value=str(n))
                       for t, n in sorted(self.received.items()))])
@@ -256,19 +272,12 @@ class CrawlerRecorderNode(Node):
 
     def close(self) -> None:
         """Finish the bag (summary, index, metadata.yaml) and say what was recorded."""
-        try:
-            self.writer.close()
-        except OSError as e:
-            self._fail(e)
+        if not self.failed:
+            try:
+                self.writer.close(self.fsync)
+            except OSError as e:
+                self._fail(e)
         print(f"[crawler_recorder] {self.summary()}", flush=True)
-
-
-def message_class(type_name: str) -> type:
-    """The Python class of ``pkg/msg/Type`` (raises ValueError for other shapes)."""
-    parts = type_name.split("/")
-    if len(parts) != 3:
-        raise ValueError(f"not a pkg/msg/Type name: {type_name!r}")
-    return getattr(importlib.import_module(f"{parts[0]}.{parts[1]}"), parts[2])
 
 
 def _hash(h: object) -> str:
@@ -279,7 +288,7 @@ def _hash(h: object) -> str:
 
 def main(args: Sequence[str] | None = None) -> int:
     """Console script ``crawler_recorder``."""
-    return run_node(CrawlerRecorderNode, args, events=True)
+    return run_node(CrawlerRecorderNode, args, events=True, table=RECORDER)
 
 
 if __name__ == "__main__":

@@ -2,54 +2,36 @@
 
 The recorded bytes are published as they are, with the original timing scaled by ``rate``;
 optionally looping, from ``start_offset`` seconds in, for a topic subset, with remaps, and
-with ``/clock`` from the recorded log times.
+with ``/clock`` from the recorded log times. A topic is played only if its type is an
+installed ROS message type whose definition matches the bag's schema (a bag never chooses
+what is imported). Before it exits, the player waits until every reliable subscriber has
+acknowledged the last messages. A failure while playing exits with status 1.
 """
 
 from __future__ import annotations
 
+import os
+import signal
 import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
-import yaml
-from rcl_interfaces.msg import ParameterDescriptor
+from builtin_interfaces.msg import Time
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
-from ..bag import BagReader
-from ..model import ModelError
-from .recorder_node import message_class
-from .runner import parameter_values, run_node
-from .state_messages import stamp_of
+from .. import dialect
+from ..bag import BagReader, MessageDefinitionError, QosError, parse_offered_qos
+from ..parameters import ConfigError
+from .message_types import message_class
+from .qos import CLOCK, from_bag
+from .runner import declare, run_node
+from .tables import REPLAY
 
-PARAMETERS: dict[str, tuple[object, str]] = {
-    "bag": ("", "bag directory or .mcap file to play"),
-    "rate": (1.0, "speed factor (2.0 = twice as fast)"),
-    "loop": (False, "start again at the end"),
-    "start_offset": (0.0, "seconds into the bag to start at"),
-    "topics": ([""], "topics to play (empty = all)"),
-    "remap": ([""], "'from:=to' topic remaps"),
-    "publish_clock": (False, "publish /clock from the recorded log times (the recorded "
-                             "/clock, if any, is then not played)"),
-    "wait_for_subscribers": (0.0, "seconds to wait, at most, for a subscriber on every "
-                                  "played topic before starting"),
-}
-
-
-def _qos(offered: str) -> QoSProfile:
-    """A publisher QoS like the recorded publishers' (reliable / transient local if they were)."""
-    profiles = yaml.safe_load(offered) if offered else []
-    profiles = profiles or [{}]
-    reliable = all(p.get("reliability", "reliable") == "reliable" for p in profiles)
-    latched = all(p.get("durability", "volatile") == "transient_local" for p in profiles)
-    depth = max(int(p.get("depth", 10) or 10) for p in profiles)
-    return QoSProfile(depth=max(depth, 100), reliability=ReliabilityPolicy.RELIABLE if reliable
-                      else ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
-                      else DurabilityPolicy.VOLATILE)
+#: Wall seconds the player waits, at the end, for subscribers to acknowledge the tail.
+ACK_TIMEOUT_S = 10.0
 
 
 class ReplayNode(Node):
@@ -57,53 +39,55 @@ class ReplayNode(Node):
 
     def __init__(self, **kwargs: object) -> None:
         super().__init__("crawler_replay", **kwargs)  # type: ignore[arg-type]
-        for name, (default, description) in PARAMETERS.items():
-            self.declare_parameter(name, default, ParameterDescriptor(description=description,
-                                                                      read_only=True))
-        p = parameter_values(self, PARAMETERS)
+        p = declare(self, REPLAY)
         if not p["bag"]:
-            raise ModelError("bag", "no bag given (-p bag:=PATH)")
+            raise ConfigError("bag", "no bag given (-p bag:=PATH)")
         try:
             self.reader = BagReader(Path(str(p["bag"])))
             topics = self.reader.topics()
         except (OSError, ValueError) as e:
-            raise ModelError("bag", str(e)) from None
+            raise ConfigError("bag", str(e)) from None
         self.rate = float(p["rate"])  # type: ignore[arg-type]
-        if self.rate <= 0.0:
-            raise ModelError("rate", f"must be > 0, got {self.rate:g}")
         self.loop = bool(p["loop"])
-        self.start_offset_ns = int(float(p["start_offset"]) * 1e9)  # type: ignore[arg-type]
+        self.start_offset_ns = round(float(p["start_offset"]) * 1e9)  # type: ignore[arg-type]
         remaps = {}
         for r in p["remap"]:  # type: ignore[union-attr]
             if not r:
                 continue
             if ":=" not in r:
-                raise ModelError("remap", f"expected 'from:=to', got {r!r}")
+                raise ConfigError("remap", f"expected 'from:=to', got {r!r}")
             a, b = r.split(":=", 1)
             remaps[a] = b
         wanted = [t for t in p["topics"] if t]  # type: ignore[union-attr]
         self.publish_clock = bool(p["publish_clock"])
-        self.played = [t for t in topics if (not wanted or t in wanted)
-                       and not (self.publish_clock and t == "/clock")]
         unknown = sorted(set(wanted) - set(topics))
         if unknown:
-            raise ModelError("topics", f"not in the bag: {', '.join(unknown)}")
+            raise ConfigError("topics", f"not in the bag: {', '.join(unknown)}")
+        played = [t for t in topics if (not wanted or t in wanted)
+                  and not (self.publish_clock and t == "/clock")]
         self.pubs = {}
-        for t in self.played:
+        for t in played:
             info = topics[t]
             try:
-                cls = message_class(info.type)
-            except (ValueError, ModuleNotFoundError, AttributeError) as e:
-                self.get_logger().warn(f"not playing {t}: type {info.type} unknown here ({e})")
+                cls = message_class(info.type, info.definition)
+                qos = from_bag(parse_offered_qos(info.offered_qos_profiles))
+            except (MessageDefinitionError, QosError, ImportError) as e:
+                self.get_logger().warn(f"not playing {t}: type {info.type[:80]!r} refused: {e}")
                 continue
-            self.pubs[t] = self.create_publisher(cls, remaps.get(t, t),
-                                                 _qos(info.offered_qos_profiles))
-        self.clock_pub = self.create_publisher(Clock, "/clock", 10) if self.publish_clock \
+            try:
+                self.pubs[t] = self.create_publisher(cls, remaps.get(t, t), qos)
+            except Exception as e:  # noqa: BLE001 - rclpy's invalid-name errors vary
+                raise ConfigError("remap", f"cannot publish {t} as {remaps.get(t, t)!r} "
+                                           f"({str(e).splitlines()[0][:80]})") from None
+        if not self.pubs:
+            raise ConfigError("bag", f"{p['bag']}: no topic that can be played")
+        self.clock_pub = self.create_publisher(Clock, "/clock", CLOCK) if self.publish_clock \
             else None
         self.wait_s = float(p["wait_for_subscribers"])  # type: ignore[arg-type]
         self.paused = threading.Event()
         self.stop = threading.Event()
         self.published = 0
+        self.failed: str | None = None
         self.create_service(Trigger, "~/pause", self._on_pause)
         self.create_service(Trigger, "~/resume", self._on_resume)
         self.thread = threading.Thread(target=self._play, daemon=True)
@@ -132,12 +116,30 @@ class ReplayNode(Node):
                 self._play_once()
                 if not self.loop:
                     break
+            self._wait_for_acks()
             self.get_logger().info(f"replay finished: {self.published} messages")
-        except Exception as e:
+        except Exception as e:  # noqa: BLE001 - reported in one line, exit status 1
+            self.failed = f"{type(e).__name__}: {e}"
             if self.context.ok():
-                self.get_logger().error(f"replay failed: {type(e).__name__}: {e}")
+                self.get_logger().error(f"replay failed: {self.failed}")
         finally:
-            self.context.try_shutdown()  # ends the spin: the process exits 0
+            if not self.stop.is_set():
+                # end the node's spin the way a user would: the runner's signal handler
+                # stops the loop and tears down in the main thread (a context shut down
+                # from this thread left executors half-destroyed)
+                os.kill(os.getpid(), signal.SIGTERM)
+
+    def _wait_for_acks(self) -> None:
+        """The tail reaches every reliable subscriber before the process ends."""
+        deadline = time.monotonic() + ACK_TIMEOUT_S
+        pubs = [*self.pubs.values(), *([self.clock_pub] if self.clock_pub else [])]
+        for pub in pubs:
+            left = deadline - time.monotonic()
+            if left <= 0 or self.stop.is_set():
+                break
+            if not pub.wait_for_all_acked(timeout=_duration(left)):
+                self.get_logger().warn(f"{pub.topic_name}: not every subscriber acknowledged "
+                                       f"the last messages within {ACK_TIMEOUT_S:g} s")
 
     def _play_once(self) -> None:
         first: int | None = None
@@ -157,21 +159,42 @@ class ReplayNode(Node):
                 return
             delay = wall0 + paused_for + offset * 1e-9 / self.rate - time.monotonic()
             if delay > 0:
-                time.sleep(delay)
+                self.stop.wait(delay)
             if self.clock_pub is not None:
-                self.clock_pub.publish(Clock(clock=stamp_of(m.log_time_ns)))
+                sec, nanosec = dialect.split_ns(m.log_time_ns)
+                self.clock_pub.publish(Clock(clock=Time(sec=sec, nanosec=nanosec)))
             self.pubs[m.topic].publish(m.data)
             self.published += 1
 
     def close(self) -> None:
         """Stop playing."""
         self.stop.set()
-        self.thread.join(timeout=5.0)
+        if self.thread is not threading.current_thread():
+            self.thread.join(timeout=5.0)
+
+
+def _duration(seconds: float) -> object:
+    from rclpy.duration import Duration
+
+    return Duration(nanoseconds=round(seconds * 1e9))
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """Console script ``crawler_replay``."""
-    return run_node(ReplayNode, args)
+    """Console script ``crawler_replay``: exit 0 when played, 1 if playing failed, 2 for
+    invalid parameters or an unusable bag."""
+    made: list[ReplayNode] = []
+
+    def factory() -> ReplayNode:
+        made.append(ReplayNode())
+        return made[-1]
+
+    # the runner's own signal handling (events predicate False: the plain executor, spun in
+    # short slices) so that the player thread ends the run with a signal, cleanly
+    code = run_node(factory, args, events=lambda _node: False, table=REPLAY)
+    if code == 0 and made and made[0].failed:
+        print(f"[crawler_replay] replay failed: {made[0].failed}", flush=True)
+        return 1
+    return code
 
 
 if __name__ == "__main__":

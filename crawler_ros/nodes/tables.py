@@ -156,12 +156,13 @@ RECORDER = ParamTable(
               read_only=True),
         Param("compression", S, "zstd", "chunk compression", choices=("zstd", "lz4", "none"),
               read_only=True),
-        Param("chunk_size", INT, 1024 * 1024, "bytes per MCAP chunk", low=1024,
-              high=1 << 30, read_only=True),
-        Param("split_size", INT, 0, "start a new file after this many bytes (0 = never)",
-              low=0, read_only=True),
-        Param("split_duration", D, 0.0, "start a new file after this many seconds (0 = never)",
-              low=0.0, read_only=True),
+        Param("chunk_size", INT, 1024 * 1024, "bytes per MCAP chunk (at most the bag "
+              "readers' 64 MiB, so that every bag stays readable)", low=1024,
+              high=64 << 20, read_only=True),
+        Param("split_size", INT, 0, "start a new file after this many bytes (0 = never; "
+              "else at least 1 MiB)", low=0, read_only=True),
+        Param("split_duration", D, 0.0, "start a new file after this many seconds (0 = never; "
+              "else at least 1 s)", low=0.0, read_only=True),
         Param("discovery_period", D, 0.2, "seconds between looks for new topics", low=0.01,
               high=3600.0, read_only=True),
         Param("flush_period", D, 1.0, "seconds between forced chunk flushes (SIGKILL loses "
