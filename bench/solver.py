@@ -7,16 +7,27 @@ step) on a prefix of the same history with ever smaller steps until its leg posi
 with the exact ones to 1e-6, and prints the time per interval of both and their ratio. The
 prefixes are long enough to hold corners of K inside steps (where a time-stepper is first
 order), as a whole history does.
+Then the default paths users take, each against a baseline measured in the same run:
+intervals/s with and without recorded events (and their ratio, goal <= 2x); a Schedule with
+``repeat`` against the same steps as a flat list; the previous kernel (rebuilt from git
+``OLD_KERNEL_COMMIT``: a 13-tuple model and 15 arguments per call, one Event object per
+event) on the same intervals; ``crawler-ros simulate --json`` of 1M events, seconds; a YAML
+schedule of 1e5 flat steps, seconds, against PyYAML's pure-Python safe loader on a fifth of
+it; ``run_periodic`` per sweep point.
 Everything is single-threaded; run it with ``python bench/solver.py`` (``--quick`` for a
-shorter run).
+shorter run, ``--paths`` for the default paths only).
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import random
+import subprocess
 import sys
+import sysconfig
+import tempfile
 import time
 from pathlib import Path
 
@@ -28,8 +39,23 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from oracle import OracleCrawler  # noqa: E402
 from reference import IncrementalStepper  # noqa: E402
 
-from crawler_ros.model import Crawler, CrawlerParams, Step  # noqa: E402
+from crawler_ros.model import (  # noqa: E402
+    Bound,
+    Crawler,
+    CrawlerParams,
+    Event,
+    Slip,
+    StasisDomain,
+    Step,
+    gait_schedule,
+)
+from crawler_ros.model.evolution import MAX_EVENTS_PER_LEG, SNAP, TIE  # noqa: E402
+from crawler_ros.model.periodic import run_periodic  # noqa: E402
 from crawler_ros.model.strategies import gait_steps  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+#: The last commit with the previous kernel (two copies of the algorithm, a tuple per call).
+OLD_KERNEL_COMMIT = "6ebd964"
 
 ACCURACY = 1e-6
 STEP_LADDER = (1.0, 0.5, 0.25, 0.1, 0.05, 0.02, 0.01, 0.005, 0.002, 0.001)
@@ -88,10 +114,138 @@ def time_stepper(params: CrawlerParams, steps: list[Step]) -> tuple[float, float
     return result
 
 
+def best_of(fn, repeats: int = 3) -> float:  # type: ignore[no-untyped-def]
+    """Best-of-``repeats`` seconds of ``fn()``."""
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def old_kernel(tmp: Path):  # type: ignore[no-untyped-def]
+    """The previous compiled kernel, built from git into ``tmp``; None if that fails."""
+    src = tmp / "_kernel.c"
+    try:
+        src.write_bytes(subprocess.run(
+            ["git", "show", f"{OLD_KERNEL_COMMIT}:crawler_ros/model/_kernel.c"], cwd=ROOT,
+            capture_output=True, check=True, timeout=60).stdout)
+        so = tmp / ("_kernel" + sysconfig.get_config_var("EXT_SUFFIX"))
+        subprocess.run(["gcc", "-O2", "-ffp-contract=off", "-shared", "-fPIC",
+                        f"-I{sysconfig.get_paths()['include']}", str(src), "-o", str(so)],
+                       check=True, capture_output=True, timeout=120)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    spec = importlib.util.spec_from_file_location("_kernel", so)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def run_old(kernel, params: CrawlerParams, steps: list[Step], events: bool) -> int:  # type: ignore[no-untyped-def]
+    """Play ``steps`` as the previous Crawler did: batches of 4096, the whole state crossing."""
+    domain = StasisDomain(params)
+    model = (params.spring, params.stiffness, params.rest_length, params.friction_forward,
+             params.friction_backward, domain.lower, domain.upper, SNAP * params.force_scale,
+             TIE, MAX_EVENTS_PER_LEG * params.legs + 2,
+             (Bound.BACKWARD, Bound.NONE, Bound.FORWARD),
+             (Slip.BACKWARD, Slip.STILL, Slip.FORWARD), Event)
+    eps, legs = [0.0] * params.segments, list(params.reference_positions)
+    tension = list(params.tension(legs, eps))
+    state = (0.0, 0.0, 0.0, 0, True, True, domain.active(tension),
+             (Slip.STILL,) * params.legs, (0.0,) * params.legs)
+    log: list[Event] | None = [] if events else None
+    for i in range(0, len(steps), 4096):
+        out = kernel.run(model, eps, legs, tension, *state, steps[i:i + 4096], log)
+        state = out[1:]
+    return int(state[3])
+
+
+def default_paths(quick: bool) -> None:
+    """The default paths, each beside its baseline of the same run."""
+    two = CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5)
+    periods = 10_000 if quick else 100_000
+    steps = gait_steps("backward", 8.0, 1.0) * periods
+    schedule = gait_schedule("backward", 8.0, 1.0, periods)
+    count = len(steps)
+
+    def rate(fn) -> float:  # type: ignore[no-untyped-def]
+        return count / best_of(fn)
+
+    def ours(what, events: bool):  # type: ignore[no-untyped-def]
+        return lambda: Crawler(two, record_events=events).run(what)
+
+    rows = [("Crawler.run(list), no events", rate(ours(steps, False))),
+            ("Crawler.run(list), events recorded", rate(ours(steps, True))),
+            ("Crawler.run(Schedule with repeat), no events", rate(ours(schedule, False))),
+            ("Crawler.run(Schedule with repeat), events", rate(ours(schedule, True)))]
+    with tempfile.TemporaryDirectory() as tmp:
+        old = old_kernel(Path(tmp))
+        if old is not None:
+            rows += [(f"previous kernel ({OLD_KERNEL_COMMIT}), no events",
+                      rate(lambda: run_old(old, two, steps, False))),
+                     (f"previous kernel ({OLD_KERNEL_COMMIT}), Event objects",
+                      rate(lambda: run_old(old, two, steps, True)))]
+    print(f"\ndefault paths, N=2 backward gait, {count:,} intervals (best of 3)")
+    for name, r in rows:
+        print(f"  {name:<50}{r:>14,.0f} int/s")
+    print(f"  events cost (list):      {rows[0][1] / rows[1][1]:.2f}x   (goal <= 2x)")
+    print(f"  events cost (Schedule):  {rows[2][1] / rows[3][1]:.2f}x")
+    print(f"  repeat vs flat list:     {rows[2][1] / rows[0][1]:.2f}x the speed")
+    if old is not None:
+        print(f"  vs previous kernel:      {rows[0][1] / rows[4][1]:.2f}x without events, "
+              f"{rows[1][1] / rows[5][1]:.2f}x with")
+
+    with tempfile.TemporaryDirectory() as tmp:
+        exe = Path(sys.executable).with_name("crawler-ros")
+        cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "crawler_ros.cli.main"]
+        gait = Path(tmp) / "gait.yaml"
+        gait.write_text("crawler: {stiffness: [1.0, 1.0], rest_length: [1.0, 1.0], "
+                        "friction_forward: 1.0, friction_backward: 1.5}\n"
+                        "gait: {name: backward, amplitude: 8.0, periods: 100000}\n")
+        out = Path(tmp) / "out.json"
+
+        def simulate_json() -> None:
+            with out.open("w") as f:
+                subprocess.run([*cmd, "simulate", str(gait), "--json"], stdout=f, check=True,
+                               timeout=600)
+
+        seconds = best_of(simulate_json, 1)
+        print(f"\ncrawler-ros simulate --json, 1,000,001 events ({out.stat().st_size / 1e6:.0f} "
+              f"MB): {seconds:.2f} s (the previous CLI: 14.8 s, issue 11)")
+        flat = 20_000 if quick else 100_000
+        header = ("crawler: {stiffness: [1.0], rest_length: [1.0], friction_forward: 1.0, "
+                  "friction_backward: 1.5}\nschedule:\n")
+        body = [f"  - {{duration: 0.1, eps_rate: [{(-1) ** i}.5]}}\n" for i in range(flat)]
+        big = Path(tmp) / "flat.yaml"
+        big.write_text(header + "".join(body))
+        from crawler_ros.model import load_scenario
+
+        ours_s = best_of(lambda: load_scenario(big), 1)
+        import yaml
+
+        fifth = header + "".join(body[: flat // 5])
+        pure_s = best_of(lambda: yaml.load(fifth, Loader=yaml.SafeLoader), 1)  # noqa: S506
+        print(f"YAML schedule of {flat:,} flat steps: load_scenario {ours_s:.2f} s; PyYAML's "
+              f"pure-Python SafeLoader on {flat // 5:,} of them {pure_s:.2f} s "
+              f"(x5 = {5 * pure_s:.1f} s)")
+    points = 300
+    period = gait_steps("backward", 8.0, 1.0)
+    per_point = best_of(lambda: [run_periodic(two, period, 50) for _ in range(points)], 1)
+    print(f"run_periodic (backward gait, periodic after 2 periods): "
+          f"{per_point / points * 1e6:.0f} us per point")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a tenth of the intervals")
+    parser.add_argument("--paths", action="store_true", help="only the default paths")
     args = parser.parse_args()
+    if args.paths:
+        default_paths(args.quick)
+        return 0
     scale = 1 if not args.quick else 0
     rows = []
     for name, params, steps, prefix in workloads(max(scale, 1)):
@@ -111,6 +265,7 @@ def main() -> int:
               f"{ratio:>10,.0f}{mark}")
     print("exact = the compiled solver; python = the pure-Python oracle of test/oracle")
     print("ratio = stepper seconds per interval / exact seconds per interval, same run")
+    default_paths(args.quick)
     return 0
 
 
