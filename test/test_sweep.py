@@ -268,3 +268,21 @@ def test_bad_spec_subprocess_exit_2_no_traceback(tmp_path: Path) -> None:
                         "--out", str(tmp_path / "o")], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+# -- atlas -----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("vary", [
+    "  stiffness: [1.0, [1.0, 2.0]]\n  amplitude: {from: 1, to: 8, count: 4}\n"
+    "  friction_backward: [1.2, 1.8]\n",
+    "  closed_loop: [false, true]\n  amplitude: {from: 1, to: 8, count: 4}\n",
+    "  gait: [sawtooth, lean]\n  segments: {from: 1, to: 3}\n",
+])
+def test_atlas_drawn_for_maps_lines_and_lists(vary: str, tmp_path: Path) -> None:
+    pytest.importorskip("matplotlib")
+    spec = tmp_path / "s.yaml"
+    spec.write_text(BASE + "periods: 5\nvary:\n" + vary)
+    assert sweep_main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--workers", "1"]) == 0
+    png = (tmp_path / "o" / "atlas.png").read_bytes()
+    assert png.startswith(b"\x89PNG") and len(png) < 200_000

@@ -130,6 +130,9 @@ def draw_atlas(sweep: Sweep, results: str | Path, output: str | Path,
     from matplotlib.colors import LogNorm, Normalize, TwoSlopeNorm
 
     data = pq.read_table(results).to_pydict()
+    for name, kind in sweep.column_types().items():  # lists (per segment) compare as tuples
+        if kind == "list":
+            data[name] = [tuple(v) for v in data[name]]
     kinds = sweep.column_types()
     numeric = [n for n in sweep.names if kinds[n] in ("float", "int")]
     # maps: a panel per gait and closed-loop setting; lines: a panel per gait, a line each

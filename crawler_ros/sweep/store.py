@@ -175,7 +175,7 @@ class SweepDir:
         """Store a finished chunk (whole or not at all); never over an existing one."""
         path = self.part_path(chunk)
         if path.exists():
-            raise RuntimeError(f"{path} exists: chunk {chunk} computed twice")
+            raise SpecError("--out", f"{path} exists: chunk {chunk} computed twice")
         _write_atomic(to_table(self.sweep, columns), path)
 
     @property
@@ -190,13 +190,13 @@ class SweepDir:
 
         missing = sorted(set(range(self.sweep.chunks)) - self.done_chunks())
         if missing:
-            raise RuntimeError(f"cannot merge: {len(missing)} chunks missing")
+            raise SpecError("--out", f"cannot merge: {len(missing)} chunks missing")
         tables = [pq.read_table(self.part_path(k), schema=schema(self.sweep))
                   for k in range(self.sweep.chunks)]
         table = pa.concat_tables(tables).combine_chunks()
         points = table.column("point").to_numpy()
         if len(points) != self.sweep.total or not (points == np.arange(len(points))).all():
-            raise RuntimeError("chunks do not hold every point exactly once")
+            raise SpecError("--out", "the chunks do not hold every point exactly once")
         _write_atomic(table, self.results)
         for k in range(self.sweep.chunks):
             self.part_path(k).unlink()
