@@ -52,7 +52,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml") + glob("config/*.json"))),
+        (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
+        (f"share/{PACKAGE}/config/sweeps", sorted(glob("config/sweeps/*.yaml"))),
         (f"share/{PACKAGE}/launch", sorted(glob("launch/*.launch.xml"))),
     ],
     # lz4 and zstandard come with mcap, but the bag reader imports them itself

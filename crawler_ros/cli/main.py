@@ -88,9 +88,9 @@ HELP: dict[str, tuple[str, str]] = {
     "sweep": (
         "Run many simulations over a grid of parameters in parallel (dask) and collect the\n"
         "results (Parquet). Needs the sweep extra.",
-        "examples:\n  crawler-ros sweep config/sweep.yaml --out runs/sweep1\n"
-        "  crawler-ros sweep config/sweep.yaml --out runs/sweep1 --scheduler "
-        "tcp://127.0.0.1:8786"),
+        "examples:\n  crawler-ros sweep config/sweeps/paper.yaml --out runs/paper\n"
+        "  crawler-ros sweep config/sweeps/paper.yaml --out runs/paper --scheduler "
+        "tcp://127.0.0.1:8786\n\nThe SPEC format and the atlas: docs/atlas.md."),
 }
 
 
