@@ -1,0 +1,168 @@
+"""The offline tools without ROS: one time base, the crawler found by itself, never an empty
+output with exit 0, crafted state messages in one line, help texts. Bags are made in
+tmp_path from the exact solver, serialized by rosbags."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import pytest
+from test_bag import cli, joint_cdr, one_line_error, string_cdr
+
+from crawler_ros import dialect
+from crawler_ros.bag import BagWriter, QosProfile
+from crawler_ros.model import Crawler, CrawlerParams
+
+#: Receive (log) times are wall-clock, far from the simulation's stamps: another time base.
+WALL = 1_700_000_000_000_000_000
+MODEL = {"stiffness": [1.0, 1.0], "rest_length": [1.0, 1.0], "friction_forward": [1.0],
+         "friction_backward": [1.5]}
+
+
+def crawler_bag(path: Path, namespaces: tuple[str, ...] = ("",), ticks: int = 30,
+                regime: str | None = None, model: str | None = None,
+                legs_width: int | None = None, log_step_ns: int = 100_000_000) -> Path:
+    """A recording of 2-segment crawlers: ``ticks`` states 10 ms apart in simulated time,
+    received ``log_step_ns`` apart in wall time (a slow lock-step run)."""
+    w = BagWriter(path)
+    topics = ("legs", "segments", "regime", "events", "model")
+    for ns in namespaces:
+        for t in topics:
+            w.add_topic(f"{ns}/state/{t}", "sensor_msgs/msg/JointState" if t in (
+                "legs", "segments") else "std_msgs/msg/String", [QosProfile()])
+    for ns in namespaces:
+        w.write(f"{ns}/state/model", string_cdr(model or dialect.model_text(MODEL)), WALL)
+    crawlers = {ns: Crawler(CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5))
+                for ns in namespaces}
+    for k in range(ticks):
+        stamp, log = k * 10_000_000, WALL + (k + 1) * log_step_ns
+        rate = (0.0, 0.0) if k == 0 else (0.0, -30.0) if k < 15 else (30.0, 0.0)
+        for ns, c in crawlers.items():
+            if k:
+                c.advance(rate, 0.01)
+            legs = list(c.legs)[:legs_width] if legs_width else list(c.legs)
+            w.write(f"{ns}/state/legs", joint_cdr(stamp, dialect.leg_names(2), legs,
+                                                  [0.0] * len(legs), [0.0] * len(legs)), log)
+            w.write(f"{ns}/state/segments", joint_cdr(stamp, dialect.segment_names(2),
+                                                      list(c.eps), list(rate),
+                                                      list(c.tension)), log + 1000)
+            w.write(f"{ns}/state/regime", string_cdr(c.regime.code if regime is None else regime), log + 2000)
+    w.close()
+    return path
+
+
+def rows(path: Path) -> list[list[str]]:
+    with open(path, newline="") as f:
+        return list(csv.reader(f))
+
+
+def test_export_is_on_the_simulations_time_base(tmp_path: Path) -> None:
+    bag = crawler_bag(tmp_path / "run")
+    out = cli("export", str(bag), "--csv", str(tmp_path / "csv"))
+    assert out.returncode == 0, out.stderr
+    stamps = [k * 10_000_000 for k in range(30)]
+    for name in ("legs", "segments", "regime"):
+        table = rows(tmp_path / "csv" / f"{name}.csv")
+        assert table[0][0] == "stamp_ns"
+        assert [int(r[0]) for r in table[1:]] == stamps, name
+    regime = rows(tmp_path / "csv" / "regime.csv")
+    assert regime[1][1] == "000" and all(len(r[1].lstrip("'")) == 3 for r in regime[1:])
+
+
+def test_plot_has_one_time_axis(tmp_path: Path) -> None:
+    from crawler_ros.analysis import load_run
+
+    run = load_run(crawler_bag(tmp_path / "run"))
+    assert [s for s, _c in run.regime] == [s for s, *_ in run.legs]  # the same ticks
+    assert run.start_ns == 0
+    out = cli("plot", str(tmp_path / "run"), "-o", str(tmp_path / "run.png"))
+    assert out.returncode == 0, out.stderr
+    assert (tmp_path / "run.png").stat().st_size > 10_000
+
+
+def test_a_namespaced_crawler_is_found_by_itself(tmp_path: Path) -> None:
+    bag = crawler_bag(tmp_path / "run", ("/robot1",))
+    out = cli("export", str(bag), "--csv", str(tmp_path / "csv"))
+    assert out.returncode == 0, out.stderr
+    assert len(rows(tmp_path / "csv" / "legs.csv")) == 31
+    assert cli("plot", str(bag), "-o", str(tmp_path / "a.png")).returncode == 0
+    res = cli("resim", str(bag))
+    assert res.returncode == 0 and "largest deviation legs 0, tension 0" in res.stdout
+
+
+def test_several_crawlers_ask_for_a_namespace(tmp_path: Path) -> None:
+    bag = crawler_bag(tmp_path / "run", ("/robot1", "/robot2"))
+    for args in (["export", str(bag), "--csv", str(tmp_path / "csv")], ["resim", str(bag)],
+                 ["plot", str(bag), "-o", str(tmp_path / "p.png")]):
+        err = one_line_error(cli(*args))
+        assert "2 crawlers in the bag (/robot1, /robot2): choose one with --namespace" in err
+    assert not (tmp_path / "csv").exists() and not (tmp_path / "p.png").exists()
+    out = cli("export", str(bag), "--namespace", "robot2", "--csv", str(tmp_path / "csv"))
+    assert out.returncode == 0 and len(rows(tmp_path / "csv" / "legs.csv")) == 31
+    err = one_line_error(cli("resim", str(bag), "--namespace", "/robot3"))
+    assert "no crawler under /robot3" in err
+
+
+def test_no_command_writes_empty_output(tmp_path: Path) -> None:
+    bag = tmp_path / "other"
+    w = BagWriter(bag)
+    w.add_topic("/chatter", "std_msgs/msg/String")
+    w.write("/chatter", string_cdr("hi"), 1)
+    w.close()
+    only_model = tmp_path / "model_only"
+    w = BagWriter(only_model)
+    w.add_topic("/state/model", "std_msgs/msg/String")
+    w.write("/state/model", string_cdr(dialect.model_text(MODEL)), 1)
+    w.close()
+    for b in (bag, only_model):
+        for args in (["export", str(b), "--csv", str(tmp_path / "csv")], ["resim", str(b)],
+                     ["plot", str(b), "-o", str(tmp_path / "p.png")]):
+            one_line_error(cli(*args))
+    assert not (tmp_path / "csv").exists() and not (tmp_path / "p.png").exists()
+
+
+@pytest.mark.parametrize("kind,value", [
+    ("model", "{"), ("model", "[1, 2]"), ("model", '{"stiffness": "x"}'),
+    ("model", '{"stiffness": [NaN, 1], "rest_length": [1, 1], "friction_forward": [1], '
+              '"friction_backward": [1.5]}'),
+    ("regime", "xyz"), ("regime", ""), ("regime", "0000"), ("legs_width", 2)])
+def test_crafted_state_messages_are_one_line(tmp_path: Path, kind: str, value: object) -> None:
+    bag = crawler_bag(tmp_path / "run", **{kind: value})  # type: ignore[arg-type]
+    for args in (["export", str(bag), "--csv", str(tmp_path / "csv")], ["resim", str(bag)],
+                 ["plot", str(bag), "-o", str(tmp_path / "p.png")]):
+        one_line_error(cli(*args))
+    assert not (tmp_path / "csv").exists()
+
+
+def test_export_never_overwrites_and_writes_all_or_nothing(tmp_path: Path) -> None:
+    bag = crawler_bag(tmp_path / "run")
+    (tmp_path / "csv").mkdir()
+    (tmp_path / "csv" / "regime.csv").write_text("precious")
+    err = one_line_error(cli("export", str(bag), "--csv", str(tmp_path / "csv")))
+    assert "regime.csv" in err and "not overwriting" in err
+    assert sorted(p.name for p in (tmp_path / "csv").iterdir()) == ["regime.csv"]
+    assert (tmp_path / "csv" / "regime.csv").read_text() == "precious"
+
+
+def test_a_killed_recording_in_info_is_one_line_with_the_hint(tmp_path: Path) -> None:
+    import os
+
+    bag = crawler_bag(tmp_path / "run")
+    (bag / "metadata.yaml").unlink()
+    f = bag / "run_0.mcap"
+    os.truncate(f, f.stat().st_size // 2)
+    for command in ("info", "resim", "export", "plot"):
+        extra = {"export": ["--csv", str(tmp_path / "csv")],
+                 "plot": ["-o", str(tmp_path / "p.png")]}.get(command, [])
+        err = one_line_error(cli(command, str(bag), *extra))
+        assert err.endswith(f"the bag is incomplete (the recorder was killed?): "
+                            f"`crawler-ros repair {bag}` completes it"), err
+
+
+@pytest.mark.parametrize("command", ["plot", "resim", "export", "info", "repair"])
+def test_help_texts(command: str) -> None:
+    out = cli(command, "--help")
+    assert out.returncode == 0
+    assert "example" in out.stdout and f"crawler-ros {command} runs/" in out.stdout
+    assert len(out.stdout.splitlines()) > 8
