@@ -206,6 +206,26 @@ def test_errors_are_one_line_in_the_fresh_install(fresh: FreshInstall, tmp_path:
     assert res.returncode == 2 and "Traceback" not in res.stderr  # argparse's usage line
 
 
+NODES = ("crawler_sim", "crawler_gait", "crawler_recorder", "crawler_replay", "crawler_foxglove")
+
+
+@pytest.mark.parametrize("script", NODES)
+def test_node_scripts_answer_help_and_name_the_ros_extra(fresh: FreshInstall, script: str,
+                                                         tmp_path: Path) -> None:
+    """Every console script explains itself without ROS, and says what it needs to run."""
+    exe = str(fresh.venv / "bin" / script)
+    for flag in ("--help", "-h"):
+        res = subprocess.run([exe, flag], capture_output=True, text=True, timeout=60,
+                             env=fresh.env, cwd=tmp_path)
+        assert res.returncode == 0 and "Traceback" not in res.stderr, res.stdout + res.stderr
+        assert script in res.stdout and "parameters" in res.stdout.lower(), res.stdout
+    res = subprocess.run([exe], capture_output=True, text=True, timeout=60, env=fresh.env,
+                         cwd=tmp_path)
+    assert res.returncode == 2 and "Traceback" not in res.stderr, res.stdout + res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1 and "pip install" in res.stderr, res.stderr
+    assert not list(tmp_path.iterdir())  # nothing started, nothing written (no runs/)
+
+
 def test_pip_extra_of_the_installed_package_resolves(fresh: FreshInstall) -> None:
     """The message says ``pip install 'crawler_ros[plot]'``: pip takes it for the installed
     distribution (no download of crawler_ros itself); a dry run shows what it would add."""
