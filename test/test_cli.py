@@ -289,3 +289,16 @@ def test_ctrl_c_stops_with_a_partial_summary(tmp_path: Path) -> None:
     assert "(interrupted)" in out and "displacement" in out
     assert err.strip().splitlines() == [err.strip()] and "interrupted at t =" in err
     assert "Traceback" not in err
+
+
+def test_without_the_compiled_solver_simulate_says_what_to_install(tmp_path: Path) -> None:
+    path = tmp_path / "run.yaml"
+    path.write_text(EXAMPLE)
+    code = ("import sys; sys.modules['crawler_ros.model._kernel'] = None\n"
+            "from crawler_ros.cli.main import main\n"
+            f"sys.exit(main(['simulate', {str(path)!r}]))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=60, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert out.returncode == 2 and out.stdout == ""
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "gcc python3-dev" in lines[0], out.stderr

@@ -76,3 +76,16 @@ def test_progress_shows_an_eta() -> None:
     line = p.line(250, now=p._start + 30.0)  # a quarter in 30 s: 90 s to go
     assert "25.0%" in line and "ETA  1m30s" in line
     assert "ETA     --" in p.line(0, now=p._start + 1.0)
+
+
+@pytest.mark.parametrize("rate,duration,field", [((1e308, 0.0), 1.0, "eps_rate"),
+                                                 ((float("nan"), 0.0), 1.0, "eps_rate"),
+                                                 ((1.0, 0.0), 1e200, "duration"),
+                                                 ((1.0, 0.0), float("inf"), "duration")])
+def test_advance_refuses_what_would_overflow(rate: tuple, duration: float, field: str) -> None:
+    from crawler_ros.model import Crawler
+
+    crawler = Crawler(CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5))
+    with pytest.raises(ModelError) as err:
+        crawler.advance(rate, duration)
+    assert err.value.field == field and crawler.time == 0.0

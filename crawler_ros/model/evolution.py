@@ -11,7 +11,6 @@ inputs, owns the parameters and the stasis domain, and keeps its state in one co
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from itertools import islice
@@ -19,7 +18,7 @@ from typing import Any
 
 from . import kernel
 from .events import EventLog, Regime
-from .params import CrawlerParams, ModelError, finite_vector
+from .params import LARGEST, CrawlerParams, ModelError, finite_vector
 from .polytope import StasisDomain, friction_forces
 from .schedule import Schedule, Step
 
@@ -112,6 +111,7 @@ class Crawler:
         self._solver.record = record_events
         self.params, self.domain = params, domain
         self._n = params.segments
+        self._rate_limit = LARGEST / max(1.0, *params.stiffness)
         self.reset()
 
     # -- state -------------------------------------------------------------------------------
@@ -145,6 +145,7 @@ class Crawler:
         self._solver.set_model(*solver_model(params))
         self._solver.set_tension(tension, domain.active(tension))
         self.params, self.domain, self._initial = params, domain, initial
+        self._rate_limit = LARGEST / max(1.0, *params.stiffness)
         self.initial_energy += params.stored_energy(tension) - old
 
     # the state lives in the solver; these read it (lists and tuples are fresh copies)
@@ -223,10 +224,12 @@ class Crawler:
             rate = tuple(map(float, eps_rate))
         except (TypeError, ValueError):
             raise ModelError("eps_rate", f"expected {n} numbers, got {eps_rate!r}") from None
-        if len(rate) != n or not all(map(math.isfinite, rate)):
-            raise ModelError("eps_rate", f"expected {n} finite values, got {rate}")
-        if not (duration >= 0.0 and math.isfinite(duration)):
-            raise ModelError("duration", f"must be finite and >= 0, got {duration!r}")
+        limit = self._rate_limit
+        if len(rate) != n or not all(-limit <= r <= limit for r in rate):
+            raise ModelError("eps_rate", f"expected {n} finite values, |eps_rate| * stiffness "
+                                         f"at most 1e150, got {rate}")
+        if not 0.0 <= duration <= LARGEST:
+            raise ModelError("duration", f"must be finite, >= 0 and <= 1e150, got {duration!r}")
         self._solver.advance(rate, float(duration), self._segment_hook(on_segment))
 
     def run(self, steps: Schedule | Iterable[Step],

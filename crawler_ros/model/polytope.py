@@ -3,6 +3,8 @@
 Leg j carries the friction force F_j = T_{j-1} - T_j (T_0 = T_{N+1} = 0). K is
 ``-F+_j <= F_j <= F-_j`` for every leg. On the *forward* face of leg j (F_j = -F+_j) the
 leg may slide forward; on its *backward* face (F_j = F-_j) it may slide backward.
+The solver (``_kernel.c``) holds the same bounds per leg (``Model.lower``/``upper``) and puts
+a leg on a face it reaches in ``snap()``.
 """
 
 from __future__ import annotations
