@@ -13,8 +13,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     """Register the ``sweep`` sub-command."""
     p = sub.add_parser(
         "sweep", help="sweep parameters through the exact solver; results.parquet + atlas.png",
-        description="Run every point of a SPEC (YAML: crawler, gait, periods, vary[, random]) "
-                    "to its periodic regime. Locally on every core by default, or on a Dask "
+        description="Run every point of a SPEC (YAML: crawler, gait, periods, vary[, random])\n"
+                    "to its periodic regime: locally on every core by default, or on a Dask\n"
                     "cluster. The same SPEC and DIR resume an interrupted sweep.",
         epilog="examples:\n"
                "  crawler-ros sweep config/sweeps/paper.yaml --out runs/paper\n"
