@@ -264,7 +264,7 @@ def _check_live_view(fox, bridge, client, legs, segs, regimes, models, clocks, p
 
     # subscribe; what arrives decodes to what the simulator publishes, exactly
     topics = ["/state/legs", "/state/segments", "/state/regime", "/live/scene",
-              "/live/transforms"]
+              "/live/transforms", "/state/model"]
     fox.send({"op": "subscribe", "subscriptions": [
         {"id": i, "channelId": channels[t]["id"]} for i, t in enumerate(topics)]})
     decode_legs = ros_decoder(channels["/state/legs"])
@@ -291,6 +291,11 @@ def _check_live_view(fox, bridge, client, legs, segs, regimes, models, clocks, p
     texts = {m.data for m in list(regimes)}
     assert fox.wait(lambda: fox.data.get(2))
     assert all(decode_regime(p).data in texts for _t, p in list(fox.data[2]))
+
+    # the latched model reaches a client that subscribed after it was published
+    assert fox.wait(lambda: fox.data.get(5)), bridge.output
+    model = json.loads(ros_decoder(channels["/state/model"])(fox.data[5][-1][1]).data)
+    assert (model["rate"], model["clock_mode"], model["stiffness"]) == (20.0, "sim", [1.0, 1.0])
 
     # the scene: legs where the simulator has them, K and the tension for N = 2
     scene = scene_class.FromString(fox.data[3][-1][1])
@@ -444,3 +449,30 @@ def test_bad_start_is_one_line(launch) -> None:
         lines = [line for line in proc.output.splitlines() if "FATAL" in line]
         assert len(lines) == 1 and words in lines[0], proc.output
         assert "Traceback" not in proc.output
+
+
+def test_bridge_on_a_node_of_ours(client, launch) -> None:
+    """``LiveBridge`` on a node someone else spins (what ``crawler-ros demo --live`` does):
+    services and parameters are answered while that executor runs in another thread."""
+    from crawler_ros.nodes.foxglove_node import LiveBridge
+
+    legs = client.subscribe(JointState, "state/legs")
+    launch("crawler_sim", "--ros-args", "-p", "clock_mode:=sim", "-p", "rate:=20.0")
+    bridge = LiveBridge(client.node, port=0, scene_rate=10.0)
+    try:
+        assert bridge.url == f"ws://127.0.0.1:{bridge.port}" and bridge.port > 0
+        assert wait_until(lambda: len(legs) > 2, 30.0)
+        fox = FoxgloveClient(bridge.url)
+        try:
+            services = fox.wait(lambda: {s["name"]: s["id"] for m in fox.ops("advertiseServices")
+                                         for s in m["services"]})
+            fox.call(services["/crawler_sim/pause"], 1, b'{"data": true}')
+            answer = fox.wait(lambda: fox.responses.get(1))
+            assert answer and json.loads(answer[2])["success"] is True
+            fox.send({"op": "getParameters", "parameterNames": ["/crawler_sim.rate"],
+                      "id": "r"})
+            assert fox.wait(lambda: values_of(fox, "r")) == {"/crawler_sim.rate": 20.0}
+        finally:
+            fox.close()
+    finally:
+        bridge.close()

@@ -83,6 +83,9 @@ class _Listener(ServerListener):
                           request_id: str | None = None) -> list[foxglove.Parameter]:
         return self.bridge.set_parameters(parameters)
 
+    def on_subscribe(self, client: Any, channel: Any) -> None:
+        self.bridge.on_subscribe(str(channel.topic))
+
 
 class LiveBridge:
     """Serve the crawler in ``namespace`` to Foxglove on ``ws://host:port``, through ``node``.
@@ -107,7 +110,7 @@ class LiveBridge:
         self._lock = threading.Lock()
         self._values: dict[str, object] = {}
         self._have_values = threading.Event()
-        self._fetching = False
+        self._fetching = 0.0  # monotonic time before which no new prefetch is sent
         self._clock_ns: int | None = None
         self._latest: dict[str, bytes] = {}
         self._last_scene: tuple[int, bytes, bytes, bytes] | None = None
@@ -119,6 +122,7 @@ class LiveBridge:
                        "regime": channels.resolve(ns, dialect.REGIME),
                        "model": channels.resolve(ns, dialect.MODEL)}
         self.channels: dict[str, Channel] = {}
+        self._latched: set[str] = set()
         for topic, f in channels.forwarded_topics(ns, sim):
             self._forward(topic, f)
         self.scene_channel = SceneUpdateChannel(channels.resolve(ns, channels.SCENE_TOPIC),
@@ -169,6 +173,19 @@ class LiveBridge:
         """Stop the server (the node's subscriptions go with the node)."""
         self.server.stop()
 
+    def on_subscribe(self, topic: str) -> None:
+        """A client subscribed: a latched topic's last message and the scene are sent again
+        (to every subscriber; the SDK has no per-client send), or the newcomer would wait
+        for the next change, which never comes while the simulator is paused."""
+        try:
+            self._last_scene = None
+            data = self._latest.get(topic)
+            channel = self.channels.get(topic)
+            if data is not None and channel is not None and topic in self._latched:
+                channel.log(data, log_time=self._now_ns())
+        except Exception as e:  # never out of an SDK callback
+            self.log.warn(f"on subscribe to {topic[:80]}: {type(e).__name__}: {e}")
+
     def _forward(self, topic: str, f: channels.Forwarded) -> None:
         try:
             msg_type = _message_class(f.type_name)
@@ -180,7 +197,7 @@ class LiveBridge:
                                                data=definition.encode()),
                           message_encoding="cdr", context=self.ctx)
         self.channels[topic] = channel
-        keep = topic in self.topics.values()
+        keep = topic in self.topics.values() or f.latched
 
         def on_message(data: bytes) -> None:
             if keep:
@@ -190,6 +207,8 @@ class LiveBridge:
             if channel.has_sinks():
                 channel.log(data, log_time=self._now_ns())
 
+        if f.latched:
+            self._latched.add(topic)
         self.node.create_subscription(msg_type, topic, on_message,
                                       LATCHED if f.latched else VIEW, raw=True)
 
@@ -248,13 +267,14 @@ class LiveBridge:
 
     def _prefetch(self) -> None:
         """Ask the simulator for its parameters once it is there (never blocks)."""
-        if self._fetching or not self.param_client.services_are_ready():
+        now = time.monotonic()
+        if now < self._fetching or not self.param_client.services_are_ready():
             return
-        self._fetching = True
+        self._fetching = now + self.call_timeout  # an unanswered request is asked again
         future = self.param_client.get_parameters(self.params.table.names())
 
         def done(f: Future) -> None:
-            self._fetching = False
+            self._fetching = 0.0
             try:
                 result = f.result()
             except Exception:  # the simulator went away mid-call: try again next tick
