@@ -206,6 +206,34 @@ def test_errors_are_one_line_in_the_fresh_install(fresh: FreshInstall, tmp_path:
     assert res.returncode == 2 and "Traceback" not in res.stderr  # argparse's usage line
 
 
+def test_help_is_plain_text_with_examples(fresh: FreshInstall) -> None:
+    top = fresh.cli("--help").stdout
+    assert "``" not in top and "**" not in top and ":class:" not in top, top
+    assert "examples:" in top
+    for command in ("demo", "simulate", "info", "resim", "export", "repair", "plot", "sweep"):
+        text = fresh.cli(command, "--help").stdout
+        usage, _, rest = text.partition("\n\n")
+        assert rest.strip() and not rest.startswith("positional"), (command, text)  # a description
+        assert "crawler-ros " + command in text.split("options:")[-1], (command, text)  # example
+
+
+def test_a_closed_pipe_ends_quietly(fresh: FreshInstall, tmp_path: Path) -> None:
+    """``crawler-ros simulate ... | head``: the reader leaves early; no error, no traceback."""
+    schedule = tmp_path / "long.yaml"  # ~2 MB of JSON events: far more than a pipe holds
+    schedule.write_text("crawler: {stiffness: [1.0, 1.0], rest_length: [1.0, 1.0], "
+                        "friction_forward: 1.0, friction_backward: 1.5}\n"
+                        "gait: {name: backward, amplitude: 8.0, phase_duration: 1.0, "
+                        "periods: 5000}\n")
+    proc = subprocess.Popen([str(fresh.venv / "bin" / "crawler-ros"), "simulate",
+                             str(schedule), "--json"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, env=fresh.env, cwd=tmp_path)
+    assert proc.stdout is not None and proc.stderr is not None
+    assert proc.stdout.read(100).startswith(b"{")
+    proc.stdout.close()  # what head does after its first lines
+    assert proc.wait(timeout=60) == 141  # 128 + SIGPIPE, as a killed writer reports
+    assert proc.stderr.read() == b""
+
+
 NODES = ("crawler_sim", "crawler_gait", "crawler_recorder", "crawler_replay", "crawler_foxglove")
 
 
