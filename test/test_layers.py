@@ -14,8 +14,10 @@ def test_plain_python_layers_import_no_ros() -> None:
     """The model, the bag format, the controllers, the analysis and the CLI need no ROS."""
     code = ("import sys, crawler_ros.model, crawler_ros.bag, crawler_ros.control, "
             "crawler_ros.analysis, crawler_ros.ros_env, crawler_ros.cli.main; "
+            "crawler_ros.cli.main.build_parser(); "  # every sub-command registered
             "bad = [m for m in sys.modules if m.split('.')[0] in "
-            "('rclpy', 'rosidl_runtime_py', 'std_msgs', 'sensor_msgs')]; "
+            "('rclpy', 'rosidl_runtime_py', 'std_msgs', 'sensor_msgs', 'matplotlib', 'dask', "
+            "'distributed', 'foxglove')]; "
             "print(bad); sys.exit(1 if bad else 0)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          cwd=ROOT, timeout=60)
@@ -28,9 +30,10 @@ def test_package_xml() -> None:
     assert root.findtext("name") == "crawler_ros"
     assert root.find("export/build_type").text == "ament_python"
     deps = {e.text for e in root if e.tag.endswith("depend")}
-    for dep in ("rclpy", "std_msgs", "geometry_msgs", "sensor_msgs", "visualization_msgs",
-                "std_srvs", "rosgraph_msgs", "diagnostic_msgs", "python3-numpy",
-                "python3-yaml", "python3-pytest"):
+    for dep in ("rclpy", "rcl_interfaces", "builtin_interfaces", "std_msgs", "geometry_msgs",
+                "sensor_msgs", "trajectory_msgs", "visualization_msgs", "std_srvs",
+                "rosgraph_msgs", "diagnostic_msgs", "python3-numpy", "python3-yaml",
+                "python3-pytest"):
         assert dep in deps
     assert (ROOT / "resource" / "crawler_ros").exists()
     setup = (ROOT / "setup.py").read_text()
