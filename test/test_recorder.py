@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-import resource
+import os
+import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -165,29 +167,46 @@ def test_sigkill_loses_at_most_the_last_second_and_repair_completes(client, laun
     assert doctor(bag / "run_0.mcap").returncode == 0
 
 
-def _small_file_limit() -> None:
-    """A size-limited file system, simulated: writes beyond 300 kB fail with EFBIG."""
-    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-    resource.setrlimit(resource.RLIMIT_FSIZE, (300_000, 300_000))
+def _tmpfs(path: Path, size: str) -> bool:
+    path.mkdir()
+    if os.geteuid() != 0 or shutil.which("mount") is None:
+        return False
+    return subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)],
+                          capture_output=True).returncode == 0
 
 
 def test_full_disk_stops_recording_but_not_the_node(client, launch, tmp_path: Path) -> None:
+    """On a 1 MiB tmpfs: the summary counts what is durably in the bag and says what was
+    dropped; repair (onto another disk) recovers at least that many."""
     from diagnostic_msgs.msg import DiagnosticArray
 
-    bag = tmp_path / "run"
-    diags = client.subscribe(DiagnosticArray, "/diagnostics")
-    rec, sim, legs = start_run(client, launch, bag, 1000.0, "-p", "compression:=none",
-                               "-p", "chunk_size:=32768", preexec=_small_file_limit)
-    assert wait_until(lambda: "cannot write the bag any more" in rec.output, 60.0), rec.output
-    assert rec.alive()
-    assert wait_until(lambda: any(s.level == s.ERROR and "recorder" in s.name
-                                  for m in list(diags) for s in m.status), 10.0)
-    assert rec.stop(signal.SIGINT) == 0
-    assert "lost" in rec.output and "Traceback" not in rec.output
-    sim.stop()
-    out = cli("repair", str(bag))  # what was flushed before the disk filled is readable
-    assert out.returncode == 0, out.stderr
-    assert read_with_rosbags(bag)["/state/legs"] > 100
+    disk = tmp_path / "disk"
+    if not _tmpfs(disk, "1m"):
+        pytest.skip("needs root and mount -t tmpfs for a small full disk")
+    try:
+        bag = disk / "run"
+        diags = client.subscribe(DiagnosticArray, "/diagnostics")
+        rec, sim, legs = start_run(client, launch, bag, 1000.0, "-p", "compression:=none",
+                                   "-p", "chunk_size:=32768", "-p", "flush_period:=0.2")
+        assert wait_until(lambda: "cannot write the bag any more" in rec.output, 60.0), \
+            rec.output
+        assert rec.alive()
+        assert wait_until(lambda: any(s.level == s.ERROR and "recorder" in s.name
+                                      for m in list(diags) for s in m.status), 10.0)
+        assert rec.stop(signal.SIGINT) == 0
+        sim.stop()
+        assert "Traceback" not in rec.output
+        m = re.search(r"recorded (\d+) of (\d+) received messages .*; not recorded: (\d+) "
+                      r"\((\d+) lost: No space left on device", rec.output)
+        assert m, rec.output
+        recorded, received, missing, lost = map(int, m.groups())
+        assert recorded > 100 and missing == received - recorded and lost == missing
+        fixed = tmp_path / "fixed"
+        out = cli("repair", str(bag), "--output", str(fixed))
+        assert out.returncode == 0, out.stderr
+        assert sum(read_with_rosbags(fixed).values()) >= recorded
+    finally:
+        subprocess.run(["umount", str(disk)], capture_output=True)
 
 
 def test_split_pause_resume_services(client, launch, tmp_path: Path) -> None:
@@ -350,3 +369,130 @@ def test_replay_start_offset_clock_and_loop(client, launch, tmp_path: Path) -> N
     assert wait_until(lambda: len(ticks) >= 10 + 50, 30.0)  # more than twice round
     assert loop.alive()
     assert loop.stop() == 0
+
+
+def test_replay_delivers_the_tail_under_load(client, launch, tmp_path: Path) -> None:
+    """Every message, the last included, reaches a reliable subscriber before replay exits."""
+    from std_msgs.msg import String
+
+    from crawler_ros.bag import BagWriter
+
+    src = tmp_path / "src"
+    w = BagWriter(src)
+    w.add_topic("/tick", "std_msgs/msg/String")
+    for k in range(500):  # 500 messages in 50 ms: a burst at the end of the run
+        w.write("/tick", bytes(TYPESTORE.serialize_cdr(TYPESTORE.types["std_msgs/msg/String"](
+            data=f"m{k}"), "std_msgs/msg/String")), k * 100_000)
+    w.close()
+    ticks = client.subscribe(String, "/tick", depth=1000)
+    play = launch("crawler_replay", "--ros-args", "-p", f"bag:={src}", "-p",
+                  "wait_for_subscribers:=20.0")
+    assert play.proc.wait(60) == 0, play.output
+    # the replay has exited: everything it published was acknowledged by our reader
+    assert wait_until(lambda: len(ticks) == 500, 5.0)
+    assert [m.data for m in ticks] == [f"m{k}" for k in range(500)]
+    assert "Traceback" not in play.output and "__del__" not in play.output
+
+
+def _node_run(script: str, args: list[str], domain: int, tmp_path: Path,
+              cwd: Path | None = None, module: bool = False) -> subprocess.CompletedProcess:
+    from ros_helpers import ros_env
+
+    cmd = [sys.executable, "-m", f"crawler_ros.nodes.{script}"] if module else \
+        [str(BIN / script)]
+    return subprocess.run([*cmd, *args], capture_output=True, text=True, timeout=60,
+                          env=ros_env(domain, tmp_path), cwd=cwd or tmp_path)
+
+
+@pytest.mark.parametrize("script", ["crawler_recorder", "crawler_replay"])
+@pytest.mark.parametrize("flag", ["--help", "-h"])
+def test_help_starts_nothing(domain, tmp_path: Path, script: str, flag: str) -> None:
+    out = _node_run(script, [flag], domain, tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert f"usage: {script}" in out.stdout and "parameters:" in out.stdout
+    assert list(tmp_path.iterdir()) == []  # no runs/ directory, no bag
+
+
+@pytest.mark.parametrize("script,param", [
+    ("crawler_recorder", "flush_period:=0"), ("crawler_recorder", "flush_period:=-1"),
+    ("crawler_recorder", "split_duration:=-1"), ("crawler_recorder", "split_duration:=0.01"),
+    ("crawler_recorder", "exclude_regex:=("), ("crawler_recorder", "regex:='[a'"),
+    ("crawler_recorder", "chunk_size:=abc"), ("crawler_recorder", "compression:=gzip"),
+    ("crawler_recorder", "topics:=['bad name!']"),
+    ("crawler_replay", "wait_for_subscribers:=true"), ("crawler_replay", "rate:=0"),
+    ("crawler_replay", "bag:=/nonexistent")])
+def test_bad_parameters_exit_2_in_one_line_before_anything(domain, tmp_path: Path,
+                                                           script: str, param: str) -> None:
+    bag = tmp_path / "bag"
+    extra = ["-p", f"output:={bag}"] if script == "crawler_recorder" else []
+    out = _node_run(script, ["--ros-args", *extra, "-p", param], domain, tmp_path)
+    assert out.returncode == 2, (out.stdout, out.stderr)
+    text = out.stdout + out.stderr
+    assert "Traceback" not in text
+    fatal = [line for line in text.splitlines() if "[FATAL]" in line]
+    assert len(fatal) == 1 and param.split(":=")[0] in fatal[0], text
+    assert not bag.exists()  # validated before the bag was created
+
+
+def _bag_with_types(path: Path, types: dict[str, str]) -> Path:
+    """A bag whose topics claim the given types (schemas as a hostile writer sets them)."""
+    from mcap.writer import Writer
+
+    path.mkdir()
+    with open(path / "x.mcap", "wb") as f:
+        w = Writer(f)
+        w.start(profile="ros2", library="hostile")
+        for k, (topic, type_name) in enumerate(types.items()):
+            sid = w.register_schema(type_name, "ros2msg", b"string data\n")
+            cid = w.register_channel(topic, "cdr", sid, {})
+            data = bytes(TYPESTORE.serialize_cdr(TYPESTORE.types["std_msgs/msg/String"](
+                data="x"), "std_msgs/msg/String"))
+            w.add_message(cid, 1000 + k, data, 1000 + k)
+        w.finish()
+    return path / "x.mcap"
+
+
+def test_replay_never_imports_a_module_a_bag_names(domain, tmp_path: Path) -> None:
+    """Run as ``python -m`` beside the bag (the working directory first on sys.path), with a
+    planted package there: only the real, installed std_msgs/String is played."""
+    marker = tmp_path / "ran"
+    (tmp_path / "evilpkg" / "msg").mkdir(parents=True)
+    for init in ("evilpkg/__init__.py", "evilpkg/msg/__init__.py"):
+        (tmp_path / init).write_text(f"open({str(marker)!r}, 'a').write('x')\nclass Evil: pass\n")
+    bag = _bag_with_types(tmp_path / "bag", {"/zen": "this", "/evil": "evilpkg/msg/Evil",
+                                             "/ok": "std_msgs/msg/String"})
+    out = _node_run("replay_node", ["--ros-args", "-p", f"bag:={bag}"], domain, tmp_path,
+                    cwd=tmp_path, module=True)
+    text = out.stdout + out.stderr
+    assert out.returncode == 0, text
+    assert "Beautiful is better than ugly" not in text and not marker.exists()
+    assert "not playing /zen: type 'this' refused" in text
+    assert "not playing /evil: type 'evilpkg/msg/Evil' refused" in text
+    assert "replay finished: 1 messages" in text
+    only_bad = _bag_with_types(tmp_path / "bad", {"/zen": "this"})
+    out = _node_run("crawler_replay", ["--ros-args", "-p", f"bag:={only_bad}"], domain,
+                    tmp_path)
+    assert out.returncode == 2 and "no topic that can be played" in out.stdout + out.stderr
+
+
+def test_replay_failure_exits_non_zero_cleanly(domain, tmp_path: Path) -> None:
+    """A chunk damaged after the summary: playing fails midway; exit 1, one line."""
+    from crawler_ros.bag import BagWriter
+
+    src = tmp_path / "src"
+    w = BagWriter(src, compression="none", chunk_size=1024)
+    w.add_topic("/tick", "std_msgs/msg/String")
+    for k in range(200):
+        w.write("/tick", bytes(TYPESTORE.serialize_cdr(TYPESTORE.types["std_msgs/msg/String"](
+            data=f"m{k:03d}"), "std_msgs/msg/String")), k * 1_000_000)
+    w.close()
+    f = src / "src_0.mcap"
+    raw = bytearray(f.read_bytes())
+    at = raw.index(b"m150")
+    raw[at:at + 4] = b"m999"
+    f.write_bytes(bytes(raw))
+    out = _node_run("crawler_replay", ["--ros-args", "-p", f"bag:={src}"], domain, tmp_path)
+    text = out.stdout + out.stderr
+    assert out.returncode == 1, text
+    assert "replay failed" in text and "fails its CRC check" in text
+    assert "Traceback" not in text and "__del__" not in text
