@@ -164,3 +164,22 @@ def test_every_link_resolves_inside_the_repository(doc: Path) -> None:
             continue  # an anchor, or a web address
         resolved = (doc.parent / target).resolve()
         assert resolved.is_relative_to(ROOT) and resolved.exists(), f"{doc.name}: {target}"
+
+
+def test_ci_runs_make_test_and_fails_when_no_test_ran(tmp_path: Path) -> None:
+    """``.ci/run`` is ``make test`` under ``set -e``: any failing step, pytest's exit 5 ("no
+    tests ran") included, fails CI. Checked with a stand-in ``make`` that exits like pytest."""
+    ci = ROOT / ".ci" / "run"
+    assert ci.stat().st_mode & 0o111, ".ci/run is not executable"
+    fake = tmp_path / "bin"
+    fake.mkdir()
+    (fake / "make").write_text("#!/bin/sh\necho \"make $*\" >> \"$CALLS\"\nexit $CODE\n")
+    (fake / "make").chmod(0o755)
+    for code, want in ((0, 0), (5, 5), (1, 1)):
+        calls = tmp_path / f"calls{code}"
+        res = subprocess.run([str(ci)], capture_output=True, text=True, timeout=30,
+                             env={"PATH": f"{fake}:/usr/bin:/bin", "CALLS": str(calls),
+                                  "CODE": str(code)})
+        assert res.returncode == want, (code, res.stdout + res.stderr)
+        assert calls.read_text() == "make test\n"
+    assert "pytest -q test" in (ROOT / "Makefile").read_text()  # exit 5 reaches make
