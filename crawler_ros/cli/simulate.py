@@ -7,12 +7,14 @@ import csv
 import json
 import math
 import os
+import shutil
 import sys
+import tempfile
 from pathlib import Path
 from typing import TextIO
 
 from ..model import Crawler, CrawlerState, ModelError, Scenario, load_scenario
-from ..model.events import write_events_json
+from ..model.events import write_event_items
 from .progress import Progress
 
 #: Constant-rate intervals a run may hold: about 3 to 4 minutes at the measured 5M/s.
@@ -38,7 +40,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 
 
 def result_dict(crawler: Crawler, initial_legs: tuple[float, ...]) -> dict[str, object]:
-    """The final state as a JSON-friendly dict (events not included: see ``write_json``)."""
+    """The final state as a JSON-friendly dict (events not included: see ``EventSpool``)."""
     s: CrawlerState = crawler.state()
     n1 = len(s.legs)
     return {
@@ -73,12 +75,37 @@ def check_finite(result: dict[str, object]) -> None:
     walk("", result)
 
 
-def write_json(result: dict[str, object], crawler: Crawler, out: TextIO) -> None:
-    """``result`` plus ``events`` (every recorded event) as one strict JSON object, streamed."""
-    head = json.dumps(result, allow_nan=False)
-    out.write(head[:-1] + ', "events": ')
-    write_events_json(crawler.events, out)
-    out.write("}\n")
+class EventSpool:
+    """The run's events as JSON text, moved out of the solver every few thousand intervals.
+
+    Memory stays bounded whatever the run's length: the text goes to a temporary file past
+    64 MB, and reaches stdout only once the run has ended well (never half an object).
+    """
+
+    def __init__(self, crawler: Crawler) -> None:
+        self.crawler = crawler
+        self.file = tempfile.SpooledTemporaryFile(max_size=64 << 20, mode="w+",
+                                                  encoding="utf-8")
+        self.count = 0
+
+    def drain(self) -> None:
+        """Move the events recorded so far into the spool."""
+        log = self.crawler.events
+        if len(log):
+            if self.count:
+                self.file.write(", ")
+            self.count += write_event_items(log, self.file)
+            log.clear()
+
+    def write_json(self, result: dict[str, object], out: TextIO) -> None:
+        """``result`` plus ``events`` (every event of the run) as one strict JSON object."""
+        self.drain()
+        head = json.dumps(result, allow_nan=False)
+        out.write(head[:-1] + ', "events": [')
+        self.file.seek(0)
+        shutil.copyfileobj(self.file, out, 1 << 20)
+        out.write("]}\n")
+        self.file.close()
 
 
 class TraceWriter:
@@ -154,11 +181,18 @@ def run(args: argparse.Namespace) -> int:
     initial_legs = tuple(crawler.legs)
     trace = open_trace(args.trace, args.schedule, args.force) if args.trace else None
     progress = Progress(total, "simulate")
+    spool = EventSpool(crawler) if args.json else None
+
+    def on_progress(done: int) -> None:
+        progress.update(done)
+        if spool is not None:
+            spool.drain()
+
     interrupted = False
     try:
         writer = TraceWriter(trace, crawler) if trace is not None else None
         crawler.run(scenario.schedule, on_segment=writer.row if writer is not None else None,
-                    on_progress=progress.update)
+                    on_progress=on_progress)
     except KeyboardInterrupt:  # the solver stops between steps: the state is consistent
         interrupted = True
     finally:
@@ -169,8 +203,8 @@ def run(args: argparse.Namespace) -> int:
     check_finite(result)
     if interrupted:
         result["interrupted"] = True
-    if args.json:
-        write_json(result, crawler, sys.stdout)
+    if spool is not None:
+        spool.write_json(result, sys.stdout)
     else:
         print_summary(result, sys.stdout)
     if interrupted:

@@ -129,11 +129,11 @@ class EventColumns(NamedTuple):
 JSON_CHUNK = 65536
 
 
-def write_events_json(log: EventLog, stream: TextIO) -> int:
-    """Write ``log`` to ``stream`` as a JSON list of ``Event.as_dict()`` objects; return count.
+def write_event_items(log: EventLog, stream: TextIO) -> int:
+    """Write ``log``'s events as ``Event.as_dict()`` JSON objects joined by ``, ``; the count.
 
-    The same text as ``json.dumps([e.as_dict() for e in log])``, streamed from the columns
-    in chunks without making one ``Event`` per event (1M events in about a second).
+    The text between the brackets of ``json.dumps([e.as_dict() for e in log])``, streamed
+    from the columns in chunks without making one ``Event`` per event.
     """
     import numpy as np
 
@@ -142,7 +142,6 @@ def write_events_json(log: EventLog, stream: TextIO) -> int:
         raise ValueError("event times are not finite")
     chars = ("-", "0", "+")
     count = len(cols.time)
-    stream.write("[")
     for start in range(0, count, JSON_CHUNK):
         stop = min(count, start + JSON_CHUNK)
         times = cols.time[start:stop].tolist()
@@ -153,5 +152,12 @@ def write_events_json(log: EventLog, stream: TextIO) -> int:
             f'{{"time": {t!r}, "leg": {j}, "from": "{chars[a + 1]}", "to": "{chars[b + 1]}"}}'
             for t, j, a, b in zip(times, legs, before, after))
         stream.write(text if start == 0 else ", " + text)
+    return count
+
+
+def write_events_json(log: EventLog, stream: TextIO) -> int:
+    """Write ``log`` as a JSON list, the same text as ``json.dumps`` of its ``as_dict()``s."""
+    stream.write("[")
+    count = write_event_items(log, stream)
     stream.write("]")
     return count
