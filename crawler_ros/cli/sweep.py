@@ -43,6 +43,7 @@ def run(args: argparse.Namespace) -> int:
     """Entry point of ``crawler-ros sweep``."""
     from ..sweep import SpecError, SweepDir, load_sweep, run_sweep
     from ..sweep.compute import RESULT_COLUMNS
+    from ..sweep.execute import connect
 
     try:
         import pyarrow  # noqa: F401
@@ -55,7 +56,13 @@ def run(args: argparse.Namespace) -> int:
     sweep, text = load_sweep(args.spec)
     if args.column not in ("displacement_per_stroke", *RESULT_COLUMNS):
         raise SpecError("--column", f"unknown column {args.column!r}")
-    out = SweepDir(args.out, sweep, text)
+    client = connect(args.scheduler) if args.scheduler else None  # before DIR is touched
+    try:
+        out = SweepDir(args.out, sweep, text)
+    except BaseException:
+        if client is not None:
+            client.close()
+        raise
     try:
         if out.results.exists():
             print(f"sweep: {out.results} is complete ({sweep.total} points)", file=sys.stderr)
@@ -72,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
                 progress.update(count[0])
 
             try:
-                run_sweep(out, args.workers, args.scheduler, on_chunk)
+                run_sweep(out, args.workers, client, on_chunk)
             finally:
                 progress.close()
             out.merge()
@@ -83,6 +90,8 @@ def run(args: argparse.Namespace) -> int:
             draw_atlas(sweep, out.results, atlas, args.column)
     finally:
         out.close()
+        if client is not None:
+            client.close()
     print(f"{sweep.total} points -> {out.results}"
           f"{'' if args.no_atlas else f', {atlas}'}")
     return 0

@@ -31,9 +31,28 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
-def run_sweep(out: SweepDir, workers: int | None = None, scheduler: str | None = None,
+def connect(address: str) -> Any:
+    """A Dask client of the scheduler at ``address`` (SpecError in one line if unreachable)."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise SpecError("--scheduler", "needs dask and distributed: pip install "
+                                       "'crawler_ros[sweep]'") from None
+    try:
+        return Client(address, timeout="10s")
+    except (OSError, TimeoutError, ValueError) as e:
+        raise SpecError("--scheduler", f"cannot reach {address}: "
+                                       f"{' '.join(str(e).split()) or type(e).__name__}"
+                        ) from None
+
+
+def run_sweep(out: SweepDir, workers: int | None = None, scheduler: str | Any = None,
               on_chunk: Callable[[int], None] | None = None) -> int:
-    """Compute and store every chunk not yet stored; return how many were computed."""
+    """Compute and store every chunk not yet stored; return how many were computed.
+
+    ``scheduler``: a Dask scheduler address or a connected ``distributed.Client`` (which
+    stays open); None runs locally on ``workers`` processes (default: every core).
+    """
     sweep = out.sweep
     todo = [k for k in range(sweep.chunks) if k not in out.done_chunks()]
 
@@ -44,7 +63,7 @@ def run_sweep(out: SweepDir, workers: int | None = None, scheduler: str | None =
 
     if not todo:
         return 0
-    if scheduler:
+    if scheduler is not None:
         _on_dask(sweep, todo, scheduler, done)
     elif (workers or default_workers()) == 1 or len(todo) == 1:
         for k in todo:
@@ -84,19 +103,10 @@ def _on_pool(sweep: Sweep, todo: list[int], workers: int, done: Done) -> None:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _on_dask(sweep: Sweep, todo: list[int], address: str, done: Done) -> None:
-    try:
-        from distributed import Client
-        from distributed import wait as dask_wait
-    except ImportError:
-        raise SpecError("--scheduler", "needs dask and distributed: pip install "
-                                       "'crawler_ros[sweep]'") from None
-    try:
-        client = Client(address, timeout="20s")
-    except (OSError, TimeoutError, ValueError) as e:
-        raise SpecError("--scheduler", f"cannot reach {address}: "
-                                       f"{' '.join(str(e).split()) or type(e).__name__}"
-                        ) from None
+def _on_dask(sweep: Sweep, todo: list[int], scheduler: str | Any, done: Done) -> None:
+    from distributed import wait as dask_wait
+
+    client = connect(scheduler) if isinstance(scheduler, str) else scheduler
     try:
         workers = max(1, len(client.scheduler_info().get("workers", {})))
         shared = client.scatter(sweep, broadcast=True)  # sent once, not with every task
@@ -116,4 +126,5 @@ def _on_dask(sweep: Sweep, todo: list[int], address: str, done: Done) -> None:
 
         _windowed(submit, todo, IN_FLIGHT_PER_WORKER * workers, wait_any, result, done)
     finally:
-        client.close()
+        if client is not scheduler:
+            client.close()

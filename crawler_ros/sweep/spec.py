@@ -394,7 +394,7 @@ def _broadcast(field: str, value: object, size: int) -> tuple[float, ...]:
             return (value[0],) * size
         if len(value) != size:
             raise SpecError(field, f"{len(value)} values do not fit N+1 = {size} legs"
-                            if field.startswith("friction") else
+                            if "friction" in field else
                             f"{len(value)} values do not fit N = {size} segments")
         return value
     return (float(value),) * size  # type: ignore[arg-type]
