@@ -144,8 +144,10 @@ def old_kernel(tmp: Path):  # type: ignore[no-untyped-def]
     return module
 
 
-def run_old(kernel, params: CrawlerParams, steps: list[Step], events: bool) -> int:  # type: ignore[no-untyped-def]
-    """Play ``steps`` as the previous Crawler did: batches of 4096, the whole state crossing."""
+def run_old(kernel, params: CrawlerParams, steps: list[Step], events: bool,  # type: ignore[no-untyped-def]
+            batch: int = 4096) -> int:
+    """Play ``steps`` as the previous Crawler did: batches of 4096 (``advance``: 1), the
+    whole state crossing into C and back each call."""
     domain = StasisDomain(params)
     model = (params.spring, params.stiffness, params.rest_length, params.friction_forward,
              params.friction_backward, domain.lower, domain.upper, SNAP * params.force_scale,
@@ -157,8 +159,8 @@ def run_old(kernel, params: CrawlerParams, steps: list[Step], events: bool) -> i
     state = (0.0, 0.0, 0.0, 0, True, True, domain.active(tension),
              (Slip.STILL,) * params.legs, (0.0,) * params.legs)
     log: list[Event] | None = [] if events else None
-    for i in range(0, len(steps), 4096):
-        out = kernel.run(model, eps, legs, tension, *state, steps[i:i + 4096], log)
+    for i in range(0, len(steps), batch):
+        out = kernel.run(model, eps, legs, tension, *state, steps[i:i + batch], log)
         state = out[1:]
     return int(state[3])
 
@@ -181,6 +183,15 @@ def default_paths(quick: bool) -> None:
             ("Crawler.run(list), events recorded", rate(ours(steps, True))),
             ("Crawler.run(Schedule with repeat), no events", rate(ours(schedule, False))),
             ("Crawler.run(Schedule with repeat), events", rate(ours(schedule, True)))]
+    ticks = [Step(1e-3, s.eps_rate) for s in steps[: count // 3]]
+
+    def per_tick() -> None:  # the simulator node's path: one advance per tick
+        crawler = Crawler(two)
+        for s in ticks:
+            crawler.advance(s.eps_rate, s.duration)
+
+    tick_new = best_of(per_tick) / len(ticks)
+    tick_old = None
     with tempfile.TemporaryDirectory() as tmp:
         old = old_kernel(Path(tmp))
         if old is not None:
@@ -188,6 +199,7 @@ def default_paths(quick: bool) -> None:
                       rate(lambda: run_old(old, two, steps, False))),
                      (f"previous kernel ({OLD_KERNEL_COMMIT}), Event objects",
                       rate(lambda: run_old(old, two, steps, True)))]
+            tick_old = best_of(lambda: run_old(old, two, ticks, True, batch=1)) / len(ticks)
     print(f"\ndefault paths, N=2 backward gait, {count:,} intervals (best of 3)")
     for name, r in rows:
         print(f"  {name:<50}{r:>14,.0f} int/s")
@@ -197,6 +209,10 @@ def default_paths(quick: bool) -> None:
     if old is not None:
         print(f"  vs previous kernel:      {rows[0][1] / rows[4][1]:.2f}x without events, "
               f"{rows[1][1] / rows[5][1]:.2f}x with")
+    print(f"  one advance() per 1 ms tick (the node's path): {tick_new * 1e6:.2f} us"
+          + ("" if tick_old is None else
+             f"; the previous kernel's call (kernel.run of one step, state crossing): "
+             f"{tick_old * 1e6:.2f} us ({tick_old / tick_new:.1f}x)"))
 
     with tempfile.TemporaryDirectory() as tmp:
         exe = Path(sys.executable).with_name("crawler-ros")
