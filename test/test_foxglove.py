@@ -359,6 +359,17 @@ def _check_live_view(fox, bridge, client, legs, segs, regimes, models, clocks, p
     assert call("/crawler_sim/step", 7, b"{}")["success"] is True  # a tick is now 25 ms
     assert wait_until(lambda: ns_of(legs[-1].header.stamp) == last + PERIOD_NS // 2, 10.0)
 
+    fox.send({"op": "setParameters", "id": "array", "parameters": [
+        {"name": "/crawler_sim.friction_backward", "value": [1.7], "type": "float64_array"}]})
+    assert fox.wait(lambda: values_of(fox, "array")) == {
+        "/crawler_sim.friction_backward": [1.7]}, (statuses(fox), bridge.output)
+    # (one F- for all legs, or one per leg: the model may write it either way)
+    assert wait_until(lambda: any(set(json.loads(m.data)["friction_backward"]) == {1.7}
+                                  for m in list(models)), 10.0), [m.data for m in models]
+    got = client.call(GetParameters, "/crawler_sim/get_parameters",
+                      GetParameters.Request(names=["friction_backward"]))
+    assert list(got.values[0].double_array_value) == [1.7]
+
     # refused: the table's reason (range), the simulator's own reason (cross-parameter)
     fox.send({"op": "setParameters", "id": "bad", "parameters": [
         {"name": "/crawler_sim.rate", "value": -5}]})
