@@ -216,3 +216,14 @@ def test_without_the_compiled_solver_the_package_imports_and_says_what_to_instal
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=60, check=True)
     assert "python3-dev" in out.stdout and "gcc" in out.stdout, out.stdout + out.stderr
+
+
+def test_a_callback_cannot_change_the_state_under_the_solver() -> None:
+    crawler = Crawler(CrawlerParams([1.0], [1.0], 1.0, 2.0))
+    with pytest.raises(RuntimeError, match="inside a callback"):
+        crawler.advance((1.0,), 5.0, on_segment=lambda _t, c: c.advance((1.0,), 1.0))
+    with pytest.raises(RuntimeError, match="inside a callback"):
+        crawler.run([Step(1.0, (1.0,))] * 5000, on_progress=lambda _d: crawler.reset())
+    seen: list[float] = []
+    crawler.advance((-1.0,), 5.0, on_segment=lambda _t, c: seen.append(c.time))  # reads: fine
+    assert seen and crawler.time == seen[-1]

@@ -81,6 +81,7 @@ typedef struct {
     double *mark_legs, *mark_eps, *mark_tension; /* state at the last period boundary */
     void *block;
     PyObject *on_segment;      /* borrowed while a call runs */
+    int busy;                  /* a call that can run Python callbacks is under way */
 } Solver;
 
 /* -- reading and writing Python values ------------------------------------------------------ */
@@ -806,12 +807,25 @@ static int ready(Solver *self)
     return 1;
 }
 
+/* ready() for calls that change the state: refused from inside a callback of another. */
+static int idle(Solver *self)
+{
+    if (!ready(self))
+        return 0;
+    if (self->busy) {
+        PyErr_SetString(PyExc_RuntimeError,
+                        "Solver: the state cannot change from inside a callback of a run");
+        return 0;
+    }
+    return 1;
+}
+
 static PyObject *Solver_set_model(Solver *self, PyObject *args)
 {
     PyObject *spring, *stiffness, *length, *fp, *fm;
     double snap_tol, tie;
     long per_leg;
-    if (!ready(self) || !PyArg_ParseTuple(args, "OOOOOddl", &spring, &stiffness, &length, &fp,
+    if (!idle(self) || !PyArg_ParseTuple(args, "OOOOOddl", &spring, &stiffness, &length, &fp,
                                           &fm, &snap_tol, &tie, &per_leg))
         return NULL;
     if (per_leg < 1 || per_leg > 1000) {
@@ -827,7 +841,7 @@ static PyObject *Solver_set_model(Solver *self, PyObject *args)
 static PyObject *Solver_reset(Solver *self, PyObject *args)
 {
     PyObject *eps, *legs, *tension, *active;
-    if (!ready(self) || !PyArg_ParseTuple(args, "OOOO", &eps, &legs, &tension, &active))
+    if (!idle(self) || !PyArg_ParseTuple(args, "OOOO", &eps, &legs, &tension, &active))
         return NULL;
     State *st = &self->st;
     int n = self->m.n, n1 = self->m.n1;
@@ -852,7 +866,7 @@ static PyObject *Solver_reset(Solver *self, PyObject *args)
 static PyObject *Solver_set_tension(Solver *self, PyObject *args)
 {
     PyObject *tension, *active;
-    if (!ready(self) || !PyArg_ParseTuple(args, "OO", &tension, &active))
+    if (!idle(self) || !PyArg_ParseTuple(args, "OO", &tension, &active))
         return NULL;
     double *t = self->rate; /* scratch: nothing is changed unless both read */
     int *a = self->slip;
@@ -869,7 +883,7 @@ static PyObject *Solver_advance(Solver *self, PyObject *args)
 {
     PyObject *rate, *on_segment = Py_None;
     double duration;
-    if (!ready(self) || !PyArg_ParseTuple(args, "Od|O", &rate, &duration, &on_segment))
+    if (!idle(self) || !PyArg_ParseTuple(args, "Od|O", &rate, &duration, &on_segment))
         return NULL;
     if (read_vector(rate, self->rate, self->m.n, "eps_rate") < 0)
         return NULL;
@@ -878,7 +892,9 @@ static PyObject *Solver_advance(Solver *self, PyObject *args)
         return NULL;
     }
     self->on_segment = (on_segment == Py_None) ? NULL : on_segment;
+    self->busy = 1;
     int rc = advance(self, self->rate, duration);
+    self->busy = 0;
     self->on_segment = NULL;
     if (rc < 0)
         return NULL;
@@ -888,6 +904,7 @@ static PyObject *Solver_advance(Solver *self, PyObject *args)
 static PyObject *finish_play(Solver *self, int rc, long long played, int bad_length)
 {
     self->on_segment = NULL;
+    self->busy = 0;
     if (rc < 0)
         return NULL;
     return Py_BuildValue("LO", played, bad_length ? Py_True : Py_False);
@@ -899,7 +916,7 @@ static PyObject *Solver_run_steps(Solver *self, PyObject *args)
 {
     PyObject *steps, *on_progress = Py_None, *on_segment = Py_None;
     long long every = 4096;
-    if (!ready(self) || !PyArg_ParseTuple(args, "O|OLO", &steps, &on_progress, &every,
+    if (!idle(self) || !PyArg_ParseTuple(args, "O|OLO", &steps, &on_progress, &every,
                                           &on_segment))
         return NULL;
     if (!PyList_Check(steps) && !PyTuple_Check(steps)) {
@@ -918,6 +935,7 @@ static PyObject *Solver_run_steps(Solver *self, PyObject *args)
     long long played = 0;
     int bad = 0;
     self->on_segment = (on_segment == Py_None) ? NULL : on_segment;
+    self->busy = 1;
     int rc = play(self, &src, -1, on_progress, every, &played, &bad);
     Py_DECREF(fast);
     return finish_play(self, rc, played, bad);
@@ -932,7 +950,7 @@ static PyObject *Solver_run_program(Solver *self, PyObject *args)
     PyObject *dur_o, *rates_o, *ops_o = Py_None, *on_progress = Py_None,
              *on_segment = Py_None;
     long long every = 4096, limit = -1;
-    if (!ready(self) || !PyArg_ParseTuple(args, "OO|OOLLO", &dur_o, &rates_o, &ops_o,
+    if (!idle(self) || !PyArg_ParseTuple(args, "OO|OOLLO", &dur_o, &rates_o, &ops_o,
                                           &on_progress, &every, &limit, &on_segment))
         return NULL;
     if (every < 1)
@@ -977,6 +995,7 @@ static PyObject *Solver_run_program(Solver *self, PyObject *args)
     long long played = 0;
     int bad = 0, rc = PyErr_Occurred() ? -1 : 0;
     self->on_segment = (on_segment == Py_None) ? NULL : on_segment;
+    self->busy = 1;
     if (rc == 0)
         rc = play(self, &src, limit, on_progress, every, &played, &bad);
     PyBuffer_Release(&dur);
@@ -1033,7 +1052,7 @@ static PyObject *Solver_periodic(Solver *self, PyObject *args)
     PyObject *dur_o, *rates_o;
     long long max_periods;
     double tol = 1e-12;
-    if (!ready(self) || !PyArg_ParseTuple(args, "OOL|d", &dur_o, &rates_o, &max_periods, &tol))
+    if (!idle(self) || !PyArg_ParseTuple(args, "OOL|d", &dur_o, &rates_o, &max_periods, &tol))
         return NULL;
     if (max_periods < 1) {
         PyErr_SetString(PyExc_ValueError, "max_periods: must be >= 1");
@@ -1091,7 +1110,7 @@ static PyObject *Solver_periodic(Solver *self, PyObject *args)
 static PyObject *Solver_project(Solver *self, PyObject *args)
 {
     PyObject *active_o, *rate_o;
-    if (!ready(self) || !PyArg_ParseTuple(args, "OO", &active_o, &rate_o))
+    if (!idle(self) || !PyArg_ParseTuple(args, "OO", &active_o, &rate_o))
         return NULL;
     int *active = self->slip; /* scratch */
     if (read_ints(active_o, active, self->m.n1, "active") < 0 ||
