@@ -123,15 +123,8 @@ class LiveBridge:
                        "model": channels.resolve(ns, dialect.MODEL)}
         self.channels: dict[str, Channel] = {}
         self._latched: set[str] = set()
-        for topic, f in channels.forwarded_topics(ns, sim):
-            self._forward(topic, f)
-        self.scene_channel = SceneUpdateChannel(channels.resolve(ns, channels.SCENE_TOPIC),
-                                                context=self.ctx)
-        self.transforms_channel = FrameTransformsChannel(
-            channels.resolve(ns, channels.TRANSFORMS_TOPIC), context=self.ctx)
-        node.create_subscription(Clock, "/clock", self._on_clock, VIEW)
-        node.create_subscription(ParameterEvent, "/parameter_events", self._on_parameter_event,
-                                 qos_profile_parameter_events)
+        # what the SDK's callbacks use exists before the server starts; the subscriptions
+        # (whose callbacks use the server) come after it
         self.param_client = AsyncParameterClient(node, self.sim)
         self.service_clients = {
             name: node.create_client(_srv_class(kind), f"{self.sim}/{name}")
@@ -146,6 +139,15 @@ class LiveBridge:
         except (RuntimeError, OSError, ValueError) as e:
             raise ConfigError("port", f"cannot listen on {host}:{port}: "
                                       f"{str(e).splitlines()[0][:120]}") from None
+        for topic, f in channels.forwarded_topics(ns, sim):
+            self._forward(topic, f)
+        self.scene_channel = SceneUpdateChannel(channels.resolve(ns, channels.SCENE_TOPIC),
+                                                context=self.ctx)
+        self.transforms_channel = FrameTransformsChannel(
+            channels.resolve(ns, channels.TRANSFORMS_TOPIC), context=self.ctx)
+        node.create_subscription(Clock, "/clock", self._on_clock, VIEW)
+        node.create_subscription(ParameterEvent, "/parameter_events", self._on_parameter_event,
+                                 qos_profile_parameter_events)
         self.host, self.port = host, self.server.port
         self.scene_rate = float(scene_rate)
         tick = self.scene_rate if self.scene_rate > 0 else MIN_TICK
@@ -170,7 +172,8 @@ class LiveBridge:
         return self.server.app_url()
 
     def close(self) -> None:
-        """Stop the server (the node's subscriptions go with the node)."""
+        """Stop the server and the timer (the subscriptions go with the node)."""
+        self._timer.cancel()
         self.server.stop()
 
     def on_subscribe(self, topic: str) -> None:
