@@ -7,6 +7,9 @@
    The recorder gets ``DRAIN_S`` seconds after the last message before it is stopped.
 2. Write-only: ``BagWriter.write`` of pre-serialized messages against the plain ``mcap``
    writer's ``add_message`` (zstd, same chunk size), same process, same run.
+3. Read-only: ``BagReader.messages`` (bounded, CRC-checked: ``crawler_ros.bag.mcapio``)
+   against the ``mcap`` package's own reader (``iter_messages``, log-time order) on the
+   same file, same run.
 
 Run: ``python bench/recorder.py`` (``--seconds 10`` is the default).
 """
@@ -116,6 +119,23 @@ def write_only(count: int, log_dir: Path) -> tuple[float, float]:
     return ours, plain
 
 
+def read_only(log_dir: Path) -> tuple[float, float, int]:
+    """Messages/s of our bounded reader and of mcap's reader, on the write-only bag."""
+    from mcap.reader import make_reader
+
+    from crawler_ros.bag import BagReader
+
+    bag = log_dir / "write_only"
+    t0 = time.perf_counter()
+    n = sum(1 for _ in BagReader(bag).messages())
+    ours = n / (time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    with open(bag / "write_only_0.mcap", "rb") as f:
+        m = sum(1 for _ in make_reader(f).iter_messages(log_time_order=True))
+    plain = m / (time.perf_counter() - t0)
+    return ours, plain, n
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=10.0)
@@ -126,6 +146,9 @@ def main() -> int:
     ours, plain = write_only(200_000, log_dir)
     print(f"write-only, 200k messages: BagWriter {ours:,.0f} msg/s, plain mcap writer "
           f"{plain:,.0f} msg/s, ratio {plain / ours:.2f}x (target <= 2x)")
+    r_ours, r_plain, n = read_only(log_dir)
+    print(f"read-only, {n // 1000}k messages: BagReader (bounded, CRC-checked) {r_ours:,.0f} "
+          f"msg/s, mcap's reader {r_plain:,.0f} msg/s, ratio {r_plain / r_ours:.2f}x")
     print(f"{'offered msg/s':>14}{'sent':>10}{'recorded':>10}{'lost':>8}{'achieved msg/s':>16}")
     for rate in (float(r) for r in args.rates.split(",")):
         sent, recorded, elapsed = loss(rate, args.seconds, log_dir)

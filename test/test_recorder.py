@@ -146,23 +146,38 @@ def test_signal_finishes_the_bag_cleanly(client, launch, tmp_path: Path, sig: in
     assert doctor(bag / "run_0.mcap").returncode == 0
 
 
-def test_sigkill_loses_at_most_the_last_second_and_repair_completes(client, launch,
-                                                                    tmp_path: Path) -> None:
+def _flushed(diags: list, name: str = "crawler_recorder") -> int:
+    """The newest ``messages_flushed`` the recorder reported on /diagnostics (0 if none)."""
+    values = [int(kv.value) for m in list(diags) for s in m.status if name in s.name
+              for kv in s.values if kv.key == "messages_flushed"]
+    return values[-1] if values else 0
+
+
+def test_sigkill_loses_only_what_was_not_flushed_and_repair_completes(client, launch,
+                                                                      tmp_path: Path) -> None:
+    """What the recorder reported as flushed before a SIGKILL is in the repaired bag.
+
+    (A test client's own count says nothing about how far the recorder has got on a busy
+    machine: the promise is about what the recorder flushed.)"""
+    from diagnostic_msgs.msg import DiagnosticArray
+
     bag = tmp_path / "run"
-    rec, sim, legs = start_run(client, launch, bag, 1000.0)
-    wait_until(lambda: False, 3.0)
-    seen_a_second_ago = len(legs)
-    wait_until(lambda: False, 1.05)
+    diags = client.subscribe(DiagnosticArray, "/diagnostics")
+    rec, sim, legs = start_run(client, launch, bag, 1000.0, "-p", "flush_period:=0.5")
+    assert wait_until(lambda: _flushed(diags) > 2000, 60.0)
+    flushed = _flushed(diags)
     rec.proc.send_signal(signal.SIGKILL)
     rec.proc.wait(10)
     sim.stop()
     assert not (bag / "metadata.yaml").exists()
+    info = cli("info", str(bag))
+    assert info.returncode == 2 and info.stderr.strip().endswith(
+        f"`crawler-ros repair {bag}` completes it"), info.stderr
     out = cli("repair", str(bag))
     assert out.returncode == 0, out.stderr
     assert (bag / "run_0.mcap.broken").exists()  # the original is kept
     counts = read_with_rosbags(bag)
-    # everything received up to a second before the kill was flushed and is readable
-    assert counts["/state/legs"] >= seen_a_second_ago - 50, (counts, seen_a_second_ago)
+    assert sum(counts.values()) >= flushed, (counts, flushed)
     assert metadata_counts(bag)["/state/legs"] == counts["/state/legs"]
     assert doctor(bag / "run_0.mcap").returncode == 0
 

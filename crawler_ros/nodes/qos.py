@@ -73,3 +73,18 @@ def from_bag(profiles: list[QosProfile], min_depth: int = 100) -> QoSProfile:
 #: A viewer's subscriptions (the Foxglove bridge): it takes what arrives and never holds a
 #: publisher back; a reliable publisher serves it too.
 VIEW = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+def for_recording(offered: list[QoSProfile], depth: int = 10_000) -> QoSProfile:
+    """A recorder's subscription that matches every publisher of a topic, like rosbag2's:
+    reliable only if all of them are, transient local likewise; deep, so that compression
+    and GC pauses at 10k msg/s are ridden out."""
+    reliable = bool(offered) and all(q.reliability == ReliabilityPolicy.RELIABLE
+                                     for q in offered)
+    latched = bool(offered) and all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                                    for q in offered)
+    return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable
+                      else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                      else DurabilityPolicy.VOLATILE)

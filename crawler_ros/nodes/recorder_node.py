@@ -15,13 +15,12 @@ from pathlib import Path
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
 from ..bag import DEFAULT_LIMITS, BagExistsError, BagWriter, MessageDefinitionError, new_bag_path
 from ..parameters import ConfigError
 from .message_types import message_class
-from .qos import to_bag
+from .qos import for_recording, to_bag
 from .runner import declare, run_node
 from .tables import RECORDER
 
@@ -150,15 +149,7 @@ class CrawlerRecorderNode(Node):
         except OSError as e:
             self._fail(e)
             return
-        # like rosbag2: reliable only if every publisher is; transient-local likewise
-        reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
-        latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
-        # a deep reader queue rides out compression and GC pauses at 10k msg/s
-        qos = QoSProfile(depth=10000, history=HistoryPolicy.KEEP_LAST,
-                         reliability=ReliabilityPolicy.RELIABLE if reliable
-                         else ReliabilityPolicy.BEST_EFFORT,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
-                         else DurabilityPolicy.VOLATILE)
+        qos = for_recording(offered)
         self.received[topic] = 0
 
         def on_message(data: bytes) -> None:
