@@ -7,9 +7,11 @@ modules hold the concepts around it and bind it (``evolution.Crawler``).
 """
 
 from . import kernel
+from .commands import target_steps, trajectory_steps
 from .events import Event, EventLog, Regime, Slip
 from .evolution import Crawler, CrawlerState, EnergyBudget
 from .params import CrawlerParams, ModelError
+from .periodic import PeriodicResult, run_periodic, run_periodic_many
 from .polytope import Bound, Face, StasisDomain, friction_forces
 from .projection import Projection, Projector
 from .scenario import Scenario, load_scenario, params_from_dict, scenario_from_dict
@@ -21,5 +23,6 @@ __all__ = [
     "EventLog",
     "Face", "ModelError", "Projection", "Projector", "Regime", "Repeat", "Schedule", "Slip",
     "Scenario", "StasisDomain", "Step", "friction_forces", "gait_schedule", "load_scenario",
-    "kernel", "params_from_dict", "parse_schedule", "scenario_from_dict",
+    "kernel", "params_from_dict", "parse_schedule", "scenario_from_dict", "PeriodicResult",
+    "run_periodic", "run_periodic_many", "target_steps", "trajectory_steps",
 ]
