@@ -383,6 +383,17 @@ def _check_live_view(fox, bridge, client, legs, segs, regimes, models, clocks, p
     assert fox.wait(lambda: values_of(fox, "cross")) == {"/crawler_sim.friction_forward": [1.0]}
     assert fox.wait(lambda: want.reason in statuses(fox)), (want.reason, statuses(fox))
 
+    # a change made elsewhere (a ROS parameter client) is pushed to subscribed clients
+    fox.send({"op": "subscribeParameterUpdates",
+              "parameterNames": ["/crawler_sim.max_eps_rate"]})
+    fox.send({"op": "getParameters", "parameterNames": ["/crawler_sim.max_eps_rate"],
+              "id": "sync"})  # answered after the subscription, in order
+    assert fox.wait(lambda: values_of(fox, "sync")) == {"/crawler_sim.max_eps_rate": 100.0}
+    assert client.set_parameters("/crawler_sim", {"max_eps_rate": 50.0})[0].successful
+    assert fox.wait(lambda: [m for m in fox.ops("parameterValues") if "id" not in m and any(
+        p["name"] == "/crawler_sim.max_eps_rate" and p["value"] == 50.0
+        for p in m["parameters"])]), fox.ops("parameterValues")[-3:]
+
     # hostile input: answered with a reason, the bridge stays up and keeps serving
     fox.call(services["/crawler_sim/pause"]["id"], 3, b'{"data": "yes"}')
     fox.call(services["/crawler_sim/pause"]["id"], 4, b"\xff\xfe")
@@ -395,7 +406,7 @@ def _check_live_view(fox, bridge, client, legs, segs, regimes, models, clocks, p
         {"name": "/crawler_sim.nope", "value": 1},
         {"name": "/crawler_sim.max_eps_rate", "value": [1.0] * 20_000, "type": "float64_array"},
         {"name": "/crawler_sim.clock_mode", "value": "wall"}]})
-    assert fox.wait(lambda: values_of(fox, "junk")) == {"/crawler_sim.max_eps_rate": 100.0,
+    assert fox.wait(lambda: values_of(fox, "junk")) == {"/crawler_sim.max_eps_rate": 50.0,
                                                         "/crawler_sim.clock_mode": "sim"}
     assert fox.wait(lambda: any("nope" in s for s in statuses(fox))
                     and any("max_eps_rate" in s for s in statuses(fox))
