@@ -302,3 +302,32 @@ def test_without_the_compiled_solver_simulate_says_what_to_install(tmp_path: Pat
     assert out.returncode == 2 and out.stdout == ""
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and "gcc python3-dev" in lines[0], out.stderr
+
+
+def test_events_drained_in_batches_are_every_event_in_order() -> None:
+    """The spool moves events out of the solver every 4096 intervals: none lost or reordered."""
+    import io
+
+    from oracle import OracleCrawler
+
+    from crawler_ros.cli.simulate import EventSpool, result_dict
+    from crawler_ros.model.strategies import gait_steps
+
+    params = CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5)
+    steps = gait_steps("backward", 8.0, 1.0) * 3000
+    crawler = Crawler(params)
+    spool = EventSpool(crawler)
+    drains: list[int] = []
+    crawler.run(steps, on_progress=lambda done: (drains.append(done), spool.drain()))
+    assert len(drains) >= 3
+    out = io.StringIO()
+    spool.write_json(result_dict(crawler, (0.0, 1.0, 2.0)), out)
+    r = strict_json(out.getvalue())
+    oracle = OracleCrawler(params)
+    oracle.run(steps)
+    assert isinstance(r, dict) and r["event_count"] == oracle.event_count
+    want = [e.as_dict() for e in oracle.events]
+    assert [(e["leg"], e["from"], e["to"]) for e in r["events"]] == \
+        [(e["leg"], e["from"], e["to"]) for e in want]
+    assert [e["time"] for e in r["events"]] == pytest.approx([e["time"] for e in want],
+                                                             abs=1e-12)
