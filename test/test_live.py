@@ -208,3 +208,25 @@ def test_layout_shipped_is_the_generated_one() -> None:
     assert sorted(leaves(data["layout"])) == sorted(config)
     ns = layout("/robot1")
     assert "/robot1/live/scene" in ns["configById"]["3D!crawler"]["topics"]
+
+
+def test_console_script_without_starting(monkeypatch, capsys) -> None:
+    """``--help`` and a missing foxglove-sdk are answered before ROS or the SDK load."""
+    import importlib.util
+
+    from crawler_ros.nodes import launcher
+
+    monkeypatch.setattr("sys.argv", ["crawler_foxglove", "--help"])
+    assert launcher.foxglove() == 0
+    out = capsys.readouterr().out
+    assert "usage: crawler_foxglove" in out and "port (integer, default 8765" in out
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "foxglove" else real(name, *a))
+    monkeypatch.setattr("sys.argv", ["crawler_foxglove"])
+    assert launcher.foxglove() == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["crawler_foxglove: needs the Foxglove SDK: pip install 'crawler_ros[live]' "
+                   "(foxglove-sdk)"]
+    monkeypatch.setattr("sys.argv", ["crawler_foxglove", "stray"])
+    assert launcher.foxglove() == 2
