@@ -397,9 +397,11 @@ def _peak_rss_mb(*args: str) -> tuple[subprocess.CompletedProcess[str], float]:
     return out, float(lines[-1])
 
 
-def _bomb(tmp_path: Path, declared: int | None, size: int = 1 << 30) -> Path:
-    """A zstd chunk that decompresses to ``size`` bytes (1 GiB of zeros in ~40 KB)."""
+def bomb_bag(tmp_path: Path, declared: int | None, size: int = 1 << 30) -> Path:
+    """A complete bag (with a summary: ``info`` reads it) whose one zstd chunk decompresses
+    to ``size`` bytes (1 GiB of zeros in ~40 KB) while declaring ``declared``."""
     import zstandard
+    from mcap.records import Statistics
 
     c = zstandard.ZstdCompressor(level=3).compressobj()
     parts = [c.compress(b"\0" * (1 << 22)) for _ in range(size >> 22)]
@@ -407,24 +409,36 @@ def _bomb(tmp_path: Path, declared: int | None, size: int = 1 << 30) -> Path:
     data = b"".join(parts)
     chunk = Chunk(compression="zstd", data=data, message_start_time=0, message_end_time=0,
                   uncompressed_crc=0, uncompressed_size=size if declared is None else declared)
+    schema, channel = string_schema(), Channel(1, "/state/regime", "cdr", {}, 1)
+    body = RecordBuilder()
+    for r in (Header("ros2", "x"), schema, channel, chunk, DataEnd(0)):
+        r.write(body)
+    data_section = MAGIC + body.end()
+    summary = RecordBuilder()
+    for r in (schema, channel, Statistics(message_count=1, schema_count=1, channel_count=1,
+                                          attachment_count=0, metadata_count=0, chunk_count=1,
+                                          message_start_time=0, message_end_time=0,
+                                          channel_message_counts={1: 1})):
+        r.write(summary)
+    footer = RecordBuilder()
+    Footer(summary_start=len(data_section), summary_offset_start=0, summary_crc=0).write(footer)
     bag = tmp_path / "bomb"
     bag.mkdir()
-    mcap_file(bag / "bomb_0.mcap", [Header("ros2", "x"), string_schema(),
-                                    Channel(1, "/state/legs", "cdr", {}, 1), chunk,
-                                    DataEnd(0), Footer(0, 0, 0)])
+    (bag / "bomb_0.mcap").write_bytes(data_section + summary.end() + footer.end() + MAGIC)
     return bag
 
 
 @pytest.mark.parametrize("declared", [1000, None, 6 << 30, 1 << 40])
 def test_decompression_bombs_are_refused_in_bounded_memory(tmp_path: Path,
                                                             declared: int | None) -> None:
-    bag = _bomb(tmp_path, declared)
+    bag = bomb_bag(tmp_path, declared)
     assert (bag / "bomb_0.mcap").stat().st_size < 200_000
+    assert "/state/regime" in cli("info", str(bag)).stdout  # its summary is fine
     for args in (["export", str(bag), "--csv", str(tmp_path / "csv")], ["resim", str(bag)],
                  ["repair", str(bag), "--output", str(tmp_path / "fixed")]):
         out, peak = _peak_rss_mb(*args)
-        if args[0] == "repair":  # salvage stops at the bomb: an empty but complete copy
-            assert out.returncode == 0 and "salvaged 0 messages" in out.stdout, out.stderr
+        if args[0] == "repair":  # complete by its summary: copied as it is, streamed
+            assert out.returncode == 0, out.stderr
             shutil.rmtree(tmp_path / "fixed")
         else:
             one_line_error(out)

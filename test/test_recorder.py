@@ -511,3 +511,24 @@ def test_replay_failure_exits_non_zero_cleanly(domain, tmp_path: Path) -> None:
     assert out.returncode == 1, text
     assert "replay failed" in text and "fails its CRC check" in text
     assert "Traceback" not in text and "__del__" not in text
+
+
+def test_replay_of_a_decompression_bomb_is_bounded(domain, tmp_path: Path) -> None:
+    """A 50 KB bag whose chunk inflates to 1 GiB: refused while playing, in bounded memory."""
+    from ros_helpers import ros_env
+    from test_bag import bomb_bag
+
+    bag = bomb_bag(tmp_path, 1000)
+    code = ("import resource, subprocess, sys; "
+            "p = subprocess.run(sys.argv[1:], capture_output=True, text=True, timeout=60); "
+            "sys.stdout.write(p.stdout + p.stderr); "
+            "print('rc', p.returncode, 'peak_mb', "
+            "resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss // 1024)")
+    out = subprocess.run([sys.executable, "-c", code, str(BIN / "crawler_replay"),
+                          "--ros-args", "-p", f"bag:={bag}"], capture_output=True, text=True,
+                         timeout=90, env=ros_env(domain, tmp_path))
+    m = re.search(r"rc (-?\d+) peak_mb (\d+)", out.stdout)
+    assert m, out.stdout + out.stderr
+    assert int(m.group(1)) == 1 and "replay failed" in out.stdout, out.stdout
+    assert "decompresses to more" in out.stdout and "Traceback" not in out.stdout
+    assert int(m.group(2)) < 500  # MiB, against 4.7 GB before
