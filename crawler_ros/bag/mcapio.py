@@ -220,40 +220,34 @@ def _open(path: Path) -> BinaryIO:
     return f
 
 
-def iter_records(path: str | Path, limits: Limits = DEFAULT_LIMITS,
-                 tolerate_truncation: bool = False) -> Iterator[McapRecord]:
+def iter_records(path: str | Path, limits: Limits = DEFAULT_LIMITS) -> Iterator[McapRecord]:
     """Schema, Channel, Message, Metadata and Header records of a file, in file order.
 
     Chunks are opened one at a time (bounded and CRC-checked) and their messages sorted by
-    log time. With ``tolerate_truncation`` a file that ends early (or whose tail is damaged)
-    ends the iteration quietly after its last complete record: what ``repair`` salvages.
+    log time. A file that ends early raises IncompleteBagError after its last complete
+    record (what ``repair`` salvages); anything unreadable raises BagError.
     """
     path = Path(path)
     where = str(path)
     with _open(path) as f:
         crc = [zlib.crc32(MAGIC)]
-        try:
-            for opcode, body in _records(f, None, limits, where, crc):
-                rec = _parse(opcode, body, where)
-                if isinstance(rec, Chunk):
-                    yield from _chunk_records(rec, limits, f"{where} (chunk at byte "
-                                              f"{f.tell() - len(body) - 9})")
-                elif isinstance(rec, DataEnd):
-                    if rec.data_section_crc and rec.data_section_crc != crc[0]:
-                        raise BagError(f"{where}: the data section fails its CRC check (the "
-                                       "file was modified or is damaged)")
-                    return
-                elif isinstance(rec, Footer):
-                    return
-                elif isinstance(rec, (Schema, Channel, Message, Metadata, Header)):
-                    if isinstance(rec, Message) and len(rec.data) > limits.message:
-                        raise BagError(f"{where}: a message of {len(rec.data)} bytes, more "
-                                       f"than the limit of {limits.message}")
-                    yield rec
-        except BagError:
-            if tolerate_truncation:
+        for opcode, body in _records(f, None, limits, where, crc):
+            rec = _parse(opcode, body, where)
+            if isinstance(rec, Chunk):
+                yield from _chunk_records(rec, limits, f"{where} (chunk at byte "
+                                          f"{f.tell() - len(body) - 9})")
+            elif isinstance(rec, DataEnd):
+                if rec.data_section_crc and rec.data_section_crc != crc[0]:
+                    raise BagError(f"{where}: the data section fails its CRC check (the "
+                                   "file was modified or is damaged)")
                 return
-            raise
+            elif isinstance(rec, Footer):
+                return
+            elif isinstance(rec, (Schema, Channel, Message, Metadata, Header)):
+                if isinstance(rec, Message) and len(rec.data) > limits.message:
+                    raise BagError(f"{where}: a message of {len(rec.data)} bytes, more "
+                                   f"than the limit of {limits.message}")
+                yield rec
 
 
 def _chunk_records(chunk: Chunk, limits: Limits, where: str) -> Iterator[McapRecord]:

@@ -44,9 +44,11 @@ def _topic(channel: Channel, schemas: dict[int, Schema]) -> TopicRecord:
 
 
 def _salvage(path: Path, out: Path, limits: Limits
-             ) -> tuple[FileRecord, dict[str, TopicRecord]]:
-    """Copy every readable record of ``path`` into a complete, fsynced file ``out``."""
+             ) -> tuple[FileRecord, dict[str, TopicRecord], str]:
+    """Copy every readable record of ``path`` into a complete, fsynced file ``out``; also
+    returns why reading stopped before the end ('' if it did not)."""
     record = FileRecord(out.name)
+    stopped = ""
     topics: dict[str, TopicRecord] = {}
     with open(out, "xb") as dst:
         writer = Writer(dst, index_types=INDEXES)
@@ -54,7 +56,15 @@ def _salvage(path: Path, out: Path, limits: Limits
         schemas: dict[int, Schema] = {}
         new_schema: dict[int, int] = {}
         channels: dict[int, tuple[int, str]] = {}
-        for rec in iter_records(path, limits, tolerate_truncation=True):
+        records = iter_records(path, limits)
+        while True:
+            try:
+                rec = next(records)
+            except StopIteration:
+                break
+            except BagError as e:  # the torn or damaged tail: keep what came before
+                stopped = str(e)
+                break
             if isinstance(rec, Schema) and rec.id not in schemas:
                 schemas[rec.id] = rec
                 new_schema[rec.id] = writer.register_schema(rec.name, rec.encoding, rec.data)
@@ -74,7 +84,7 @@ def _salvage(path: Path, out: Path, limits: Limits
         writer.finish()
         dst.flush()
         os.fsync(dst.fileno())
-    return record, topics
+    return record, topics, stopped
 
 
 def _scan(path: Path, limits: Limits) -> tuple[FileRecord, dict[str, TopicRecord]]:
@@ -143,7 +153,7 @@ def repair_bag(directory: str | Path, output: str | Path | None = None,
             tmp = dest.with_name(dest.name + ".repairing")
             tmp.unlink(missing_ok=True)  # a previous run's leftover: never the only copy
             try:
-                record, topics = _salvage(source, tmp, limits)
+                record, topics, stopped = _salvage(source, tmp, limits)
             except BaseException:
                 tmp.unlink(missing_ok=True)
                 raise
@@ -157,7 +167,8 @@ def repair_bag(directory: str | Path, output: str | Path | None = None,
             else:
                 tmp.replace(dest)
                 kept = ""
-            report.append(f"{f.name}: salvaged {record.count} messages{kept}")
+            why = f"; read up to: {stopped}" if stopped else ""
+            report.append(f"{f.name}: salvaged {record.count} messages{kept}{why}")
         else:
             record, topics = _scan(f, limits)
             if output is not None:
