@@ -174,7 +174,7 @@ def default_paths(quick: bool) -> None:
     count = len(steps)
 
     def rate(fn) -> float:  # type: ignore[no-untyped-def]
-        return count / best_of(fn)
+        return count / best_of(fn, 7)  # short runs on a shared machine: best of 7
 
     def ours(what, events: bool):  # type: ignore[no-untyped-def]
         return lambda: Crawler(two, record_events=events).run(what)
@@ -190,7 +190,13 @@ def default_paths(quick: bool) -> None:
         for s in ticks:
             crawler.advance(s.eps_rate, s.duration)
 
-    tick_new = best_of(per_tick) / len(ticks)
+    def per_call() -> None:  # the crossing alone: the solver's call, no input checks
+        advance = Crawler(two)._solver.advance
+        for s in ticks:
+            advance(s.eps_rate, s.duration, None)
+
+    tick_new = best_of(per_tick, 5) / len(ticks)
+    call_new = best_of(per_call, 5) / len(ticks)
     tick_old = None
     with tempfile.TemporaryDirectory() as tmp:
         old = old_kernel(Path(tmp))
@@ -199,8 +205,8 @@ def default_paths(quick: bool) -> None:
                       rate(lambda: run_old(old, two, steps, False))),
                      (f"previous kernel ({OLD_KERNEL_COMMIT}), Event objects",
                       rate(lambda: run_old(old, two, steps, True)))]
-            tick_old = best_of(lambda: run_old(old, two, ticks, True, batch=1)) / len(ticks)
-    print(f"\ndefault paths, N=2 backward gait, {count:,} intervals (best of 3)")
+            tick_old = best_of(lambda: run_old(old, two, ticks, True, batch=1), 5) / len(ticks)
+    print(f"\ndefault paths, N=2 backward gait, {count:,} intervals (best of 7)")
     for name, r in rows:
         print(f"  {name:<50}{r:>14,.0f} int/s")
     print(f"  events cost (list):      {rows[0][1] / rows[1][1]:.2f}x   (goal <= 2x)")
@@ -209,10 +215,11 @@ def default_paths(quick: bool) -> None:
     if old is not None:
         print(f"  vs previous kernel:      {rows[0][1] / rows[4][1]:.2f}x without events, "
               f"{rows[1][1] / rows[5][1]:.2f}x with")
-    print(f"  one advance() per 1 ms tick (the node's path): {tick_new * 1e6:.2f} us"
+    print(f"  one 1 ms tick (the node's path): Crawler.advance {tick_new * 1e6:.2f} us, of "
+          f"which the solver call {call_new * 1e6:.2f} us"
           + ("" if tick_old is None else
-             f"; the previous kernel's call (kernel.run of one step, state crossing): "
-             f"{tick_old * 1e6:.2f} us ({tick_old / tick_new:.1f}x)"))
+             f"; the previous kernel's call (kernel.run of one step, the state crossing "
+             f"both ways) {tick_old * 1e6:.2f} us ({tick_old / call_new:.1f}x the new call)"))
 
     with tempfile.TemporaryDirectory() as tmp:
         exe = Path(sys.executable).with_name("crawler-ros")
