@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import subprocess
 from pathlib import Path
 
 import pytest
 
 pytest.importorskip("rclpy")
 
-from ros_helpers import wait_until  # noqa: E402
+from ros_helpers import BIN, wait_until  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 from std_srvs.srv import SetBool  # noqa: E402
@@ -50,6 +51,8 @@ def run_gait(client, launch, gait: str, amplitude: float, periods: int, k: list[
         period_s = (2 if gait == "sawtooth" else len(k) + 1 if gait == "lean" else 3) * TAU
     end = round(periods * period_s * 1e9) + TICK_NS
     assert wait_until(lambda: bool(legs) and ns_of(legs[-1]) >= end, 90.0), sim.output
+    # the handshake started at once (no first answer lost) and never timed out
+    assert "no command within" not in sim.output
     return list(legs)
 
 
@@ -114,11 +117,11 @@ def test_gait_file_and_phase_topic(client, launch) -> None:
 def test_invalid_gait_parameters_are_rejected(client, launch) -> None:
     node = launch("crawler_gait", "--ros-args", "-p", "gait:=moonwalk")
     assert node.proc.wait(30) == 2
-    assert "unknown gait 'moonwalk'" in node.output
+    assert "'gait': must be one of backward" in node.output
     node = launch("crawler_gait", "--ros-args", "-p", "segments:=2", name="gait2")
     assert wait_until(lambda: "crawler_gait:" in node.output, 30.0)
-    bad = [({"amplitude": -1.0}, "amplitude: must be > 0"),
-           ({"periods": -3}, "periods: must be an integer >= 0"),
+    bad = [({"amplitude": -1.0}, "'amplitude': must be > 0"),
+           ({"periods": -3}, "'periods': must be >= 0"),
            ({"gait": "sawtooth", "closed_loop": True}, "closed_loop"),
            ({"gait_file": "/nonexistent.yaml", "gait": "file"}, "cannot read")]
     from rcl_interfaces.srv import SetParameters
@@ -131,3 +134,44 @@ def test_invalid_gait_parameters_are_rejected(client, launch) -> None:
         assert any(not r.successful for r in res.results), change
         assert any(reason in r.reason for r in res.results), (change, res.results)
     assert node.alive()
+
+
+def test_a_finite_gait_ends_the_run(client, launch) -> None:
+    """Lock-step: the gait answers its last clock with zero rates and exits 0 with a summary;
+    the simulator then holds time and says so once."""
+    legs = client.subscribe(JointState, "state/legs")
+    sim = launch("crawler_sim", "--ros-args", "-p", "clock_mode:=lockstep",
+                 "-p", f"rate:={RATE}", "-p", "real_time_factor:=0.0",
+                 "-p", "command_timeout:=0.0")
+    gait = launch("crawler_gait", "--ros-args", "-p", "use_sim_time:=true",
+                  "-p", f"phase_duration:={TAU!r}", "-p", "periods:=2")
+    assert gait.proc.wait(60) == 0, gait.output + sim.output
+    summary = [line for line in gait.output.splitlines() if line.startswith("[crawler_gait]")]
+    assert len(summary) == 1 and "2 period(s) played in 0.6 s" in summary[0], gait.output
+    end = round(2 * 3 * TAU * 1e9)
+    assert wait_until(lambda: "waiting for a controller" in sim.output, 10.0), sim.output
+    count = len(legs)
+    wait_until(lambda: False, 2.5)  # two lockstep timeouts: still no tick, said once
+    assert len(legs) == count and ns_of(legs[-1]) <= end + TICK_NS
+    assert sim.output.count("waiting for a controller") == 1, sim.output
+    assert "no command within" not in sim.output and sim.alive()
+
+
+def test_help_and_parameter_types(launch) -> None:
+    for args in (["--help"], ["-h"]):
+        out = subprocess.run([str(BIN / "crawler_gait"), *args], capture_output=True,
+                             text=True, timeout=60)
+        assert out.returncode == 0 and "usage: crawler_gait" in out.stdout
+        assert "periods (integer, default 0" in out.stdout
+    for arg, text in [("amplitude:=x", "parameter 'amplitude': expected a double"),
+                      ("periods:=2.5", "parameter 'periods': expected an integer, got 2.5"),
+                      ("command_rate:=abc", "parameter 'command_rate': expected a double")]:
+        node = launch("crawler_gait", "--ros-args", "-p", arg, name=arg.split(":")[0])
+        assert node.proc.wait(30) == 2, node.output
+        fatal = [line for line in node.output.splitlines() if "FATAL" in line]
+        assert len(fatal) == 1 and text in fatal[0], node.output
+        assert "Traceback" not in node.output
+    node = launch("crawler_gait", "--ros-args", "-p", "amplitude:=6", "-p", "segments:=2",
+                  name="ints")
+    assert wait_until(lambda: "crawler_gait: backward" in node.output, 30.0), node.output
+    assert node.stop() == 0

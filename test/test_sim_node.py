@@ -13,7 +13,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from ros_helpers import wait_until  # noqa: E402
+from ros_helpers import BIN, wait_until  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String  # noqa: E402
@@ -352,3 +352,45 @@ def test_invalid_startup_parameters_exit_2_with_one_line(launch, arg: str, messa
     fatal = [line for line in node.output.splitlines() if "FATAL" in line]
     assert len(fatal) == 1 and message in fatal[0], node.output
     assert "Traceback" not in node.output
+
+
+@pytest.mark.parametrize("command", [["crawler_sim", "--help"], ["crawler_sim", "-h"],
+                                     ["python", "-m", "crawler_ros.nodes.sim_node", "--help"]])
+def test_help_exits_0_without_starting(command: list[str]) -> None:
+    exe = [sys.executable] if command[0] == "python" else [str(BIN / command[0])]
+    out = subprocess.run([*exe, *command[1:]], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.startswith("usage: crawler_sim") and "eps_rate_limit (double" in out.stdout
+    assert "actuation/joint_trajectory" in out.stdout and "waiting" not in out.stdout
+
+
+@pytest.mark.parametrize("arg,message", [
+    ("rate:=abc", "parameter 'rate': expected a double (an integer is fine), got 'abc'"),
+    ("publish_every:=2.5", "parameter 'publish_every': expected an integer, got 2.5"),
+    ("start_paused:=3", "parameter 'start_paused': expected a bool"),
+    ("use_sim_time:=true", "parameter 'use_sim_time': clock_mode wall runs on wall time"),
+])
+def test_wrong_parameter_types_exit_2(launch, arg: str, message: str) -> None:
+    node = launch("crawler_sim", "--ros-args", "-p", arg)
+    assert node.proc.wait(30) == 2
+    fatal = [line for line in node.output.splitlines() if "FATAL" in line]
+    assert len(fatal) == 1 and message in fatal[0], node.output
+    assert "Traceback" not in node.output
+
+
+def test_integers_accepted_for_doubles(client, launch) -> None:
+    segs = client.subscribe(JointState, "state/segments")
+    node = launch("crawler_sim", "--ros-args", "-p", "rate:=100", "-p", "max_eps_rate:=10")
+    assert wait_until(lambda: len(segs) > 2, 30.0), node.output
+    assert node.stop() == 0
+
+
+def test_name_clash_refused(client, launch) -> None:
+    segs = client.subscribe(JointState, "state/segments")
+    first = launch("crawler_sim", "--ros-args", name="first")
+    assert wait_until(lambda: len(segs) > 2, 30.0), first.output
+    second = launch("crawler_sim", "--ros-args", name="second")
+    assert second.proc.wait(30) == 2, second.output
+    fatal = [line for line in second.output.splitlines() if "FATAL" in line]
+    assert len(fatal) == 1 and "another node named /crawler_sim" in fatal[0], second.output
+    assert first.alive()

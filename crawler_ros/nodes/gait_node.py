@@ -13,6 +13,9 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from rclpy.clock import Clock as RclClock
+from rclpy.clock import ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -88,6 +91,7 @@ class CrawlerGaitNode(Node):
         self.finished = False
         self.done = threading.Event()  # run_node exits once it is set
         self.exit_code = 0
+        self.end_ns = 0
         self.commands = 0
         self.tension: dict[int, tuple[float, ...]] = {}  # stamp -> tension, closed loop
         self.pending_clock: int | None = None
@@ -135,6 +139,10 @@ class CrawlerGaitNode(Node):
 
     def _on_clock(self, msg: Clock) -> None:
         ns = dialect.stamp_ns(msg.clock)
+        if self.finished:
+            if ns > self.end_ns:
+                self._end()  # the simulator ticked with our last command
+            return
         plan = self.plan
         if plan is not None and plan.closed is not None and ns not in self.tension:
             self.pending_clock = ns  # answer once the state at this clock time is in
@@ -149,7 +157,7 @@ class CrawlerGaitNode(Node):
     def _answer(self, now_ns: int) -> None:
         self.pending_clock = None
         plan = self.plan
-        if plan is None or self.finished or self.segments is None:
+        if plan is None or self.finished or self.segments is None or self.done.is_set():
             return
         if self.start_ns is None:
             self.start_ns = now_ns
@@ -174,13 +182,28 @@ class CrawlerGaitNode(Node):
             self._finish(now_ns)
 
     def _finish(self, now_ns: int) -> None:
-        """The last command (zero rates) is out: make sure it arrives, say so, and end."""
+        """The last command (zero rates) is out: end once it has arrived.
+
+        In lock-step the next /clock proves that the simulator took it (``_on_clock``);
+        on wall time, or if no clock comes, a bounded wait for the acknowledgements.
+        """
         self.finished = True
-        self.pub.wait_for_all_acked(_duration(ACK_TIMEOUT_S))
-        self.pub_phase.wait_for_all_acked(_duration(ACK_TIMEOUT_S))
+        self.end_ns = now_ns
+        if self.sim_time:
+            self.create_timer(ACK_TIMEOUT_S, self._end, clock=_steady())
+        else:
+            self.pub.wait_for_all_acked(_duration(ACK_TIMEOUT_S / 4))
+            self._end()
+
+    def _end(self) -> None:
+        if self.done.is_set():
+            return
+        # the simulator sees its controller go at once (not when the process is gone)
+        self.destroy_publisher(self.pub)
+        now_ns = self.end_ns
         plan = self.plan
         periods = plan.table.periods if plan is not None else 0
-        elapsed = (now_ns - (self.start_ns or now_ns)) / dialect.NS
+        elapsed = (now_ns - (now_ns if self.start_ns is None else self.start_ns)) / dialect.NS
         print(f"[crawler_gait] {self.values['gait']}: {periods} period(s) played in "
               f"{elapsed:.9g} s ({'sim' if self.sim_time else 'wall'} time), "
               f"{self.commands} commands; finished, rates zero", flush=True)
@@ -206,10 +229,12 @@ class CrawlerGaitNode(Node):
         return 0.01
 
 
-def _duration(seconds: float):  # type: ignore[no-untyped-def]
-    from rclpy.duration import Duration
-
+def _duration(seconds: float) -> Duration:
     return Duration(nanoseconds=round(seconds * 1e9))
+
+
+def _steady() -> RclClock:
+    return RclClock(clock_type=ClockType.STEADY_TIME)
 
 
 def main(args: Sequence[str] | None = None) -> int:

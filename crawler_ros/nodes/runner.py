@@ -23,8 +23,10 @@ from .launcher import early_exit
 
 T = TypeVar("T")
 
-#: How long a node looks at the graph for a namesake before it starts (discovery settles).
+#: How long a node looks at the graph for a namesake before it starts (discovery settles),
+#: and until when after its start a namesake found late still makes it refuse.
 NAME_CHECK_S = 0.5
+NAME_WINDOW_S = 5.0
 
 
 class StartupError(RuntimeError):
@@ -98,12 +100,14 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     return done_code[0] if done_code and code == 0 else code
 
 
-def unique_name(node: Node, at_start: bool = True) -> None:
-    """Refuse to start next to a node of the same name and namespace (StartupError), or, once
-    running, say loudly (once) that one appeared: two namesakes interleave their topics and
-    share their services.
+def unique_name(node: Node, since: float | None = None) -> None:
+    """Refuse to run next to a node of the same name and namespace: two namesakes interleave
+    their topics and share their services.
 
-    At start the graph is watched for NAME_CHECK_S (bounded) while discovery settles.
+    At start (``since`` None) the graph is watched for NAME_CHECK_S while discovery settles:
+    a namesake raises StartupError. Called again later (a timer) with the node's start time:
+    a namesake found within NAME_WINDOW_S of the start (discovery was slow) ends this node
+    (one [FATAL] line, ``node.done`` set, exit code 2); a later one is said loudly, once.
     """
     me = (node.get_name(), node.get_namespace())
 
@@ -111,19 +115,26 @@ def unique_name(node: Node, at_start: bool = True) -> None:
         return sum(1 for n in node.get_node_names_and_namespaces() if tuple(n) == me)
 
     full = node.get_fully_qualified_name()
-    if at_start:
+    refusal = (f"another node named {full} is running on this ROS domain: refusing to start "
+               "(rename: --ros-args -r __node:=NAME, or -r __ns:=/NAMESPACE)")
+    if since is None:
         deadline = time.monotonic() + NAME_CHECK_S
         while time.monotonic() < deadline:
             if namesakes() > 1:
-                raise StartupError(f"another node named {full} is running on this ROS "
-                                   "domain: refusing to start (rename: --ros-args -r "
-                                   "__node:=NAME, or -r __ns:=/NAMESPACE)")
+                raise StartupError(refusal)
             time.sleep(0.05)
         return
-    if namesakes() > 1 and not getattr(node, "_namesake_said", False):
-        node._namesake_said = True  # type: ignore[attr-defined]
-        node.get_logger().error(f"another node named {full} appeared on this ROS domain: "
-                                "its topics and services mix with ours; stop one of them")
+    if getattr(node, "_namesake_said", False) or namesakes() < 2:
+        return
+    node._namesake_said = True  # type: ignore[attr-defined]
+    done = getattr(node, "done", None)
+    if time.monotonic() - since < NAME_WINDOW_S and done is not None:
+        print(f"[FATAL] {node.get_name()}: {refusal}", file=sys.stderr, flush=True)
+        node.exit_code = 2  # type: ignore[attr-defined]
+        done.set()
+        return
+    node.get_logger().error(f"another node named {full} appeared on this ROS domain: its "
+                            "topics and services mix with ours; stop one of them")
 
 
 def destroy(node: Node) -> None:

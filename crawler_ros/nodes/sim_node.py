@@ -14,24 +14,20 @@ import time
 from collections.abc import Callable, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock as RclClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
-from visualization_msgs.msg import MarkerArray
 
 from .. import dialect
 from ..model import ModelError
 from ..sim import Engine, SimConfig, SystemClock, TickResult
 from . import qos
 from .runner import declare, run_node, unique_name, watch
-from .state_messages import MarkerBuilder, StateMessages, stamp_of
+from .state_messages import StatePublisher
 from .tables import SIM
 
 #: A lock-step tick due within this many seconds is waited for in the callback; longer
@@ -50,37 +46,32 @@ class CrawlerSimNode(Node):
         values["use_sim_time"] = self.get_parameter("use_sim_time").value
         cfg = SimConfig.from_values(values)
         unique_name(self)
+        started = time.monotonic()
+        self.done = threading.Event()  # set when the node must end (a late name clash)
+        self.exit_code = 0
         self.engine = Engine(cfg, SystemClock())
         self.lock = threading.Condition()
-        self.published = {"legs": 0, "segments": 0, "centroid": 0, "regime": 0}
-        self.pub_legs = self.create_publisher(JointState, dialect.LEGS, qos.STATE)
-        self.pub_segments = self.create_publisher(JointState, dialect.SEGMENTS, qos.STATE)
-        self.pub_centroid = self.create_publisher(PointStamped, dialect.CENTROID, qos.STATE)
-        self.pub_regime = self.create_publisher(String, dialect.REGIME, qos.STATE)
-        self.pub_events = self.create_publisher(String, dialect.EVENTS, qos.STATE)
-        self.pub_markers = self.create_publisher(MarkerArray, dialect.MARKERS, 10)
+        self.out = StatePublisher(self, clock=cfg.clock_mode != "wall")
         self.pub_rejected = self.create_publisher(String, "~/rejected", 100)
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.pub_model = self.create_publisher(String, dialect.MODEL, qos.LATCHED)
-        self.pub_clock = (self.create_publisher(Clock, "/clock", qos.CLOCK)
-                          if cfg.clock_mode != "wall" else None)
         self._use_config(cfg)
         # raw bytes: the size is checked before anything is deserialised
         self.commands = [
             self.create_subscription(kind, topic, self._on_raw(kind, handle), qos.COMMANDS,
                                      raw=True)
             for kind, topic, handle in (
-                (Float64MultiArray, dialect.EPS_RATE, self._rate),
-                (Float64MultiArray, dialect.EPS_TARGET, self._target),
+                (Float64MultiArray, dialect.EPS_RATE,
+                 lambda m: self.engine.command_rate(m.data)),
+                (Float64MultiArray, dialect.EPS_TARGET,
+                 lambda m: self.engine.command_target(m.data)),
                 (JointTrajectory, dialect.JOINT_TRAJECTORY, self._trajectory))]
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/pause", self._on_pause)
         self.create_service(Trigger, "~/step", self._on_step)
         watch(self, SIM, self._validate, self._apply)
         steady = RclClock(clock_type=ClockType.STEADY_TIME)
-        self._diag_window = (time.monotonic(), 0)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
-        self.create_timer(2.0, lambda: unique_name(self, at_start=False), clock=steady)
+        self.create_timer(0.5, lambda: unique_name(self, started), clock=steady)
         self._stop = False
         self._worker: threading.Thread | None = None
         if cfg.clock_mode == "lockstep":
@@ -106,19 +97,8 @@ class CrawlerSimNode(Node):
             self.lock.notify_all()
 
     def _use_config(self, cfg: SimConfig) -> None:
-        self.messages = StateMessages(cfg.segments, cfg.frame_id)
-        self.markers = MarkerBuilder(cfg.params, cfg.frame_id)
-        p = cfg.params
-        self.pub_model.publish(String(data=dialect.model_text({
-            "stiffness": p.stiffness, "rest_length": p.rest_length,
-            "friction_forward": p.friction_forward, "friction_backward": p.friction_backward,
-            "initial_eps": cfg.initial_eps, "initial_legs": cfg.initial_legs,
-            "clock_mode": cfg.clock_mode, "rate": cfg.rate})))
-        for a, b in p.degenerate_ratios():
-            self.get_logger().warn(
-                f"F-/F+ = {b}/{a}: with {a} leg(s) sliding forward and {b} backward every leg "
-                "can sit on a bound; the leg motion is then not unique (least-squares rule, "
-                "state/regime says 'nonunique')")
+        self.out.configure(cfg)
+        self._log_notices()
 
     # -- commands ---------------------------------------------------------------------------
 
@@ -126,17 +106,12 @@ class CrawlerSimNode(Node):
         def on_raw(raw: bytes) -> None:
             with self.lock:
                 engine = self.engine
-                limit = engine.config.command_bytes
                 try:
-                    if len(raw) > limit:
-                        engine.reject(f"{kind.__name__} of {len(raw)} bytes is larger than the "
-                                      f"limit of {limit} bytes (N = {engine.config.segments})")
-                        raise ModelError("command", engine.last_rejection)
+                    engine.check_size(kind.__name__, len(raw))
                     try:
                         msg = deserialize_message(raw, kind)
                     except Exception:  # noqa: BLE001 - malformed bytes from the wire
-                        engine.reject(f"{kind.__name__}: malformed message")
-                        raise ModelError("command", engine.last_rejection) from None
+                        engine.refuse(f"{kind.__name__}: malformed message")
                     handle(msg)
                 except ModelError:
                     self.pub_rejected.publish(String(data=engine.last_rejection))
@@ -146,12 +121,6 @@ class CrawlerSimNode(Node):
                 if engine.lockstep:
                     self._lockstep_go()
         return on_raw
-
-    def _rate(self, msg: Float64MultiArray) -> None:
-        self.engine.command_rate(msg.data)
-
-    def _target(self, msg: Float64MultiArray) -> None:
-        self.engine.command_target(msg.data)
 
     def _trajectory(self, msg: JointTrajectory) -> None:
         points = [(dialect.stamp_ns(p.time_from_start), p.positions, p.velocities,
@@ -212,7 +181,7 @@ class CrawlerSimNode(Node):
             raise
 
     def _controller_present(self) -> bool:
-        clock = self.pub_clock
+        clock = self.out.clock
         return (clock is not None and clock.get_subscription_count() > 0
                 and any(s.get_publisher_count() > 0 for s in self.commands))
 
@@ -236,27 +205,7 @@ class CrawlerSimNode(Node):
     # -- outputs ----------------------------------------------------------------------------
 
     def _publish(self, tick: TickResult) -> None:
-        if tick.publish_state:
-            m = self.messages
-            stamp = m.fill(tick)
-            count = self.published
-            self.pub_legs.publish(m.legs)
-            count["legs"] += 1
-            self.pub_segments.publish(m.segments)
-            count["segments"] += 1
-            self.pub_centroid.publish(m.centroid)
-            count["centroid"] += 1
-            self.pub_regime.publish(m.regime)
-            count["regime"] += 1
-            if tick.publish_markers:
-                self.pub_markers.publish(self.markers.build(tick, stamp))
-        for e in tick.events:
-            self.pub_events.publish(String(data=dialect.event_text(e.stamp_ns, e.leg,
-                                                                    e.before, e.after)))
-        if tick.reset:
-            self.pub_events.publish(String(data=dialect.reset_text(tick.stamp_ns)))
-        if tick.clock_ns is not None and self.pub_clock is not None:
-            self.pub_clock.publish(Clock(clock=stamp_of(tick.clock_ns)))
+        self.out.publish(tick)
         self._log_notices()
 
     def _log_notices(self) -> None:
@@ -269,21 +218,13 @@ class CrawlerSimNode(Node):
 
     def _publish_diagnostics(self) -> None:
         with self.lock:
-            engine = self.engine
-            engine.flush_rejections()
+            warn, message, values = self.engine.status()
             self._log_notices()
-            now = time.monotonic()
-            t_prev, ticks_prev = self._diag_window
-            tick_rate = (engine.ticks - ticks_prev) / max(now - t_prev, 1e-9)
-            self._diag_window = (now, engine.ticks)
-            warn, message, values = engine.status()
-        values["tick_rate_hz"] = f"{tick_rate:.1f}"
-        values["regime"] = self.messages.regime.data
-        status = DiagnosticStatus(
+        values["regime"] = self.out.messages.regime.data
+        msg = DiagnosticArray(status=[DiagnosticStatus(
             level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK,
             name=f"{self.get_name()}: simulator", hardware_id="crawler", message=message,
-            values=[KeyValue(key=k, value=v) for k, v in values.items()])
-        msg = DiagnosticArray(status=[status])
+            values=[KeyValue(key=k, value=v) for k, v in values.items()])])
         msg.header.stamp = self.get_clock().now().to_msg()
         self.pub_diagnostics.publish(msg)
 
@@ -295,7 +236,7 @@ class CrawlerSimNode(Node):
         if self._worker is not None:
             self._worker.join(timeout=5.0)
         e = self.engine
-        published = ", ".join(f"{t}={n}" for t, n in self.published.items())
+        published = ", ".join(f"{t}={n}" for t, n in self.out.count.items())
         print(f"[crawler_sim] {e.ticks} ticks, published {published}, "
               f"commands {e.accepted} accepted / {e.rejected} rejected", flush=True)
 

@@ -8,13 +8,16 @@ from __future__ import annotations
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, PointStamped
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from .. import dialect
 from ..model import CrawlerParams, Regime, Slip, StasisDomain, friction_forces
-from ..sim import TickResult
+from ..sim import SimConfig, TickResult
+from . import qos
 
 
 def stamp_of(ns: int) -> Time:
@@ -133,3 +136,55 @@ class MarkerBuilder:
             dot.pose.position.y = y0 + tick.tension[1] * s
             out.markers += [poly, dot]
         return out
+
+
+class StatePublisher:
+    """The simulator's outputs on a node: every state topic, markers, events, /clock and
+    the latched model; ``publish(tick)`` sends what one engine call produced."""
+
+    def __init__(self, node: Node, clock: bool) -> None:
+        self.legs = node.create_publisher(JointState, dialect.LEGS, qos.STATE)
+        self.segments = node.create_publisher(JointState, dialect.SEGMENTS, qos.STATE)
+        self.centroid = node.create_publisher(PointStamped, dialect.CENTROID, qos.STATE)
+        self.regime = node.create_publisher(String, dialect.REGIME, qos.STATE)
+        self.events = node.create_publisher(String, dialect.EVENTS, qos.STATE)
+        self.markers = node.create_publisher(MarkerArray, dialect.MARKERS, 10)
+        self.model = node.create_publisher(String, dialect.MODEL, qos.LATCHED)
+        self.clock = node.create_publisher(Clock, "/clock", qos.CLOCK) if clock else None
+        # per topic: a shutdown can interrupt a tick between two of its publishes
+        self.count = {"legs": 0, "segments": 0, "centroid": 0, "regime": 0}
+
+    def configure(self, cfg: SimConfig) -> None:
+        """New parameters: messages for them, and ``state/model`` (latched) says them."""
+        self.messages = StateMessages(cfg.segments, cfg.frame_id)
+        self.marker_builder = MarkerBuilder(cfg.params, cfg.frame_id)
+        p = cfg.params
+        self.model.publish(String(data=dialect.model_text({
+            "stiffness": p.stiffness, "rest_length": p.rest_length,
+            "friction_forward": p.friction_forward, "friction_backward": p.friction_backward,
+            "initial_eps": cfg.initial_eps, "initial_legs": cfg.initial_legs,
+            "clock_mode": cfg.clock_mode, "rate": cfg.rate})))
+
+    def publish(self, tick: TickResult) -> None:
+        """Everything one tick produced."""
+        if tick.publish_state:
+            m = self.messages
+            stamp = m.fill(tick)
+            count = self.count
+            self.legs.publish(m.legs)
+            count["legs"] += 1
+            self.segments.publish(m.segments)
+            count["segments"] += 1
+            self.centroid.publish(m.centroid)
+            count["centroid"] += 1
+            self.regime.publish(m.regime)
+            count["regime"] += 1
+            if tick.publish_markers:
+                self.markers.publish(self.marker_builder.build(tick, stamp))
+        for e in tick.events:
+            self.events.publish(String(data=dialect.event_text(e.stamp_ns, e.leg, e.before,
+                                                                e.after)))
+        if tick.reset:
+            self.events.publish(String(data=dialect.reset_text(tick.stamp_ns)))
+        if tick.clock_ns is not None and self.clock is not None:
+            self.clock.publish(Clock(clock=stamp_of(tick.clock_ns)))

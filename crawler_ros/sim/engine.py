@@ -117,6 +117,8 @@ class Engine:
         self.last_rejection = ""
         self._burst = (0, 0, 0)  # rejections: window start, in window, suppressed
         self.notices: list[tuple[str, str]] = []  # (level, text) for the driver's log
+        self._status_window = (clock.now_ns(), 0)
+        self._say_degenerate()
 
     # -- time -------------------------------------------------------------------------------
 
@@ -225,6 +227,18 @@ class Engine:
                                 f"(last: {self.last_rejection})")
             self._burst = (start, count, 0)
 
+    def check_size(self, what: str, size: int) -> None:
+        """Refuse a serialised command larger than the config allows (before it is parsed)."""
+        limit = self.config.command_bytes
+        if size > limit:
+            self.refuse(f"{what} of {size} bytes is larger than the limit of {limit} bytes "
+                        f"(N = {self.config.segments})")
+
+    def refuse(self, reason: str) -> None:
+        """Reject a command the driver could not even read: counted, then ModelError."""
+        self.reject(reason)
+        raise ModelError("command", reason)
+
     def _checked(self, check, data):  # type: ignore[no-untyped-def]
         try:
             return check(data)
@@ -301,14 +315,19 @@ class Engine:
         self.crawler.reconfigure(cfg.params, cfg.initial_eps, cfg.initial_legs)
         self.config = cfg
         self.next_due = self.last_tick_mono + cfg.pace_ns
+        self._say_degenerate()
         if isinstance(self.drive, TargetDrive):
             self.drive = TargetDrive(self.drive.target, cfg.eps_rate_limit)
 
     # -- diagnostics ------------------------------------------------------------------------
 
     def status(self) -> tuple[bool, str, dict[str, str]]:
-        """(warn, message, key values) for /diagnostics."""
+        """(warn, message, key values) for /diagnostics; the tick rate since the last call."""
         cfg = self.config
+        now = self.clock.now_ns()
+        since, ticks = self._status_window
+        self._status_window = (now, self.ticks)
+        self.flush_rejections()
         watchdog = ("disabled" if cfg.command_timeout == 0 else
                     "tripped: rates zero" if self.watchdog_tripped else "ok")
         unique = self.crawler.unique_now
@@ -331,6 +350,7 @@ class Engine:
             "unique": "yes" if self.crawler.unique else "no",
             "nonunique_ticks": str(self.nonunique_ticks),
             "lockstep_timeouts": str(self.lockstep_timeouts),
+            "tick_rate_hz": f"{(self.ticks - ticks) * NS / max(now - since, 1):.1f}",
         }
         warn = self.watchdog_tripped or not unique or self.state is RunState.HOLDING
         return warn, message, values
@@ -348,6 +368,12 @@ class Engine:
 
     def _zero(self) -> tuple[float, ...]:
         return (0.0,) * self.config.params.segments
+
+    def _say_degenerate(self) -> None:
+        for a, b in self.config.params.degenerate_ratios():
+            self.notice("warn", f"F-/F+ = {b}/{a}: with {a} leg(s) sliding forward and {b} "
+                                "backward every leg can sit on a bound; the leg motion is then "
+                                "not unique (least-squares rule, state/regime says 'nonunique')")
 
     def _say_waiting(self) -> None:
         if not self.said_waiting:
