@@ -239,6 +239,8 @@ def test_live_view_over_websocket(client, launch) -> None:
         fox.close()
     assert bridge.alive(), bridge.output
     assert "Traceback" not in bridge.output, bridge.output
+    # what clients sent is quoted in the log, if at all, on short lines
+    assert max(len(line) for line in bridge.output.splitlines()) < 600
 
 
 def _check_live_view(fox, bridge, client, legs, segs, regimes, models, clocks, port) -> None:
@@ -411,6 +413,22 @@ def _check_live_view(fox, bridge, client, legs, segs, regimes, models, clocks, p
     assert fox.wait(lambda: any("nope" in s for s in statuses(fox))
                     and any("max_eps_rate" in s for s in statuses(fox))
                     and any("clock_mode" in s for s in statuses(fox))), statuses(fox)
+    # garbage from a second client (the SDK may drop that connection): the first is served on
+    rogue = FoxgloveClient(f"ws://127.0.0.1:{port}")
+    try:
+        for junk in ("not json", "{}", '{"op": "nope"}', json.dumps({"op": "x" * 100_000}),
+                     '{"op": "subscribe", "subscriptions": [{"id": 1, "channelId": 99999}]}',
+                     '{"op": "setParameters", "parameters": [{"name": 5, "value": 1}]}',
+                     '{"op": "getParameters", "parameterNames": ' + json.dumps(
+                         [f"/crawler_sim.x{i}" for i in range(1000)]) + ', "id": "many"}'):
+            rogue.ws.send(junk)
+        for junk_bytes in (b"", b"\x09", b"\x02\x01", struct.pack("<BIII", 2, 1, 1, 99) + b"js",
+                           struct.pack("<BIII", 2, 99999, 1, 4) + b"json{}"):
+            rogue.ws.send(junk_bytes)
+    except ConnectionClosed:
+        pass  # refused by the SDK: fine
+    finally:
+        rogue.close()
     assert call("/crawler_sim/pause", 6, b'{"data": false}')["success"] is True
     n = len(fox.data[0])
     assert fox.wait(lambda: len(fox.data[0]) > n + 3), "the bridge stopped serving"

@@ -230,3 +230,27 @@ def test_console_script_without_starting(monkeypatch, capsys) -> None:
                    "(foxglove-sdk)"]
     monkeypatch.setattr("sys.argv", ["crawler_foxglove", "stray"])
     assert launcher.foxglove() == 2
+
+
+def test_sdk_log_lines_are_bounded() -> None:
+    import logging
+
+    from crawler_ros.live.sdklog import BoundedLines, install
+
+    f = BoundedLines(per_second=3, width=20)
+
+    def record(text: str) -> logging.LogRecord:
+        return logging.LogRecord("foxglove.x", logging.ERROR, __file__, 1, text, None, None)
+
+    shown = []
+    for i in range(10):
+        r = record(f"line {i}\nsecond " + "x" * 50)
+        if f.filter(r):
+            shown.append(r.getMessage())
+    assert shown[0] == "line 0 second xxxxxx... (64 characters)"
+    assert len(shown) == 3 and f.dropped == 7
+    f.window -= 1.0  # the next second
+    r = record("after")
+    assert f.filter(r) and r.getMessage() == "(7 lines dropped) after"
+    assert install() is install()  # once per process
+    assert not logging.getLogger("foxglove").propagate

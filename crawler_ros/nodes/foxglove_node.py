@@ -37,7 +37,7 @@ from std_msgs.msg import String
 
 from .. import dialect
 from ..bag.msgdefs import MessageDefinitionError, message_definition
-from ..live import channels
+from ..live import channels, sdklog
 from ..live.params import MAX_REQUEST, ParameterMap, to_foxglove
 from ..live.scene import SceneBuilder
 from ..live.services import (
@@ -115,6 +115,7 @@ class LiveBridge:
         self._latest: dict[str, bytes] = {}
         self._last_scene: tuple[int, bytes, bytes, bytes] | None = None
         self._scene = SceneBuilder()
+        sdklog.install()
         self.ctx = foxglove.Context()
         ns = self.namespace
         self.topics = {"legs": channels.resolve(ns, dialect.LEGS),

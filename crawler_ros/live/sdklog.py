@@ -1,0 +1,62 @@
+"""The Foxglove SDK's own log lines, bounded. No ROS import.
+
+The SDK logs through Python's ``logging`` (loggers ``foxglove.*``, ``tungstenite.*``), and
+some of its lines quote what a client sent ("Invalid message ... unknown variant `xxxx...`"):
+a hostile client could fill the log. Here each line is cut to ``width`` characters and put
+on one line, and at most ``per_second`` lines a second are written; the number dropped is
+said with the next line that passes.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+import time
+
+SDK_LOGGERS = ("foxglove", "tungstenite")
+
+
+class BoundedLines(logging.Filter):
+    """Cut every record to one line of ``width`` characters; pass ``per_second`` a second."""
+
+    def __init__(self, per_second: int = 20, width: int = 240) -> None:
+        super().__init__()
+        self.per_second, self.width = per_second, width
+        self.window = 0.0
+        self.passed = 0
+        self.dropped = 0
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        now = time.monotonic()
+        if now - self.window >= 1.0:
+            self.window, self.passed = now, 0
+        if self.passed >= self.per_second:
+            self.dropped += 1
+            return False
+        self.passed += 1
+        text = " ".join(record.getMessage().split())
+        if len(text) > self.width:
+            text = f"{text[:self.width]}... ({len(text)} characters)"
+        if self.dropped:
+            text = f"({self.dropped} lines dropped) {text}"
+            self.dropped = 0
+        record.msg, record.args = text, None
+        return True
+
+
+def install(node_name: str = "crawler_foxglove") -> logging.Handler:
+    """Route the SDK's warnings and errors to stderr, bounded (once per process)."""
+    for name in SDK_LOGGERS:
+        for h in logging.getLogger(name).handlers:
+            if isinstance(getattr(h, "bounded", None), BoundedLines):
+                return h
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter(f"[%(levelname)s] [{node_name}.sdk]: %(message)s"))
+    handler.bounded = BoundedLines()  # type: ignore[attr-defined]
+    handler.addFilter(handler.bounded)  # type: ignore[attr-defined]
+    handler.setLevel(logging.WARNING)
+    for name in SDK_LOGGERS:
+        logger = logging.getLogger(name)
+        logger.addHandler(handler)
+        logger.propagate = False  # not again through the root's last-resort handler
+    return handler
