@@ -112,6 +112,8 @@ class LiveBridge:
         self._have_values = threading.Event()
         self._fetching = 0.0  # monotonic time before which no new prefetch is sent
         self._clock_ns: int | None = None
+        #: wall time goes to the clients only once no /clock has come for this long
+        self._wall_time_after = time.monotonic() + 1.0
         self._latest: dict[str, bytes] = {}
         self._last_scene: tuple[int, bytes, bytes, bytes] | None = None
         self._scene = SceneBuilder()
@@ -236,7 +238,8 @@ class LiveBridge:
     def _tick(self) -> None:
         """Time to the clients; the scene when due and new; the parameter prefetch."""
         now = self._now_ns()
-        self.server.broadcast_time(now)
+        if self._clock_ns is not None or time.monotonic() > self._wall_time_after:
+            self.server.broadcast_time(now)  # not wall time first, then back to sim time
         if not self._have_values.is_set():
             self._prefetch()
         if not self._scene_period_ns:
