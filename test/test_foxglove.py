@@ -376,7 +376,8 @@ def _check_live_view(fox, bridge, client, legs, segs, regimes, models, clocks, p
     fox.send({"op": "setParameters", "id": "bad", "parameters": [
         {"name": "/crawler_sim.rate", "value": -5}]})
     assert fox.wait(lambda: values_of(fox, "bad")) == {"/crawler_sim.rate": 40.0}
-    assert any("rate" in s and "-5" in s for s in statuses(fox)), statuses(fox)
+    sim_says = client.set_parameters("/crawler_sim", {"rate": -5.0})[0]
+    assert not sim_says.successful and sim_says.reason in statuses(fox), statuses(fox)
     want = client.set_parameters("/crawler_sim", {"friction_forward": [1.0, 1.0]})[0]
     assert not want.successful and want.reason
     fox.send({"op": "setParameters", "id": "cross", "parameters": [
