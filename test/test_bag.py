@@ -8,6 +8,7 @@ test_hostile.py and test_offline.py.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import shutil
@@ -397,18 +398,24 @@ def _peak_rss_mb(*args: str) -> tuple[subprocess.CompletedProcess[str], float]:
     return out, float(lines[-1])
 
 
-def bomb_bag(tmp_path: Path, declared: int | None, size: int = 1 << 30) -> Path:
-    """A complete bag (with a summary: ``info`` reads it) whose one zstd chunk decompresses
-    to ``size`` bytes (1 GiB of zeros in ~40 KB) while declaring ``declared``."""
+@functools.lru_cache(maxsize=2)
+def _zeros_zstd(size: int) -> bytes:
     import zstandard
-    from mcap.records import Statistics
 
     c = zstandard.ZstdCompressor(level=3).compressobj()
     parts = [c.compress(b"\0" * (1 << 22)) for _ in range(size >> 22)]
     parts.append(c.flush())
-    data = b"".join(parts)
-    chunk = Chunk(compression="zstd", data=data, message_start_time=0, message_end_time=0,
-                  uncompressed_crc=0, uncompressed_size=size if declared is None else declared)
+    return b"".join(parts)
+
+
+def bomb_bag(tmp_path: Path, declared: int | None, size: int = 1 << 30) -> Path:
+    """A complete bag (with a summary: ``info`` reads it) whose one zstd chunk decompresses
+    to ``size`` bytes (1 GiB of zeros in ~40 KB) while declaring ``declared``."""
+    from mcap.records import Statistics
+
+    chunk = Chunk(compression="zstd", data=_zeros_zstd(size), message_start_time=0,
+                  message_end_time=0, uncompressed_crc=0,
+                  uncompressed_size=size if declared is None else declared)
     schema, channel = string_schema(), Channel(1, "/state/regime", "cdr", {}, 1)
     body = RecordBuilder()
     for r in (Header("ros2", "x"), schema, channel, chunk, DataEnd(0)):

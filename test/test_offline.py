@@ -47,7 +47,8 @@ def crawler_bag(path: Path, namespaces: tuple[str, ...] = ("",), ticks: int = 30
             w.write(f"{ns}/state/segments", joint_cdr(stamp, dialect.segment_names(2),
                                                       list(c.eps), list(rate),
                                                       list(c.tension)), log + 1000)
-            w.write(f"{ns}/state/regime", string_cdr(c.regime.code if regime is None else regime), log + 2000)
+            code = c.regime.code if regime is None else regime
+            w.write(f"{ns}/state/regime", string_cdr(code), log + 2000)
     w.close()
     return path
 
