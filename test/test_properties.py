@@ -84,7 +84,7 @@ def test_splitting_invariance(run: tuple, cuts: list[float]) -> None:
 
 
 @PROFILE
-@given(st.one_of(st.sampled_from([2.0, 3.0, 4.0]), st.floats(1.0, 6.0)),
+@given(st.one_of(st.sampled_from([1.0, 2.0, 3.0, 4.0]), st.floats(1.0, 6.0)),
        histories(3, max_steps=12))
 def test_three_segments_slide_backward_only_below_3_fplus(ratio: float,
                                                           steps: list[Step]) -> None:
@@ -97,10 +97,13 @@ def test_three_segments_slide_backward_only_below_3_fplus(ratio: float,
     backward = []
     crawler.run(steps, on_segment=lambda _t, c: backward.append(
         (min(c.velocity) < 0.0, c.regime.unique)))
+    assert backward or all(s.duration == 0.0 for s in steps)
     if ratio > 3.0:
         assert not any(b for b, _ in backward)
-    elif ratio == 3.0:
+    if ratio == 3.0:
         assert all(not unique for b, unique in backward if b)
+    elif ratio != 1.0:  # F-/F+ = b/a with a + b = 4 only at 1/3, 1 and 3: unique elsewhere
+        assert all(unique for _, unique in backward)
 
 
 @pytest.mark.parametrize("ratio,backward", [(2.5, True), (2.95, True), (3.05, False),
