@@ -85,42 +85,117 @@ def test_soak_one_minute_at_1khz_with_recorder(client, launch, tmp_path: Path) -
           f"{rss['recorder'][0][1]:.1f}->{rss['recorder'][-1][1]:.1f} MB; {len(legs)} seen")
 
 
-def test_command_flood_10k_per_second(client, launch) -> None:
-    """10k commands/s for 1 s, one third invalid: node alive, state valid, counts exact."""
-    from diagnostic_msgs.msg import DiagnosticArray
+FLOOD = """
+import math, sys, time
+import rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray
+rclpy.init()
+node = rclpy.create_node("flooder")
+pub = node.create_publisher(Float64MultiArray, "actuation/eps_rate",
+                            QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+deadline = time.monotonic() + 30.0
+while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+    time.sleep(0.01)
+bad = [[math.nan, 0.0], [1.0], [0.0, 50.0], [math.inf, 1.0], [1.0, 2.0, 3.0]]
+count, stop = int(sys.argv[1]), time.monotonic() + float(sys.argv[2])
+k = 0
+while k < count and time.monotonic() < stop:  # bounded in count and in time
+    pub.publish(Float64MultiArray(data=bad[k % 5] if k % 3 == 2 else [0.001 * (k % 7), -0.5]))
+    k += 1
+print(f"sent {k}", flush=True)
+node.destroy_node()
+rclpy.shutdown()
+"""
 
-    diags = client.subscribe(DiagnosticArray, "/diagnostics")
-    segs = client.subscribe(JointState, "state/segments")
+
+def test_command_flood_latest_wins(client, launch) -> None:
+    """A flood of commands from another process (a third invalid), then a fresh command: it
+    takes effect within a few ticks; the node stays up and the state stays valid."""
+    import subprocess
+    import sys
+
+    from ros_helpers import ros_env
+
+    segs = client.subscribe(JointState, "state/segments", depth=5000)
     sim = launch("crawler_sim", "--ros-args", "-p", "rate:=1000.0", "-p",
                  "command_timeout:=0.0", "-p", "max_eps_rate:=10.0")
-    pub = client.publisher(Float64MultiArray, "actuation/eps_rate", depth=20000)
+    pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
     assert wait_until(lambda: pub.get_subscription_count() > 0 and len(segs) > 5, 30.0)
-    bad = [[math.nan, 0.0], [1.0], [0.0, 50.0], [math.inf, 1.0], [1.0, 2.0, 3.0]]
-    valid = invalid = 0
+    log_dir = Path(sim.log_path).parent
+    flood = subprocess.run([sys.executable, "-c", FLOOD, "20000", "5.0"],
+                           env=ros_env(int(__import__("os").environ["ROS_DOMAIN_ID"]), log_dir),
+                           capture_output=True, text=True, timeout=60)
+    assert flood.returncode == 0 and flood.stdout.startswith("sent "), flood.stderr
+    assert int(flood.stdout.split()[1]) > 1000
+    fresh = [0.123, -0.456]  # tagged: the flood never sends it
+    sent_ns = time.time_ns()
+    pub.publish(Float64MultiArray(data=fresh))
+    assert wait_until(lambda: list(segs[-1].velocity) == fresh, 10.0), sim.output[-2000:]
+    first = next(m for m in list(segs) if list(m.velocity) == fresh)
+    delay = (first.header.stamp.sec * 10**9 + first.header.stamp.nanosec - sent_ns) / 1e9
+    assert delay < 1.0, delay  # not a backlog of stale commands (23 s before the fix)
+    assert sim.alive() and DOMAIN.contains(list(segs[-1].effort), 1e-9)
+    assert "rejected command:" in sim.output
+
+
+def test_huge_command_refused_before_it_is_read(client, launch) -> None:
+    """A 64 MB command is refused by its size, with the reason; memory does not follow."""
+    import array
+
+    rejected = client.subscribe(String, "/crawler_sim/rejected")
+    segs = client.subscribe(JointState, "state/segments")
+    sim = launch("crawler_sim", "--ros-args", "-p", "command_timeout:=0.0")
+    pub = client.publisher(Float64MultiArray, "actuation/eps_rate", depth=1)
+    assert wait_until(lambda: pub.get_subscription_count() > 0 and len(segs) > 2, 30.0)
+    before = rss_mb(sim.proc.pid)
+    pub.publish(Float64MultiArray(data=array.array("d", bytes(8 * 8_000_000))))
+    assert wait_until(lambda: len(rejected) == 1, 30.0), sim.output
+    assert "larger than the limit" in rejected[0].data
+    assert rss_mb(sim.proc.pid) - before < 200.0  # the bytes, not 8M Python floats (~700 MB)
+    pub.publish(Float64MultiArray(data=[0.5, 0.5]))
+    assert wait_until(lambda: list(segs[-1].velocity) == [0.5, 0.5], 10.0)
+    assert sim.alive()
+
+
+def test_rate_changes_and_use_sim_time_never_freeze_the_node(client, launch) -> None:
+    segs = client.subscribe(JointState, "state/segments")
+    sim = launch("crawler_sim", "--ros-args", "-p", "command_timeout:=0.0")
+    assert wait_until(lambda: len(segs) > 2, 30.0)
+    (ok,) = client.set_parameters("/crawler_sim", {"rate": 1e-3})
+    assert ok.successful, ok.reason
+    wait_until(lambda: False, 0.5)
+    (ok,) = client.set_parameters("/crawler_sim", {"rate": 100.0})
+    n = len(segs)
     t0 = time.monotonic()
-    for k in range(10_000):  # paced at 10k/s
-        if k % 3 == 2:
-            pub.publish(Float64MultiArray(data=bad[k % len(bad)]))
-            invalid += 1
-        else:
-            pub.publish(Float64MultiArray(data=[0.001 * (k % 7), -0.5]))
-            valid += 1
-        while time.monotonic() - t0 < k / 10_000.0:
-            pass
-    rate = 10_000 / (time.monotonic() - t0)
+    assert wait_until(lambda: len(segs) > n + 5, 10.0)
+    assert time.monotonic() - t0 < 5.0  # at once, not after the 1000 s of the old period
+    (bad,) = client.set_parameters("/crawler_sim", {"use_sim_time": True})
+    assert not bad.successful and "clock_mode wall runs on wall time" in bad.reason
+    n = len(segs)
+    assert wait_until(lambda: len(segs) > n + 5, 10.0) and sim.alive()
 
-    def counts() -> tuple[int, int]:
-        for msg in reversed(list(diags)):
-            for s in msg.status:
-                if s.name.endswith("simulator"):
-                    v = {kv.key: kv.value for kv in s.values}
-                    return int(v["commands_accepted"]), int(v["commands_rejected"])
-        return -1, -1
 
-    assert wait_until(lambda: counts() == (valid, invalid), 30.0), (counts(), valid, invalid)
-    assert sim.alive() and rate > 8000
-    assert DOMAIN.contains(list(segs[-1].effort), 1e-9)
-    assert "rejected" in sim.output and "more commands in the last second" in sim.output
+def test_slow_lockstep_answers_services_and_signals_at_once(client, launch) -> None:
+    """0.025 Hz at real time: a tick every 40 s; services and SIGTERM still within a second."""
+    from rosgraph_msgs.msg import Clock
+
+    pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
+    client.subscribe(Clock, "/clock", callback=lambda _m: pub.publish(
+        Float64MultiArray(data=[0.0, 0.0])))
+    legs = client.subscribe(JointState, "state/legs")
+    sim = launch("crawler_sim", "--ros-args", "-p", "clock_mode:=lockstep", "-p",
+                 "rate:=0.025", "-p", "real_time_factor:=1.0", "-p", "command_timeout:=0.0")
+    assert wait_until(lambda: len(legs) >= 1, 30.0), sim.output  # t = 0 is out
+    wait_until(lambda: False, 0.5)  # the answer is in; the next tick is 40 s away
+    for paused in (True, False):
+        t0 = time.monotonic()
+        assert client.call(SetBool, "/crawler_sim/pause", SetBool.Request(data=paused)).success
+        assert time.monotonic() - t0 < 1.0
+    t0 = time.monotonic()
+    assert sim.stop(signal.SIGTERM) == 0
+    assert time.monotonic() - t0 < 1.5, sim.output
+    assert "Traceback" not in sim.output
 
 
 @pytest.fixture
@@ -179,17 +254,30 @@ def test_fuzz_parameter_updates(client, fuzz_target) -> None:
     refused = [0]
     reasons: list[tuple[str, object, str]] = []
 
+    from rcl_interfaces.srv import GetParameters, SetParameters
+    from rclpy.parameter import Parameter
+
+    def set_msg(msg: object) -> object:
+        req = SetParameters.Request(parameters=[msg])
+        return client.call(SetParameters, "/crawler_sim/set_parameters", req).results[0]
+
     @FUZZ
     @given(PARAM_NAMES, PARAM_VALUES)
     def one(name: str, value: object) -> None:
         try:
-            (result,) = client.set_parameters("/crawler_sim", {name: value})
+            msg = Parameter(name, value=value).to_parameter_msg()
         except (TypeError, ValueError, AssertionError):
             return  # not expressible as a ROS parameter at all (e.g. mixed lists)
+        req = GetParameters.Request(names=[name])
+        (old,) = client.call(GetParameters, "/crawler_sim/get_parameters", req).values
+        result = set_msg(msg)
         if not result.successful:
             refused[0] += 1
             reasons.append((name, value, result.reason))
             assert result.reason
+        else:  # back to the old value (a rate of 1e-3 Hz must not stall the next example)
+            msg.value = old
+            assert set_msg(msg).successful
         n = len(segs)
         assert wait_until(lambda: len(segs) > n, 5.0) and sim.alive()
 
