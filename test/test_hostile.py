@@ -96,7 +96,7 @@ def test_metadata_cannot_point_outside_the_bag(tmp_path: Path, listed: object) -
     with pytest.raises(BagError, match="plain file name|not a list"):
         BagReader(bag)
     err = one_line_error(cli("info", str(bag)))
-    assert "root:" not in err  # nothing of /etc/passwd is ever shown
+    assert "root:x" not in err  # nothing of /etc/passwd is ever shown
 
 
 def test_a_symlink_out_of_the_bag_is_refused(tmp_path: Path) -> None:
@@ -107,6 +107,15 @@ def test_a_symlink_out_of_the_bag_is_refused(tmp_path: Path) -> None:
     _meta(bag, ["link.mcap"])
     with pytest.raises(BagError, match="symlink out of the bag"):
         BagReader(bag)
+
+
+def test_a_metadata_symlink_is_not_followed(tmp_path: Path) -> None:
+    bag = tmp_path / "run"
+    string_bag(bag, 5)
+    (bag / "metadata.yaml").unlink()
+    (bag / "metadata.yaml").symlink_to("/etc/passwd")
+    err = one_line_error(cli("info", str(bag)))
+    assert "a symlink (refused)" in err and "root:x" not in err
 
 
 def test_a_file_listed_twice_is_read_once(tmp_path: Path) -> None:

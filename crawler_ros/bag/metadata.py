@@ -164,13 +164,15 @@ def read_metadata(directory: Path) -> Metadata:
     """Parse ``directory/metadata.yaml`` (any rosbag2 version); BagError if it is unusable."""
     where = f"{directory}/metadata.yaml"
     path = directory / "metadata.yaml"
-    try:
-        with open(path, "rb") as f:
-            if not stat.S_ISREG(os.fstat(f.fileno()).st_mode):
-                raise BagError(f"{where}: not a regular file")
-            raw = f.read(MAX_METADATA + 1)
+    try:  # never through a symlink: it could point anywhere (/etc/passwd)
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
     except OSError as e:
-        raise BagError(f"{where}: {e.strerror or e}") from None
+        why = "a symlink (refused)" if path.is_symlink() else e.strerror or str(e)
+        raise BagError(f"{where}: {why}") from None
+    with os.fdopen(fd, "rb") as f:
+        if not stat.S_ISREG(os.fstat(f.fileno()).st_mode):
+            raise BagError(f"{where}: not a regular file")
+        raw = f.read(MAX_METADATA + 1)
     if len(raw) > MAX_METADATA:
         raise BagError(f"{where}: larger than {MAX_METADATA} bytes")
     try:
