@@ -153,10 +153,10 @@ def plain_file(directory: Path, name: object) -> Path:
     if stat.S_ISLNK(st.st_mode):
         target = path.resolve()
         if target.parent != directory.resolve():
-            raise BagError(f"{directory}/metadata.yaml: {name} is a symlink out of the bag")
+            raise BagError(f"{directory}: {name} is a symlink out of the bag (refused)")
         st = target.stat()
     if not stat.S_ISREG(st.st_mode):
-        raise BagError(f"{directory}/metadata.yaml: {name} is not a regular file")
+        raise BagError(f"{directory}: {name} is not a regular file")
     return path
 
 

@@ -23,7 +23,7 @@ from .mcapio import (
     iter_records,
     read_summary,
 )
-from .metadata import read_metadata
+from .metadata import plain_file, read_metadata
 
 
 @dataclass(frozen=True)
@@ -76,8 +76,8 @@ class BagReader:
                 self.files = meta.files
                 self.custom_data = meta.custom_data
             else:  # an interrupted recording, or a directory of .mcap files
-                self.files = sorted((p for p in self.path.glob("*.mcap") if p.is_file()),
-                                    key=_index)
+                self.files = sorted((plain_file(self.path, p.name)
+                                     for p in self.path.glob("*.mcap")), key=_index)
         elif self.path.is_file():
             self.files = [self.path]
         else:
