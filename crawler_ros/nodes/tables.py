@@ -177,6 +177,10 @@ RECORDER = ParamTable(
         Interface("~/resume", "std_srvs/srv/Trigger", "service", "write again"),
         Interface("~/split", "std_srvs/srv/Trigger", "service", "start a new file now"),
     ),
+    notes="Only topics of installed ROS message types (ament index) are recorded. At the "
+          "end it prints what is durably in the bag (flushed) of what was received, and why "
+          "the rest is not (paused, a full disk). After a SIGKILL or a full disk, "
+          "`crawler-ros repair BAG` completes the bag.",
 )
 
 REPLAY = ParamTable(
@@ -201,7 +205,12 @@ REPLAY = ParamTable(
         Interface("~/pause", "std_srvs/srv/Trigger", "service", "pause playing"),
         Interface("~/resume", "std_srvs/srv/Trigger", "service", "resume playing"),
     ),
-    notes="Every recorded topic is published under its recorded name (or its remap).",
+    notes="Every recorded topic is published under its recorded name (or its remap). A "
+          "topic is played only if its type is a message of an installed ROS interface "
+          "package (ament index) whose definition matches the bag's schema; others are "
+          "refused by name. Before exiting, the player waits (at most 10 s) until reliable "
+          "subscribers have acknowledged the last messages. Exit status: 0 played, 1 playing "
+          "failed, 2 invalid parameters or an unusable bag.",
 )
 
 FOXGLOVE = ParamTable(
