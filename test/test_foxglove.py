@@ -517,3 +517,45 @@ def test_bridge_on_a_node_of_ours(client, launch) -> None:
             fox.close()
     finally:
         bridge.close()
+
+
+def test_bridge_serves_a_replay(launch, tmp_path: Path) -> None:
+    """A bag played by crawler_replay, seen through the bridge: the recorded states, exactly;
+    no simulator behind it, and the bridge says so instead of failing."""
+    import subprocess
+
+    from mcap_ros2.reader import read_ros2_messages
+
+    bag = tmp_path / "bag"
+    run = subprocess.run([str(BIN / "crawler-ros"), "demo", "--periods", "1", "--output",
+                          str(bag)], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    recorded = {}
+    for mcap in bag.glob("*.mcap"):
+        for m in read_ros2_messages(str(mcap), topics=["/state/legs"]):
+            recorded[ns_of(m.ros_msg.header.stamp)] = list(m.ros_msg.position)
+    assert len(recorded) > 50
+    launch("crawler_replay", "--ros-args", "-p", f"bag:={bag}", "-p", "loop:=true",
+           "-p", "publish_clock:=true")
+    port = free_port()
+    bridge = start_bridge(launch, f"port:={port}", "call_timeout:=0.5")
+    fox = FoxgloveClient(f"ws://127.0.0.1:{port}")
+    try:
+        channel = fox.wait(lambda: {c["topic"]: c for m in fox.ops("advertise")
+                                    for c in m["channels"]}.get("/state/legs"))
+        fox.send({"op": "subscribe", "subscriptions": [{"id": 1, "channelId": channel["id"]}]})
+        decode = ros_decoder(channel)
+        assert fox.wait(lambda: len(fox.data.get(1, [])) >= 10), bridge.output
+        for _t, payload in list(fox.data[1]):
+            d = decode(payload)
+            assert recorded[ns_of(d.header.stamp)] == list(d.position)
+        assert fox.wait(lambda: len(fox.times) >= 3)
+        fox.send({"op": "getParameters", "parameterNames": [], "id": "none"})
+        assert fox.wait(lambda: any("not available" in s for s in statuses(fox)))
+        fox.call(fox.wait(lambda: {s["name"]: s["id"] for m in fox.ops("advertiseServices")
+                                   for s in m["services"]})["/crawler_sim/step"], 1, b"{}")
+        failure = fox.wait(lambda: [m["message"] for m in fox.ops("serviceCallFailure")])
+        assert failure and "not available" in failure[0]
+    finally:
+        fox.close()
+    assert bridge.alive() and "Traceback" not in bridge.output, bridge.output
