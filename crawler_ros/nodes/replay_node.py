@@ -28,10 +28,9 @@ from ..parameters import ConfigError
 from .message_types import message_class
 from .qos import CLOCK, from_bag
 from .runner import declare, run_node
-from .tables import REPLAY
+from .tables import REPLAY, REPLAY_ACK_TIMEOUT_S
 
-#: Wall seconds the player waits, at the end, for subscribers to acknowledge the tail.
-ACK_TIMEOUT_S = 10.0
+ACK_TIMEOUT_S = REPLAY_ACK_TIMEOUT_S
 
 
 class ReplayNode(Node):

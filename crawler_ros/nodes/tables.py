@@ -183,6 +183,9 @@ RECORDER = ParamTable(
           "`crawler-ros repair BAG` completes the bag.",
 )
 
+#: Wall seconds the player waits, at the end, for subscribers to acknowledge the tail.
+REPLAY_ACK_TIMEOUT_S = 10.0
+
 REPLAY = ParamTable(
     node="crawler_replay",
     summary="Plays a bag (ours or any rosbag2 MCAP) onto its topics with the recorded timing.",
@@ -208,9 +211,10 @@ REPLAY = ParamTable(
     notes="Every recorded topic is published under its recorded name (or its remap). A "
           "topic is played only if its type is a message of an installed ROS interface "
           "package (ament index) whose definition matches the bag's schema; others are "
-          "refused by name. Before exiting, the player waits (at most 10 s) until reliable "
-          "subscribers have acknowledged the last messages. Exit status: 0 played, 1 playing "
-          "failed, 2 invalid parameters or an unusable bag.",
+          "refused by name. Before exiting, the player waits (at most "
+          f"{REPLAY_ACK_TIMEOUT_S:g} s) until reliable subscribers have acknowledged the "
+          "last messages. Exit status: 0 played, 1 playing failed, 2 invalid parameters or "
+          "an unusable bag.",
 )
 
 FOXGLOVE = ParamTable(
