@@ -50,12 +50,14 @@ def _kind_of(value: object) -> str:
         return "double"
     if isinstance(value, str):
         return "string"
-    if isinstance(value, (list, tuple)):
+    if isinstance(value, (list, tuple, array.array)):
         return "array"
     return type(value).__name__
 
 
 def _shown(value: object) -> str:
+    if isinstance(value, array.array):  # rclpy hands double arrays over as array('d')
+        value = value.tolist()
     text = repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
 
