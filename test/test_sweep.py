@@ -171,7 +171,7 @@ def test_local_pool_and_dask_cluster_identical(tmp_path: Path) -> None:
 # -- resume ----------------------------------------------------------------------------------
 
 SPEC_RESUME = BASE + """periods: 40
-chunk_points: 2
+chunk_points: 1
 vary:
   gait: [backward, forward]
   friction_backward: {from: 1.05, to: 1.95, count: 10}
@@ -198,7 +198,7 @@ def test_killed_sweep_resumes_every_point_once(tmp_path: Path) -> None:
         proc.kill()
         proc.wait(timeout=30)
     parts = list((out / "chunks").glob("part-*.parquet"))
-    assert 1 <= len(parts) < 120 and not (out / "results.parquet").exists()
+    assert 1 <= len(parts) < 240 and not (out / "results.parquet").exists()
     resumed = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert resumed.returncode == 0, resumed.stderr
     assert "resuming" in resumed.stderr
