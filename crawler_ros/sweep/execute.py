@@ -103,11 +103,33 @@ def _on_pool(sweep: Sweep, todo: list[int], workers: int, done: Done) -> None:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
+def _worker_version() -> str:
+    from .. import __version__
+
+    return __version__
+
+
+def _check_workers(client: Any) -> None:
+    """Every worker runs this crawler_ros version (else results could differ silently)."""
+    try:
+        versions = client.run(_worker_version)
+    except Exception as e:  # noqa: BLE001 - e.g. crawler_ros not installed on a worker
+        raise SpecError("--scheduler", f"the workers cannot run crawler_ros: "
+                                       f"{type(e).__name__}: {' '.join(str(e).split())}"
+                        ) from None
+    mine = _worker_version()
+    other = sorted({v for v in versions.values() if v != mine})
+    if other:
+        raise SpecError("--scheduler", f"workers run crawler_ros {', '.join(other)}, "
+                                       f"this is {mine}")
+
+
 def _on_dask(sweep: Sweep, todo: list[int], scheduler: str | Any, done: Done) -> None:
     from distributed import wait as dask_wait
 
     client = connect(scheduler) if isinstance(scheduler, str) else scheduler
     try:
+        _check_workers(client)
         workers = max(1, len(client.scheduler_info().get("workers", {})))
         shared = client.scatter(sweep, broadcast=True)  # sent once, not with every task
         prefix = f"crawler-sweep-{sweep.digest[:12]}"
