@@ -10,6 +10,7 @@ same chunk function to a Dask distributed cluster. Only the parent process write
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any
@@ -117,6 +118,8 @@ def _check_workers(client: Any) -> None:
         raise SpecError("--scheduler", f"the workers cannot run crawler_ros: "
                                        f"{type(e).__name__}: {' '.join(str(e).split())}"
                         ) from None
+    if not versions:  # dask-jobqueue workers may join later: say why nothing happens
+        print("sweep: the scheduler has no workers yet; waiting for some", file=sys.stderr)
     mine = _worker_version()
     other = sorted({v for v in versions.values() if v != mine})
     if other:
