@@ -288,12 +288,14 @@ def test_trajectory_follows_the_interpolation() -> None:
     (["segment_1", "segment_1"], [(MS, [0.1, 0.1], [], [])], "named twice"),
     (["segment_1"], [(-1, [0.1], [], [])], "negative"),
     (["segment_1"], [(0, [0.1], [], [])], "eps cannot jump"),
-    (["segment_1"], [(2 * MS, [0.1], [], []), (MS, [0.2], [], [])], "not increasing"),
+    (["segment_1"], [(2 * MS, [0.001], [], []), (MS, [0.002], [], [])],
+     "times must increase"),
     (["segment_1"], [(MS, [math.nan], [], [])], "must be finite"),
-    (["segment_1"], [(MS, [1.0], [], [])], "above max_eps_rate"),
+    (["segment_1"], [(MS, [1.0], [], [])], "needs |eps_rate| 1000 > max_rate 10"),
     (["segment_1"], [(100 * MS, [0.1], [5.0], [])], "is not the slope"),
     (["segment_1"], [(100 * MS, [0.1], [], [2.0])], "must be 0"),
     (["segment_1"], [(100 * MS, [0.1, 0.2], [], [])], "expected 1 values"),
+    (["segment_1"], [(100 * MS, [0.1], [0.0, 1.0], [])], "velocities: expected 1 values"),
     ([], [(MS, [], [], [])], "empty"),
     (["segment_1"], [], "no points"),
 ])
@@ -303,6 +305,30 @@ def test_bad_trajectories_rejected(names: list[str], points: list, reason: str) 
     with pytest.raises(ModelError, match=None) as err:
         e.command_trajectory(names, points, 0)
     assert reason in str(err.value) and e.rejected == 1
+
+
+def test_trajectory_stamped_in_the_future_and_replaced() -> None:
+    e, _clock = engine(clock_mode="sim", rate=10.0, real_time_factor=0.0, command_timeout=0.0)
+    e.poll()
+    # stamped at t = 0.2 s: from now (t = 0) the interpolation runs to (0.4, 0.2) at 0.4 s
+    e.command_trajectory(["segment_2", "segment_1"], [(200 * MS, [0.2, 0.4], [], [])],
+                         200 * MS)
+    got = [e.poll().eps for _ in range(2)]  # type: ignore[union-attr]
+    assert got == [pytest.approx([0.1, 0.05], abs=1e-12), pytest.approx([0.2, 0.1], abs=1e-12)]
+    # sent again (as a lock-step controller answers): the same motion, the past points skipped
+    for _ in range(2):
+        e.command_trajectory(["segment_2", "segment_1"], [(100 * MS, [0.1, 0.2], [], []),
+                                                          (300 * MS, [0.2, 0.4], [], [])],
+                             100 * MS)
+        got.append(e.poll().eps)  # type: ignore[union-attr]
+    assert got[2:] == [pytest.approx([0.3, 0.15], abs=1e-12),
+                       pytest.approx([0.4, 0.2], abs=1e-12)]
+    with pytest.raises(ModelError, match="every point is in the past"):
+        e.command_trajectory(["segment_1"], [(100 * MS, [0.4], [], [])], 100 * MS)
+    # a new trajectory replaces the rest of the old one, from where eps is now
+    e.command_trajectory(["segment_1"], [(100 * MS, [0.0], [], [])], 0)
+    got = [e.poll().eps for _ in range(2)]  # type: ignore[union-attr]
+    assert got == [pytest.approx([0.0, 0.2], abs=1e-12), pytest.approx([0.0, 0.2], abs=1e-12)]
 
 
 def test_consistent_velocities_accepted() -> None:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 from ..model import Crawler, CrawlerParams, ModelError
 from ..nodes.tables import SIM
@@ -14,6 +15,8 @@ from ..parameters import ConfigError
 #: Largest serialised command a subscription accepts beyond 8 bytes per value (header,
 #: layout, joint names): checked on the raw bytes before anything is deserialised.
 COMMAND_SLACK_BYTES = 64 * 1024
+#: Largest serialised joint trajectory accepted (about 30k points of two segments).
+TRAJECTORY_BYTES = 1 << 20
 
 
 @dataclass(frozen=True)
@@ -85,12 +88,12 @@ class SimConfig:
         """N."""
         return self.params.segments
 
-    @property
+    @cached_property
     def period_ns(self) -> int:
         """The tick of the sim modes in integer nanoseconds (stamps are exact multiples)."""
         return max(1, round(1e9 / self.rate))
 
-    @property
+    @cached_property
     def pace_ns(self) -> int:
         """Wall nanoseconds between ticks (0: as fast as possible)."""
         if self.clock_mode == "wall":
@@ -99,9 +102,11 @@ class SimConfig:
             return 0
         return max(1, round(1e9 / (self.rate * self.real_time_factor)))
 
-    @property
-    def command_bytes(self) -> int:
-        """The largest serialised command accepted (see COMMAND_SLACK_BYTES)."""
+    def command_bytes(self, kind: str) -> int:
+        """The largest serialised command of type ``kind`` accepted: N doubles and a slack
+        for an array (COMMAND_SLACK_BYTES), TRAJECTORY_BYTES for a trajectory."""
+        if kind == "JointTrajectory":
+            return max(TRAJECTORY_BYTES, COMMAND_SLACK_BYTES + 64 * self.segments)
         return COMMAND_SLACK_BYTES + 8 * self.segments
 
     def check_rate(self, data: Sequence[float]) -> tuple[float, ...]:

@@ -1,4 +1,5 @@
-"""What drives eps over a tick: a rate, a target, or a trajectory. No ROS import.
+"""What drives eps over a tick: a rate, or a timeline of constant-rate steps (a target or a
+trajectory, converted by ``crawler_ros.model.commands``). No ROS import.
 
 Each drive cuts the tick ``[start_ns, end_ns]`` into pieces of constant rate; the model is
 rate independent and exact for constant rates, so a target reached inside a tick, or a knot
@@ -7,18 +8,18 @@ of a trajectory, lands exactly where it should (to round-off).
 
 from __future__ import annotations
 
+import bisect
+import itertools
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from ..dialect import NS, segment_names
-from ..model import ModelError
+from ..model import ModelError, Step
+from ..model.commands import target_steps, trajectory_steps
 
 #: A piece of a tick: the rate, and how long it is held (seconds).
 Piece = tuple[tuple[float, ...], float]
-
-#: |eps - target| below this counts as arrived (round-off of rate * time).
-ARRIVED = 1e-13
 
 
 @dataclass(frozen=True)
@@ -34,78 +35,52 @@ class RateDrive:
 
 
 @dataclass(frozen=True)
-class TargetDrive:
-    """``actuation/eps``: every eps_i moves toward its target at ``limit`` (1/s), then holds."""
+class StepsDrive:
+    """Constant-rate steps from node time ``start_ns`` on, then holding still."""
 
-    target: tuple[float, ...]
-    limit: float
-    kind = "target"
+    start_ns: int
+    steps: tuple[Step, ...]
+    kind: str
+    ends: tuple[float, ...] = field(init=False, repr=False)  # seconds after start_ns
 
-    def pieces(self, start_ns: int, end_ns: int, eps: Sequence[float]) -> list[Piece]:
-        """Full speed toward each target, segment by segment until it arrives."""
-        dt = (end_ns - start_ns) / NS
-        left = [t - e for t, e in zip(self.target, eps)]
-        arrive = [abs(d) / self.limit if abs(d) > ARRIVED * (1.0 + abs(t)) else 0.0
-                  for d, t in zip(left, self.target)]
-        out: list[Piece] = []
-        at = 0.0
-        for cut in sorted({a for a in arrive if 0.0 < a < dt} | {dt}):
-            rate = tuple(math.copysign(self.limit, d) if a > at else 0.0
-                         for d, a in zip(left, arrive))
-            if cut > at:
-                out.append((rate, cut - at))
-            at = cut
-        return out
-
-
-@dataclass(frozen=True)
-class TrajectoryDrive:
-    """``actuation/joint_trajectory``: eps follows the piecewise-linear interpolation of knots
-    ``(time_ns, eps)`` (absolute node time, the first knot is where eps was when it came)."""
-
-    times: tuple[int, ...]
-    knots: tuple[tuple[float, ...], ...]
-    kind = "trajectory"
-
-    def rate_at(self, k: int) -> tuple[float, ...]:
-        """The rate between knots k and k + 1."""
-        span = (self.times[k + 1] - self.times[k]) / NS
-        return tuple((b - a) / span for a, b in zip(self.knots[k], self.knots[k + 1]))
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "ends", tuple(itertools.accumulate(
+            s.duration for s in self.steps)))
 
     def pieces(self, start_ns: int, end_ns: int, eps: Sequence[float]) -> list[Piece]:
-        """The knot segments the tick overlaps, then holding still after the last knot."""
+        """The steps the tick overlaps, cut at the tick's ends."""
+        t, end = (start_ns - self.start_ns) / NS, (end_ns - self.start_ns) / NS
         out: list[Piece] = []
-        zero = (0.0,) * len(eps)
-        t = start_ns
-        times = self.times
-        for k in range(len(times) - 1):
-            lo, hi = max(times[k], t), min(times[k + 1], end_ns)
-            if hi > lo:
-                out.append((self.rate_at(k), (hi - lo) / NS))
+        k = bisect.bisect_right(self.ends, t)
+        while k < len(self.steps) and t < end:
+            hi = min(self.ends[k], end)
+            if hi > t:
+                out.append((self.steps[k].eps_rate, hi - t))
                 t = hi
-        if end_ns > t:
-            out.append((zero, (end_ns - t) / NS))
+            k += 1
+        if end > t:
+            out.append(((0.0,) * len(eps), end - t))
         return out
 
-    @property
-    def end_ns(self) -> int:
-        """When the last knot is reached."""
-        return self.times[-1]
+
+def target(eps: Sequence[float], goal: Sequence[float], limit: float,
+           now_ns: int) -> StepsDrive:
+    """``actuation/eps``: each eps_i to its target at ``limit`` (1/s), then hold."""
+    return StepsDrive(now_ns, tuple(target_steps(eps, goal, limit, field="eps")), "target")
 
 
 def trajectory(names: Sequence[str], points: Sequence[tuple[int, Sequence[float],
-               Sequence[float], Sequence[float]]], start_ns: int, now_ns: int,
-               eps: Sequence[float], max_rate: float) -> TrajectoryDrive:
-    """Validate a joint trajectory and build its drive; ModelError with the reason.
+               Sequence[float], Sequence[float]]], stamp_ns: int, now_ns: int,
+               eps: Sequence[float], max_rate: float) -> StepsDrive:
+    """``actuation/joint_trajectory`` -> its drive; ModelError with the reason.
 
-    ``points`` are ``(time_from_start_ns, positions, velocities, accelerations)``; times
-    are relative to ``start_ns`` (the header stamp; 0 = ``now_ns``). Joints not named keep
-    their eps. Velocities and accelerations, when given, must agree with the linear
-    interpolation (velocity = the slope before or after the point, acceleration 0).
+    ``points`` are ``(time_from_start_ns, positions, velocities, accelerations)``, times
+    after ``stamp_ns`` (0 = ``now_ns``). Joints not named keep their eps. Velocities and
+    accelerations, when given, must agree with the linear interpolation (velocity = the
+    slope before or after the point, acceleration 0).
     """
     n = len(eps)
-    known = segment_names(n)
-    index = {name: i for i, name in enumerate(known)}
+    index = {name: i for i, name in enumerate(segment_names(n))}
     if not names:
         raise ModelError("joint_names", "empty")
     if len(set(names)) != len(names):
@@ -116,53 +91,51 @@ def trajectory(names: Sequence[str], points: Sequence[tuple[int, Sequence[float]
                                             f"segment_1..segment_{n})")
     if not points:
         raise ModelError("points", "no points")
-    base = start_ns if start_ns > 0 else now_ns
-    times = [now_ns]
-    knots = [tuple(eps)]
+    shift = (stamp_ns - now_ns) / NS if stamp_ns > 0 else 0.0
+    knots: list[tuple[float, list[float]]] = []
+    last = None
     for k, (t_ns, pos, vel, acc) in enumerate(points):
         where = f"points[{k}]"
         if t_ns < 0:
             raise ModelError(f"{where}.time_from_start", "negative")
-        at = base + t_ns
-        if at <= times[-1]:
-            raise ModelError(f"{where}.time_from_start",
-                             "not after the previous point (or not after now: eps cannot "
-                             "jump)" if k == 0 or at <= now_ns else "times not increasing")
-        if len(pos) != len(names):
-            raise ModelError(f"{where}.positions", f"expected {len(names)} values, "
-                                                   f"got {len(pos)}")
-        for label, values in (("velocities", vel), ("accelerations", acc)):
-            if len(values) not in (0, len(names)):
-                raise ModelError(f"{where}.{label}", f"expected 0 or {len(names)} values, "
-                                                     f"got {len(values)}")
-        knot = list(knots[-1])
+        if last is not None and t_ns <= last:
+            raise ModelError(f"{where}.time_from_start", "times must increase")
+        last = t_ns
+        for label, values in (("positions", pos), ("velocities", vel),
+                              ("accelerations", acc)):
+            if len(values) not in ((len(names),) if label == "positions" else (0, len(names))):
+                raise ModelError(f"{where}.{label}", f"expected {len(names)} values, got "
+                                                     f"{len(values)}")
+        knot = list(knots[-1][1] if knots else eps)
         for name, x in zip(names, pos):
-            if not math.isfinite(x):
-                raise ModelError(f"{where}.positions", f"must be finite, got {x!r}")
             knot[index[name]] = float(x)
-        times.append(at)
-        knots.append(tuple(knot))
-    drive = TrajectoryDrive(tuple(times), tuple(knots))
-    slopes = [drive.rate_at(k) for k in range(len(times) - 1)]
-    for k, rate in enumerate(slopes):
-        worst = max(abs(r) for r in rate)
-        if worst > max_rate:
-            raise ModelError(f"points[{k}]", f"needs |eps rate| {worst:g} above max_eps_rate "
-                                             f"{max_rate:g}")
+        knots.append((shift + t_ns / NS, knot))
+    # points already past (a stamp before now) are skipped, as the joint trajectory
+    # controller does: eps goes from where it is to the first point still ahead
+    keep = [i for i, (t, _p) in enumerate(knots) if t >= 0.0]
+    if not keep:
+        raise ModelError("points", "every point is in the past (header.stamp + "
+                                   "time_from_start is before now)")
+    steps = trajectory_steps(eps, [knots[i] for i in keep], max_rate)
+    offset = 1 if knots[keep[0]][0] == 0.0 else 0  # a point at time 0 makes no step
     zero = (0.0,) * n
-    for k, (_t, _pos, vel, acc) in enumerate(points):
-        before, after = slopes[k], slopes[k + 1] if k + 1 < len(slopes) else zero
-        if vel:
-            for name, v in zip(names, vel):
-                i = index[name]
-                if not any(_close(v, s[i]) for s in (before, after)):
-                    raise ModelError(f"points[{k}].velocities",
-                                     f"{name}: {v:g} is not the slope of the linear "
-                                     f"interpolation ({before[i]:g} before, {after[i]:g} after)")
-        if acc and any(not _close(a, 0.0) for a in acc):
+
+    def slope(j: int) -> tuple[float, ...]:  # the step that ends at kept point j
+        return steps[j - offset].eps_rate if 0 <= j - offset < len(steps) else zero
+
+    for j, k in enumerate(keep):
+        _t, _pos, vel, acc = points[k]
+        before, after = slope(j), slope(j + 1)
+        for name, v in zip(names, vel):
+            i = index[name]
+            if not any(_close(v, s[i]) for s in (before, after)):
+                raise ModelError(f"points[{k}].velocities",
+                                 f"{name}: {v:g} is not the slope of the linear "
+                                 f"interpolation ({before[i]:g} before, {after[i]:g} after)")
+        if any(not _close(x, 0.0) for x in acc):
             raise ModelError(f"points[{k}].accelerations",
                              "must be 0 (the interpolation is linear)")
-    return drive
+    return StepsDrive(now_ns, tuple(steps), "trajectory")
 
 
 def _close(a: float, b: float) -> bool:

@@ -25,14 +25,14 @@ from ..dialect import NS
 from ..model import Crawler, ModelError, Regime
 from .clock import Clock
 from .config import SimConfig
-from .drives import RateDrive, TargetDrive, TrajectoryDrive, trajectory
+from .drives import RateDrive, StepsDrive, target, trajectory
 
 #: Rejections reported one by one per second before they are summarised.
 LOG_BURST = 20
 #: A lock-step tick that fell this many paces behind does not race to catch up.
 CATCH_UP = 10
 
-Drive = RateDrive | TargetDrive | TrajectoryDrive
+Drive = RateDrive | StepsDrive
 
 
 class RunState(Enum):
@@ -189,16 +189,17 @@ class Engine:
         self._accept(RateDrive(self._checked(self.config.check_rate, data)))
 
     def command_target(self, data: Sequence[float]) -> None:
-        """An ``actuation/eps`` target."""
-        target = self._checked(self.config.check_target, data)
-        self._accept(TargetDrive(target, self.config.eps_rate_limit))
+        """An ``actuation/eps`` target, driven at ``eps_rate_limit``."""
+        goal = self._checked(self.config.check_target, data)
+        self._accept(self._checked(lambda g: target(
+            self.crawler.eps, g, self.config.eps_rate_limit, self.stamp_ns), goal))
 
     def command_trajectory(self, names: Sequence[str], points: Sequence[tuple[
             int, Sequence[float], Sequence[float], Sequence[float]]], stamp_ns: int) -> None:
         """An ``actuation/joint_trajectory`` (see ``drives.trajectory``)."""
         cfg = self.config
 
-        def build(_: object) -> TrajectoryDrive:
+        def build(_: object) -> StepsDrive:
             return trajectory(names, points, stamp_ns, self.stamp_ns, self.crawler.eps,
                               cfg.max_eps_rate)
         self._accept(self._checked(build, None))
@@ -229,7 +230,7 @@ class Engine:
 
     def check_size(self, what: str, size: int) -> None:
         """Refuse a serialised command larger than the config allows (before it is parsed)."""
-        limit = self.config.command_bytes
+        limit = self.config.command_bytes(what)
         if size > limit:
             self.refuse(f"{what} of {size} bytes is larger than the limit of {limit} bytes "
                         f"(N = {self.config.segments})")
@@ -316,8 +317,6 @@ class Engine:
         self.config = cfg
         self.next_due = self.last_tick_mono + cfg.pace_ns
         self._say_degenerate()
-        if isinstance(self.drive, TargetDrive):
-            self.drive = TargetDrive(self.drive.target, cfg.eps_rate_limit)
 
     # -- diagnostics ------------------------------------------------------------------------
 
@@ -450,14 +449,17 @@ class Engine:
         self.ticks += 1
         if not crawler.unique_now:
             self.nonunique_ticks += 1
-        velocity = ([(b - a) / dt for a, b in zip(before, crawler.legs)] if dt > 0
-                    else [0.0] * len(before))
         self.stamp_ns = end
         now = self.clock.now_ns()
         pace = cfg.pace_ns
         self.last_tick_mono = now
         self.next_due = max(self.next_due, now - CATCH_UP * pace) + pace
-        res = self._result(end, velocity, rate, force=stepping)
+        if stepping or self.ticks % cfg.publish_every == 0:
+            velocity = ([(b - a) / dt for a, b in zip(before, crawler.legs)] if dt > 0
+                        else [0.0] * len(before))
+            res = self._result(end, velocity, rate, force=True)
+        else:  # nothing of the state goes out: no copies
+            res = TickResult(end, [], [], rate, [], [], crawler.regime, publish_state=False)
         res.events = take_events(crawler, start, t0)
         self.events_total += len(res.events)
         return self._ask(res)
