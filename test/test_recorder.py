@@ -137,13 +137,20 @@ def test_existing_output_is_refused(launch, tmp_path: Path) -> None:
 def test_signal_finishes_the_bag_cleanly(client, launch, tmp_path: Path, sig: int) -> None:
     bag = tmp_path / "run"
     rec, sim, legs = start_run(client, launch, bag, 1000.0)
-    wait_until(lambda: False, 2.0)
+    assert wait_until(lambda: len(legs) > 1500, 60.0)
     assert rec.stop(sig) == 0
     sim.stop()
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["message_count"] == sum(metadata_counts(bag).values()) > 1000
     assert read_with_rosbags(bag)["/state/legs"] == metadata_counts(bag)["/state/legs"]
     assert doctor(bag / "run_0.mcap").returncode == 0
+
+
+def _received(diags: list, topic: str, name: str = "crawler_recorder") -> int:
+    """The newest count of messages received on ``topic`` the recorder reported."""
+    values = [int(kv.value) for m in list(diags) for s in m.status if name in s.name
+              for kv in s.values if kv.key == f"received {topic}"]
+    return values[-1] if values else -1
 
 
 def _flushed(diags: list, name: str = "crawler_recorder") -> int:
@@ -228,11 +235,13 @@ def test_split_pause_resume_services(client, launch, tmp_path: Path) -> None:
     bag = tmp_path / "run"
     rec, sim, legs = start_run(client, launch, bag)
     assert client.call(Trigger, "/crawler_recorder/split", Trigger.Request()).success
-    wait_until(lambda: False, 0.5)
+    seen = len(legs)
+    assert wait_until(lambda: len(legs) > seen + 50, 30.0)  # states for the second file
     assert client.call(Trigger, "/crawler_recorder/pause", Trigger.Request()).success
-    wait_until(lambda: False, 0.5)
+    wait_until(lambda: False, 0.5)  # the pause itself: a gap of wall time in the bag
     assert client.call(Trigger, "/crawler_recorder/resume", Trigger.Request()).success
-    wait_until(lambda: False, 0.5)
+    seen = len(legs)
+    assert wait_until(lambda: len(legs) > seen + 50, 30.0)
     assert rec.stop() == 0
     sim.stop()
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
@@ -272,6 +281,9 @@ def test_replay_of_a_bag_written_by_rosbags_and_rerecorded(client, launch,
             w.write(reg_c, t, r)
             sent["/state/regime"].append(r)
     again = tmp_path / "again"
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    diags = client.subscribe(DiagnosticArray, "/diagnostics")
     rec = launch("crawler_recorder", "--ros-args", "-p", f"output:={again}", "-p",
                  "topics:=['/replayed/legs', '/state/regime']")
     play = launch("crawler_replay", "--ros-args", "-p", f"bag:={src}", "-p", "rate:=2.0",
@@ -280,7 +292,8 @@ def test_replay_of_a_bag_written_by_rosbags_and_rerecorded(client, launch,
     # the recorder subscribes once it sees the publishers; replay waits for it
     assert play.proc.wait(60) == 0, play.output
     assert "replay finished: 120 messages" in play.output
-    wait_until(lambda: False, 0.5)
+    assert wait_until(lambda: _received(diags, "/replayed/legs") == 60
+                      and _received(diags, "/state/regime") == 60, 20.0)
     assert rec.stop() == 0
     # same messages: rosbags' serializer pads the CDR to 4 bytes, DDS hands the exact size
     # on, so compare what the bytes say (decoded by rosbags), not the padding
@@ -306,12 +319,16 @@ def test_replayed_run_rerecorded_gives_the_same_bytes(client, launch, tmp_path: 
     assert rec.stop() == 0
     sim.stop()
     again = tmp_path / "again"
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    diags = client.subscribe(DiagnosticArray, "/diagnostics")
     rec2 = launch("crawler_recorder", "--ros-args", "-p", f"output:={again}", "-p",
                   "topics:=['state/legs', 'state/segments', 'state/regime']", name="rec2")
     play = launch("crawler_replay", "--ros-args", "-p", f"bag:={first}", "-p", "rate:=4.0",
                   "-p", "wait_for_subscribers:=20.0")
     assert play.proc.wait(60) == 0, play.output
-    wait_until(lambda: False, 0.5)
+    want = metadata_counts(first)
+    assert wait_until(lambda: all(_received(diags, t) == want[t] for t in want), 20.0)
     assert rec2.stop() == 0
     for topic in ("/state/legs", "/state/segments", "/state/regime"):
         a = [m.data for m in BagReader(first).messages([topic])]
@@ -375,7 +392,7 @@ def test_replay_start_offset_clock_and_loop(client, launch, tmp_path: Path) -> N
                   "start_offset:=0.5", "-p", "publish_clock:=true", "-p",
                   "wait_for_subscribers:=20.0")
     assert play.proc.wait(30) == 0, play.output
-    wait_until(lambda: False, 0.3)
+    assert wait_until(lambda: len(ticks) >= 10 and len(clocks) >= 10, 10.0)
     assert [m.data for m in ticks] == [f"m{k}" for k in range(10, 20)]  # from 0.5 s in
     stamps = [c.clock.sec * 1_000_000_000 + c.clock.nanosec for c in clocks]
     assert stamps[0] == 5_500_000_000 and stamps[-1] == 5_950_000_000  # recorded log times
