@@ -262,3 +262,30 @@ def test_pip_extra_of_the_installed_package_resolves(fresh: FreshInstall) -> Non
                          text=True, timeout=120, env=fresh.env, cwd=fresh.base)
     assert res.returncode == 0, res.stdout + res.stderr
     assert "already satisfied: crawler_ros" in res.stdout.replace("Requirement ", ""), res.stdout
+
+
+def test_sweep_module_that_cannot_import_its_extra_still_answers(
+        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    """If ``cli/sweep.py`` itself imports dask (an extra) and dask is missing, ``crawler-ros``
+    still starts, and ``sweep`` -- with any arguments, ``--help`` too -- says what to install."""
+    import importlib.abc
+
+    import crawler_ros.cli
+    from crawler_ros.cli.main import build_parser, main
+
+    class NoDask(importlib.abc.MetaPathFinder):
+        def find_spec(self, name: str, path: object, target: object = None) -> None:
+            if name == "crawler_ros.cli.sweep":
+                raise ModuleNotFoundError("No module named 'dask'", name="dask")
+
+    monkeypatch.setattr(sys, "meta_path", [NoDask(), *sys.meta_path])
+    build_parser()  # the real sweep module, imported once ...
+    monkeypatch.delitem(sys.modules, "crawler_ros.cli.sweep", raising=False)  # ... and gone
+    monkeypatch.delattr(crawler_ros.cli, "sweep", raising=False)
+    for args in (["sweep", "spec.yaml", "--out", "d"], ["sweep", "--help"]):
+        assert main(args) == 2
+        out = capsys.readouterr()
+        assert (out.out, out.err) == ("", NEEDS_SWEEP + "\n"), args
+    with pytest.raises(SystemExit) as done:
+        main(["--help"])
+    assert done.value.code == 0 and "sweep" in capsys.readouterr().out

@@ -127,10 +127,17 @@ def _add_sweep(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
             return  # not part of this build
         if _extra_of(e.name) is None:
             raise
+        # a stand-in that takes any arguments (even --help) and says what to install
         p = sub.add_parser("sweep", help="run a parameter sweep in parallel (needs the sweep "
-                                         "extra)", add_help=False)
-        p.add_argument("rest", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
-        p.set_defaults(func=lambda _args: 0)
+                                         "extra)", add_help=False, prefix_chars="\0")
+        p.add_argument("rest", nargs="*", help=argparse.SUPPRESS)
+        missing = e
+
+        def say(_args: argparse.Namespace) -> int:
+            print(_missing_module("sweep", missing), file=sys.stderr)
+            return 2
+
+        p.set_defaults(func=say)
         return
     sweep.add_parser(sub)
 
