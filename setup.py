@@ -6,6 +6,7 @@ in one line (``crawler_ros.cli.main``). package.xml declares the same for rosdep
 """
 
 from glob import glob
+from pathlib import Path
 
 from setuptools import Extension, find_packages, setup
 
@@ -34,7 +35,7 @@ setup(
     name=PACKAGE,
     version=VERSION,
     description="Exact simulator of a bio-inspired crawler, with ROS 2 nodes and MCAP tools",
-    long_description=open("README.md", encoding="utf-8").read(),
+    long_description=Path(__file__).with_name("README.md").read_text(encoding="utf-8"),
     long_description_content_type="text/markdown",
     license="Apache-2.0",
     license_files=["LICENSE"],
