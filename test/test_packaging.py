@@ -33,7 +33,8 @@ def setup_kwargs() -> dict[str, object]:
             "    kw.pop('ext_modules', None); kw.pop('long_description', None)\n"
             "    print(json.dumps(kw, default=str))\n"
             "setuptools.setup = capture\n"
-            "exec(compile(open('setup.py').read(), 'setup.py', 'exec'))\n")
+            "exec(compile(open('setup.py').read(), 'setup.py', 'exec'),\n"
+            "     {'__file__': 'setup.py', '__name__': '__main__'})\n")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
                          text=True, timeout=60, check=True)
     return json.loads(out.stdout)
