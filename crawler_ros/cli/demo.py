@@ -114,6 +114,8 @@ def expected(gait: str, amp: float, fm: float, n: int) -> float | None:
     From docs/model.md: the paper's strategies for N = 2 and F+ < F- < 2F+, and the sawtooth
     on eps_1 (N = 1 in both regimes; N = 2 with F- > 2F+, and zero for F- < 2F+).
     """
+    if fm <= 1.0:
+        return None  # the forms assume F- > F+
     if gait == "sawtooth" and n == 1:
         return max(0.0, amp - 2.0)
     if gait == "sawtooth" and n == 2 and fm != 2.0:
