@@ -394,3 +394,24 @@ def test_name_clash_refused(client, launch) -> None:
     fatal = [line for line in second.output.splitlines() if "FATAL" in line]
     assert len(fatal) == 1 and "another node named /crawler_sim" in fatal[0], second.output
     assert first.alive()
+
+
+def test_stasis_polygon_follows_the_crawler() -> None:
+    """The polygon marker is centred under the crawler's centroid, wherever it walked."""
+    from crawler_ros.model import Regime, Slip
+    from crawler_ros.nodes.state_messages import MarkerBuilder, stamp_of
+    from crawler_ros.sim import TickResult
+
+    builder = MarkerBuilder(PARAMS, "world")
+    legs = [-40.0, -39.0, -38.0]
+    tick = TickResult(0, legs, [0.0, 0.0], (0.0, 0.0), [0.5, -0.25], [0.0] * 3,
+                      Regime((Slip.STILL,) * 3, (), True))
+    markers = builder.build(tick, stamp_of(0)).markers
+    poly, dot = markers[3], markers[4]
+    assert poly.pose.position.x == -39.0 and markers[2].pose.position.x == -39.0
+    scale = 1.0 / PARAMS.force_scale
+    assert dot.pose.position.x == pytest.approx(-39.0 + 0.5 * scale)
+    # around that centre, the stasis domain: leg 1 holds while -F+ <= -T_1 <= F-, so
+    # T_1 spans [-F-, F+] = [-1.5, 1]
+    xs = [p.x for p in poly.points]
+    assert min(xs) == pytest.approx(-1.5 * scale) and max(xs) == pytest.approx(1.0 * scale)

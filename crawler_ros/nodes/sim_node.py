@@ -13,12 +13,11 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock as RclClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
-from std_msgs.msg import Float64MultiArray, String
+from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
@@ -52,9 +51,8 @@ class CrawlerSimNode(Node):
         self.engine = Engine(cfg, SystemClock())
         self.lock = threading.Condition()
         self.out = StatePublisher(self, clock=cfg.clock_mode != "wall")
-        self.pub_rejected = self.create_publisher(String, "~/rejected", 100)
-        self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self._use_config(cfg)
+        self.out.configure(cfg)
+        self._log_notices()
         # raw bytes: the size is checked before anything is deserialised
         self.commands = [
             self.create_subscription(kind, topic, self._on_raw(kind, handle), qos.COMMANDS,
@@ -84,8 +82,6 @@ class CrawlerSimNode(Node):
             + (f", real_time_factor {cfg.real_time_factor:g}" if cfg.clock_mode != "wall"
                else ""))
 
-    # -- parameters -------------------------------------------------------------------------
-
     def _validate(self, values: dict[str, object]) -> SimConfig:
         with self.lock:
             return self.engine.validate(values)
@@ -93,14 +89,9 @@ class CrawlerSimNode(Node):
     def _apply(self, cfg: SimConfig) -> None:
         with self.lock:
             self.engine.apply(cfg)
-            self._use_config(cfg)
+            self.out.configure(cfg)
+            self._log_notices()
             self.lock.notify_all()
-
-    def _use_config(self, cfg: SimConfig) -> None:
-        self.out.configure(cfg)
-        self._log_notices()
-
-    # -- commands ---------------------------------------------------------------------------
 
     def _on_raw(self, kind: type, handle: Callable[[object], None]) -> Callable[[bytes], None]:
         def on_raw(raw: bytes) -> None:
@@ -114,7 +105,7 @@ class CrawlerSimNode(Node):
                         engine.refuse(f"{kind.__name__}: malformed message")
                     handle(msg)
                 except ModelError:
-                    self.pub_rejected.publish(String(data=engine.last_rejection))
+                    self.out.reject(engine.last_rejection)
                     self._log_notices()
                     return
                 self.lock.notify_all()
@@ -127,8 +118,6 @@ class CrawlerSimNode(Node):
                    p.accelerations) for p in msg.points]
         self.engine.command_trajectory(list(msg.joint_names), points,
                                        dialect.stamp_ns(msg.header.stamp))
-
-    # -- services ---------------------------------------------------------------------------
 
     def _on_reset(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
         with self.lock:
@@ -202,8 +191,6 @@ class CrawlerSimNode(Node):
             self._publish(tick)
         self._log_notices()
 
-    # -- outputs ----------------------------------------------------------------------------
-
     def _publish(self, tick: TickResult) -> None:
         self.out.publish(tick)
         self._log_notices()
@@ -218,15 +205,9 @@ class CrawlerSimNode(Node):
 
     def _publish_diagnostics(self) -> None:
         with self.lock:
-            warn, message, values = self.engine.status()
+            status = self.engine.status()
             self._log_notices()
-        values["regime"] = self.out.messages.regime.data
-        msg = DiagnosticArray(status=[DiagnosticStatus(
-            level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK,
-            name=f"{self.get_name()}: simulator", hardware_id="crawler", message=message,
-            values=[KeyValue(key=k, value=v) for k, v in values.items()])])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self.pub_diagnostics.publish(msg)
+        self.out.status(*status)
 
     def close(self) -> None:
         """Stop the worker thread (called before the node is destroyed)."""
@@ -242,17 +223,11 @@ class CrawlerSimNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """Console script ``crawler_sim`` (``args``: the whole command line).
-
-    In ``lockstep`` the executor drives every tick (no worker thread), on the EventsExecutor
-    (measured faster there); ``wall`` and ``sim`` keep the SingleThreadedExecutor, which
-    lets the worker thread have the GIL.
-    """
-    return run_node(CrawlerSimNode, args, events=_ticks_in_executor, table=SIM)
-
-
-def _ticks_in_executor(node: Node) -> bool:
-    return isinstance(node, CrawlerSimNode) and node.engine.lockstep
+    """Console script ``crawler_sim`` (``args``: the whole command line). Lockstep runs on the
+    EventsExecutor (measured faster for executor-driven ticks); wall and sim on the
+    SingleThreadedExecutor, which lets the worker thread have the GIL."""
+    return run_node(CrawlerSimNode, args, table=SIM, events=lambda node: isinstance(
+        node, CrawlerSimNode) and node.engine.lockstep)
 
 
 if __name__ == "__main__":

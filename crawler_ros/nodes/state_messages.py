@@ -7,6 +7,7 @@ messages.
 from __future__ import annotations
 
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PointStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -151,6 +152,9 @@ class StatePublisher:
         self.markers = node.create_publisher(MarkerArray, dialect.MARKERS, 10)
         self.model = node.create_publisher(String, dialect.MODEL, qos.LATCHED)
         self.clock = node.create_publisher(Clock, "/clock", qos.CLOCK) if clock else None
+        self.rejected = node.create_publisher(String, "~/rejected", 100)
+        self.diagnostics = node.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.node = node
         # per topic: a shutdown can interrupt a tick between two of its publishes
         self.count = {"legs": 0, "segments": 0, "centroid": 0, "regime": 0}
 
@@ -188,3 +192,17 @@ class StatePublisher:
             self.events.publish(String(data=dialect.reset_text(tick.stamp_ns)))
         if tick.clock_ns is not None and self.clock is not None:
             self.clock.publish(Clock(clock=stamp_of(tick.clock_ns)))
+
+    def reject(self, reason: str) -> None:
+        """``~/rejected``: why a command was refused."""
+        self.rejected.publish(String(data=reason))
+
+    def status(self, warn: bool, message: str, values: dict[str, str]) -> None:
+        """``/diagnostics``: the simulator's status (and the regime last published)."""
+        values["regime"] = self.messages.regime.data
+        msg = DiagnosticArray(status=[DiagnosticStatus(
+            level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK,
+            name=f"{self.node.get_name()}: simulator", hardware_id="crawler", message=message,
+            values=[KeyValue(key=k, value=v) for k, v in values.items()])])
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        self.diagnostics.publish(msg)

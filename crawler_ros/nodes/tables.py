@@ -133,6 +133,10 @@ GAIT = ParamTable(
                   "the gait's rates"),
         Interface("gait/phase", "std_msgs/msg/String", "pub", "period and phase, on change"),
     ),
+    notes="A finite gait (periods > 0) ends the run: its last command is zero rates; once the "
+          "simulator has taken it\n(lock-step: the next /clock), the gait prints a one-line "
+          "summary and exits 0. A lock-step simulator\nthen holds time and says once that it "
+          "waits for a controller.",
 )
 
 #: Recorded by default; relative names resolve in the recorder's namespace.
