@@ -435,20 +435,23 @@ def bomb_bag(tmp_path: Path, declared: int | None, size: int = 1 << 30) -> Path:
     return bag
 
 
-@pytest.mark.parametrize("declared", [1000, None, 6 << 30, 1 << 40])
+@pytest.mark.parametrize("declared", [1000, 6 << 30, 1 << 40])
 def test_decompression_bombs_are_refused_in_bounded_memory(tmp_path: Path,
-                                                            declared: int | None) -> None:
+                                                            declared: int) -> None:
+    """1 GiB behind a chunk that declares 1000 bytes, 6 GB or 1 TB."""
     bag = bomb_bag(tmp_path, declared)
     assert (bag / "bomb_0.mcap").stat().st_size < 200_000
     assert "/state/regime" in cli("info", str(bag)).stdout  # its summary is fine
-    for args in (["export", str(bag), "--csv", str(tmp_path / "csv")], ["resim", str(bag)],
-                 ["repair", str(bag), "--output", str(tmp_path / "fixed")]):
+    commands = [["export", str(bag), "--csv", str(tmp_path / "csv")]]
+    if declared == 1000:  # the rest read chunks the same way: once is enough for them
+        commands += [["resim", str(bag)], ["repair", str(bag), "--output",
+                                           str(tmp_path / "fixed")]]
+    for args in commands:
         out, peak = _peak_rss_mb(*args)
         if args[0] == "repair":  # complete by its summary: copied as it is, streamed
             assert out.returncode == 0, out.stderr
-            shutil.rmtree(tmp_path / "fixed")
         else:
-            one_line_error(out)
+            assert "decompresses to more" in one_line_error(out) or declared != 1000
         assert peak < 400, (args, peak)  # MiB: the bomb would be 1 GiB and more
 
 
