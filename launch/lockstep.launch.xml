@@ -37,7 +37,9 @@
     <param name="start_paused" value="$(var start_paused)"/>
   </node>
 
-  <node pkg="crawler_ros" exec="crawler_gait" name="crawler_gait" output="screen">
+  <!-- the end of the gait (periods > 0) ends the launch: the recorder finishes its bag -->
+  <node pkg="crawler_ros" exec="crawler_gait" name="crawler_gait" output="screen"
+        on_exit="shutdown">
     <param name="use_sim_time" value="true"/>
     <param name="gait" value="$(var gait)"/>
     <param name="amplitude" value="$(var amplitude)"/>

@@ -26,7 +26,7 @@ LAUNCH_FILES = sorted((ROOT / "launch").glob("*.launch.xml"))
 BUILT_IN = {"use_sim_time"}
 #: Elements and attributes of the ROS 2 XML launch format these files may use.
 ELEMENTS = {"launch": set(), "arg": {"name", "default", "description"},
-            "node": {"pkg", "exec", "name", "namespace", "output", "if", "unless"},
+            "node": {"pkg", "exec", "name", "namespace", "output", "if", "unless", "on_exit"},
             "param": {"name", "value", "from"}, "remap": {"from", "to"}}
 
 
@@ -91,6 +91,7 @@ def nodes_of(path: Path) -> list[dict[str, object]]:
                 "pkg": el.get("pkg"), "exec": el.get("exec"), "name": el.get("name"),
                 "namespace": substitute(el.get("namespace", ""), args).strip("/"),
                 "condition": substitute(el.get("if", "true"), args), "params": params,
+                "on_exit": el.get("on_exit"),
                 "files": files, "remaps": [(r.get("from"), substitute(r.get("to"), args))
                                            for r in el.findall("remap")]})
         else:
@@ -137,6 +138,9 @@ def test_lockstep_launch_is_the_demo() -> None:
     assert "use_sim_time" not in nodes["crawler_sim"]["params"]  # it publishes /clock
     for follower in ("crawler_gait", "crawler_recorder"):  # they live on the sim's clock
         assert nodes[follower]["params"]["use_sim_time"] is True  # type: ignore[index]
+    # a finite gait ends the run (launch_ros accepts only "shutdown" here)
+    assert nodes["crawler_gait"]["on_exit"] == "shutdown"
+    assert nodes["crawler_gait"]["params"]["periods"] >= 1  # type: ignore[index, operator]
 
 
 def test_two_crawlers_have_their_own_namespaces_and_one_recorder_takes_both() -> None:
