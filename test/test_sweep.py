@@ -104,6 +104,9 @@ vary:
             want = 0.0
         zero += want == 0.0
         assert r["displacement_per_period"] == pytest.approx(want, abs=1e-12), r
+        if fm >= n * fp:  # no leg can slide backward: each slides d forward against F+
+            assert r["dissipated_per_period"] == pytest.approx((n + 1) * fp * want,
+                                                               rel=1e-12, abs=1e-12), r
     assert zero >= 5
 
 
