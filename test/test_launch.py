@@ -12,6 +12,9 @@ and names only declared parameters.
 from __future__ import annotations
 
 import re
+import signal
+import subprocess
+import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -66,7 +69,9 @@ def topics_of(node: str) -> set[str]:
     return {i.name for i in TABLES[node].interfaces if i.role in ("pub", "sub")}
 
 
-def nodes_of(path: Path) -> list[dict[str, object]]:
+def nodes_of(path: Path, given: dict[str, str] | None = None) -> list[dict[str, object]]:
+    """The nodes of a launch file with their arguments' defaults (or ``given`` values)."""
+    given = given or {}
     root = ET.parse(path).getroot()
     assert root.tag == "launch"
     args: dict[str, str] = {}
@@ -77,7 +82,8 @@ def nodes_of(path: Path) -> list[dict[str, object]]:
     for el in root:
         if el.tag == "arg":
             assert el.get("description"), f"{path.name}: arg {el.get('name')} undocumented"
-            args[el.get("name")] = substitute(el.get("default", ""), args)  # type: ignore
+            name = el.get("name", "")
+            args[name] = given.get(name, substitute(el.get("default", ""), args))
         elif el.tag == "node":
             params: dict[str, object] = {}
             files = []
@@ -160,3 +166,71 @@ def test_two_crawlers_have_their_own_namespaces_and_one_recorder_takes_both() ->
             name = f"/{ns}/{topic.replace('~', 'crawler_sim')}"
             assert regex.search(name), name
     assert not regex.search("/robot3/state/legs") and not regex.search("/rosout")  # ... only
+
+
+def ros2_launch_commands(path: Path, given: dict[str, str], tmp: Path) -> list[list[str]]:
+    """The command lines ``ros2 launch`` would run for ``path``: launch_ros passes the name,
+    the namespace, each parameter file in order, then the ``<param name=...>`` values as one
+    more file, then the remaps."""
+    commands = []
+    for k, n in enumerate(nodes_of(path, given)):
+        if n["condition"] != "true":
+            continue
+        extra = tmp / f"launch_params_{k}.yaml"
+        extra.write_text(yaml.safe_dump({"/**": {"ros__parameters": n["params"]}}))
+        argv = [str(Path(sys.executable).with_name(str(n["exec"]))), "--ros-args",
+                "-r", f"__node:={n['name']}"]
+        if n["namespace"]:
+            argv += ["-r", f"__ns:=/{n['namespace']}"]
+        for f in [*n["files"], extra]:  # type: ignore[misc]
+            argv += ["--params-file", str(f)]
+        for src, dest in n["remaps"]:  # type: ignore[attr-defined]
+            argv += ["-r", f"{src}:={dest}"]
+        commands.append(argv)
+    return commands
+
+
+def test_lockstep_launch_runs_as_ros2_launch_would_run_it(domain: int, tmp_path: Path) -> None:
+    """Real nodes over real DDS, started with the launch file's own command lines: the run
+    plays one period, the gait ends it, the recorder's bag is complete and re-simulates."""
+    pytest.importorskip("rclpy")
+    from ros_helpers import ros_env, wait_until
+    from test_recorder import read_with_rosbags
+
+    commands = ros2_launch_commands(ROOT / "launch" / "lockstep.launch.xml",
+                                    {"real_time_factor": "0.0", "periods": "1"}, tmp_path)
+    assert [Path(c[0]).name for c in commands] == ["crawler_sim", "crawler_gait",
+                                                  "crawler_recorder"]
+    logs = {Path(c[0]).name: open(tmp_path / f"{Path(c[0]).name}.out", "w") for c in commands}
+    procs = {Path(c[0]).name: subprocess.Popen(
+        c, stdout=logs[Path(c[0]).name], stderr=subprocess.STDOUT, cwd=tmp_path,
+        env=ros_env(domain, tmp_path), start_new_session=True) for c in commands}
+    try:
+        gait = procs["crawler_gait"]
+        assert wait_until(lambda: gait.poll() is not None, 90.0), "the gait did not finish"
+        assert gait.returncode == 0, (tmp_path / "crawler_gait.out").read_text()
+        for name in ("crawler_recorder", "crawler_sim"):  # on_exit="shutdown": SIGINT
+            procs[name].send_signal(signal.SIGINT)
+            assert procs[name].wait(30) == 0, (tmp_path / f"{name}.out").read_text()
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.wait(10)
+        for f in logs.values():
+            f.close()
+    (bag,) = (tmp_path / "runs").iterdir()  # the recorder's default: a new runs/<time>
+    counts = read_with_rosbags(bag)
+    assert counts["/state/legs"] >= 2 and counts["/clock"] >= 2, counts
+    from crawler_ros.analysis import load_run
+
+    run = load_run(bag)
+    stamps = {stamp for stamp, *_ in run.legs}
+    # one period of 3 phases of 0.5 s in ticks of 10 ms of sim time, then the gait's last
+    # answer (zero rates, one tick) and time holds: the run ends with the gait
+    assert 1_500_000_000 in stamps and max(stamps) == 1_510_000_000, sorted(stamps)[-3:]
+    assert all(s % 10_000_000 == 0 for s in stamps)
+    assert [r for s, _e, r, _t in run.segments if s == 1_510_000_000] == [[0.0, 0.0]]
+    res = subprocess.run([str(Path(sys.executable).with_name("crawler-ros")), "resim",
+                          str(bag)], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0 and "ok" in res.stdout, res.stdout + res.stderr
