@@ -59,7 +59,13 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     own_signals = events is not False
     done_code: list[int] = []
     options = SignalHandlerOptions.NO if own_signals else SignalHandlerOptions.ALL
-    rclpy.init(args=argv, signal_handler_options=options)
+    try:
+        rclpy.init(args=argv, signal_handler_options=options)
+    except Exception as e:  # rcl's argument parser (-p regex:=[a): one line, not its trace
+        name = table.node if table is not None else "node"
+        reason = (str(e).strip().splitlines() or [type(e).__name__])[-1]
+        print(f"[FATAL] {name}: invalid arguments: {reason}", file=sys.stderr)
+        return 2
     stop: list[int] = []
     if own_signals:
         for sig in (signal.SIGINT, signal.SIGTERM):
