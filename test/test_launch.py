@@ -190,47 +190,138 @@ def ros2_launch_commands(path: Path, given: dict[str, str], tmp: Path) -> list[l
     return commands
 
 
-def test_lockstep_launch_runs_as_ros2_launch_would_run_it(domain: int, tmp_path: Path) -> None:
-    """Real nodes over real DDS, started with the launch file's own command lines: the run
-    plays one period, the gait ends it, the recorder's bag is complete and re-simulates."""
-    pytest.importorskip("rclpy")
-    from ros_helpers import ros_env, wait_until
+class Launched:
+    """The processes of one launch file, started as ``ros2 launch`` starts them, in ``tmp``."""
+
+    def __init__(self, path: Path, given: dict[str, str], domain: int, tmp: Path) -> None:
+        from ros_helpers import ros_env
+
+        self.tmp = tmp
+        self.procs: dict[str, subprocess.Popen[bytes]] = {}
+        self.logs = []
+        for argv in ros2_launch_commands(path, given, tmp):
+            ns = next((a[len("__ns:=/"):] for a in argv if a.startswith("__ns:=")), "")
+            key = f"{ns}/{Path(argv[0]).name}" if ns else Path(argv[0]).name
+            log = open(tmp / f"{key.replace('/', '_')}.out", "w")  # noqa: SIM115 - in stop()
+            self.logs.append(log)
+            self.procs[key] = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT,
+                                               cwd=tmp, env=ros_env(domain, tmp),
+                                               start_new_session=True)
+
+    def output(self, key: str) -> str:
+        return (self.tmp / f"{key.replace('/', '_')}.out").read_text()
+
+    def stop(self, key: str) -> int:
+        """SIGINT, as launch's shutdown sends it; the exit status (bounded wait)."""
+        proc = self.procs[key]
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+        return proc.wait(30)
+
+    def close(self) -> None:
+        for proc in self.procs.values():
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait(10)
+        for log in self.logs:
+            log.close()
+
+
+def test_lockstep_launch_runs_as_ros2_launch_would_run_it(client, domain: int,
+                                                          tmp_path: Path) -> None:
+    """Real nodes over real DDS, started with the launch file's own command lines, paused
+    until the recorder listens (the file's recipe for a complete bag): the run plays one
+    period, the gait ends it, the bag holds every tick and re-simulates exactly."""
+    from ros_helpers import wait_until
+    from std_srvs.srv import SetBool
     from test_recorder import read_with_rosbags
 
-    commands = ros2_launch_commands(ROOT / "launch" / "lockstep.launch.xml",
-                                    {"real_time_factor": "0.0", "periods": "1"}, tmp_path)
-    assert [Path(c[0]).name for c in commands] == ["crawler_sim", "crawler_gait",
-                                                  "crawler_recorder"]
-    logs = {Path(c[0]).name: open(tmp_path / f"{Path(c[0]).name}.out", "w") for c in commands}
-    procs = {Path(c[0]).name: subprocess.Popen(
-        c, stdout=logs[Path(c[0]).name], stderr=subprocess.STDOUT, cwd=tmp_path,
-        env=ros_env(domain, tmp_path), start_new_session=True) for c in commands}
+    run = Launched(ROOT / "launch" / "lockstep.launch.xml",
+                   {"real_time_factor": "0.0", "periods": "1", "start_paused": "true"},
+                   domain, tmp_path)
     try:
-        gait = procs["crawler_gait"]
+        assert list(run.procs) == ["crawler_sim", "crawler_gait", "crawler_recorder"]
+        # the recorder alone subscribes to state/legs and state/model; it and the gait to /clock
+        listening = {"/state/legs": 1, "/state/model": 1, "/clock": 2}
+        assert wait_until(lambda: all(client.node.count_subscribers(t) >= n
+                                      for t, n in listening.items()), 60.0), \
+            run.output("crawler_recorder")
+        assert client.call(SetBool, "/crawler_sim/pause", SetBool.Request(data=False)).success
+        gait = run.procs["crawler_gait"]
         assert wait_until(lambda: gait.poll() is not None, 90.0), "the gait did not finish"
-        assert gait.returncode == 0, (tmp_path / "crawler_gait.out").read_text()
-        for name in ("crawler_recorder", "crawler_sim"):  # on_exit="shutdown": SIGINT
-            procs[name].send_signal(signal.SIGINT)
-            assert procs[name].wait(30) == 0, (tmp_path / f"{name}.out").read_text()
+        assert gait.returncode == 0, run.output("crawler_gait")
+        for key in ("crawler_recorder", "crawler_sim"):  # on_exit="shutdown": SIGINT
+            assert run.stop(key) == 0, run.output(key)
     finally:
-        for p in procs.values():
-            if p.poll() is None:
-                p.kill()
-                p.wait(10)
-        for f in logs.values():
-            f.close()
+        run.close()
     (bag,) = (tmp_path / "runs").iterdir()  # the recorder's default: a new runs/<time>
     counts = read_with_rosbags(bag)
     assert counts["/state/legs"] >= 2 and counts["/clock"] >= 2, counts
     from crawler_ros.analysis import load_run
 
-    run = load_run(bag)
-    stamps = {stamp for stamp, *_ in run.legs}
+    recorded = load_run(bag)
+    stamps = {stamp for stamp, *_ in recorded.legs}
     # one period of 3 phases of 0.5 s in ticks of 10 ms of sim time, then the gait's last
     # answer (zero rates, one tick) and time holds: the run ends with the gait
-    assert 1_500_000_000 in stamps and max(stamps) == 1_510_000_000, sorted(stamps)[-3:]
-    assert all(s % 10_000_000 == 0 for s in stamps)
-    assert [r for s, _e, r, _t in run.segments if s == 1_510_000_000] == [[0.0, 0.0]]
+    assert stamps == {k * 10_000_000 for k in range(152)}, sorted(stamps)[-3:]  # every tick
+    assert [r for s, _e, r, _t in recorded.segments if s == 1_510_000_000] == [[0.0, 0.0]]
     res = subprocess.run([str(Path(sys.executable).with_name("crawler-ros")), "resim",
                           str(bag)], capture_output=True, text=True, timeout=60)
     assert res.returncode == 0 and "ok" in res.stdout, res.stdout + res.stderr
+
+
+def test_two_crawlers_launch_walks_both_ways(client, domain: int, tmp_path: Path) -> None:
+    """Both namespaced crawlers run side by side (robot1 backward, robot2 forward) and the
+    one recorder records both."""
+    from geometry_msgs.msg import PointStamped
+    from ros_helpers import wait_until
+    from test_recorder import read_with_rosbags
+
+    for ns in ("robot1", "robot2"):
+        client.subscribe(PointStamped, f"/{ns}/state/centroid")
+    run = Launched(ROOT / "launch" / "two_crawlers.launch.xml", {}, domain, tmp_path)
+    try:
+        def moved(ns: str) -> float:
+            box = client.messages[f"/{ns}/state/centroid"]
+            with client.lock:
+                return box[-1].point.x - box[0].point.x if box else 0.0
+
+        # two periods of each gait (1.5 s each at amplitude 6): -2 and +4.25 per period
+        assert wait_until(lambda: moved("robot1") < -2.5 and moved("robot2") > 5.0, 60.0), \
+            (moved("robot1"), moved("robot2"), run.output("crawler_recorder"))
+        for key in run.procs:
+            assert run.stop(key) == 0, run.output(key)
+    finally:
+        run.close()
+    (bag,) = (tmp_path / "runs").iterdir()
+    counts = read_with_rosbags(bag)
+    for ns in ("robot1", "robot2"):
+        for topic in ("state/legs", "state/segments", "actuation/eps_rate", "gait/phase"):
+            assert counts.get(f"/{ns}/{topic}", 0) > 0, (ns, topic, counts)
+
+
+def test_sim_launch_takes_its_commands_from_the_remapped_topic(client, domain: int,
+                                                              tmp_path: Path) -> None:
+    from ros_helpers import wait_until
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    segments = client.subscribe(JointState, "/robot7/state/segments")
+    pub = client.publisher(Float64MultiArray, "/my_controller/eps_rate")
+    run = Launched(ROOT / "launch" / "sim.launch.xml",
+                   {"namespace": "robot7", "command_topic": "/my_controller/eps_rate"},
+                   domain, tmp_path)
+    try:
+        assert wait_until(lambda: pub.get_subscription_count() > 0, 30.0), \
+            run.output("robot7/crawler_sim")
+
+        def eps_2() -> float:
+            with client.lock:
+                return segments[-1].position[1] if segments else 0.0
+
+        # the rate we send on our topic is the one the simulator integrates: eps_2 falls
+        assert wait_until(lambda: (pub.publish(Float64MultiArray(data=[0.0, -2.0])),
+                                   eps_2() < -0.5)[1], 30.0), eps_2()
+        assert run.stop("robot7/crawler_sim") == 0, run.output("robot7/crawler_sim")
+    finally:
+        run.close()
