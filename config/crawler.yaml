@@ -11,9 +11,11 @@
     rate: 100.0                    # Hz
     command_timeout: 0.5           # s without a valid command -> rates 0 (0 disables)
     max_eps_rate: 100.0            # larger |epsdot_i| commands are rejected
+    eps_rate_limit: 1.0            # actuation/eps targets: eps_i moves at this rate (1/s)
     clock_mode: wall               # wall | sim | lockstep
     real_time_factor: 1.0          # sim/lockstep speed; 0 = as fast as possible
     lockstep_timeout: 1.0          # s to wait for a command per lockstep tick
+    start_paused: false            # resume with ~/pause false (lockstep: the handshake too)
     frame_id: world
     publish_every: 1               # publish the state every k-th tick
     marker_rate: 20.0              # Hz (wall) at most; 0 = with every published state

@@ -325,3 +325,12 @@ def test_sim_launch_takes_its_commands_from_the_remapped_topic(client, domain: i
         assert run.stop("robot7/crawler_sim") == 0, run.output("robot7/crawler_sim")
     finally:
         run.close()
+
+
+def test_the_simulator_parameter_file_lists_every_parameter() -> None:
+    """config/crawler.yaml documents the simulator: every parameter, nothing unknown."""
+    (section,) = yaml.safe_load((ROOT / "config" / "crawler.yaml").read_text()).values()
+    params = section["ros__parameters"]
+    assert set(params) == set(TABLES["crawler_sim"].names())
+    for name, value in params.items():
+        TABLES["crawler_sim"][name].check(value)
