@@ -110,7 +110,7 @@ def require(command: str, *extras: str) -> None:
     if missing:
         what = " and ".join(EXTRAS[x][0] for x in missing)
         raise MissingExtraError(f"{PROG} {command} needs {what}: "
-                           f"pip install 'crawler_ros[{','.join(missing)}]'")
+                                f"pip install 'crawler_ros[{','.join(missing)}]'")
 
 
 def _extra_of(module: str | None) -> str | None:
