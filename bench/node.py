@@ -14,6 +14,9 @@ latency, the machine's own timer jitter (a bare 1 kHz sleep loop, no ROS) and a 
 relay (a timer that republishes the last command as ``state/segments``: the least any Python
 node that ticks can do), measured the same way as the simulator.
 Run: ``python bench/node.py`` (``--seconds`` per measurement, default 5).
+``--against DIR`` compares with another source tree of the package (e.g. ``git archive`` of
+an older commit, its kernel built in place): sim and lock-step ticks/s of both trees,
+interleaved round by round on the same machine, and their ratio.
 """
 
 from __future__ import annotations
@@ -260,12 +263,54 @@ def ping_pong_rate(seconds: float, log_dir: Path) -> float:
         return counted_rate(lambda: count[0], seconds)
 
 
+@contextmanager
+def tree(path: str | None) -> Iterator[None]:
+    """Node processes started inside run the package from ``path`` (None: this tree)."""
+    old = os.environ.get("PYTHONPATH")
+    if path is not None:
+        os.environ["PYTHONPATH"] = path
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop("PYTHONPATH", None)
+        else:
+            os.environ["PYTHONPATH"] = old
+
+
+def compare(other: str, seconds: float, rounds: int, log_dir: Path) -> int:
+    """This tree against ``other``, interleaved: medians of ``rounds`` runs each."""
+    import statistics
+
+    cases: list[tuple[str, Callable[[], float]]] = [
+        ("sim rtf 0, publish_every 1", lambda: sim_rate(seconds, 1, log_dir)),
+        ("sim rtf 0, publish_every 10", lambda: sim_rate(seconds, 10, log_dir)),
+        ("lockstep, Python controller", lambda: lockstep_rate(seconds, log_dir))]
+    print(f"{'ticks/s (median of ' + str(rounds) + ')':<36}{'this tree':>12}{'other':>12}"
+          f"{'ratio':>8}")
+    for name, run in cases:
+        ours: list[float] = []
+        theirs: list[float] = []
+        for _ in range(rounds):  # bounded; interleaved so that load hits both alike
+            with tree(other):
+                theirs.append(run())
+            with tree(None):
+                ours.append(run())
+        a, b = statistics.median(ours), statistics.median(theirs)
+        print(f"{name:<36}{a:>12,.0f}{b:>12,.0f}{a / b:>8.2f}")
+    return 0
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=5.0)
+    parser.add_argument("--against", metavar="DIR", help="another source tree to compare")
+    parser.add_argument("--rounds", type=int, default=3, choices=range(1, 11))
     args = parser.parse_args()
     log_dir = Path(tempfile.mkdtemp(prefix="crawler_bench_"))
     os.environ.setdefault("ROS_LOG_DIR", str(log_dir))
+    if args.against:
+        return compare(str(Path(args.against).resolve()), args.seconds, args.rounds, log_dir)
     base = bare_solver_ticks_per_second(min(args.seconds, 3.0))
     print(f"baseline: bare solver {base:,.0f} ticks/s (Crawler.advance, this process)")
     print(f"{'measurement':<52}{'result':>22}{'vs baseline':>14}")

@@ -54,7 +54,7 @@ class EventRow:
     after: str
 
 
-@dataclass
+@dataclass(slots=True)
 class TickResult:
     """What one call produced, for the driver to publish."""
 
@@ -64,7 +64,7 @@ class TickResult:
     rate: tuple[float, ...]
     tension: list[float]
     velocity: list[float]
-    regime: Regime
+    regime: Regime | None  # None when the state is not published
     events: list[EventRow] = field(default_factory=list)
     publish_state: bool = True
     publish_markers: bool = False
@@ -435,17 +435,21 @@ class Engine:
         drive = self._applied(end)
         before = list(crawler.legs)
         t0 = crawler.time
-        eps0 = list(crawler.eps)
-        pieces = drive.pieces(start, end, eps0)
-        for rate, duration in pieces:
-            crawler.advance(rate, duration)
         dt = (end - start) / NS
-        if len(pieces) == 1:
-            rate = pieces[0][0]
-        elif dt > 0:
-            rate = tuple((b - a) / dt for a, b in zip(eps0, crawler.eps))  # mean over the tick
+        if isinstance(drive, RateDrive):  # the common case, without the general machinery
+            rate = drive.rate
+            crawler.advance(rate, dt)
         else:
-            rate = self._zero()
+            eps0 = list(crawler.eps)
+            pieces = drive.pieces(start, end, eps0)
+            for piece_rate, duration in pieces:
+                crawler.advance(piece_rate, duration)
+            if len(pieces) == 1:
+                rate = pieces[0][0]
+            elif dt > 0:  # the mean rate over the tick
+                rate = tuple((b - a) / dt for a, b in zip(eps0, crawler.eps))
+            else:
+                rate = self._zero()
         self.ticks += 1
         if not crawler.unique_now:
             self.nonunique_ticks += 1
@@ -459,7 +463,7 @@ class Engine:
                         else [0.0] * len(before))
             res = self._result(end, velocity, rate, force=True)
         else:  # nothing of the state goes out: no copies
-            res = TickResult(end, [], [], rate, [], [], crawler.regime, publish_state=False)
+            res = TickResult(end, [], [], rate, [], [], None, publish_state=False)
         res.events = take_events(crawler, start, t0)
         self.events_total += len(res.events)
         return self._ask(res)
