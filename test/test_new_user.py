@@ -289,3 +289,40 @@ def test_sweep_module_that_cannot_import_its_extra_still_answers(
     with pytest.raises(SystemExit) as done:
         main(["--help"])
     assert done.value.code == 0 and "sweep" in capsys.readouterr().out
+
+
+BLOCKED = '''
+import importlib.abc, sys
+class Block(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path, target=None):
+        if name.split(".")[0] in {blocked!r}:
+            raise ModuleNotFoundError(f"No module named {{name!r}}", name=name)
+sys.meta_path.insert(0, Block())
+from crawler_ros.cli.main import main
+sys.exit(main(sys.argv[1:]))
+'''
+
+
+def test_a_ros_install_without_mcap_still_simulates_and_says_what_to_install(
+        tmp_path: Path) -> None:
+    """A colcon install whose user skipped ``pip install mcap mcap-ros2-support``: the solver
+    commands work, the bag commands say in one line what to install."""
+    code = BLOCKED.format(blocked={"mcap", "mcap_ros2"})
+
+    def cli(*args: str | Path) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-c", code, *map(str, args)],
+                              capture_output=True, text=True, timeout=60, cwd=tmp_path)
+
+    res = cli("simulate", ROOT / "config" / "demo_schedule.yaml")
+    assert res.returncode == 0 and "displacement" in res.stdout, res.stdout + res.stderr
+    for command in ("info", "resim", "export", "repair", "plot"):
+        for args in ([command, tmp_path], [command, "--help"]):
+            res = cli(*args)
+            assert (res.returncode, res.stderr, res.stdout) == (
+                2, f"crawler-ros {command} needs the Python package mcap: pip install mcap\n",
+                ""), (args, res.stderr)
+    assert cli("--help").returncode == 0
+    res = cli("demo", "--output", tmp_path / "d")  # demo: the same line, nothing written
+    assert res.returncode == 2 and "pip install" in res.stderr and len(
+        res.stderr.splitlines()) == 1, res.stderr
+    assert not list(tmp_path.iterdir())

@@ -18,7 +18,6 @@ from pathlib import Path
 
 import yaml
 
-from ..bag import new_bag_path
 from ..model import CrawlerParams, ModelError
 from ..model.strategies import GAITS, gait_phases, gait_steps
 from ..ros_env import Domain, localhost_only
@@ -215,6 +214,8 @@ def run(args: argparse.Namespace) -> int:
     _node_classes()
     n = args.segments
     phases = [s for g in gaits for s in gait_steps(g, args.amplitude, TAU, n) * args.periods]
+    from ..bag import new_bag_path
+
     output: Path = args.output or new_bag_path("runs", "demo")
     _clear_outputs(output, args.force)
     output.parent.mkdir(parents=True, exist_ok=True)

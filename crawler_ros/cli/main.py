@@ -50,6 +50,16 @@ EXTRAS: dict[str, tuple[str, tuple[str, ...]]] = {
 NEEDS: dict[str, tuple[str, ...]] = {"demo": ("ros", "plot"), "plot": ("plot",),
                                      "sweep": ("sweep",)}
 
+#: Runtime dependencies (install_requires) by module: a ROS install takes them from pip.
+RUNTIME: dict[str, str] = {"mcap": "mcap", "mcap_ros2": "mcap-ros2-support", "yaml": "pyyaml",
+                           "numpy": "numpy", "lz4": "lz4", "zstandard": "zstandard"}
+
+#: The sub-command modules of crawler_ros.cli and the commands each registers, in help order.
+COMMANDS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("demo", ("demo",)), ("simulate", ("simulate",)),
+    ("bagtools", ("info", "resim", "export", "repair")), ("plot", ("plot",)),
+    ("sweep", ("sweep",)))
+
 #: Help for sub-commands whose own parser has none: (description, epilog with examples).
 HELP: dict[str, tuple[str, str]] = {
     "simulate": (
@@ -118,43 +128,42 @@ def _extra_of(module: str | None) -> str | None:
     return next((x for x, (_w, mods) in EXTRAS.items() if top in mods), None)
 
 
-def _add_sweep(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    """``sweep`` comes from ``cli/sweep.py``; without its dependencies it says what to install."""
+def _register(sub: argparse._SubParsersAction, module: str,  # type: ignore[type-arg]
+              commands: tuple[str, ...]) -> None:
+    """Register a sub-command module's commands; if the module cannot import a dependency
+    (an extra, or a runtime package a ROS install lacks), stand-ins that take any arguments,
+    ``--help`` too, and say in one line what to install."""
     try:
-        from . import sweep
+        mod = importlib.import_module(f"{__package__}.{module}")
     except ModuleNotFoundError as e:
-        if e.name == f"{__package__}.sweep":
+        if e.name == f"{__package__}.{module}":
             return  # not part of this build
-        if _extra_of(e.name) is None:
+        top = (e.name or "").split(".")[0]
+        if _extra_of(top) is None and top not in RUNTIME:
             raise
-        # a stand-in that takes any arguments (even --help) and says what to install
-        p = sub.add_parser("sweep", help="run a parameter sweep in parallel (needs the sweep "
-                                         "extra)", add_help=False, prefix_chars="\0")
-        p.add_argument("rest", nargs="*", help=argparse.SUPPRESS)
         missing = e
+        for name in commands:
+            p = sub.add_parser(name, help=f"(unavailable: needs {top})", add_help=False,
+                               prefix_chars="\0")
+            p.add_argument("rest", nargs="*", help=argparse.SUPPRESS)
 
-        def say(_args: argparse.Namespace) -> int:
-            print(_missing_module("sweep", missing), file=sys.stderr)
-            return 2
+            def say(args: argparse.Namespace) -> int:
+                print(_missing_module(args.command, missing), file=sys.stderr)
+                return 2
 
-        p.set_defaults(func=say)
+            p.set_defaults(func=say)
         return
-    sweep.add_parser(sub)
+    (getattr(mod, "add_parsers", None) or mod.add_parser)(sub)  # bagtools has several
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with every sub-command."""
-    from . import bagtools, demo, plot, simulate
-
     parser = argparse.ArgumentParser(prog=PROG, description=DESCRIPTION, epilog=EPILOG,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    demo.add_parser(sub)
-    simulate.add_parser(sub)
-    bagtools.add_parsers(sub)
-    plot.add_parser(sub)
-    _add_sweep(sub)
+    for module, commands in COMMANDS:
+        _register(sub, module, commands)
     for name, p in sub.choices.items():  # fill in the help a sub-command's parser lacks
         description, epilog = HELP.get(name, ("", ""))
         if p.formatter_class is argparse.HelpFormatter and (description or epilog):
@@ -195,11 +204,15 @@ def _quiet_stdout() -> None:
 
 
 def _missing_module(command: str, e: ModuleNotFoundError) -> str:
-    extra = _extra_of(e.name)
-    if extra is None:
-        return error(f"missing Python module {e.name!r} (reinstall crawler_ros)")
+    """The one line for a module that could not be imported: what to install."""
     who = f"{PROG} {command}" if command else PROG
-    return f"{who} needs {EXTRAS[extra][0]}: pip install 'crawler_ros[{extra}]'"
+    top = (e.name or "").split(".")[0]
+    extra = _extra_of(top)
+    if extra is not None:
+        return f"{who} needs {EXTRAS[extra][0]}: pip install 'crawler_ros[{extra}]'"
+    if top in RUNTIME:
+        return f"{who} needs the Python package {RUNTIME[top]}: pip install {RUNTIME[top]}"
+    return error(f"missing Python module {e.name!r} (reinstall crawler_ros)")
 
 
 def _run(func: Callable[[argparse.Namespace], int], args: argparse.Namespace) -> int:
