@@ -3,8 +3,9 @@
 1. Solver throughput: intervals per second per core of a sweep (every point, chunk files
    and merge included) against one long single-crawler run of the compiled solver without
    events on the sweep's middle point (goal >= 0.5). Three sweeps: the paper's atlas
-   (points settle in 1-3 periods: the per-point set-up weighs), MODEL's slow settler (forward
-   below threshold, ~35 periods) and an N = 8 lean gait (~350 intervals per point); best of 2.
+   (points settle in 1-3 periods: the per-point set-up weighs), the slow settler of
+   docs/model.md (forward below threshold, ~35 periods) and an N = 8 lean gait (~350
+   intervals per point); best of 2.
 2. Points per second of the sweep (local default: one process per core) against a plain
    Python loop of ``Crawler(params).run(gait_schedule(..., periods))`` over the same points
    (goal >= 20x); the loop runs the SPEC's ``periods`` as a user without the periodicity
@@ -43,7 +44,7 @@ vary:
   friction_backward: {from: 1.02, to: 3.0, count: %d}
   amplitude: {from: 0.25, to: 10, count: 50}
 """
-#: MODEL's slow settler: the forward gait below threshold reaches its fixed point ~35 periods in
+#: The slow settler of docs/model.md: the forward gait below threshold, periodic after ~35 periods
 SETTLING = """crawler: {stiffness: 1.234, rest_length: 1.255, friction_forward: 1.0,
           friction_backward: 1.173}
 gait: {name: forward, amplitude: 1.236, phase_duration: 1.0}

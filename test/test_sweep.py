@@ -1,6 +1,6 @@
 """``crawler-ros sweep``: closed forms, local vs Dask, resume after a kill, bad SPECs.
 
-Every expected displacement is a formula of MODEL.md written out here, never the sweep's
+Every expected displacement is a closed form of docs/model.md written out here, never the sweep's
 own code. Processes are real (a process pool, a distributed.LocalCluster on 127.0.0.1, a
 killed sweep subprocess); every wait is on a condition and bounded.
 """
@@ -69,7 +69,7 @@ vary:
         fm, amp = r["friction_backward"], r["amplitude"]
         if r["gait"] == "backward":
             if amp < (fp + fm) / k:
-                continue  # below the strategy's own range (MODEL gives no formula there)
+                continue  # below the strategy's own range (docs/model.md gives no formula there)
             want = -length * max(0.0, amp - (4 * fm - 2 * fp) / k)
         else:
             want = length * max(0.0, amp - (5 * fp - fm) / (2 * k))

@@ -32,10 +32,10 @@ LABELS = {"friction_backward": "F-", "friction_forward": "F+", "amplitude": "amp
 
 def threshold(gait: str, n: int, k: float, length: float, fp: float, fm: float
               ) -> tuple[float, str] | None:
-    """The closed-form amplitude threshold of MODEL.md for this crawler, if one applies.
+    """The closed-form amplitude threshold of docs/model.md for this crawler, if one applies.
 
     Uniform k, L, F+, F- (segment 1 for the sawtooth with N = 2). Returns the amplitude and
-    what it marks, or None where MODEL gives no formula.
+    what it marks, or None where docs/model.md gives no formula.
     """
     if n == 1 and gait == "sawtooth":
         return 2 * fp / k, "2F+/k"
@@ -96,7 +96,7 @@ def _threshold_curve(sweep: Sweep, fixed: Mapping[str, object], x: str, y: str,
 
 def _lean_bound(sweep: Sweep, fixed: Mapping[str, object], x: str, y: str
                 ) -> tuple[str, float] | None:
-    """Backward motility needs F- < N F+ (MODEL): where an F- axis crosses it, for lean."""
+    """Backward motility needs F- < N F+ (docs/model.md): where an F- axis crosses it, for lean."""
     base = {**sweep.crawler, **sweep.gait, **fixed}
     if str(base.get("gait", base["name"])) != "lean" or "friction_backward" not in (x, y):
         return None
