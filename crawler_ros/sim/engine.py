@@ -282,7 +282,7 @@ class Engine:
         if now <= self.stamp_ns:
             return None
         start = self.stamp_ns
-        self.crawler.advance(self._zero(), (now - start) / NS)
+        self.crawler.advance(self._zero(), (now - start) * 1e-9)
         self.stamp_ns = now
         return self._result(now, [0.0] * self.config.params.legs, self._zero(), force=True)
 
@@ -435,7 +435,8 @@ class Engine:
         drive = self._applied(end)
         before = list(crawler.legs)
         t0 = crawler.time
-        dt = (end - start) / NS
+        # ns -> s as the recorded run is re-simulated (analysis.resimulate): bit-identical
+        dt = (end - start) * 1e-9
         if isinstance(drive, RateDrive):  # the common case, without the general machinery
             rate = drive.rate
             crawler.advance(rate, dt)
