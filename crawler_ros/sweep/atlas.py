@@ -23,8 +23,10 @@ from .spec import SpecError, Sweep
 ZERO = 1e-9
 #: Columns mapped on a log scale (counts and ratios spanning decades).
 LOG_COLUMNS = ("periods_to_periodic", "periods_run", "cost_of_transport")
-#: A varied parameter beyond the two axes with at most this many values gets panels.
+#: A varied parameter beyond the two axes with at most this many values gets panels (at most
+#: MAX_PANELS in all; the others are held at their first value).
 MAX_PANEL_VALUES = 6
+MAX_PANELS = 16
 DERIVED = {"displacement_per_stroke": ("displacement_per_period", "stroke_per_period")}
 LABELS = {"friction_backward": "F-", "friction_forward": "F+", "amplitude": "amplitude eta tau",
           "stiffness": "k", "rest_length": "L", "segments": "N", "phase_duration": "tau"}
@@ -54,12 +56,35 @@ def threshold(gait: str, n: int, k: float, length: float, fp: float, fm: float
     return None
 
 
-def _column(data: Mapping[str, list[Any]], column: str) -> np.ndarray:
+def _column(table: Any, column: str) -> np.ndarray:
+    """A result column as floats (null -> NaN), or a derived one."""
     if column in DERIVED:
         a, b = DERIVED[column]
         with np.errstate(divide="ignore", invalid="ignore"):
-            return np.asarray(data[a], float) / np.asarray(data[b], float)
-    return np.array([math.nan if v is None else v for v in data[column]], float)
+            return _column(table, a) / _column(table, b)
+    return table.column(column).to_numpy(zero_copy_only=False).astype(float)
+
+
+def _key(v: object) -> str:
+    """A value as the text panels are matched by (lists as tuples)."""
+    return str(tuple(v)) if isinstance(v, (list, tuple)) else str(v)
+
+
+def _keys(col: Any) -> np.ndarray:
+    """A column's values as match keys, vectorised where the type allows."""
+    import pyarrow as pa
+
+    if pa.types.is_list(col.type):
+        return np.array([_key(v) for v in col.to_pylist()])
+    return np.asarray(col.to_numpy(zero_copy_only=False)).astype(str)
+
+
+def _distinct(col: Any, keys: np.ndarray) -> list[object]:
+    """The distinct values of a column, in sorted order, as Python values."""
+    _, first = np.unique(keys, return_index=True)
+    out = [col[int(i)].as_py() for i in first]
+    out = [tuple(v) if isinstance(v, list) else v for v in out]
+    return sorted(out, key=lambda v: (str(type(v)), v))
 
 
 def _uniform(v: object) -> float | None:
@@ -129,26 +154,27 @@ def draw_atlas(sweep: Sweep, results: str | Path, output: str | Path,
     import matplotlib.pyplot as plt
     from matplotlib.colors import LogNorm, Normalize, TwoSlopeNorm
 
-    data = pq.read_table(results).to_pydict()
-    for name, kind in sweep.column_types().items():  # lists (per segment) compare as tuples
-        if kind == "list":
-            data[name] = [tuple(v) for v in data[name]]
+    table = pq.read_table(results)
     kinds = sweep.column_types()
     numeric = [n for n in sweep.names if kinds[n] in ("float", "int")]
     # maps: a panel per gait and closed-loop setting; lines: a panel per gait, a line each
     split = [n for n in ("gait", "closed_loop") if n in kinds and (n == "gait" or
                                                                    len(numeric) >= 2)]
     series = [n for n in ("closed_loop",) if n in kinds and n not in split]
+    keys = {n: _keys(table.column(n)) for n in sweep.names if n not in numeric[:2]}
     split += [n for n in sweep.names if n not in split + series + numeric[:2]
-              and len(set(map(str, data[n]))) <= MAX_PANEL_VALUES]
+              and len(np.unique(keys[n])) <= MAX_PANEL_VALUES]
     panels: list[dict[str, object]] = [{}]
-    for n in split:
-        seen = sorted(set(data[n]), key=lambda v: (str(type(v)), v))
-        panels = [{**p, n: v} for p in panels for v in seen]
+    for n in list(split):
+        if len(panels) * len(np.unique(keys[n])) > MAX_PANELS:
+            split.remove(n)  # held at its first value instead
+            continue
+        panels = [{**p, n: v} for p in panels for v in _distinct(table.column(n), keys[n])]
     axes_names = numeric[:2]
     rest = [n for n in sweep.names if n not in axes_names and n not in split + series]
-    fixed_rest = {n: data[n][0] for n in rest}
-    values = _column(data, column)
+    fixed_rest = {n: table.column(n)[0].as_py() for n in rest}
+    values = _column(table, column)
+    num = {n: table.column(n).to_numpy().astype(float) for n in axes_names}
     is_motion = column in ("displacement_per_period", "displacement_per_stroke")
     cols = math.ceil(math.sqrt(len(panels)))
     rows = -(-len(panels) // cols)
@@ -156,8 +182,10 @@ def draw_atlas(sweep: Sweep, results: str | Path, output: str | Path,
                             layout="constrained")
     finite = values[np.isfinite(values)]
     scale = float(np.max(np.abs(finite))) if finite.size else 1.0
-    lmax = max(max(v) if isinstance(v, tuple) else v  # type: ignore[type-var]
-               for v in [sweep.crawler["rest_length"]] + list(data.get("rest_length", [])))
+    lengths = [sweep.crawler["rest_length"]] + [
+        v for a in sweep.axes if a.name == "rest_length" for v in
+        (a.values if a.values is not None else (a.low, a.high))]
+    lmax = max(max(v) if isinstance(v, tuple) else v for v in lengths)  # type: ignore[type-var]
     zero_tol = ZERO * float(lmax)  # type: ignore[arg-type]
     mappable = None
     if is_motion:
@@ -167,17 +195,19 @@ def draw_atlas(sweep: Sweep, results: str | Path, output: str | Path,
     else:
         shared = Normalize(*(finite.min(), finite.max()) if finite.size else (0, 1))
     for ax, panel in zip(axs.flat, panels):
-        keep = [all(data[n][i] == v for n, v in {**panel, **fixed_rest}.items())
-                for i in range(len(values))]
+        keep = np.ones(len(values), bool)
+        for n, v in {**panel, **fixed_rest}.items():
+            keep &= keys[n] == _key(v)
         idx = np.flatnonzero(keep)
         title = ", ".join(f"{n}={v}" for n, v in {**panel, **fixed_rest}.items()) or column
         ax.set_title(title, fontsize=9)
         if len(axes_names) < 2:
             x = axes_names[0] if axes_names else None
-            groups = sorted({tuple(data[n][i] for n in series) for i in idx})
+            groups = [()] if not series else [(v,) for v in _distinct(
+                table.column(series[0]), keys[series[0]])]
             for g in groups:
-                sel = [i for i in idx if tuple(data[n][i] for n in series) == g]
-                xs = np.asarray(data[x], float)[sel] if x else np.arange(len(sel))
+                sel = idx[keys[series[0]][idx] == _key(g[0])] if series else idx
+                xs = num[x][sel] if x else np.arange(len(sel), dtype=float)
                 order = np.argsort(xs, kind="stable")
                 label = ", ".join(f"{n}={v}" for n, v in zip(series, g)) or None
                 ax.plot(xs[order], values[sel][order], marker=".", lw=1.2, label=label)
@@ -188,8 +218,7 @@ def draw_atlas(sweep: Sweep, results: str | Path, output: str | Path,
             ax.grid(alpha=0.3)
             continue
         x, y = axes_names
-        xs = np.asarray(data[x], float)[idx]
-        ys = np.asarray(data[y], float)[idx]
+        xs, ys = num[x][idx], num[y][idx]
         vs = values[idx]
         norm, cmap = shared, "RdBu_r" if is_motion else "viridis"
         ux, uy = np.unique(xs), np.unique(ys)
@@ -208,14 +237,14 @@ def draw_atlas(sweep: Sweep, results: str | Path, output: str | Path,
         curve = _threshold_curve(sweep, {**panel, **fixed_rest}, x, y, xs, ys)
         if curve is not None:
             ax.plot(curve[0], curve[1], "k--", lw=1.2, label=curve[2])
-            ax.legend(loc="best", fontsize=7)
+            ax.legend(loc="lower right", fontsize=7)  # "best" scans every cell
             ax.set_xlim(xs.min(), xs.max())
             ax.set_ylim(ys.min(), ys.max())
         bound = _lean_bound(sweep, {**panel, **fixed_rest}, x, y)
         if bound is not None:
             (ax.axvline if bound[0] == "x" else ax.axhline)(bound[1], color="k", ls=":",
                                                             lw=1.2, label="F- = N F+")
-            ax.legend(loc="best", fontsize=7)
+            ax.legend(loc="lower right", fontsize=7)  # "best" scans every cell
         for name, setter in ((x, ax.set_xscale), (y, ax.set_yscale)):
             if any(a.name == name and a.log for a in sweep.axes):
                 setter("log")
