@@ -19,7 +19,7 @@ import pytest
 pa = pytest.importorskip("pyarrow")
 pq = pytest.importorskip("pyarrow.parquet")
 
-from crawler_ros.cli.sweep import main as sweep_main  # noqa: E402
+from crawler_ros.cli.main import main as cli_main  # noqa: E402
 
 BASE = """crawler: {stiffness: 1.0, rest_length: 1.0, friction_forward: 1.0,
           friction_backward: 1.5}
@@ -30,7 +30,7 @@ gait: {name: backward, amplitude: 6.0, phase_duration: 1.0}
 def run_spec(tmp_path: Path, text: str, *args: str, name: str = "out") -> dict[str, list]:
     spec = tmp_path / f"{name}.yaml"
     spec.write_text(text)
-    assert sweep_main(["sweep", str(spec), "--out", str(tmp_path / name), "--no-atlas",
+    assert cli_main(["sweep", str(spec), "--out", str(tmp_path / name), "--no-atlas",
                        *args]) == 0
     return pq.read_table(tmp_path / name / "results.parquet").to_pydict()
 
@@ -186,7 +186,7 @@ def test_killed_sweep_resumes_every_point_once(tmp_path: Path) -> None:
     spec = tmp_path / "spec.yaml"
     spec.write_text(SPEC_RESUME)
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "crawler_ros.cli.sweep", "sweep", str(spec), "--out", str(out),
+    cmd = [sys.executable, "-m", "crawler_ros.cli.main", "sweep", str(spec), "--out", str(out),
            "--no-atlas", "--workers", "1"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
@@ -258,7 +258,7 @@ def test_bad_spec_refused_with_one_line(case: str, tmp_path: Path,
     text, reason = BAD[case]
     spec = tmp_path / "bad.yaml"
     spec.write_text(text)
-    assert sweep_main(["sweep", str(spec), "--out", str(tmp_path / "out")]) == 2
+    assert cli_main(["sweep", str(spec), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and reason in err, err
     assert not (tmp_path / "out").exists()  # refused before anything is written
@@ -267,7 +267,7 @@ def test_bad_spec_refused_with_one_line(case: str, tmp_path: Path,
 def test_bad_spec_subprocess_exit_2_no_traceback(tmp_path: Path) -> None:
     spec = tmp_path / "bad.yaml"
     spec.write_text(BAD["gait not for N"][0])
-    r = subprocess.run([sys.executable, "-m", "crawler_ros.cli.sweep", "sweep", str(spec),
+    r = subprocess.run([sys.executable, "-m", "crawler_ros.cli.main", "sweep", str(spec),
                         "--out", str(tmp_path / "o")], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
@@ -286,6 +286,6 @@ def test_atlas_drawn_for_maps_lines_and_lists(vary: str, tmp_path: Path) -> None
     pytest.importorskip("matplotlib")
     spec = tmp_path / "s.yaml"
     spec.write_text(BASE + "periods: 5\nvary:\n" + vary)
-    assert sweep_main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--workers", "1"]) == 0
+    assert cli_main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--workers", "1"]) == 0
     png = (tmp_path / "o" / "atlas.png").read_bytes()
     assert png.startswith(b"\x89PNG") and len(png) < 200_000

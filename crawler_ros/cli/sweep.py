@@ -95,26 +95,3 @@ def run(args: argparse.Namespace) -> int:
     print(f"{sweep.total} points -> {out.results}"
           f"{'' if args.no_atlas else f', {atlas}'}")
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Run ``sweep`` alone (until it is registered in ``crawler-ros``), with its error rule."""
-    from ..model import ModelError
-
-    parser = argparse.ArgumentParser(prog="crawler-ros")
-    add_parser(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    try:
-        return int(args.func(args))
-    except ModelError as e:
-        print(f"crawler-ros: error: {e}", file=sys.stderr)
-        return 2
-    except OSError as e:
-        print(f"crawler-ros: error: {e.filename or ''}: {e.strerror or e}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        return 130
-
-
-if __name__ == "__main__":
-    sys.exit(main())
