@@ -158,9 +158,11 @@ def test_a_finite_gait_ends_the_run(client, launch) -> None:
 
 
 def test_help_and_parameter_types(launch) -> None:
-    for args in (["--help"], ["-h"]):
-        out = subprocess.run([str(BIN / "crawler_gait"), *args], capture_output=True,
-                             text=True, timeout=60)
+    import sys
+
+    for command in ([str(BIN / "crawler_gait"), "--help"], [str(BIN / "crawler_gait"), "-h"],
+                    [sys.executable, "-m", "crawler_ros.nodes.gait_node", "--help"]):
+        out = subprocess.run(command, capture_output=True, text=True, timeout=60)
         assert out.returncode == 0 and "usage: crawler_gait" in out.stdout
         assert "periods (integer, default 0" in out.stdout
     for arg, text in [("amplitude:=x", "parameter 'amplitude': expected a double"),

@@ -198,6 +198,18 @@ def test_slow_lockstep_answers_services_and_signals_at_once(client, launch) -> N
     assert "Traceback" not in sim.output
 
 
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_slow_wall_clock_ends_at_once(client, launch, sig: int) -> None:
+    """rate 1e-3 Hz in wall mode: the next tick is 1000 s away; a signal ends it at once."""
+    sim = launch("crawler_sim", "--ros-args", "-p", "rate:=0.001")
+    assert wait_until(lambda: "crawler_sim: N=2" in sim.output, 30.0), sim.output
+    wait_until(lambda: False, 0.5)  # the worker waits for the next tick, 1000 s away
+    t0 = time.monotonic()
+    assert sim.stop(sig) == 0
+    assert time.monotonic() - t0 < 1.5, sim.output
+    assert "Traceback" not in sim.output
+
+
 @pytest.fixture
 def fuzz_target(client, launch):
     sim = launch("crawler_sim", "--ros-args", "-p", "command_timeout:=0.0",
