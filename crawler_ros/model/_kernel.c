@@ -185,11 +185,12 @@ static PyObject *member_tuple(PyObject *members, const int *values, Py_ssize_t l
     return t;
 }
 
-/* A C-contiguous buffer of `count` 8-byte items of format `kind` ('d' or 'q'). */
-static int get_buffer(PyObject *obj, Py_buffer *view, Py_ssize_t count, char kind,
-                      const char *what)
+/* A C-contiguous buffer of `count` 8-byte items of format `kind` ('d' or 'q'); `flags` adds
+ * PyBUF_WRITABLE for output columns. */
+static int get_buffer_as(PyObject *obj, Py_buffer *view, Py_ssize_t count, char kind,
+                         const char *what, int flags)
 {
-    if (PyObject_GetBuffer(obj, view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0)
+    if (PyObject_GetBuffer(obj, view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | flags) < 0)
         return -1;
     const char *f = view->format ? view->format : "B";
     if (*f == '<' || *f == '=' || *f == '@')
@@ -203,6 +204,12 @@ static int get_buffer(PyObject *obj, Py_buffer *view, Py_ssize_t count, char kin
         return -1;
     }
     return 0;
+}
+
+static int get_buffer(PyObject *obj, Py_buffer *view, Py_ssize_t count, char kind,
+                      const char *what)
+{
+    return get_buffer_as(obj, view, count, kind, what, 0);
 }
 
 /* -- projection: the LCP on the active faces ------------------------------------------------ */
@@ -402,22 +409,44 @@ static int project(const Model *m, Scratch *s, const int *active, const double *
 
 /* -- polytope: legs that have reached a face of K ------------------------------------------- */
 
-/* Put on its face every leg whose friction force is on a bound (within snap_tol): contacts
- * that coincide in exact arithmetic arrive a few ulps apart in floating point. */
-static void snap(const Model *m, int *active, const double *tension)
+/* Put on its face every leg not yet on one whose friction force F_j = T_{j-1} - T_j is on a
+ * bound within `tol` (the forward bound first, as StasisDomain.active orders them). */
+static void mark_faces(const Model *m, int *active, const double *tension, double tol)
 {
     double prev = 0.0;
     for (int j = 0; j < m->n1; j++) {
         double nxt = (j < m->n) ? tension[j] : 0.0;
         if (!active[j]) {
             double f = prev - nxt;
-            if (fabs(f - m->lower[j]) <= m->snap_tol)
+            if (fabs(f - m->lower[j]) <= tol)
                 active[j] = 1;
-            else if (fabs(f - m->upper[j]) <= m->snap_tol)
+            else if (fabs(f - m->upper[j]) <= tol)
                 active[j] = -1;
         }
         prev = nxt;
     }
+}
+
+/* The first leg whose friction force lies outside its bounds by more than `tol`, or -1: the
+ * rule of StasisDomain.check, for the batch's initial states. */
+static int outside(const Model *m, const double *tension, double tol)
+{
+    double prev = 0.0;
+    for (int j = 0; j < m->n1; j++) {
+        double nxt = (j < m->n) ? tension[j] : 0.0;
+        double f = prev - nxt;
+        if (f < m->lower[j] - tol || f > m->upper[j] + tol)
+            return j;
+        prev = nxt;
+    }
+    return -1;
+}
+
+/* Put on its face every leg whose friction force is on a bound (within snap_tol): contacts
+ * that coincide in exact arithmetic arrive a few ulps apart in floating point. */
+static void snap(const Model *m, int *active, const double *tension)
+{
+    mark_faces(m, active, tension, m->snap_tol);
 }
 
 /* -- events: slip changes, as columns ------------------------------------------------------- */
@@ -702,6 +731,8 @@ static int play(Solver *self, Source *src, long long limit, PyObject *on_progres
 
 /* -- the Solver type ------------------------------------------------------------------------ */
 
+static void derive_model(Model *m, double snap_tol, double tie, long per_leg);
+
 static int load_model(Solver *self, PyObject *spring, PyObject *stiffness, PyObject *length,
                       PyObject *fp, PyObject *fm, double snap_tol, double tie,
                       long per_leg)
@@ -714,6 +745,14 @@ static int load_model(Solver *self, PyObject *spring, PyObject *stiffness, PyObj
         read_vector(fp, m->fp, n1, "friction_forward") < 0 ||
         read_vector(fm, m->fm, n1, "friction_backward") < 0)
         return -1;
+    derive_model(m, snap_tol, tie, per_leg);
+    return 0;
+}
+
+/* The quantities every model derives from a, k, len, fp, fm (whichever way they were set). */
+static void derive_model(Model *m, double snap_tol, double tie, long per_leg)
+{
+    int n = m->n, n1 = m->n1;
     m->stiffest = 0.0;
     for (int j = 0; j < n1; j++) {
         m->lower[j] = -m->fp[j];
@@ -727,7 +766,6 @@ static int load_model(Solver *self, PyObject *spring, PyObject *stiffness, PyObj
     m->tie = tie;
     m->max_contacts_per_leg = per_leg;
     m->max_contacts = per_leg * n1 + 2;
-    return 0;
 }
 
 static void Solver_dealloc(Solver *self)
@@ -837,6 +875,22 @@ static PyObject *Solver_set_model(Solver *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
+/* Time, energy, events, slips and rates cleared: the start of a run from the state set. */
+static void fresh_start(Solver *self)
+{
+    State *st = &self->st;
+    st->time = st->work = st->dissipated = 0.0;
+    st->event_count = 0;
+    st->unique_now = st->unique = 1;
+    for (int j = 0; j < self->m.n1; j++) {
+        st->slip[j] = 0;
+        st->velocity[j] = 0.0;
+    }
+    for (int i = 0; i < self->m.n; i++)
+        st->eps_rate[i] = 0.0;
+    self->ev.len = 0;
+}
+
 /* reset(eps, legs, tension, active): a fresh start (time, energy, events cleared). */
 static PyObject *Solver_reset(Solver *self, PyObject *args)
 {
@@ -849,16 +903,7 @@ static PyObject *Solver_reset(Solver *self, PyObject *args)
         read_vector(tension, st->tension, n, "tension") < 0 ||
         read_ints(active, st->active, n1, "active") < 0)
         return NULL;
-    st->time = st->work = st->dissipated = 0.0;
-    st->event_count = 0;
-    st->unique_now = st->unique = 1;
-    for (int j = 0; j < n1; j++) {
-        st->slip[j] = 0;
-        st->velocity[j] = 0.0;
-    }
-    for (int i = 0; i < n; i++)
-        st->eps_rate[i] = 0.0;
-    self->ev.len = 0;
+    fresh_start(self);
     Py_RETURN_NONE;
 }
 
@@ -1043,6 +1088,55 @@ static int repeats_mark(Solver *self, double tol)
     return 1;
 }
 
+typedef struct {
+    long long periods, periodic_at, events; /* periodic_at: -1 if never */
+    double displacement, dissipated;        /* over the last period run */
+} PeriodicOut;
+
+/* Play the period (`count` steps: durations d, rates r row by row) from the current state
+ * until the state after period p equals the one after p - 1 up to a translation (`tol`), or
+ * `max_periods`; measure the last period. The one periodic loop: `periodic` and
+ * `periodic_batch` both run it. */
+static int run_periods(Solver *self, const double *d, const double *r, Py_ssize_t count,
+                       long long max_periods, double tol, PeriodicOut *out)
+{
+    long long p = 0, periodic_at = -1, events0 = 0;
+    double dissipated0 = 0.0, displacement = 0.0;
+    int n = self->m.n, n1 = self->m.n1, rc = 0;
+    while (rc == 0 && p < max_periods) {
+        mark(self);
+        events0 = self->st.event_count;
+        dissipated0 = self->st.dissipated;
+        for (Py_ssize_t i = 0; i < count && rc == 0; i++)
+            rc = advance(self, r + (size_t)i * (size_t)n, d[i]);
+        if (rc < 0 || (rc = PyErr_CheckSignals()) < 0)
+            return -1;
+        p++;
+        if (repeats_mark(self, tol)) {
+            periodic_at = p;
+            break;
+        }
+    }
+    for (int j = 0; j < n1; j++)
+        displacement += self->st.legs[j] - self->mark_legs[j];
+    out->periods = p;
+    out->periodic_at = periodic_at;
+    out->displacement = displacement / n1;
+    out->events = self->st.event_count - events0;
+    out->dissipated = self->st.dissipated - dissipated0;
+    return 0;
+}
+
+static int check_durations(const double *d, Py_ssize_t count)
+{
+    for (Py_ssize_t i = 0; i < count; i++)
+        if (!(d[i] >= 0.0) || !isfinite(d[i])) {
+            PyErr_SetString(PyExc_ValueError, "durations: must be finite and >= 0");
+            return -1;
+        }
+    return 0;
+}
+
 /* periodic(durations, rates, max_periods, tol=1e-12)
  *   -> (periods_run, periodic_at or None, displacement, events, dissipated)
  * Plays the period (flat columns) until the state after period p equals the one after p - 1
@@ -1066,44 +1160,159 @@ static PyObject *Solver_periodic(Solver *self, PyObject *args)
         PyBuffer_Release(&dur);
         return NULL;
     }
-    const double *d = dur.buf, *r = rates.buf;
-    int rc = 0;
-    for (Py_ssize_t i = 0; i < count; i++)
-        if (!(d[i] >= 0.0) || !isfinite(d[i])) {
-            PyErr_SetString(PyExc_ValueError, "durations: must be finite and >= 0");
-            rc = -1;
-        }
-    long long p = 0, periodic_at = -1, events0 = 0;
-    double dissipated0 = 0.0, displacement = 0.0;
-    int n = self->m.n, n1 = self->m.n1;
-    while (rc == 0 && p < max_periods) {
-        mark(self);
-        events0 = self->st.event_count;
-        dissipated0 = self->st.dissipated;
-        for (Py_ssize_t i = 0; i < count && rc == 0; i++)
-            rc = advance(self, r + (size_t)i * (size_t)n, d[i]);
-        if (rc < 0 || (rc = PyErr_CheckSignals()) < 0)
-            break;
-        p++;
-        if (repeats_mark(self, tol)) {
-            periodic_at = p;
-            break;
-        }
-    }
+    PeriodicOut out;
+    int rc = check_durations(dur.buf, count);
+    if (rc == 0)
+        rc = run_periods(self, dur.buf, rates.buf, count, max_periods, tol, &out);
     PyBuffer_Release(&dur);
     PyBuffer_Release(&rates);
     if (rc < 0)
         return NULL;
-    for (int j = 0; j < n1; j++)
-        displacement += self->st.legs[j] - self->mark_legs[j];
-    displacement /= n1;
-    PyObject *at = periodic_at < 0 ? Py_None : PyLong_FromLongLong(periodic_at);
+    PyObject *at = out.periodic_at < 0 ? Py_None : PyLong_FromLongLong(out.periodic_at);
     if (at == NULL)
         return NULL;
     if (at == Py_None)
         Py_INCREF(at);
-    return Py_BuildValue("LNdLd", p, at, displacement, self->st.event_count - events0,
-                         self->st.dissipated - dissipated0);
+    return Py_BuildValue("LNdLd", out.periods, at, out.displacement, out.events,
+                         out.dissipated);
+}
+
+enum { BATCH_IN = 8, BATCH_OUT = 2 };
+
+/* periodic_batch(stiffness, rest_length, friction_forward, friction_backward, durations,
+ *                rates, steps, per_point_period, max_periods, tol, snap, domain_tol, tie,
+ *                max_contacts_per_leg, eps0, legs0, out_float, out_int) -> None
+ * M crawlers of this solver's N, one after the other on this solver (its model and state are
+ * overwritten): stiffness, rest_length float64[M * N]; frictions float64[M * (N + 1)];
+ * durations float64[steps] and rates float64[steps * N], or per point (per_point_period)
+ * float64[M * steps] and [M * steps * N]; eps0 float64[M * N] and legs0 float64[M * (N + 1)]
+ * or None (zeros; the reference positions). Per point, as `run_periodic` does it: the model
+ * (snap tolerance snap * the largest friction bound), the initial tension, its check against
+ * K (domain_tol * the largest bound) and its faces, then `run_periods`. Out, per point i:
+ * out_float[3 * M] = displacement, dissipated, stroke (rows of M); out_int[5 * M] = periods
+ * run, periodic_at (-1 never), events, unique, status (0, or 1 + the first leg whose
+ * friction bound the initial tension breaks: that point is not run). */
+static PyObject *Solver_periodic_batch(Solver *self, PyObject *args)
+{
+    PyObject *in_o[BATCH_IN], *eps_o, *legs_o, *out_o[BATCH_OUT];
+    Py_ssize_t steps;
+    int per_point;
+    long long max_periods;
+    double tol, snap_f, domain_f, tie;
+    long per_leg;
+    if (!idle(self) ||
+        !PyArg_ParseTuple(args, "OOOOOOnpLddddlOOOO", &in_o[0], &in_o[1], &in_o[2], &in_o[3],
+                          &in_o[4], &in_o[5], &steps, &per_point, &max_periods, &tol, &snap_f,
+                          &domain_f, &tie, &per_leg, &eps_o, &legs_o, &out_o[0], &out_o[1]))
+        return NULL;
+    if (max_periods < 1 || steps < 1 || per_leg < 1 || per_leg > 1000) {
+        PyErr_SetString(PyExc_ValueError,
+                        "periodic_batch: max_periods >= 1, steps >= 1, 1 to 1000 contacts");
+        return NULL;
+    }
+    Model *m = &self->m;
+    State *st = &self->st;
+    int n = m->n, n1 = m->n1;
+    Py_buffer view[BATCH_IN + BATCH_OUT];
+    int held = 0, rc = 0;
+    if (get_buffer(in_o[0], &view[0], -1, 'd', "stiffness") < 0)
+        return NULL;
+    held = 1;
+    Py_ssize_t count = view[0].len / 8 / n;
+    Py_ssize_t size[BATCH_IN] = {
+        count * n, count * n, count * n1, count * n1, (per_point ? count : 1) * steps,
+        (per_point ? count : 1) * steps * n, count * n, count * n1};
+    const char *names[BATCH_IN] = {"stiffness", "rest_length", "friction_forward",
+                                   "friction_backward", "durations", "rates", "eps0", "legs0"};
+    PyObject *objs[BATCH_IN] = {in_o[0], in_o[1], in_o[2], in_o[3], in_o[4], in_o[5], eps_o,
+                                legs_o};
+    const double *in[BATCH_IN] = {NULL};
+    if (view[0].len != count * n * 8) {
+        PyErr_SetString(PyExc_ValueError, "stiffness: expected M * N float64 values");
+        rc = -1;
+    }
+    in[0] = view[0].buf;
+    for (int b = 1; rc == 0 && b < BATCH_IN; b++) {
+        if (objs[b] == Py_None && b >= 6) {
+            view[held++].obj = NULL;
+            continue;
+        }
+        if (get_buffer(objs[b], &view[held], size[b], 'd', names[b]) < 0) {
+            rc = -1;
+            break;
+        }
+        in[b] = view[held++].buf;
+    }
+    double *outf = NULL;
+    int64_t *outi = NULL;
+    if (rc == 0 && get_buffer_as(out_o[0], &view[held], 3 * count, 'd', "out_float",
+                                 PyBUF_WRITABLE) < 0)
+        rc = -1;
+    if (rc == 0) {
+        outf = view[held++].buf;
+        if (get_buffer_as(out_o[1], &view[held], 5 * count, 'q', "out_int",
+                          PyBUF_WRITABLE) < 0)
+            rc = -1;
+        else
+            outi = view[held++].buf;
+    }
+    if (rc == 0)
+        rc = check_durations(in[4], size[4]);
+    int record = self->record;
+    self->record = 0;
+    for (Py_ssize_t i = 0; rc == 0 && i < count; i++) {
+        const double *k = in[0] + i * n, *len = in[1] + i * n;
+        const double *fp = in[2] + i * n1, *fm = in[3] + i * n1;
+        const double *d = in[4] + (per_point ? i * steps : 0);
+        const double *r = in[5] + (per_point ? i * steps * n : 0);
+        double force = 0.0;
+        for (int j = 0; j < n1; j++)
+            force = fmax(force, fmax(fp[j], fm[j]));
+        for (int c = 0; c < n; c++) {
+            m->k[c] = k[c];
+            m->len[c] = len[c];
+            m->a[c] = k[c] / len[c]; /* CrawlerParams.spring */
+        }
+        memcpy(m->fp, fp, sizeof(double) * n1);
+        memcpy(m->fm, fm, sizeof(double) * n1);
+        derive_model(m, snap_f * force, tie, per_leg);
+        /* the initial state: eps0 (zeros), legs0 (X_1 = 0, X_{j+1} = X_j + L_j), tension */
+        st->legs[0] = in[7] ? in[7][i * n1] : 0.0;
+        for (int c = 0; c < n; c++) {
+            st->eps[c] = in[6] ? in[6][i * n + c] : 0.0;
+            st->legs[c + 1] = in[7] ? in[7][i * n1 + c + 1] : st->legs[c] + len[c];
+        }
+        for (int c = 0; c < n; c++) /* CrawlerParams.tension */
+            st->tension[c] = m->a[c] * ((st->legs[c + 1] - st->legs[c]) - len[c] -
+                                        len[c] * st->eps[c]);
+        double stroke = 0.0;
+        for (Py_ssize_t s = 0; s < steps; s++)
+            for (int c = 0; c < n; c++)
+                stroke += fabs(r[s * n + c]) * d[s];
+        int bad = outside(m, st->tension, domain_f * force);
+        PeriodicOut out = {0, -1, 0, 0.0, 0.0};
+        if (bad < 0) {
+            memset(st->active, 0, sizeof(int) * (size_t)n1);
+            mark_faces(m, st->active, st->tension, domain_f * force);
+            fresh_start(self);
+            rc = run_periods(self, d, r, steps, max_periods, tol, &out);
+        }
+        outf[i] = out.displacement;
+        outf[count + i] = out.dissipated;
+        outf[2 * count + i] = stroke;
+        outi[i] = out.periods;
+        outi[count + i] = out.periodic_at;
+        outi[2 * count + i] = out.events;
+        outi[3 * count + i] = bad < 0 ? st->unique : 1;
+        outi[4 * count + i] = bad + 1;
+    }
+    self->record = record;
+    for (int b = 0; b < held; b++)
+        if (view[b].obj != NULL)
+            PyBuffer_Release(&view[b]);
+    if (rc < 0)
+        return NULL;
+    Py_RETURN_NONE;
 }
 
 /* project(active, epsdot) -> (udot, tdot, w, active_after, unique, dissipation) */
@@ -1234,6 +1443,8 @@ static PyMethodDef Solver_methods[] = {
     {"run_steps", (PyCFunction)Solver_run_steps, METH_VARARGS, "Play a list of steps."},
     {"run_program", (PyCFunction)Solver_run_program, METH_VARARGS, "Play columns/repeats."},
     {"periodic", (PyCFunction)Solver_periodic, METH_VARARGS, "Periods until periodic."},
+    {"periodic_batch", (PyCFunction)Solver_periodic_batch, METH_VARARGS,
+     "Many crawlers of this N, each run until periodic, into columns."},
     {"project", (PyCFunction)Solver_project, METH_VARARGS, "One projection."},
     {"events", (PyCFunction)Solver_events, METH_NOARGS, "Event columns as bytes."},
     {"event", (PyCFunction)Solver_event, METH_O, "One recorded event."},
