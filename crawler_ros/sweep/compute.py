@@ -10,10 +10,12 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
+
 from ..control import CalibratedGait, PhaseTable
 from ..model import Crawler, CrawlerParams, ModelError, Step
-from ..model.periodic import PeriodicResult, run_periodic, run_periodic_many
-from .spec import CLOSED_LOOP_GAITS, Point, Sweep
+from ..model.periodic import run_periodic, run_periodic_batch
+from .spec import CLOSED_LOOP_GAITS, PointGroup, Sweep
 
 #: The result columns, after the varied parameters, with their Arrow type.
 RESULT_COLUMNS = {
@@ -64,78 +66,61 @@ def closed_loop_period(params: CrawlerParams, steps: Sequence[Step], name: str,
     raise ModelError("closed_loop", f"no steady period within {MAX_CLOSED_LOOP_TICKS} ticks")
 
 
-def compute_chunk(sweep: Sweep, chunk: int) -> dict[str, list[Any]]:
-    """Columns (point, varied parameters, results) of chunk ``chunk``, in point order."""
+def compute_chunk(sweep: Sweep, chunk: int) -> dict[str, Any]:
+    """Columns (point, varied parameters, results) of chunk ``chunk``, in point order.
+
+    The points are built as numpy columns per group of N, gait and closed loop
+    (``Sweep.groups``), and each open-loop group runs in one call of the solver's batch
+    (``run_periodic_batch``); the result columns are numpy arrays (``periods_to_periodic``
+    masked where the motion never became periodic), ready for Arrow.
+    """
     indices = sweep.chunk_range(chunk)
-    values = sweep.values(indices)
-    cache: dict[object, object] = {}
-    points = [sweep.point(i, v, cache) for i, v in zip(indices, values)]
-    results = solve_points(points, sweep.periods)
-    columns: dict[str, list[Any]] = {"point": list(indices)}
-    for name in sweep.names:
-        columns[name] = [v[name] for v in values]
+    values = sweep.value_columns(indices)
+    count = len(indices)
+    out = _empty(count)
+    for group in sweep.groups(values, count):
+        if group.closed_loop:
+            _closed_loop(group, sweep.periods, out)
+            continue
+        solved = run_periodic_batch(group.stiffness, group.rest_length,
+                                    group.friction_forward, group.friction_backward,
+                                    group.durations, group.rates, sweep.periods)
+        for name, col in solved.items():
+            out[name][group.rows] = col
+    d, diss = out["displacement_per_period"], out["dissipated_per_period"]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cost = np.where(d != 0.0, diss / np.abs(d), np.where(diss > 0.0, math.inf, math.nan))
+    at = out["periods_to_periodic"]
+    columns: dict[str, Any] = {"point": np.arange(indices.start, indices.stop, dtype=np.int64)}
+    columns.update(values)
     for name in RESULT_COLUMNS:
-        columns[name] = [getattr(r, name) for r in results]
+        columns[name] = out[name] if name in out else cost
+    columns["periods_to_periodic"] = np.ma.masked_array(at, mask=at < 0)
     return columns
 
 
-def solve_points(points: Sequence[Point], periods: int) -> list[_Row]:
-    """The result columns of every point (closed-loop points that cannot run get NaNs)."""
-    items: list[tuple[CrawlerParams, Sequence[Step]]] = []
-    starts: list[tuple[tuple[float, ...] | None, tuple[float, ...] | None]] = []
-    where: list[int | None] = []
-    for p in points:
-        if p.closed_loop:
-            try:
-                steps, eps0, legs0 = closed_loop_period(p.params, p.steps, p.gait)
-            except ModelError:  # e.g. F- >= N F+: no leg can slide backward alone
-                where.append(None)
-                continue
-            items.append((p.params, steps))
-            starts.append((eps0, legs0))
-        else:
-            items.append((p.params, p.steps))
-            starts.append((None, None))
-        where.append(len(items) - 1)
-    solved = _run_periodic(items, starts, periods)
-    return [_Row(solved[w] if w is not None else None) for w in where]
+def _empty(count: int) -> dict[str, np.ndarray]:
+    """The result columns of points that do not run (a closed loop that cannot move here)."""
+    return {"displacement_per_period": np.full(count, math.nan),
+            "periodic": np.zeros(count, dtype=bool),
+            "periods_to_periodic": np.full(count, -1, dtype=np.int64),
+            "events_per_period": np.zeros(count, dtype=np.int64),
+            "dissipated_per_period": np.full(count, math.nan),
+            "stroke_per_period": np.full(count, math.nan),
+            "unique": np.ones(count, dtype=bool),
+            "periods_run": np.zeros(count, dtype=np.int64)}
 
 
-def _run_periodic(items: Sequence[tuple[CrawlerParams, Sequence[Step]]],
-                  starts: Sequence[tuple[tuple[float, ...] | None, tuple[float, ...] | None]],
-                  periods: int) -> list[PeriodicResult]:
-    """The model's batched entry point for points from rest; closed-loop points start later."""
-    rest = [i for i, (e, _) in enumerate(starts) if e is None]
-    out: list[PeriodicResult | None] = [None] * len(items)
-    for i, r in zip(rest, run_periodic_many([items[i] for i in rest], periods)):
-        out[i] = r
-    for i, ((params, steps), (eps0, legs0)) in enumerate(zip(items, starts)):
-        if eps0 is not None:
-            out[i] = run_periodic(params, steps, periods, eps0=eps0, legs0=legs0)
-    return out  # type: ignore[return-value]
-
-
-class _Row:
-    """The result columns of one point (the model's PeriodicResult, plus cost of transport)."""
-
-    __slots__ = tuple(RESULT_COLUMNS)
-
-    def __init__(self, r: PeriodicResult | None) -> None:
-        if r is None:  # a closed loop that cannot run here
-            nan = math.nan
-            self.displacement_per_period = self.dissipated_per_period = nan
-            self.stroke_per_period = self.cost_of_transport = nan
-            self.periodic, self.periods_to_periodic, self.unique = False, None, True
-            self.events_per_period = self.periods_run = 0
-            return
-        d, diss = r.displacement_per_period, r.dissipated_per_period
-        self.displacement_per_period = d
-        self.periodic = r.periodic
-        self.periods_to_periodic = r.periods_to_periodic
-        self.events_per_period = r.events_per_period
-        self.dissipated_per_period = diss
-        self.stroke_per_period = r.stroke_per_period
-        self.cost_of_transport = (diss / abs(d) if d else
-                                  math.inf if diss > 0 else math.nan)
-        self.unique = r.unique
-        self.periods_run = r.periods_run
+def _closed_loop(group: PointGroup, periods: int, out: dict[str, np.ndarray]) -> None:
+    """Each point's closed-loop period, from the state the controller reaches, one by one
+    (the controller's own run dominates; points that cannot run keep ``_empty``'s values)."""
+    for j, row in enumerate(group.rows):
+        params = group.params(j)
+        try:
+            steps, eps0, legs0 = closed_loop_period(params, group.steps(j), group.gait)
+        except ModelError:  # e.g. F- >= N F+: no leg can slide backward alone
+            continue
+        r = run_periodic(params, steps, periods, eps0=eps0, legs0=legs0)
+        for name in out:
+            value = getattr(r, name)
+            out[name][row] = -1 if value is None else value

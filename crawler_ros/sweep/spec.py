@@ -18,7 +18,7 @@ import numpy as np
 
 from ..model import CrawlerParams, ModelError, Step
 from ..model.params import finite_number
-from ..model.strategies import gait_phases, gait_steps
+from ..model.strategies import gait_phases
 
 #: The SPEC file: at most this many bytes and YAML events (a grid is given by ranges, not lists).
 MAX_SPEC_BYTES = 1 << 20
@@ -277,6 +277,39 @@ class Point:
 
 
 @dataclass(frozen=True)
+class PointGroup:
+    """The points of a chunk that share N, gait and closed loop, as solver columns.
+
+    ``rows`` are their positions in the chunk; the crawler columns are [m, N] (stiffness,
+    rest_length) and [m, N + 1] (frictions); one period of the gait per point is
+    ``durations`` [m, P] and ``rates`` [m, P, N] (``eta * direction``, ``eta =
+    amplitude / phase_duration``, as ``gait_steps`` makes them).
+    """
+
+    rows: np.ndarray
+    segments: int
+    gait: str
+    closed_loop: bool
+    stiffness: np.ndarray
+    rest_length: np.ndarray
+    friction_forward: np.ndarray
+    friction_backward: np.ndarray
+    durations: np.ndarray
+    rates: np.ndarray
+
+    def params(self, j: int) -> CrawlerParams:
+        """The validated parameters of the group's ``j``-th point."""
+        return CrawlerParams(self.stiffness[j].tolist(), self.rest_length[j].tolist(),
+                             self.friction_forward[j].tolist(),
+                             self.friction_backward[j].tolist())
+
+    def steps(self, j: int) -> tuple[Step, ...]:
+        """One period of the gait of the group's ``j``-th point."""
+        return tuple(Step(d, tuple(r)) for d, r in zip(self.durations[j].tolist(),
+                                                       self.rates[j].tolist()))
+
+
+@dataclass(frozen=True)
 class Sweep:
     """A validated SPEC. Points are made on demand from their index (never all at once)."""
 
@@ -311,62 +344,80 @@ class Sweep:
         start = chunk * self.chunk_points
         return range(start, min(start + self.chunk_points, self.total))
 
-    def values(self, indices: range) -> list[dict[str, object]]:
-        """The varied values of the points ``indices`` (consecutive)."""
+    def value_columns(self, indices: range) -> dict[str, list[object]]:
+        """The varied values of the points ``indices`` (consecutive), one list per name."""
         if not indices:
-            return []
+            return {name: [] for name in self.names}
         if self.random_count is None:
-            cols = []
+            cols = {}
             ind = np.arange(indices.start, indices.stop, dtype=np.int64)
             for a in reversed(self.axes):  # the last axis varies fastest
                 ind, k = np.divmod(ind, a.size)
                 uniq, inverse = np.unique(k, return_inverse=True)
                 vals = [a.at(int(u)) for u in uniq]
-                cols.append([vals[i] for i in inverse])
-            names = list(reversed(self.names))
-            return [dict(zip(names, row)) for row in zip(*cols)]
-        out = []
+                cols[a.name] = [vals[i] for i in inverse]
+            return {name: cols[name] for name in self.names}
+        out: dict[str, list[object]] = {name: [] for name in self.names}
         first, last = indices[0] // RANDOM_BLOCK, (indices[-1]) // RANDOM_BLOCK
         for block in range(first, last + 1):
             rng = np.random.default_rng([self.seed, block])
             u = rng.random((RANDOM_BLOCK, len(self.axes)))
             lo = max(indices[0], block * RANDOM_BLOCK) - block * RANDOM_BLOCK
             hi = min(indices[-1] + 1, (block + 1) * RANDOM_BLOCK) - block * RANDOM_BLOCK
-            cols = [a.draw(u[lo:hi, c]) for c, a in enumerate(self.axes)]
-            out.extend({a.name: col[r] for a, col in zip(self.axes, cols)}
-                       for r in range(hi - lo))
+            for c, a in enumerate(self.axes):
+                out[a.name].extend(a.draw(u[lo:hi, c]))
         return out
 
-    def point(self, index: int, values: Mapping[str, object],
-              cache: dict[object, object] | None = None) -> Point:
-        """The crawler and one period of its gait at these varied values.
+    def values(self, indices: range) -> list[dict[str, object]]:
+        """The varied values of the points ``indices`` (consecutive), one dict per point."""
+        cols = self.value_columns(indices)
+        return [dict(zip(cols, row)) for row in zip(*cols.values())]
 
-        ``cache`` (one per chunk) shares the parameters and steps of points that differ
-        only elsewhere: consecutive grid points usually share the crawler.
-        """
-        cache = {} if cache is None else cache
-        merged = {**self.crawler, **self.gait, **values}
-        n = merged.get("segments")
-        if n is None:
-            n = _segments_of(self.crawler)
-        assert isinstance(n, int)
-        key = ("params", n, *(merged[k] for k in CRAWLER_KEYS))
-        params = cache.get(key)
-        if params is None:
+    def groups(self, columns: Mapping[str, Sequence[object]], count: int) -> list[PointGroup]:
+        """The ``count`` points of ``columns`` (``value_columns``) as solver columns, grouped
+        by N, gait and closed loop (rows in point order within a group)."""
+        base = {**self.crawler, **self.gait, "segments": _segments_of(self.crawler)}
+
+        def column(name: str) -> Sequence[object]:
+            return columns[name] if name in columns else [base[name]] * count
+
+        keys: dict[tuple[object, ...], list[int]] = {}
+        for i, key in enumerate(zip(column("segments"), column("gait" if "gait" in columns
+                                                                 else "name"),
+                                    column("closed_loop"))):
+            keys.setdefault(key, []).append(i)
+        kinds = self.column_types()
+        out = []
+        for (n, name, closed), rows in keys.items():
+            assert isinstance(n, int)
+            idx = np.asarray(rows, dtype=np.int64)
             parts = {}
             for k in CRAWLER_KEYS:
-                parts[k] = _broadcast(k, merged[k], n if k in ("stiffness", "rest_length")
-                                      else n + 1)
-            params = cache[key] = CrawlerParams(**parts)  # type: ignore[arg-type]
-        name = str(values["gait"] if "gait" in values else merged["name"])
-        key = ("steps", name, n, merged["amplitude"], merged["phase_duration"])
-        steps = cache.get(key)
-        if steps is None:
-            steps = cache[key] = tuple(gait_steps(
-                name, merged["amplitude"], merged["phase_duration"], n))  # type: ignore[arg-type]
-        if len(cache) > 4096:  # bounded: a chunk of all-distinct points
-            cache.clear()
-        return Point(index, params, steps, name, bool(merged["closed_loop"]))  # type: ignore[arg-type]
+                size = n if k in ("stiffness", "rest_length") else n + 1
+                if k not in columns:
+                    parts[k] = np.tile(np.asarray(_broadcast(k, base[k], size)), (len(rows), 1))
+                elif kinds[k] == "list":
+                    col = columns[k]
+                    parts[k] = np.array([_broadcast(k, col[i], size) for i in rows],
+                                        dtype=np.float64).reshape(len(rows), size)
+                else:
+                    parts[k] = np.repeat(np.asarray(columns[k], dtype=np.float64)[idx, None],
+                                         size, axis=1)
+            amp, tau = (np.asarray(column(k), dtype=np.float64)[idx]
+                        for k in ("amplitude", "phase_duration"))
+            directions = np.array(gait_phases(str(name), n), dtype=np.float64)
+            eta = amp / tau
+            out.append(PointGroup(
+                idx, n, str(name), bool(closed), parts["stiffness"], parts["rest_length"],
+                parts["friction_forward"], parts["friction_backward"],
+                np.repeat(tau[:, None], len(directions), axis=1),
+                eta[:, None, None] * directions[None, :, :]))
+        return out
+
+    def point(self, index: int, values: Mapping[str, object]) -> Point:
+        """The crawler and one period of its gait at these varied values."""
+        group = self.groups({k: [v] for k, v in values.items()}, 1)[0]
+        return Point(index, group.params(0), group.steps(0), group.gait, group.closed_loop)
 
     def column_types(self) -> dict[str, str]:
         """Per varied parameter: float, list (per segment/leg lists), int, str or bool."""
