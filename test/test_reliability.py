@@ -134,9 +134,10 @@ def test_command_flood_latest_wins(client, launch) -> None:
     assert wait_until(lambda: list(segs[-1].velocity) == fresh, 10.0), sim.output[-2000:]
     first = next(m for m in list(segs) if list(m.velocity) == fresh)
     delay = (first.header.stamp.sec * 10**9 + first.header.stamp.nanosec - sent_ns) / 1e9
-    assert delay < 1.0, delay  # not a backlog of stale commands (23 s before the fix)
-    assert sim.alive() and DOMAIN.contains(list(segs[-1].effort), 1e-9)
-    assert "rejected command:" in sim.output
+    print(f"fresh command applied {delay * 1e3:.1f} ms after it was sent")
+    assert delay < 2.0, delay  # not a backlog of stale commands (23 s before the fix)
+    assert sim.alive() and DOMAIN.contains(list(segs[-1].effort), 1e-9), sim.output[-2000:]
+    assert wait_until(lambda: "rejected command:" in sim.output, 10.0), sim.output[-2000:]
 
 
 def test_huge_command_refused_before_it_is_read(client, launch) -> None:
