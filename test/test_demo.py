@@ -106,3 +106,48 @@ def test_demo_help_says_which_gait_takes_which_n() -> None:
     assert "N = 2: backward, forward, both_ways, both_ways_reverse" in text
     assert "any N: sawtooth, lean" in text
     assert "--real-time" in text and "--force" in text
+
+
+def test_demo_live_waits_for_foxglove_and_serves_the_run(domain: int, tmp_path: Path) -> None:
+    """``demo --live``: the address is printed, the run holds until a Foxglove client
+    subscribes, the client receives the simulator's states, and the demo ends as usual."""
+    pytest.importorskip("foxglove")
+    pytest.importorskip("websockets")
+    from test_foxglove import FoxgloveClient, free_port
+
+    port = free_port()
+    out = tmp_path / "live"
+    proc = subprocess.Popen([CRAWLER_ROS, "demo", "--live", "--port", str(port), "--periods",
+                             "1", "--gait", "backward", "--output", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=ros_env(domain, tmp_path))
+    fox = None
+    try:
+        assert proc.stdout is not None
+        lines = []
+        for _ in range(200):  # bounded: the address comes before the run starts
+            line = proc.stdout.readline()
+            lines.append(line)
+            if line.startswith("live view: ") or not line:
+                break
+        assert lines[-1].startswith(f"live view: ws://127.0.0.1:{port}"), lines
+        fox = FoxgloveClient(f"ws://127.0.0.1:{port}")
+        channels = fox.wait(lambda: {c["topic"]: c["id"] for m in fox.ops("advertise")
+                                     for c in m["channels"]
+                                     if c["topic"] == "/state/legs"} or None)
+        assert channels, fox.json[:3]
+        fox.send({"op": "subscribe", "subscriptions": [{"id": 1,
+                                                        "channelId": channels["/state/legs"]}]})
+        # one period of the backward gait: 6 phases of 0.5 s at 100 Hz, in real time
+        assert fox.wait(lambda: len(fox.data.get(1, [])) >= 100, timeout=60)
+        stdout, stderr = proc.communicate(timeout=90)
+    finally:
+        if fox is not None:
+            fox.close()
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate(timeout=10)
+    assert proc.returncode == 0, stderr
+    assert "Traceback" not in stderr
+    assert [(g, m) for g, m, _f in displacements(stdout)] == [
+        ("backward", pytest.approx(-2.0, abs=1e-6))]

@@ -102,8 +102,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="replace an existing OUTPUT bag, OUTPUT.png and OUTPUT.gait.yaml")
     p.add_argument("--real-time", action="store_true",
                    help="run at real time instead of as fast as possible")
-    p.add_argument("--live", action="store_true", dest="live_deprecated",
-                   help=argparse.SUPPRESS)  # the old name of --real-time
+    p.add_argument("--live", action="store_true",
+                   help="also serve the run to Foxglove (crawler_foxglove on 127.0.0.1, "
+                        "printing the address to open); implies --real-time")
+    p.add_argument("--port", type=int, default=8765,
+                   help="--live: the WebSocket port on 127.0.0.1 (default 8765)")
     p.set_defaults(func=run)
 
 
@@ -206,10 +209,13 @@ def _node_classes() -> tuple[type, type, type]:
 
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``crawler-ros demo``."""
-    if args.live_deprecated:
-        print("crawler-ros demo: --live is now --real-time (--live will start the Foxglove "
-              "bridge)", file=sys.stderr)
-        args.real_time = True
+    if args.live:
+        from .main import require
+
+        require("demo --live", "live")
+        if not 1 <= args.port <= 65535:
+            raise ModelError("--port", f"must be 1 to 65535, got {args.port}")
+        args.real_time = True  # a run to watch: as fast as possible would be over at once
     gaits = _check(args)
     _node_classes()
     n = args.segments
@@ -267,6 +273,14 @@ def _play(args: argparse.Namespace, n: int, gait_file: Path, output: Path,
             Parameter("gait_file", value=str(gait_file)), Parameter("periods", value=1),
             Parameter("segments", value=n), *model])
         nodes.append(gait)
+        if args.live:
+            from ..nodes.foxglove_node import CrawlerFoxgloveNode
+
+            viewer = CrawlerFoxgloveNode(parameter_overrides=[
+                Parameter("port", value=args.port)])
+            nodes.append(viewer)
+            print(f"live view: {viewer.bridge.url} (Foxglove: Open connection -> Foxglove "
+                  "WebSocket; layout: docs/foxglove-layout.json)", flush=True)
         executor = SingleThreadedExecutor()
         for node in nodes:
             executor.add_node(node)
@@ -276,6 +290,8 @@ def _play(args: argparse.Namespace, n: int, gait_file: Path, output: Path,
         ready = time.monotonic() + 20.0
         while not wanted <= set(recorder.received) and time.monotonic() < ready:
             executor.spin_once(timeout_sec=0.02)
+        if args.live:
+            _wait_for_viewer(executor, nodes[-1].bridge)
         sim.set_paused(False)
         # bounded in time: real time with room to spare, or at least 500 ticks/s
         deadline = time.monotonic() + (duration_s * 3 + 60 if args.real_time
@@ -291,6 +307,21 @@ def _play(args: argparse.Namespace, n: int, gait_file: Path, output: Path,
         for node in reversed(nodes):
             destroy(node)
         rclpy.try_shutdown()
+
+
+#: --live: how long the demo waits for a Foxglove client before it runs anyway.
+VIEWER_WAIT_S = 120.0
+
+
+def _wait_for_viewer(executor: object, bridge: object) -> None:
+    """Hold the (paused) run until a Foxglove client subscribes, at most VIEWER_WAIT_S."""
+    print(f"waiting up to {VIEWER_WAIT_S:.0f} s for Foxglove to connect (Ctrl-C to stop)",
+          flush=True)
+    deadline = time.monotonic() + VIEWER_WAIT_S
+    while not bridge.subscribed.is_set() and time.monotonic() < deadline:  # type: ignore
+        executor.spin_once(timeout_sec=0.05)  # type: ignore[attr-defined]
+    if not bridge.subscribed.is_set():  # type: ignore[attr-defined]
+        print("no Foxglove client connected: running anyway", flush=True)
 
 
 def _report(args: argparse.Namespace, gaits: list[str], output: Path, tau: float,

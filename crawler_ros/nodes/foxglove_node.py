@@ -115,6 +115,8 @@ class LiveBridge:
         #: wall time goes to the clients only once no /clock has come for this long
         self._wall_time_after = time.monotonic() + 1.0
         self._latest: dict[str, bytes] = {}
+        #: set once a client has subscribed to a channel (the demo waits for a viewer)
+        self.subscribed = threading.Event()
         self._last_scene: tuple[int, bytes, bytes, bytes] | None = None
         self._scene = SceneBuilder()
         sdklog.install()
@@ -183,6 +185,7 @@ class LiveBridge:
         """A client subscribed: a latched topic's last message and the scene are sent again
         (to every subscriber; the SDK has no per-client send), or the newcomer would wait
         for the next change, which never comes while the simulator is paused."""
+        self.subscribed.set()
         try:
             self._last_scene = None
             data = self._latest.get(topic)
