@@ -42,6 +42,7 @@ bench: $(STAMP)
 	$(ROS_ENV) $(PY) bench/node.py
 	$(ROS_ENV) $(PY) bench/recorder.py
 	$(PY) bench/gaits.py
+	$(PY) bench/sweep.py
 
 clean-venv:
 	rm -rf $(VENV)

@@ -70,6 +70,7 @@ setup(
             *SWEEP,
             *LIVE,
             "websockets",
+            "protobuf",  # the live view's scene, decoded in the tests
             "pytest",
             "hypothesis",
             "scipy",

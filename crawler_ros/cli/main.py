@@ -60,7 +60,7 @@ COMMANDS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("bagtools", ("info", "resim", "export", "repair")), ("plot", ("plot",)),
     ("sweep", ("sweep",)))
 
-#: Help for sub-commands whose own parser has none: (description, epilog with examples).
+#: Help for sub-commands whose own parser lacks it: (description, epilog with examples).
 HELP: dict[str, tuple[str, str]] = {
     "simulate": (
         "Run a schedule file (YAML, or JSON by suffix) through the exact solver, offline:\n"
@@ -71,36 +71,6 @@ HELP: dict[str, tuple[str, str]] = {
         "  crawler-ros simulate run.yaml --json | python -m json.tool\n"
         "  crawler-ros simulate run.yaml --trace run.csv\n\n"
         "The file format is in the README (section crawler-ros simulate)."),
-    "info": (
-        "Print what a recorded run holds: files, duration, message count, compression, and\n"
-        "every topic with its count and type.",
-        "example:\n  crawler-ros info runs/demo_20261214-101500"),
-    "resim": (
-        "Re-simulate a recorded run from its recorded eps rates and stamps with the exact\n"
-        "solver, and compare with the recorded legs and tensions. Exit 0 when the largest\n"
-        "deviation is within 1e-9, 1 above it.",
-        "examples:\n  crawler-ros resim runs/demo_20261214-101500\n"
-        "  crawler-ros resim runs/two --namespace /robot1"),
-    "export": (
-        "Write the crawler topics of a run as CSV files in DIR: legs.csv, segments.csv,\n"
-        "regime.csv. Existing files are never overwritten.",
-        "example:\n  crawler-ros export runs/demo_20261214-101500 --csv out/"),
-    "repair": (
-        "Complete a recording that was interrupted (SIGKILL, power loss, full disk): every\n"
-        "readable message is kept, the index and metadata.yaml are rewritten, and the\n"
-        "original files are kept beside them.",
-        "example:\n  crawler-ros repair runs/crawler_20261214-101500"),
-    "plot": (
-        "Plot a run in the style of the paper's figures: legs against time, the tension\n"
-        "path in the stasis domain K (N = 2), and which leg slides when. Needs matplotlib\n"
-        "(the plot extra). An existing figure is never overwritten.",
-        "example:\n  crawler-ros plot runs/demo_20261214-101500 -o run.png"),
-    "sweep": (
-        "Run many simulations over a grid of parameters in parallel (dask) and collect the\n"
-        "results (Parquet). Needs the sweep extra.",
-        "examples:\n  crawler-ros sweep config/sweeps/paper.yaml --out runs/paper\n"
-        "  crawler-ros sweep config/sweeps/paper.yaml --out runs/paper --scheduler "
-        "tcp://127.0.0.1:8786\n\nThe SPEC format and the atlas: docs/atlas.md."),
 }
 
 
