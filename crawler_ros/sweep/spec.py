@@ -32,14 +32,17 @@ MAX_SEGMENTS = 64
 #: Random draws come in blocks of this many points, each from its own seeded stream, so a
 #: point's values depend only on (seed, its index), never on the chunking or the count.
 RANDOM_BLOCK = 4096
-#: Points per chunk (the unit of work and of resume): about CHUNK_SECONDS of one core, from a
-#: cost model measured on the bench (set-up per point + solver per interval, at most
-#: ``periods`` periods), so that scheduling and files cost little; at least 8 chunks.
-CHUNK_SECONDS = 0.25
-POINT_SECONDS = 25e-6
+#: Points per chunk (the unit of work and of resume): at most about CHUNK_SECONDS of one core,
+#: from a cost model measured on the bench (set-up per point in the batched solver + solver
+#: per interval, every point running all ``periods`` periods: most chunks take far less), so
+#: that scheduling and chunk files (a few ms each) cost little; at least 8 chunks.
+CHUNK_SECONDS = 1.0
+POINT_SECONDS = 3e-6
 INTERVAL_SECONDS = 0.2e-6
-MAX_CHUNK_POINTS = 4096
+MAX_CHUNK_POINTS = 65536
 
+#: The varied parameters that split a chunk into solver batches (N, the period's shape).
+GROUP_KEYS = ("segments", "gait", "closed_loop")
 CRAWLER_KEYS = ("stiffness", "rest_length", "friction_forward", "friction_backward")
 GAIT_KEYS = ("name", "amplitude", "phase_duration", "closed_loop")
 TOP_KEYS = ("crawler", "gait", "periods", "vary", "random", "chunk_points")
@@ -344,18 +347,23 @@ class Sweep:
         start = chunk * self.chunk_points
         return range(start, min(start + self.chunk_points, self.total))
 
-    def value_columns(self, indices: range) -> dict[str, list[object]]:
-        """The varied values of the points ``indices`` (consecutive), one list per name."""
+    def value_columns(self, indices: range) -> dict[str, Sequence[object]]:
+        """The varied values of the points ``indices`` (consecutive), one column per name:
+        a numpy array for numbers on a grid, else a list."""
         if not indices:
             return {name: [] for name in self.names}
         if self.random_count is None:
-            cols = {}
+            cols: dict[str, Sequence[object]] = {}
+            kinds = self.column_types()
             ind = np.arange(indices.start, indices.stop, dtype=np.int64)
             for a in reversed(self.axes):  # the last axis varies fastest
                 ind, k = np.divmod(ind, a.size)
                 uniq, inverse = np.unique(k, return_inverse=True)
                 vals = [a.at(int(u)) for u in uniq]
-                cols[a.name] = [vals[i] for i in inverse]
+                if kinds[a.name] in ("float", "int"):
+                    cols[a.name] = np.asarray(vals)[inverse]
+                else:
+                    cols[a.name] = [vals[i] for i in inverse]
             return {name: cols[name] for name in self.names}
         out: dict[str, list[object]] = {name: [] for name in self.names}
         first, last = indices[0] // RANDOM_BLOCK, (indices[-1]) // RANDOM_BLOCK
@@ -371,7 +379,8 @@ class Sweep:
     def values(self, indices: range) -> list[dict[str, object]]:
         """The varied values of the points ``indices`` (consecutive), one dict per point."""
         cols = self.value_columns(indices)
-        return [dict(zip(cols, row)) for row in zip(*cols.values())]
+        lists = [c.tolist() if isinstance(c, np.ndarray) else c for c in cols.values()]
+        return [dict(zip(cols, row)) for row in zip(*lists)]
 
     def groups(self, columns: Mapping[str, Sequence[object]], count: int) -> list[PointGroup]:
         """The ``count`` points of ``columns`` (``value_columns``) as solver columns, grouped
@@ -381,16 +390,21 @@ class Sweep:
         def column(name: str) -> Sequence[object]:
             return columns[name] if name in columns else [base[name]] * count
 
-        keys: dict[tuple[object, ...], list[int]] = {}
-        for i, key in enumerate(zip(column("segments"), column("gait" if "gait" in columns
-                                                                 else "name"),
-                                    column("closed_loop"))):
-            keys.setdefault(key, []).append(i)
+        # one integer code per point from the varied grouping columns
+        code = np.zeros(count, dtype=np.int64)
+        for name in GROUP_KEYS:
+            if name in columns:
+                uniq, inverse = np.unique(np.asarray(columns[name]), return_inverse=True)
+                code = code * len(uniq) + inverse.reshape(-1)
         kinds = self.column_types()
         out = []
-        for (n, name, closed), rows in keys.items():
-            assert isinstance(n, int)
-            idx = np.asarray(rows, dtype=np.int64)
+        for c in np.unique(code):
+            idx = np.flatnonzero(code == c)
+            first = int(idx[0])
+            n, name, closed = (column(k)[first] for k in ("segments", "gait" if "gait" in
+                                                           columns else "name", "closed_loop"))
+            n = int(n)  # type: ignore[call-overload]
+            rows = idx.tolist()
             parts = {}
             for k in CRAWLER_KEYS:
                 size = n if k in ("stiffness", "rest_length") else n + 1
@@ -402,7 +416,7 @@ class Sweep:
                                         dtype=np.float64).reshape(len(rows), size)
                 else:
                     parts[k] = np.repeat(np.asarray(columns[k], dtype=np.float64)[idx, None],
-                                         size, axis=1)
+                                         size, axis=1)  # type: ignore[call-overload]
             amp, tau = (np.asarray(column(k), dtype=np.float64)[idx]
                         for k in ("amplitude", "phase_duration"))
             directions = np.array(gait_phases(str(name), n), dtype=np.float64)
