@@ -147,6 +147,44 @@ vary:
     assert len(set(a["amplitude"])) == 40
 
 
+RESULTS = ("displacement_per_period", "periodic", "periods_to_periodic", "events_per_period",
+           "dissipated_per_period", "stroke_per_period", "unique", "periods_run")
+
+
+@pytest.mark.parametrize("vary", [
+    "random: {count: 300, seed: 11}\nvary:\n  segments: {from: 1, to: 3}\n"
+    "  gait: [sawtooth, lean]\n  friction_forward: [0.8, 1.1]\n"
+    "  friction_backward: {from: 1.1, to: 3.5}\n  amplitude: {from: 0.5, to: 9.0}\n"
+    "  phase_duration: [0.5, 1.3]\n",
+    "vary:\n  gait: [backward, forward, both_ways, lean]\n"
+    "  stiffness: [1.3, [0.8, 1.6]]\n  friction_forward: [[0.7, 1.0, 1.2], 0.9]\n"
+    "  rest_length: [[1.2, 0.7]]\n  amplitude: {from: 0.5, to: 9.0, count: 7}\n",
+])
+def test_batched_chunks_equal_the_model_point_by_point(vary: str, tmp_path: Path) -> None:
+    """Chunks mixing N, gaits and per-segment/per-leg lists: every row equals
+    ``run_periodic`` of the point's CrawlerParams and gait_steps, built here by hand."""
+    from crawler_ros.model import CrawlerParams, run_periodic
+    from crawler_ros.model.strategies import gait_steps
+
+    data = run_spec(tmp_path, BASE + "periods: 40\nchunk_points: 50\n" + vary, "--workers",
+                    "1")
+    assert len(data["point"]) in (300, 112)
+    for r in rows(data):
+        n = r.get("segments", 2)
+        each = {"stiffness": 1.0, "rest_length": 1.0, "friction_forward": 1.0,
+                "friction_backward": 1.5, "gait": "backward", **r}
+        lists = {}
+        for key, size in (("stiffness", n), ("rest_length", n), ("friction_forward", n + 1),
+                          ("friction_backward", n + 1)):
+            v = each[key]
+            lists[key] = [v[0]] * size if isinstance(v, list) and len(v) == 1 else (
+                v if isinstance(v, list) else [v] * size)
+        want = run_periodic(CrawlerParams(**lists), gait_steps(
+            each["gait"], r["amplitude"], r.get("phase_duration", 1.0), n), 40)
+        for name in RESULTS:
+            assert r[name] == getattr(want, name), (name, r)
+
+
 # -- local vs Dask ---------------------------------------------------------------------------
 
 SPEC_CLUSTER = BASE + """periods: 20
