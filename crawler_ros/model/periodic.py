@@ -149,18 +149,25 @@ def run_periodic_batch(stiffness: Any, rest_length: Any, friction_forward: Any,
             if not np.isfinite(a).all():
                 raise ModelError(field, "must be finite")
         starts.append(a)
+    return _solve(k, length, fp, fm, d, r, max_periods, starts[0], starts[1])
+
+
+def _solve(k: np.ndarray, length: np.ndarray, fp: np.ndarray, fm: np.ndarray, d: np.ndarray,
+           r: np.ndarray, max_periods: int, eps0: np.ndarray | None,
+           legs0: np.ndarray | None) -> dict[str, np.ndarray]:
+    """The C call on validated float64 columns (C-contiguous, shapes checked)."""
+    m, steps = len(k), d.shape[-1]
     out_f = np.zeros((3, m))
     out_i = np.zeros((5, m), dtype=np.int64)
     if m:
         solver = kernel.require().Solver(k[0] / length[0], k[0], length[0], fp[0], fm[0],
                                          SNAP, TIE, MAX_EVENTS_PER_LEG)
-        solver.periodic_batch(k, length, fp, fm, d, r, steps, per_point, max_periods,
+        solver.periodic_batch(k, length, fp, fm, d, r, steps, d.ndim == 2, max_periods,
                               PERIODIC_TOL, SNAP, DOMAIN_TOL, TIE, MAX_EVENTS_PER_LEG,
-                              starts[0], starts[1], out_f, out_i)
-    outside = np.flatnonzero(out_i[4])
-    if outside.size:
-        i = int(outside[0])
-        _refuse_start(i, m, k, length, fp, fm, starts)
+                              eps0, legs0, out_f, out_i)
+        outside = np.flatnonzero(out_i[4])
+        if outside.size:
+            _refuse_start(int(outside[0]), m, k, length, fp, fm, [eps0, legs0])
     at = out_i[1]
     return {"displacement_per_period": out_f[0], "periodic": at >= 0,
             "periods_to_periodic": at, "events_per_period": out_i[2],
@@ -215,14 +222,14 @@ def run_periodic(params: CrawlerParams, period: Sequence[Step], max_periods: int
     ``eps0``/``legs0`` set the initial state (zeros and the reference positions by default);
     its tension must lie in the stasis domain. Raises ModelError on bad input.
     """
-    _whole_periods(max_periods)
+    max_periods = _whole_periods(max_periods)
     n = params.segments
-    durations, rates = _columns(period, n)
+    durations, rates = _columns(period, n)  # Steps are validated: finite, durations >= 0
     e = None if eps0 is None else np.array([finite_vector("eps0", eps0, n)])
     legs = None if legs0 is None else np.array([finite_vector("legs0", legs0, n + 1)])
-    cols = run_periodic_batch(*_params_columns([params]), durations, rates, max_periods,
-                              eps0=e, legs0=legs)
-    return _result(cols, 0)
+    # CrawlerParams are validated: straight to the C call
+    return _result(_solve(*_params_columns([params]), durations, rates, max_periods, e, legs),
+                   0)
 
 
 def run_periodic_many(items: Sequence[tuple[CrawlerParams, Sequence[Step]]],
@@ -230,16 +237,16 @@ def run_periodic_many(items: Sequence[tuple[CrawlerParams, Sequence[Step]]],
     """``run_periodic`` for each ``(params, period)``, from the default initial state.
 
     Points are grouped by N and period length, one batch call per group."""
-    _whole_periods(max_periods)
+    max_periods = _whole_periods(max_periods)
     groups: dict[tuple[int, int], list[int]] = {}
     for i, (params, period) in enumerate(items):
         groups.setdefault((params.segments, len(period)), []).append(i)
     out: list[PeriodicResult | None] = [None] * len(items)
     for (n, _), rows in groups.items():
         periods = [_columns(items[i][1], n) for i in rows]
-        cols = run_periodic_batch(*_params_columns([items[i][0] for i in rows]),
-                                  np.array([p[0] for p in periods]),
-                                  np.array([p[1] for p in periods]), max_periods)
+        cols = _solve(*_params_columns([items[i][0] for i in rows]),  # validated params
+                      np.array([p[0] for p in periods]), np.array([p[1] for p in periods]),
+                      max_periods, None, None)
         for j, i in enumerate(rows):
             out[i] = _result(cols, j)
     return out  # type: ignore[return-value]
