@@ -3,7 +3,8 @@
 1. Solver throughput: intervals per second per core of a sweep (every point, chunk files
    and merge included) against one long single-crawler run of the compiled solver without
    events on the sweep's middle point (goal >= 0.5). Three sweeps: the paper's atlas
-   (points settle in 1-3 periods: the per-point set-up weighs), the slow settler of
+   (points settle in 1-3 periods: the per-point set-up weighs; 10k points, where the 8 chunk
+   files weigh too, and 100k), the slow settler of
    docs/model.md (forward below threshold, ~35 periods) and an N = 8 lean gait (~350
    intervals per point); best of 2.
 2. Points per second of the sweep (local default: one process per core) against a plain
@@ -14,7 +15,7 @@
    t1 / (2 t2), goal >= 0.8).
 4. A one-million-point sweep, measured (``--quick``: extrapolated from 200k points, and said).
 
-Run: ``python bench/sweep.py`` (about a minute on 2 cores); ``--quick`` for a shorter run.
+Run: ``python bench/sweep.py`` (about 30 s on 2 cores); ``--quick`` for a shorter run.
 """
 
 from __future__ import annotations
@@ -142,6 +143,7 @@ def main() -> int:
     print("\n1. solver throughput per core: sweep (1 process, files included) vs one long run of")
     print("   its middle point's gait, compiled, no events (goal >= 0.5)")
     for name, text in (("atlas", ATLAS % (20 if args.quick else 50)),
+                       ("atlas", ATLAS % (100 if args.quick else 500)),
                        ("settling", SETTLING % (25 if args.quick else 100)),
                        ("lean N=8", LEAN8 % (10 if args.quick else 50))):
         sweep = sweep_of(text)[0]
