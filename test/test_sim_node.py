@@ -393,7 +393,9 @@ def test_name_clash_refused(client, launch) -> None:
     assert second.proc.wait(30) == 2, second.output
     fatal = [line for line in second.output.splitlines() if "FATAL" in line]
     assert len(fatal) == 1 and "another node named /crawler_sim" in fatal[0], second.output
-    assert first.alive()
+    n = len(segs)
+    assert wait_until(lambda: len(segs) > n + 50, 10.0)  # the first one goes on, untroubled
+    assert first.alive() and "FATAL" not in first.output, first.output
 
 
 def test_stasis_polygon_follows_the_crawler() -> None:

@@ -4,7 +4,9 @@ callback, applied in the post-set callback (the split ros2/demos use)."""
 
 from __future__ import annotations
 
+import os
 import signal
+import socket
 import sys
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -106,41 +108,68 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     return done_code[0] if done_code and code == 0 else code
 
 
-def unique_name(node: Node, since: float | None = None) -> None:
+class NameGuard:
     """Refuse to run next to a node of the same name and namespace: two namesakes interleave
     their topics and share their services.
 
-    At start (``since`` None) the graph is watched for NAME_CHECK_S while discovery settles:
-    a namesake raises StartupError. Called again later (a timer) with the node's start time:
-    a namesake found within NAME_WINDOW_S of the start (discovery was slow) ends this node
-    (one [FATAL] line, ``node.done`` set, exit code 2); a later one is said loudly, once.
+    At start the graph is watched for NAME_CHECK_S (bounded) while discovery settles: a
+    namesake raises StartupError. Discovery can be slower than that on a busy machine, so
+    each guarded node also says on ``~/instance`` (latched) when it started and who it is;
+    ``check()`` (a timer) compares: the newer of two namesakes ends itself while it is within
+    NAME_WINDOW_S of its start (one [FATAL] line, ``node.done`` set, exit code 2), the older
+    one (or a newcomer found later) says so loudly, once.
     """
-    me = (node.get_name(), node.get_namespace())
 
-    def namesakes() -> int:
-        return sum(1 for n in node.get_node_names_and_namespaces() if tuple(n) == me)
+    def __init__(self, node: Node) -> None:
+        from std_msgs.msg import String
 
-    full = node.get_fully_qualified_name()
-    refusal = (f"another node named {full} is running on this ROS domain: refusing to start "
-               "(rename: --ros-args -r __node:=NAME, or -r __ns:=/NAMESPACE)")
-    if since is None:
+        from .qos import LATCHED
+
+        self.node = node
+        self.started = time.monotonic()
+        self.me = (time.time_ns(), f"{socket.gethostname()}:{os.getpid()}")
+        self.older: str | None = None
+        self.newer: str | None = None
+        self.said = False
+        me = (node.get_name(), node.get_namespace())
+        self.full = node.get_fully_qualified_name()
         deadline = time.monotonic() + NAME_CHECK_S
         while time.monotonic() < deadline:
-            if namesakes() > 1:
-                raise StartupError(refusal)
+            if sum(1 for n in node.get_node_names_and_namespaces() if tuple(n) == me) > 1:
+                raise StartupError(self._refusal())
             time.sleep(0.05)
-        return
-    if getattr(node, "_namesake_said", False) or namesakes() < 2:
-        return
-    node._namesake_said = True  # type: ignore[attr-defined]
-    done = getattr(node, "done", None)
-    if time.monotonic() - since < NAME_WINDOW_S and done is not None:
-        print(f"[FATAL] {node.get_name()}: {refusal}", file=sys.stderr, flush=True)
-        node.exit_code = 2  # type: ignore[attr-defined]
-        done.set()
-        return
-    node.get_logger().error(f"another node named {full} appeared on this ROS domain: its "
-                            "topics and services mix with ours; stop one of them")
+        self.pub = node.create_publisher(String, "~/instance", LATCHED)
+        self.pub.publish(String(data=f"{self.me[0]} {self.me[1]}"))
+        node.create_subscription(String, "~/instance", self._heard, LATCHED)
+
+    def _refusal(self) -> str:
+        return (f"another node named {self.full} is running on this ROS domain: refusing to "
+                "start (rename: --ros-args -r __node:=NAME, or -r __ns:=/NAMESPACE)")
+
+    def _heard(self, msg: object) -> None:
+        stamp, _, who = str(getattr(msg, "data", ""))[:200].partition(" ")
+        if not stamp.isdigit() or (int(stamp), who) == self.me:
+            return
+        if (int(stamp), who) < self.me:
+            self.older = who
+        else:
+            self.newer = who
+
+    def check(self) -> None:
+        """End this node if an older namesake exists and we are new; else say so once."""
+        if self.said or not (self.older or self.newer):
+            return
+        self.said = True
+        done = getattr(self.node, "done", None)
+        if self.older and time.monotonic() - self.started < NAME_WINDOW_S and done is not None:
+            print(f"[FATAL] {self.node.get_name()}: {self._refusal()}", file=sys.stderr,
+                  flush=True)
+            self.node.exit_code = 2  # type: ignore[attr-defined]
+            done.set()
+            return
+        self.node.get_logger().error(
+            f"another node named {self.full} ({self.older or self.newer}) is on this ROS "
+            "domain: its topics and services mix with ours; stop one of them")
 
 
 def destroy(node: Node) -> None:

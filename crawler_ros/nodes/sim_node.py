@@ -10,7 +10,6 @@ between DDS and the engine. Who calls the engine: in ``wall`` and ``sim`` a work
 from __future__ import annotations
 
 import threading
-import time
 from collections.abc import Callable, Sequence
 
 from rclpy.clock import Clock as RclClock
@@ -25,7 +24,7 @@ from .. import dialect
 from ..model import ModelError
 from ..sim import Engine, SimConfig, SystemClock, TickResult
 from . import qos
-from .runner import declare, run_node, unique_name, watch
+from .runner import NameGuard, declare, run_node, watch
 from .state_messages import StatePublisher
 from .tables import SIM
 
@@ -44,10 +43,9 @@ class CrawlerSimNode(Node):
         values = declare(self, SIM)
         values["use_sim_time"] = self.get_parameter("use_sim_time").value
         cfg = SimConfig.from_values(values)
-        unique_name(self)
-        started = time.monotonic()
         self.done = threading.Event()  # set when the node must end (a late name clash)
         self.exit_code = 0
+        names = NameGuard(self)
         self.engine = Engine(cfg, SystemClock())
         self.lock = threading.Condition()
         self.out = StatePublisher(self, clock=cfg.clock_mode != "wall")
@@ -69,7 +67,7 @@ class CrawlerSimNode(Node):
         watch(self, SIM, self._validate, self._apply)
         steady = RclClock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
-        self.create_timer(0.5, lambda: unique_name(self, started), clock=steady)
+        self.create_timer(0.5, names.check, clock=steady)
         self._stop = False
         self._worker: threading.Thread | None = None
         if cfg.clock_mode == "lockstep":

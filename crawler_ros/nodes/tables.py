@@ -84,6 +84,9 @@ SIM = ParamTable(
                   "1 Hz status: tick rate, commands, watchdog, events"),
         Interface("/clock", "rosgraph_msgs/msg/Clock", "pub",
                   "sim and lockstep modes: simulated time from 0"),
+        Interface("~/instance", "std_msgs/msg/String", "pub",
+                  "latched: when this node started and its host:pid (a namesake that started "
+                  "later refuses to run)"),
         Interface("~/reset", "std_srvs/srv/Trigger", "service", "back to the initial state"),
         Interface("~/pause", "std_srvs/srv/SetBool", "service", "pause (true) / resume (false)"),
         Interface("~/step", "std_srvs/srv/Trigger", "service", "one tick while paused"),
