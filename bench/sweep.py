@@ -3,10 +3,11 @@
 1. Solver throughput: intervals per second per core of a sweep (every point, chunk files
    and merge included) against one long single-crawler run of the compiled solver without
    events on the sweep's middle point (goal >= 0.5). Three sweeps: the paper's atlas
-   (points settle in 1-3 periods: the per-point set-up weighs; 10k points, where the 8 chunk
-   files weigh too, and 100k), the slow settler of
-   docs/model.md (forward below threshold, ~35 periods) and an N = 8 lean gait (~350
-   intervals per point); best of 2.
+   (points settle in 1-3 periods: the per-point set-up weighs; 10k points, where the fixed
+   cost of a sweep's directory and 8+ chunk files, ~80 ms, weighs too, and 100k), the slow
+   settler of
+   docs/model.md (forward below threshold, ~35 periods; 20k points) and an N = 8 lean gait
+   (~300 intervals per point; 4k points); best of 2.
 2. Points per second of the sweep (local default: one process per core) against a plain
    Python loop of ``Crawler(params).run(gait_schedule(..., periods))`` over the same points
    (goal >= 20x); the loop runs the SPEC's ``periods`` as a user without the periodicity
@@ -144,8 +145,8 @@ def main() -> int:
     print("   its middle point's gait, compiled, no events (goal >= 0.5)")
     for name, text in (("atlas", ATLAS % (20 if args.quick else 50)),
                        ("atlas", ATLAS % (100 if args.quick else 500)),
-                       ("settling", SETTLING % (25 if args.quick else 100)),
-                       ("lean N=8", LEAN8 % (10 if args.quick else 50))):
+                       ("settling", SETTLING % (100 if args.quick else 1000)),
+                       ("lean N=8", LEAN8 % (25 if args.quick else 200))):
         sweep = sweep_of(text)[0]
         single = single_crawler_rate(sweep)
         t1, data = min((timed_sweep(text, workers=1) for _ in range(2)), key=lambda r: r[0])
