@@ -1,5 +1,5 @@
-"""run_periodic / run_periodic_many / run_periodic_batch against MODEL.md's closed forms, the
-oracle and the single-crawler path."""
+"""run_periodic / run_periodic_many / run_periodic_batch against docs/model.md's closed forms,
+the oracle and the single-crawler path."""
 
 from __future__ import annotations
 
@@ -77,12 +77,12 @@ def test_sawtooth_two_segments_triangle() -> None:
 
 
 def test_geometric_settling_is_reported_with_its_period_count() -> None:
-    """MODEL.md: the forward gait below threshold halves its displacement each period."""
+    """docs/model.md: the forward gait below threshold halves its displacement each period."""
     params = CrawlerParams([1.234] * 2, [1.255] * 2, 1.0, 1.173)
     period = gait_steps("forward", 1.236, 1.0)
     short = run_periodic(params, period, 5)
     assert not short.periodic and short.periods_to_periodic is None and short.periods_run == 5
-    # MODEL.md: 0.21, 6.5e-3, 3.2e-3, 1.6e-3, then about 8e-4 in period 5
+    # docs/model.md: 0.21, 6.5e-3, 3.2e-3, 1.6e-3, then about 8e-4 in period 5
     assert 7e-4 < short.displacement_per_period < 9e-4
     r = run_periodic(params, period, 200)
     assert r.periodic and 20 < r.periods_to_periodic < 60
@@ -224,7 +224,7 @@ def test_batch_equals_the_single_crawler_path_exactly(n: int) -> None:
 
 
 def test_batch_against_the_closed_forms_in_one_call() -> None:
-    """Every (hexagon regime, gait, amplitude) point in one batch: MODEL.md's laws."""
+    """Every (hexagon regime, gait, amplitude) point in one batch: docs/model.md's laws."""
     rows = []
     for k, length, fp, fm in HEXAGON:
         for gait, law in (("backward", backward), ("forward", forward)):

@@ -5,16 +5,20 @@ translation). The compiled solver plays whole periods (``run_periods`` in ``_ker
 until the state after period p equals the state after period p - 1 up to a common
 translation of the legs, or ``max_periods`` is reached, and measures the last period.
 
-**The periodicity test.** Shapes ``z_i = u_{i+1} - u_i`` are compared relative to the body
-length, tensions relative to the largest friction bound, ``eps`` as they are; each pair must
-agree to ``PERIODIC_TOL`` relative to ``max(1, |a|, |b|)`` of the scaled values. This is a
-test on the *state*, not on the displacement: a gait that settles geometrically (MODEL.md,
-"Settling") is declared periodic once two consecutive states agree to round-off, and the
-displacement of that last period is then a leftover of the contraction, of the order of
-``PERIODIC_TOL`` times the body length (about 1e-12), not an exact zero. That is sound: a state
-that repeats to 1e-12 relative moves, on the next period, by at most the contraction of that
-difference, so the reported displacement is the periodic orbit's to about the same
-tolerance; an exactly repeating state gives exactly the orbit's displacement.
+**The periodicity test** (unchanged by the batch). Shapes ``z_i = u_{i+1} - u_i`` are compared
+relative to the body length, tensions relative to the largest friction bound, ``eps`` as they
+are; each pair must agree to ``PERIODIC_TOL`` relative to ``max(1, |a|, |b|)`` of the scaled
+values. It is a test on the *state*, not on the displacement. A state that repeats exactly
+(most gaits, after 1-3 periods) gives exactly the periodic orbit's displacement. A gait that
+settles geometrically (docs/model.md, "Once periodic": the period map contracts the state
+difference by a ratio rho < 1 each period) is declared periodic at the first period whose
+state differs from the previous one by at most ``PERIODIC_TOL`` (scaled); it is then within
+about ``PERIODIC_TOL * rho / (1 - rho)`` of the periodic orbit, and the displacement reported (that
+of the last period) is the orbit's plus a leftover of the same order times the body length:
+about 1e-12 for the halving settlers (rho = 1/2), where the orbit's own displacement is 0.
+The test cannot see rho: a map contracting very slowly (rho near 1) would be declared
+periodic while its displacement still drifts by more than that. Readers that need an exact
+zero treat ``|displacement| <= 1e-9 L`` as no motion (the atlas does).
 
 ``run_periodic_batch`` runs M crawlers of one N in one C call (parameters as columns,
 validated here with numpy); ``run_periodic`` and ``run_periodic_many`` are thin wrappers.
