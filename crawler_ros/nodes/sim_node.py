@@ -194,6 +194,8 @@ class CrawlerSimNode(Node):
         self._log_notices()
 
     def _log_notices(self) -> None:
+        if not self.engine.notices:
+            return
         log = self.get_logger()
         for level, text in self.engine.take_notices():
             if level == "warn":  # one call site per severity (rclpy insists)

@@ -53,11 +53,11 @@ class StateMessages:
         legs.header.stamp = stamp
         legs.position = tick.legs
         legs.velocity = tick.velocity
-        legs.effort = list(friction_forces(tick.tension))
+        legs.effort = friction_forces(tick.tension)
         seg = self.segments
         seg.header.stamp = stamp
         seg.position = tick.eps
-        seg.velocity = list(tick.rate)
+        seg.velocity = tick.rate
         seg.effort = tick.tension
         self.centroid.header.stamp = stamp
         self.centroid.point.x = sum(tick.legs) / len(tick.legs)

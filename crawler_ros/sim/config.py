@@ -94,6 +94,11 @@ class SimConfig:
         return max(1, round(1e9 / self.rate))
 
     @cached_property
+    def marker_ns(self) -> int:
+        """Wall nanoseconds between marker messages (0: every published tick)."""
+        return round(1e9 / self.marker_rate) if self.marker_rate > 0.0 else 0
+
+    @cached_property
     def pace_ns(self) -> int:
         """Wall nanoseconds between ticks (0: as fast as possible)."""
         if self.clock_mode == "wall":

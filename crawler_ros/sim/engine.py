@@ -141,6 +141,8 @@ class Engine:
 
     def poll(self) -> TickResult | None:
         """Do what is due now: start, tick, or the lock-step timeout; None if nothing is."""
+        if self.state is RunState.RUNNING and not self.lockstep:  # the hot path
+            return self._tick() if self.clock.now_ns() >= self.next_due else None
         if self.state is RunState.WAITING:
             if not self.controller:
                 self._say_waiting()
@@ -432,7 +434,9 @@ class Engine:
         if not wall:
             self.sim_ns = end
         crawler = self.crawler
-        drive = self._applied(end)
+        drive = self.drive
+        if cfg.command_timeout > 0.0 and type(drive) is RateDrive and any(drive.rate):
+            drive = self._applied(end)
         before = list(crawler.legs)
         t0 = crawler.time
         # ns -> s as the recorded run is re-simulated (analysis.resimulate): bit-identical
@@ -465,8 +469,9 @@ class Engine:
             res = self._result(end, velocity, rate, force=True)
         else:  # nothing of the state goes out: no copies
             res = TickResult(end, [], [], rate, [], [], None, publish_state=False)
-        res.events = take_events(crawler, start, t0)
-        self.events_total += len(res.events)
+        if crawler.events:
+            res.events = take_events(crawler, start, t0)
+            self.events_total += len(res.events)
         return self._ask(res)
 
     def _result(self, stamp: int, velocity: list[float], rate: tuple[float, ...],
@@ -478,8 +483,8 @@ class Engine:
         if publish:
             now = self.clock.now_ns()
             last = self.last_marker_mono
-            if cfg.marker_rate == 0.0 or last is None or now - last >= NS / cfg.marker_rate:
+            if last is None or now - last >= cfg.marker_ns:
                 self.last_marker_mono = now
                 markers = True
-        return TickResult(stamp, list(c.legs), list(c.eps), tuple(rate), list(c.tension),
+        return TickResult(stamp, list(c.legs), list(c.eps), rate, list(c.tension),
                           velocity, c.regime, publish_state=publish, publish_markers=markers)
