@@ -13,10 +13,13 @@
    (goal >= 20x); the loop runs the SPEC's ``periods`` as a user without the periodicity
    test would.
 3. Scaling on a local Dask cluster (127.0.0.1): 1 worker against 2 (efficiency
-   t1 / (2 t2), goal >= 0.8).
+   t1 / (2 t2), goal >= 0.8), on the 1M-point atlas (a few seconds per worker: with the
+   batched solver a 100k-point sweep is over in 0.3 s, too short to measure scaling).
 4. A one-million-point sweep, measured (``--quick``: extrapolated from 200k points, and said).
 
-Run: ``python bench/sweep.py`` (about 30 s on 2 cores); ``--quick`` for a shorter run.
+Run: ``python bench/sweep.py`` (about 40 s on 2 cores); ``--quick`` for a shorter run,
+``--parts 3`` for one part. The load average is printed before each part: the machine is
+shared, and a busy core halves parts 2-4.
 """
 
 from __future__ import annotations
@@ -137,16 +140,25 @@ def dask_scaling(text: str) -> tuple[float, float]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--parts", default="1234", help="which parts to run, e.g. 3 or 14")
     args = parser.parse_args()
     cores = default_workers()
     print(f"cores: {cores}, load average: {os.getloadavg()[0]:.2f}")
     timed_sweep(BASE + "periods: 3\nvary: {amplitude: [1.0, 2.0]}\n", workers=1)  # imports
-    print("\n1. solver throughput per core: sweep (1 process, files included) vs one long run of")
+    for part in sorted(set(args.parts) & set("1234")):
+        print(f"\n[load average {os.getloadavg()[0]:.2f}]")
+        PARTS[part](args.quick, cores)
+    return 0
+
+
+def part_solver(quick: bool, cores: int) -> None:
+    """Part 1."""
+    print("1. solver throughput per core: sweep (1 process, files included) vs one long run of")
     print("   its middle point's gait, compiled, no events (goal >= 0.5)")
-    for name, text in (("atlas", ATLAS % (20 if args.quick else 50)),
-                       ("atlas", ATLAS % (100 if args.quick else 500)),
-                       ("settling", SETTLING % (100 if args.quick else 1000)),
-                       ("lean N=8", LEAN8 % (25 if args.quick else 200))):
+    for name, text in (("atlas", ATLAS % (20 if quick else 50)),
+                       ("atlas", ATLAS % (100 if quick else 500)),
+                       ("settling", SETTLING % (100 if quick else 1000)),
+                       ("lean N=8", LEAN8 % (25 if quick else 200))):
         sweep = sweep_of(text)[0]
         single = single_crawler_rate(sweep)
         t1, data = min((timed_sweep(text, workers=1) for _ in range(2)), key=lambda r: r[0])
@@ -156,28 +168,43 @@ def main() -> int:
               f"intervals/point: {rate / 1e6:.2f} M intervals/s vs {single / 1e6:.2f} M = "
               f"{rate / single:.2f}x ({t1 / len(data['point']) * 1e6:.1f} us/point)")
 
-    print("\n2. points/s, sweep (all cores) vs plain Crawler(...).run loop (goal >= 20x)")
-    text = ATLAS % (100 if args.quick else 500)  # 20k / 100k points: pool start-up amortised
+
+
+def part_points(quick: bool, cores: int) -> None:
+    """Part 2."""
+    print("2. points/s, sweep (all cores) vs plain Crawler(...).run loop (goal >= 20x)")
+    text = ATLAS % (100 if quick else 500)  # 20k / 100k points: pool start-up amortised
     t_all, data = timed_sweep(text)
     sweep_rate = len(data["point"]) / t_all
-    loop_rate = plain_loop_rate(data, 60, 100 if args.quick else 300)
+    loop_rate = plain_loop_rate(data, 60, 100 if quick else 300)
     print(f"   sweep {sweep_rate:,.0f} points/s on {cores} cores; loop {loop_rate:,.0f} "
           f"points/s (60 periods, events recorded): {sweep_rate / loop_rate:.0f}x")
 
-    print("\n3. local Dask cluster, 1 vs 2 workers (goal >= 0.8)")
-    big = ATLAS % (200 if args.quick else 500)  # 40k / 100k points
+
+
+def part_dask(quick: bool, cores: int) -> None:
+    """Part 3: a sweep that keeps one worker busy for seconds (1M atlas points), so that the
+    cluster's start of work and the parent's chunk files do not decide the ratio."""
+    print("3. local Dask cluster, 1 vs 2 workers (goal >= 0.8)")
+    big = ATLAS % (1000 if quick else 5000)  # 200k / 1M points
     t1, t2 = dask_scaling(big)
     print(f"   {sweep_of(big)[0].total} points: 1 worker {t1:.2f} s, 2 workers {t2:.2f} s: "
           f"efficiency {t1 / (2 * t2):.2f}")
 
-    print("\n4. one million points (atlas spec, local, all cores)")
-    count = 1000 if args.quick else 5000  # 200k or 1M points
+
+
+def part_million(quick: bool, cores: int) -> None:
+    """Part 4."""
+    print("4. one million points (atlas spec, local, all cores)")
+    count = 1000 if quick else 5000  # 200k or 1M points
     t, data = timed_sweep(ATLAS % count)
     n = len(data["point"])
     verb = "measured" if n == 1_000_000 else f"extrapolated from {n:,} points measured"
     print(f"   {n:,} points in {t:.1f} s ({n / t:,.0f} points/s); 1M points: "
           f"{t * 1e6 / n:.1f} s ({verb})")
-    return 0
+
+
+PARTS = {"1": part_solver, "2": part_points, "3": part_dask, "4": part_million}
 
 
 if __name__ == "__main__":
