@@ -12,7 +12,12 @@
  *               times, ties, the position snap), energy and dissipation
  *   events      `record_slip()`: slip changes as columns (time, leg, before, after)
  *   schedules   `play()`: a flat list of steps or a program of nested repeats, expanded here
- *   periodic    `Solver.periodic`: whole periods until the state repeats up to a translation
+ *   periodic    `run_periods()`: whole periods until the state repeats up to a translation,
+ *               for one crawler (`Solver.periodic`) or many of one N in one call
+ *               (`Solver.periodic_batch`, which also sets up each point's model, initial
+ *               tension, its check against K and its faces: `mark_faces()`, `outside()`, the
+ *               rules of `StasisDomain.active`/`check`, compared bit for bit with the Python
+ *               set-up in test/test_model_periodic.py)
  *
  * The Python package keeps the concepts that are not the algorithm (parameters, the stasis
  * domain's geometry, regimes, schedules) and binds this file in `evolution.py`. An
