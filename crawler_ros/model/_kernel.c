@@ -1,7 +1,7 @@
 /*
  * The exact solver of the crawler model: the one implementation in the package.
  *
- * Read it as the model document (MODEL.md) in code, top to bottom:
+ * Read it as the model (docs/model.md) in code, top to bottom:
  *   polytope    the stasis domain K, through each leg's friction bounds (`Model.lower`,
  *               `Model.upper`) and `snap()`, which puts a leg on a face of K it has reached
  *   projection  `project()`: the elastic predictor projected onto the tangent cone of K,
