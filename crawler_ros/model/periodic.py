@@ -28,15 +28,16 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from . import kernel
 from .evolution import MAX_EVENTS_PER_LEG, SNAP, TIE
 from .params import LARGEST, CrawlerParams, ModelError, finite_vector
 from .polytope import StasisDomain
 from .schedule import Step
+
+if TYPE_CHECKING:  # numpy is imported by the functions that run, as elsewhere in the
+    import numpy as np  # model: `import crawler_ros.model` stays light for nodes and the CLI
 
 #: The state after two consecutive periods agrees to this (relative) tolerance: periodic.
 PERIODIC_TOL = 1e-12
@@ -64,6 +65,8 @@ class PeriodicResult:
 
 
 def _whole_periods(max_periods: object) -> int:
+    import numpy as np
+
     if isinstance(max_periods, (bool, np.bool_)) or not isinstance(
             max_periods, (int, np.integer)) or max_periods < 1:
         raise ModelError("max_periods", f"expected a whole number >= 1, got {max_periods!r}")
@@ -72,6 +75,8 @@ def _whole_periods(max_periods: object) -> int:
 
 def _column(field: str, values: object, ndim: int) -> np.ndarray:
     """``values`` as a C-contiguous float64 array of ``ndim`` dimensions, numbers only."""
+    import numpy as np
+
     try:
         a = np.asarray(values)
     except (TypeError, ValueError):
@@ -85,6 +90,8 @@ def _column(field: str, values: object, ndim: int) -> np.ndarray:
 def _bad_rows(k: np.ndarray, length: np.ndarray, fp: np.ndarray, fm: np.ndarray) -> np.ndarray:
     """Rows that ``CrawlerParams`` refuses: the same rules (finite, > 0, params.LARGEST) on
     columns. Only detection: the message comes from CrawlerParams itself."""
+    import numpy as np
+
     small = 1.0 / LARGEST
     with np.errstate(all="ignore"):
         a = k / length
@@ -115,6 +122,8 @@ def run_periodic_batch(stiffness: Any, rest_length: Any, friction_forward: Any,
     parameters obey ``CrawlerParams``'s rules. Returns the numpy columns ``COLUMNS`` of M
     rows, bit-identical to ``run_periodic`` point by point. Raises ModelError on bad input.
     """
+    import numpy as np
+
     max_periods = _whole_periods(max_periods)
     k = _column("stiffness", stiffness, 2)
     length = _column("rest_length", rest_length, 2)
@@ -160,6 +169,8 @@ def _solve(k: np.ndarray, length: np.ndarray, fp: np.ndarray, fm: np.ndarray, d:
            r: np.ndarray, max_periods: int, eps0: np.ndarray | None,
            legs0: np.ndarray | None) -> dict[str, np.ndarray]:
     """The C call on validated float64 columns (C-contiguous, shapes checked)."""
+    import numpy as np
+
     m, steps = len(k), d.shape[-1]
     out_f = np.zeros((3, m))
     out_i = np.zeros((5, m), dtype=np.int64)
@@ -191,6 +202,8 @@ def _refuse_start(i: int, m: int, k: np.ndarray, length: np.ndarray, fp: np.ndar
 
 
 def _columns(period: Sequence[Step], segments: int) -> tuple[np.ndarray, np.ndarray]:
+    import numpy as np
+
     if not period:
         raise ModelError("period", "is empty")
     for i, step in enumerate(period):
@@ -214,6 +227,8 @@ def _result(cols: dict[str, np.ndarray], i: int) -> PeriodicResult:
 
 
 def _params_columns(group: Sequence[CrawlerParams]) -> tuple[np.ndarray, ...]:
+    import numpy as np
+
     return tuple(np.array([getattr(p, f) for p in group]) for f in
                  ("stiffness", "rest_length", "friction_forward", "friction_backward"))
 
@@ -226,6 +241,8 @@ def run_periodic(params: CrawlerParams, period: Sequence[Step], max_periods: int
     ``eps0``/``legs0`` set the initial state (zeros and the reference positions by default);
     its tension must lie in the stasis domain. Raises ModelError on bad input.
     """
+    import numpy as np
+
     max_periods = _whole_periods(max_periods)
     n = params.segments
     durations, rates = _columns(period, n)  # Steps are validated: finite, durations >= 0
@@ -241,6 +258,8 @@ def run_periodic_many(items: Sequence[tuple[CrawlerParams, Sequence[Step]]],
     """``run_periodic`` for each ``(params, period)``, from the default initial state.
 
     Points are grouped by N and period length, one batch call per group."""
+    import numpy as np
+
     max_periods = _whole_periods(max_periods)
     groups: dict[tuple[int, int], list[int]] = {}
     for i, (params, period) in enumerate(items):
