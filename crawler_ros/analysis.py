@@ -206,7 +206,7 @@ def resimulate(run: Run) -> Resim:
             crawler = Crawler(params, eps, legs_at[stamp], record_events=False)
             prev = stamp
             continue
-        crawler.advance(rate, (stamp - prev) * 1e-9)
+        crawler.advance(rate, dialect.seconds(stamp - prev))
         prev = stamp
         dev_x = _worst(dev_x, crawler.legs, legs_at[stamp])
         dev_t = _worst(dev_t, crawler.tension, tension)

@@ -50,6 +50,12 @@ def split_ns(ns: int) -> tuple[int, int]:
     return ns // NS, ns % NS
 
 
+def seconds(ns: int) -> float:
+    """Integer nanoseconds -> seconds, the one conversion every re-simulation uses: the
+    recorded run and its re-simulation must round alike to agree exactly."""
+    return ns * 1e-9
+
+
 def stamp_ns(stamp: object) -> int:
     """A ``builtin_interfaces/Time`` (anything with ``sec`` and ``nanosec``) -> nanoseconds."""
     return int(stamp.sec) * NS + int(stamp.nanosec)  # type: ignore[attr-defined]
@@ -123,6 +129,8 @@ def parse_event(text: str) -> EventRecord:
 # -- state/regime ----------------------------------------------------------------------------
 
 SLIP_CHARS = ("+", "-", "0")
+#: The colour of a leg by its slip (RGBA), in the markers and the live scene alike.
+SLIP_RGBA = {"+": (0.1, 0.4, 1.0, 1.0), "-": (1.0, 0.2, 0.1, 1.0), "0": (0.6, 0.6, 0.6, 1.0)}
 
 
 def regime_text(code: str, faces: Sequence[str] = (), unique: bool = True) -> str:

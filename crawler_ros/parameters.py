@@ -244,8 +244,28 @@ class ParamTable:
         """The parameter table as Markdown, for the documentation."""
         rows = ["| parameter | type | default | accepted | meaning |", "|---|---|---|---|---|"]
         rows += [f"| `{p.name}` | {p.type_name} | `{_default_text(p)}` | "
-                 f"{p.constraints or 'any'} | {p.description} |" for p in self.params]
+                 f"{_cell(p.constraints or 'any')} | {_cell(p.description)} |"
+                 for p in self.params]
         return "\n".join(rows) + "\n"
+
+    def markdown_section(self) -> str:
+        """The node's whole reference as Markdown: summary, parameters, interfaces, notes."""
+        roles = {"sub": "subscribes", "pub": "publishes", "service": "service"}
+        parts = [f"## `{self.node}`", "", self.summary, "", "Parameters "
+                 f"(`{self.node} --ros-args -p NAME:=VALUE`, or `--params-file FILE`):", "",
+                 self.markdown().rstrip()]
+        if self.interfaces:
+            parts += ["", "| name | type | role | what |", "|---|---|---|---|"]
+            parts += [f"| `{i.name}` | `{i.type_name}` | {roles[i.role]} | "
+                      f"{_cell(i.description)} |" for i in self.interfaces]
+        if self.notes:
+            parts += ["", self.notes]
+        return "\n".join(parts) + "\n"
+
+
+def _cell(text: str) -> str:
+    """Text safe inside a Markdown table cell."""
+    return text.replace("|", "\\|")
 
 
 def _default_text(p: Param) -> str:

@@ -116,3 +116,14 @@ def test_the_dialect_round_trips() -> None:
     with pytest.raises(dialect.DialectError):
         dialect.parse_regime("=cmd|x")
     assert dialect.split_ns(3_000_000_007) == (3, 7)
+
+
+def test_the_node_reference_is_generated_from_the_tables() -> None:
+    from pathlib import Path
+
+    from crawler_ros.nodes.tables import reference_markdown
+
+    doc = Path(__file__).resolve().parents[1] / "docs" / "nodes.md"
+    assert doc.read_text(encoding="utf-8") == reference_markdown(), (
+        "docs/nodes.md is stale: python -m crawler_ros.nodes.tables > docs/nodes.md")
+    assert "wall \\| sim \\| lockstep" in reference_markdown()  # cells escaped

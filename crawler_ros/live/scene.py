@@ -29,11 +29,11 @@ from foxglove.messages import (
     Vector3,
 )
 
+from ..dialect import SLIP_RGBA
 from ..model import CrawlerParams, StasisDomain
 from .channels import FOLLOW_FRAME
 
 #: Leg colours by slip (the ``state/regime`` alphabet), as RGBA: the markers' colours.
-SLIP_RGBA = {"+": (0.1, 0.4, 1.0, 1.0), "-": (1.0, 0.2, 0.1, 1.0), "0": (0.6, 0.6, 0.6, 1.0)}
 BODY_RGBA = (0.2, 0.7, 0.3, 1.0)
 POLYGON_RGBA = (0.9, 0.3, 0.3, 1.0)
 TENSION_RGBA = (1.0, 0.9, 0.1, 1.0)

@@ -65,11 +65,8 @@ class StateMessages:
         return stamp
 
 
-_SLIP_COLOURS = {
-    Slip.STILL: ColorRGBA(r=0.6, g=0.6, b=0.6, a=1.0),
-    Slip.FORWARD: ColorRGBA(r=0.1, g=0.4, b=1.0, a=1.0),
-    Slip.BACKWARD: ColorRGBA(r=1.0, g=0.2, b=0.1, a=1.0),
-}
+_SLIP_COLOURS = {slip: ColorRGBA(r=r, g=g, b=b, a=a) for slip in Slip
+                 for r, g, b, a in [dialect.SLIP_RGBA[slip.char]]}
 
 
 class MarkerBuilder:

@@ -261,3 +261,17 @@ FOXGLOVE = ParamTable(
 
 #: Node name -> table, for --help, the docs and the launch-file test.
 TABLES: dict[str, ParamTable] = {t.node: t for t in (SIM, GAIT, RECORDER, REPLAY, FOXGLOVE)}
+
+
+def reference_markdown() -> str:
+    """``docs/nodes.md``: every node's parameters, topics and services, from the tables."""
+    head = ("# Node reference\n\nGenerated from `crawler_ros/nodes/tables.py` (the tables the "
+            "nodes declare their parameters from) by `python -m crawler_ros.nodes.tables > "
+            "docs/nodes.md`; a test keeps it in sync. Every node prints the same with "
+            "`--help`. Relative names resolve in the node's namespace "
+            "(`--ros-args -r __ns:=/robot1`).\n")
+    return "\n".join([head, *(t.markdown_section() for t in TABLES.values())])
+
+
+if __name__ == "__main__":
+    print(reference_markdown(), end="")

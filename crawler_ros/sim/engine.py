@@ -21,7 +21,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import Enum
 
-from ..dialect import NS
+from ..dialect import NS, seconds
 from ..model import Crawler, ModelError, Regime
 from .clock import Clock
 from .config import SimConfig
@@ -284,7 +284,7 @@ class Engine:
         if now <= self.stamp_ns:
             return None
         start = self.stamp_ns
-        self.crawler.advance(self._zero(), (now - start) * 1e-9)
+        self.crawler.advance(self._zero(), seconds(now - start))
         self.stamp_ns = now
         return self._result(now, [0.0] * self.config.params.legs, self._zero(), force=True)
 
@@ -440,7 +440,7 @@ class Engine:
         before = list(crawler.legs)
         t0 = crawler.time
         # ns -> s as the recorded run is re-simulated (analysis.resimulate): bit-identical
-        dt = (end - start) * 1e-9
+        dt = seconds(end - start)
         if isinstance(drive, RateDrive):  # the common case, without the general machinery
             rate = drive.rate
             crawler.advance(rate, dt)
