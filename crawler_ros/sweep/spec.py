@@ -24,8 +24,8 @@ from ..model.strategies import gait_phases
 MAX_SPEC_BYTES = 1 << 20
 MAX_SPEC_EVENTS = 200_000
 MAX_SPEC_DEPTH = 16  # nesting of mappings and lists (the constructor recurses)
-#: At most this many points per sweep (the paper atlas: about 3 min on 2 cores at the measured
-#: 1M points per 3 s; slow settlers and large N cost 5-50x more per point; see docs/atlas.md).
+#: At most this many points per sweep (the paper atlas: about 2 min on 2 cores at the measured
+#: 1M points per 1.5-3 s; slow settlers and large N cost 5-50x more per point; docs/atlas.md).
 MAX_POINTS = 50_000_000
 #: At most this many periods per point, and segments per crawler.
 MAX_PERIODS = 100_000
