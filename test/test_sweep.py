@@ -283,6 +283,11 @@ BAD = {
     "periods 0": (BASE + "periods: 0\nvary: {amplitude: [1]}\n", "periods: must be between"),
     "closed loop gait": (BASE + "periods: 3\nvary: {gait: [sawtooth], closed_loop: [true]}\n",
                          "closed loop knows"),
+    "stiffness out of range": (BASE + "periods: 3\nvary: {stiffness: [1.0, 1.0e+200]}\n",
+                               "some points would have stiffness[0]: k/L"),
+    "k/L out of range": (BASE + "periods: 3\nvary:\n  stiffness: {from: 1.0e-100, to: 1.0, "
+                         "count: 3}\n  rest_length: [1.0, [1.0e+60, 1.0]]\n",
+                         "some points would have stiffness[0]: k/L = 1e-100/1e+60"),
     "not yaml": ("crawler: [\n", "not valid YAML"),
     "deep nesting": ("[" * 100 + "]" * 100, "nested deeper"),
     "deep block nesting": ("".join(f"{' ' * i}k:\n" for i in range(60)) + " " * 60 + "1\n",

@@ -8,6 +8,7 @@ number of points is computed (never by building the grid) and capped.
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -567,11 +568,51 @@ def _check_combinations(crawler: Mapping[str, object], gait: Mapping[str, object
             for n in segments:
                 _broadcast(f"crawler.{key}" if v is crawler[key] else f"vary.{key}", v,
                            n if key in ("stiffness", "rest_length") else n + 1)
+    _check_limits(crawler, axes, segments)
     if any(bool(c) for c in _axis_values(axes, "closed_loop", gait["closed_loop"])):
         for g in _axis_values(axes, "gait", gait["name"]):
             if g not in CLOSED_LOOP_GAITS:
                 raise SpecError("gait.closed_loop", f"the closed loop knows "
                                 f"{', '.join(CLOSED_LOOP_GAITS)}, not {g!r}")
+
+
+#: At most this many parameter combinations are checked one by one (else their hull is).
+MAX_LIMIT_CHECKS = 4096
+
+
+def _extremes(axes: Sequence[Axis], key: str, base: object) -> list[object]:
+    """The values of ``key`` whose combinations bound every point's: the smallest and the
+    largest number, and each per-part list."""
+    values: list[object] = [base]
+    for a in axes:
+        if a.name == key:
+            values = list(a.values) if a.values is not None else [a.low, a.high]
+    numbers = [v for v in values if not isinstance(v, tuple)]
+    lists = list(dict.fromkeys(v for v in values if isinstance(v, tuple)))
+    return ([min(numbers), max(numbers)] if numbers else []) + lists  # type: ignore[type-var]
+
+
+def _check_limits(crawler: Mapping[str, object], axes: Sequence[Axis],
+                  segments: Sequence[int]) -> None:
+    """Refuse a SPEC with a point that ``CrawlerParams`` would refuse (its range limits, k/L
+    among them): every combination of the extreme values, for every N, is checked by
+    CrawlerParams itself, before any point runs (a chunk's error would come too late)."""
+    candidates = [_extremes(axes, k, crawler[k]) for k in CRAWLER_KEYS]
+    sizes = list(segments)
+    if math.prod(len(c) for c in candidates) * len(sizes) > MAX_LIMIT_CHECKS:
+        flat = [[x for v in c for x in (v if isinstance(v, tuple) else (v,))]
+                for c in candidates]
+        candidates, sizes = [[min(f), max(f)] for f in flat], [1]  # their hull: stricter
+    varied = any(a.name in CRAWLER_KEYS for a in axes)
+    for combo in itertools.product(*candidates):
+        for n in sizes:
+            parts = {k: _broadcast(k, v, n if k in ("stiffness", "rest_length") else n + 1)
+                     for k, v in zip(CRAWLER_KEYS, combo)}
+            try:
+                CrawlerParams(**parts)  # type: ignore[arg-type]
+            except ModelError as e:
+                raise SpecError("vary" if varied else "crawler",
+                                f"some points would have {e}") from None
 
 
 def load_sweep(path: str | Path) -> tuple[Sweep, str]:
