@@ -310,3 +310,17 @@ def test_batch_bad_columns_and_starts() -> None:
 def test_domain_tolerance_is_the_stasis_domain_s() -> None:
     params = CrawlerParams([1.0, 2.0], [1.0, 1.0], [0.7, 1.3, 0.9], 2.2)
     assert StasisDomain(params).tol == DOMAIN_TOL * params.force_scale
+
+
+def test_runs_that_would_leave_float64_are_refused() -> None:
+    """The limits of schedules (rates times stiffness, strokes times length, duration, each
+    at most 1e150) hold for max_periods periods; a run near them but inside still runs."""
+    k, f = np.ones((2, 2)), np.ones((2, 3))
+    with pytest.raises(ModelError, match=r"points\[0\].period.eps_rate\[1\]: .* above 1e150"):
+        run_periodic_batch(k, k, f, f, [1.0], [[0.0, 2e150]], 3)
+    with pytest.raises(ModelError, match=r"points\[1\].period: segment 1 strokes .* above"):
+        run_periodic_batch(k, k, f, f, [[1.0], [1e140]], [[[0.0, 0.0]], [[1e10, 0.0]]], 3)
+    with pytest.raises(ModelError, match=r"^period: lasts .* above 1e150"):
+        run_periodic(CrawlerParams([1.0], [1.0], 1.0, 1.5), [Step(5e149, (0.0,))], 3)
+    inside = run_periodic_batch(k, k, f, f, [1.0], [[1e149, 0.0]], 3)
+    assert inside["periods_run"].tolist() == [3, 3]

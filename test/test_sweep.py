@@ -288,6 +288,11 @@ BAD = {
     "k/L out of range": (BASE + "periods: 3\nvary:\n  stiffness: {from: 1.0e-100, to: 1.0, "
                          "count: 3}\n  rest_length: [1.0, [1.0e+60, 1.0]]\n",
                          "some points would have stiffness[0]: k/L = 1e-100/1e+60"),
+    "rates out of range": (BASE + "periods: 3\nvary:\n  amplitude: [1.0e+145]\n"
+                           "  phase_duration: [1.0e-10, 1.0]\n",
+                           "some points would have period.eps_rate"),
+    "duration out of range": (BASE + "periods: 3\nvary: {phase_duration: [1.0e+150]}\n",
+                              "some points would have period: lasts"),
     "not yaml": ("crawler: [\n", "not valid YAML"),
     "deep nesting": ("[" * 100 + "]" * 100, "nested deeper"),
     "deep block nesting": ("".join(f"{' ' * i}k:\n" for i in range(60)) + " " * 60 + "1\n",

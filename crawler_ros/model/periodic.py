@@ -172,6 +172,7 @@ def _solve(k: np.ndarray, length: np.ndarray, fp: np.ndarray, fm: np.ndarray, d:
     import numpy as np
 
     m, steps = len(k), d.shape[-1]
+    _check_finite(k, length, d, r, max_periods)
     out_f = np.zeros((3, m))
     out_i = np.zeros((5, m), dtype=np.int64)
     if m:
@@ -188,6 +189,45 @@ def _solve(k: np.ndarray, length: np.ndarray, fp: np.ndarray, fm: np.ndarray, d:
             "periods_to_periodic": at, "events_per_period": out_i[2],
             "dissipated_per_period": out_f[1], "stroke_per_period": out_f[2],
             "unique": out_i[3].astype(bool), "periods_run": out_i[0]}
+
+
+def _check_finite(k: np.ndarray, length: np.ndarray, d: np.ndarray, r: np.ndarray,
+                  max_periods: int) -> None:
+    """Refuse points whose run could leave float64's range, by ``scenario.check_finite`` (the
+    home of those limits: rates times stiffness, strokes times length, total duration) on
+    ``max_periods`` periods; numpy only picks the rows that come near them (a factor 4)."""
+    import numpy as np
+
+    big = LARGEST / 4
+    if not len(k):
+        return
+    # the whole batch at once first: the usual case, a few reductions
+    rate, period = float(np.abs(r).max()), float(d.sum(axis=-1).max()) * max_periods
+    if (rate * max(float(k.max()), 1.0) <= big and period <= big
+            and rate * period * k.shape[1] * max(float(length.max()), 1.0) <= big):
+        return
+    per_point = d.ndim == 2
+    rmax = np.abs(r).max(axis=(-2, -1))
+    duration = d.sum(axis=-1) * max_periods
+    travel = (np.abs(r) * d[..., None]).sum(axis=(-2, -1)) * max_periods
+    near = ((rmax * np.maximum(k.max(axis=1), 1.0) > big) | (duration > big)
+            | (travel * np.maximum(length.max(axis=1), 1.0) > big))
+    rows = np.flatnonzero(near)
+    if not rows.size:
+        return
+    from .scenario import check_finite
+    from .schedule import Repeat, Schedule
+
+    for i in rows.tolist():
+        j = i if per_point else 0
+        params = CrawlerParams(k[i].tolist(), length[i].tolist(), [1.0] * (k.shape[1] + 1),
+                               [1.0] * (k.shape[1] + 1))  # frictions play no part here
+        period = tuple(Step(x, tuple(row)) for x, row in zip(d[j].tolist() if per_point
+                                                              else d.tolist(),
+                                                              r[j].tolist() if per_point
+                                                              else r.tolist()))
+        field = "period" if len(k) == 1 else f"points[{i}].period"
+        check_finite(params, Schedule(k.shape[1], (Repeat(max_periods, period),)), field)
 
 
 def _refuse_start(i: int, m: int, k: np.ndarray, length: np.ndarray, fp: np.ndarray,

@@ -517,6 +517,7 @@ def sweep_from_dict(data: object) -> Sweep:
     else:
         total = random_count
     _check_combinations(crawler, gait, axes)
+    _check_runs(crawler, gait, axes, periods)
     chunk = top.get("chunk_points")
     if chunk is None:
         phases = max(len(gait_phases(g, n)) for g, n in _gaits_and_segments(crawler, gait, axes))
@@ -613,6 +614,34 @@ def _check_limits(crawler: Mapping[str, object], axes: Sequence[Axis],
             except ModelError as e:
                 raise SpecError("vary" if varied else "crawler",
                                 f"some points would have {e}") from None
+
+
+def _check_runs(crawler: Mapping[str, object], gait: Mapping[str, object],
+                axes: Sequence[Axis], periods: int) -> None:
+    """Refuse a SPEC with a point whose run could leave float64's range, by the schedules'
+    own check (``scenario.check_finite``) on ``periods`` periods of each (gait, N) at the
+    extremes: the largest amplitude over the shortest and over the longest phase, on a
+    crawler with the largest stiffness and length everywhere (stricter than any point)."""
+    from ..model.scenario import check_finite
+    from ..model.schedule import Repeat, Schedule
+    from ..model.strategies import gait_steps
+
+    def largest(key: str) -> float:
+        return max(x for v in _extremes(axes, key, crawler[key] if key in crawler else
+                                        gait[key])
+                   for x in (v if isinstance(v, tuple) else (v,)))  # type: ignore[union-attr]
+
+    amplitude, k, length = largest("amplitude"), largest("stiffness"), largest("rest_length")
+    taus = _extremes(axes, "phase_duration", gait["phase_duration"])
+    for name, n in _gaits_and_segments(crawler, gait, axes):
+        params = CrawlerParams([k] * n, [length] * n, 1.0, 1.0)  # frictions play no part
+        for tau in (min(taus), max(taus)):  # type: ignore[type-var]
+            try:
+                steps = tuple(gait_steps(name, amplitude, tau, n))  # type: ignore[arg-type]
+                check_finite(params, Schedule(n, (Repeat(periods, steps),)), "period")
+            except ModelError as e:
+                raise SpecError("spec", f"some points would have {e} (gait {name}, N = {n}, "
+                                f"amplitude {amplitude:g}, phase_duration {tau:g})") from None
 
 
 def load_sweep(path: str | Path) -> tuple[Sweep, str]:
