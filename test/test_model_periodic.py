@@ -15,6 +15,7 @@ from crawler_ros.model.evolution import new_solver
 from crawler_ros.model.periodic import (
     COLUMNS,
     DOMAIN_TOL,
+    PeriodicResult,
     run_periodic,
     run_periodic_batch,
     run_periodic_many,
@@ -161,6 +162,15 @@ def batch_rows(cols: dict[str, np.ndarray]) -> list[tuple[object, ...]]:
              int(r)) for d, p, a, e, x, s, u, r in zip(*(cols[c] for c in COLUMNS))]
 
 
+def _result_of(cols: dict[str, np.ndarray], j: int) -> PeriodicResult:
+    at = int(cols["periods_to_periodic"][j])
+    return PeriodicResult(float(cols["displacement_per_period"][j]), bool(cols["periodic"][j]),
+                          None if at < 0 else at, int(cols["events_per_period"][j]),
+                          float(cols["dissipated_per_period"][j]),
+                          float(cols["stroke_per_period"][j]), bool(cols["unique"][j]),
+                          int(cols["periods_run"][j]))
+
+
 def random_points(rng: np.random.Generator, count: int, n: int) -> list[tuple[object, ...]]:
     """Per-segment and per-leg parameters, a gait of this N, sometimes a shifted start."""
     gaits = ["sawtooth", "lean"] + (["backward", "forward", "both_ways"] if n == 2 else [])
@@ -209,6 +219,8 @@ def test_batch_equals_the_single_crawler_path_exactly(n: int) -> None:
                                    g if g is not None else list(p.reference_positions))
                 for p, q, e, g in sel]
         assert batch_rows(cols) == want
+        assert [run_periodic(p, q, 40, e, g) for p, q, e, g in sel] == [
+            _result_of(cols, j) for j in range(len(sel))]
     # the default start (zeros, reference positions) and one period shared by every point
     params = [p for p, *_ in points]
     period = gait_steps("lean", 4.5, 0.8, n)
