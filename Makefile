@@ -35,7 +35,7 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check crawler_ros test bench
-	$(ROS_ENV) $(PY) -m pytest -q test
+	$(ROS_ENV) $(PY) -m pytest -q -n 2 --durations=10 test
 
 bench: $(STAMP)
 	$(PY) bench/solver.py

@@ -72,6 +72,7 @@ setup(
             "websockets",
             "protobuf",  # the live view's scene, decoded in the tests
             "pytest",
+            "pytest-xdist",  # make test: two workers (most node tests wait on DDS)
             "hypothesis",
             "scipy",
             "ruff",

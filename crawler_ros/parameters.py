@@ -28,6 +28,9 @@ class ConfigError(ValueError):
         self.name = name
         self.reason = reason
 
+    def __reduce__(self) -> tuple[type, tuple[str, str]]:
+        return (type(self), (self.name, self.reason))
+
 
 class Kind(StrEnum):
     """The ROS parameter type of a table entry (the names ``ros2 param describe`` shows)."""

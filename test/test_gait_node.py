@@ -143,6 +143,8 @@ def test_a_finite_gait_ends_the_run(client, launch) -> None:
     sim = launch("crawler_sim", "--ros-args", "-p", "clock_mode:=lockstep",
                  "-p", f"rate:={RATE}", "-p", "real_time_factor:=0.0",
                  "-p", "command_timeout:=0.0")
+    # the run is over in well under a second: our subscription must be matched before it
+    assert wait_until(lambda: client.matched("state/legs"), 30.0), sim.output
     gait = launch("crawler_gait", "--ros-args", "-p", "use_sim_time:=true",
                   "-p", f"phase_duration:={TAU!r}", "-p", "periods:=2")
     assert gait.proc.wait(60) == 0, gait.output + sim.output

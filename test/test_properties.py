@@ -98,11 +98,13 @@ def test_three_segments_slide_backward_only_below_3_fplus(ratio: float,
     crawler.run(steps, on_segment=lambda _t, c: backward.append(
         (min(c.velocity) < 0.0, c.regime.unique)))
     assert backward or all(s.duration == 0.0 for s in steps)
-    if ratio > 3.0:
+    # the solver treats ratios within 1e-12 of a degenerate one as degenerate (round-off)
+    at_3, at_1 = (math.isclose(ratio, r, rel_tol=1e-12) for r in (3.0, 1.0))
+    if ratio > 3.0 and not at_3:
         assert not any(b for b, _ in backward)
-    if ratio == 3.0:
+    if at_3:
         assert all(not unique for b, unique in backward if b)
-    elif ratio != 1.0:  # F-/F+ = b/a with a + b = 4 only at 1/3, 1 and 3: unique elsewhere
+    elif not at_1:  # F-/F+ = b/a with a + b = 4 only at 1/3, 1 and 3: unique elsewhere
         assert all(unique for _, unique in backward)
 
 

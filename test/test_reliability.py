@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 import re
 import signal
 import time
@@ -22,7 +23,8 @@ from test_recorder import cli, metadata_counts, read_with_rosbags  # noqa: E402
 
 from crawler_ros.model import CrawlerParams, StasisDomain  # noqa: E402
 
-SOAK_S = 60.0
+#: 20 s in the suite; CRAWLER_SOAK_S=600 for a long soak (same assertions)
+SOAK_S = float(os.environ.get("CRAWLER_SOAK_S", "20"))
 DOMAIN = StasisDomain(CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5))
 
 
@@ -41,7 +43,7 @@ def published(output: str) -> dict[str, int]:
             (item.split("=") for item in m.group(1).split(", "))}
 
 
-def test_soak_one_minute_at_1khz_with_recorder(client, launch, tmp_path: Path) -> None:
+def test_soak_at_1khz_with_recorder(client, launch, tmp_path: Path) -> None:
     """Zero lost messages, flat memory, exact re-simulation."""
     bag = tmp_path / "soak"
     legs = client.subscribe(JointState, "state/legs")
@@ -75,8 +77,8 @@ def test_soak_one_minute_at_1khz_with_recorder(client, launch, tmp_path: Path) -
     for topic in ("/state/legs", "/state/segments", "/state/regime"):
         assert recorded[topic] == sent_per_topic[topic], (topic, sent_per_topic, recorded)
     assert read_with_rosbags(bag)["/state/legs"] == sent
-    for name, samples in rss.items():  # after the first 10 s (imports, caches warm)
-        steady = [mb for t, mb in samples if t >= 10.0]
+    for name, samples in rss.items():  # after the first 5 s (imports, caches warm)
+        steady = [mb for t, mb in samples if t >= 5.0]
         assert max(steady) - steady[0] < 10.0, (name, steady[0], max(steady))
     res = cli("resim", str(bag))
     assert res.returncode == 0 and "largest deviation legs 0," in res.stdout, res.stdout

@@ -390,7 +390,7 @@ def test_name_clash_refused(client, launch) -> None:
     first = launch("crawler_sim", "--ros-args", name="first")
     assert wait_until(lambda: len(segs) > 2, 30.0), first.output
     second = launch("crawler_sim", "--ros-args", name="second")
-    assert second.proc.wait(30) == 2, second.output
+    assert second.proc.wait(45) == 2, second.output
     fatal = [line for line in second.output.splitlines() if "FATAL" in line]
     assert len(fatal) == 1 and "another node named /crawler_sim" in fatal[0], second.output
     n = len(segs)

@@ -19,7 +19,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from ..model import CrawlerParams, ModelError
+from ..model import CrawlerParams, ModelError, Step
+from .open_loop import PhaseTable
 
 #: The gaits a calibrated closed loop exists for, and their direction (-1 backward).
 CLOSED_LOOP_GAITS = {"backward": -1, "lean": -1, "forward": 1}
@@ -119,3 +120,14 @@ class CalibratedGait:
         if self._k == len(self.order):
             self._k = 0
             self.period += 1
+
+
+def calibrated_for(name: str, params: CrawlerParams, phases: Sequence[Step]) -> CalibratedGait:
+    """The closed loop of open-loop gait ``name``: its stroke per period and top rate, on
+    ``params`` (ModelError if ``name`` has no closed loop)."""
+    if name not in CLOSED_LOOP_GAITS:
+        raise ModelError("closed_loop", f"supported for {', '.join(CLOSED_LOOP_GAITS)}, "
+                                        f"not {name!r}")
+    max_rate = max(max(abs(r) for r in p.eps_rate) for p in phases)
+    return CalibratedGait(params, PhaseTable(phases).stroke_per_period(), max_rate,
+                          CLOSED_LOOP_GAITS[name])

@@ -11,7 +11,7 @@ from .commands import target_steps, trajectory_steps
 from .events import Event, EventLog, Regime, Slip
 from .evolution import Crawler, CrawlerState, EnergyBudget
 from .params import CrawlerParams, ModelError
-from .periodic import PeriodicResult, run_periodic, run_periodic_many
+from .periodic import PeriodicResult, run_periodic, run_periodic_batch, run_periodic_many
 from .polytope import Bound, Face, StasisDomain, friction_forces
 from .projection import Projection, Projector
 from .scenario import Scenario, load_scenario, params_from_dict, scenario_from_dict
@@ -24,5 +24,5 @@ __all__ = [
     "Face", "ModelError", "Projection", "Projector", "Regime", "Repeat", "Schedule", "Slip",
     "Scenario", "StasisDomain", "Step", "friction_forces", "gait_schedule", "load_scenario",
     "kernel", "params_from_dict", "parse_schedule", "scenario_from_dict", "PeriodicResult",
-    "run_periodic", "run_periodic_many", "target_steps", "trajectory_steps",
+    "run_periodic", "run_periodic_batch", "run_periodic_many", "target_steps", "trajectory_steps",
 ]

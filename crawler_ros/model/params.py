@@ -19,6 +19,11 @@ class ModelError(ValueError):
         self.field = field
         self.reason = reason
 
+    def __reduce__(self) -> tuple[type, tuple[str, str]]:
+        # round-trips through pickle: raised in a process pool or a Dask worker, it must
+        # reach the caller as itself, not as a broken pool
+        return (type(self), (self.field, self.reason))
+
 
 def finite_number(field: str, value: object) -> float:
     """Return ``value`` as a finite float, or raise ModelError naming ``field``."""

@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Any
 from . import kernel
 from .evolution import MAX_EVENTS_PER_LEG, SNAP, TIE
 from .params import LARGEST, CrawlerParams, ModelError, finite_vector
-from .polytope import StasisDomain
+from .polytope import DOMAIN_TOL, StasisDomain
 from .schedule import Step
 
 if TYPE_CHECKING:  # numpy is imported by the functions that run, as elsewhere in the
@@ -41,9 +41,6 @@ if TYPE_CHECKING:  # numpy is imported by the functions that run, as elsewhere i
 
 #: The state after two consecutive periods agrees to this (relative) tolerance: periodic.
 PERIODIC_TOL = 1e-12
-#: The stasis domain's tolerance relative to the largest friction bound (StasisDomain.tol):
-#: the initial tension's check and the faces it starts on.
-DOMAIN_TOL = 1e-12
 
 #: The result columns of ``run_periodic_batch`` (``periods_to_periodic`` is -1 for never).
 COLUMNS = ("displacement_per_period", "periodic", "periods_to_periodic", "events_per_period",

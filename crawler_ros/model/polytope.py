@@ -17,6 +17,9 @@ from enum import IntEnum
 
 from .params import CrawlerParams, ModelError
 
+#: Tension within this fraction of the friction scale of a bound is on it (and in K).
+DOMAIN_TOL = 1e-12
+
 
 class Bound(IntEnum):
     """Which bound of its friction interval a leg sits on (the sign of its allowed slip)."""
@@ -52,7 +55,7 @@ class StasisDomain:
         self.params = params
         self.lower = tuple(-f for f in params.friction_forward)
         self.upper = params.friction_backward
-        self.tol = 1e-12 * params.force_scale
+        self.tol = DOMAIN_TOL * params.force_scale
 
     @property
     def faces(self) -> list[Face]:

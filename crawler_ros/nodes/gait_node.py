@@ -22,7 +22,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
 from .. import dialect
-from ..control import CLOSED_LOOP_GAITS, CalibratedGait, PhaseTable
+from ..control import CalibratedGait, PhaseTable, calibrated_for
 from ..model import CrawlerParams, ModelError, Step
 from ..model.scenario import load_schedule_file
 from ..model.strategies import gait_steps
@@ -48,19 +48,13 @@ def phases_for(values: dict[str, object], segments: int) -> list[Step]:
 
 def calibrated(values: dict[str, object], phases: list[Step], n: int) -> CalibratedGait:
     """The closed-loop controller of the configured gait (ModelError if there is none)."""
-    name = str(values["gait"])
-    if name not in CLOSED_LOOP_GAITS:
-        raise ModelError("closed_loop", f"supported for {', '.join(CLOSED_LOOP_GAITS)}, "
-                                        f"not {name!r}")
     params = CrawlerParams(values["stiffness"], values["rest_length"],  # type: ignore[arg-type]
                            values["friction_forward"],  # type: ignore[arg-type]
                            values["friction_backward"])  # type: ignore[arg-type]
     if params.segments != n:
         raise ModelError("stiffness", f"the closed loop model has {params.segments} "
                                       f"segments, the crawler {n}")
-    table = PhaseTable(phases)
-    max_rate = max(max(abs(r) for r in p.eps_rate) for p in phases)
-    return CalibratedGait(params, table.stroke_per_period(), max_rate, CLOSED_LOOP_GAITS[name])
+    return calibrated_for(str(values["gait"]), params, phases)
 
 
 class Plan:

@@ -28,7 +28,7 @@ T = TypeVar("T")
 #: How long a node looks at the graph for a namesake before it starts (discovery settles),
 #: and until when after its start a namesake found late still makes it refuse.
 NAME_CHECK_S = 0.5
-NAME_WINDOW_S = 5.0
+NAME_WINDOW_S = 30.0
 
 
 class StartupError(RuntimeError):

@@ -12,10 +12,10 @@ from typing import Any
 
 import numpy as np
 
-from ..control import CalibratedGait, PhaseTable
+from ..control import calibrated_for
 from ..model import Crawler, CrawlerParams, ModelError, Step
 from ..model.periodic import run_periodic, run_periodic_batch
-from .spec import CLOSED_LOOP_GAITS, PointGroup, Sweep
+from .spec import PointGroup, Sweep
 
 #: The result columns, after the varied parameters, with their Arrow type.
 RESULT_COLUMNS = {
@@ -45,9 +45,7 @@ def closed_loop_period(params: CrawlerParams, steps: Sequence[Step], name: str,
     Ticks last one phase duration: the motion is rate independent and the controller
     meets its targets exactly within a tick, so the tick length does not change the path.
     """
-    stroke = PhaseTable(steps).stroke_per_period()
-    max_rate = max(max(abs(r) for r in s.eps_rate) for s in steps)
-    gait = CalibratedGait(params, stroke, max_rate, CLOSED_LOOP_GAITS[name])
+    gait = calibrated_for(name, params, steps)
     dt = steps[0].duration
     crawler = Crawler(params, record_events=False)
     period: list[Step] = []

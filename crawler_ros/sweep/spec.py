@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..control import CLOSED_LOOP_GAITS
 from ..model import CrawlerParams, ModelError, Step
 from ..model.params import finite_number
 from ..model.strategies import gait_phases
@@ -54,10 +55,6 @@ VARIABLE = {
     "rest_length": "float", "segments": "int", "gait": "str", "amplitude": "float",
     "phase_duration": "float", "closed_loop": "bool",
 }
-#: Gaits the calibrated closed loop knows, with their direction (-1 backward, +1 forward).
-# TODO(control owner): this is crawler_ros.nodes.gait_node.CLOSED_LOOP_GAITS, which lives in a
-# ROS module; once it moves to crawler_ros.control, import it from there.
-CLOSED_LOOP_GAITS = {"backward": -1, "lean": -1, "forward": 1}
 
 
 class SpecError(ModelError):
