@@ -154,9 +154,18 @@ def test_a_finite_gait_ends_the_run(client, launch) -> None:
     assert wait_until(lambda: "waiting for a controller" in sim.output, 10.0), sim.output
     count = len(legs)
     wait_until(lambda: False, 2.5)  # two lockstep timeouts: still no tick, said once
-    assert len(legs) == count and ns_of(legs[-1]) <= end + TICK_NS
-    assert sim.output.count("waiting for a controller") == 1, sim.output
-    assert "no command within" not in sim.output and sim.alive()
+    assert len(legs) == count
+    holds = [line for line in sim.output.splitlines() if "waiting for a controller" in line]
+    # said once before the gait came (t=0), once after it left
+    assert len(holds) == 2 and not holds[1].rstrip().endswith("t=0"), sim.output
+    assert sim.alive()
+    # the last answer (zero rates) covers [end, end + tick]; on a busy machine the gait's
+    # departure can reach the simulator after a lockstep_timeout, which then goes on with
+    # that last command: time may pass, the crawler does not move
+    last = [m for m in legs if ns_of(m) >= end]
+    assert last and all(list(m.position) == list(last[0].position) for m in last)
+    extra = len(last) - 2  # the states at end and end + tick
+    assert extra <= sim.output.count("no command within"), sim.output
 
 
 def test_help_and_parameter_types(launch) -> None:

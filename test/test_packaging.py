@@ -183,4 +183,6 @@ def test_ci_runs_make_test_and_fails_when_no_test_ran(tmp_path: Path) -> None:
                                   "CODE": str(code)})
         assert res.returncode == want, (code, res.stdout + res.stderr)
         assert calls.read_text() == "make test\n"
-    assert "pytest -q test" in (ROOT / "Makefile").read_text()  # exit 5 reaches make
+    # exit 5 reaches make: pytest is the recipe's last command, not piped or `|| true`
+    assert re.search(r"^\t\$\(ROS_ENV\) \$\(PY\) -m pytest -q [^|;&]* test$",
+                     (ROOT / "Makefile").read_text(), re.M)
