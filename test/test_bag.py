@@ -22,7 +22,8 @@ import pytest
 import yaml
 from mcap.data_stream import RecordBuilder
 from mcap.records import Channel, Chunk, DataEnd, Footer, Header, Message, Schema
-from rosbags.typesys import Stores, get_typestore
+from readers import TYPESTORE as TS
+from readers import read_with_rosbags
 
 from crawler_ros.bag import (
     BagError,
@@ -36,7 +37,6 @@ from crawler_ros.bag import (
 )
 from crawler_ros.bag.mcapio import iter_records, read_summary
 
-TS = get_typestore(Stores.ROS2_JAZZY)
 DATA = Path(__file__).parent / "data"
 MAGIC = b"\x89MCAP0\r\n"
 ROOT = Path(__file__).resolve().parents[1]
@@ -122,15 +122,6 @@ def mcap_stream_count(path: Path) -> int:
     return n
 
 
-def rosbags_counts(path: Path) -> dict[str, int]:
-    from rosbags.highlevel import AnyReader
-
-    counts: dict[str, int] = {}
-    with AnyReader([path], default_typestore=TS) as reader:
-        for conn, _t, raw in reader.messages():
-            reader.deserialize(raw, conn.msgtype)
-            counts[conn.topic] = counts.get(conn.topic, 0) + 1
-    return counts
 
 
 def cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
@@ -163,8 +154,8 @@ def test_round_trip_read_back_by_independent_readers(tmp_path: Path, compression
     assert [m.data for m in got] == sent
     assert [m.log_time_ns for m in got] == [1_000_000_000 + k * 10_000_000 for k in range(300)]
     assert BagReader(bag).topics()["/tick"].count == 300
-    assert rosbags_counts(bag) == {"/tick": 300}
-    assert rosbags_counts(bag / "run_0.mcap") == {"/tick": 300}
+    assert read_with_rosbags(bag) == {"/tick": 300}
+    assert read_with_rosbags(bag / "run_0.mcap") == {"/tick": 300}
     assert mcap_stream_count(bag / "run_0.mcap") == 300
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
@@ -189,7 +180,7 @@ def test_split_files_are_read_in_order(tmp_path: Path) -> None:
         "run_0.mcap", "run_1.mcap", "run_2.mcap"]
     assert [m.data for m in BagReader(tmp_path / "run").messages()] == [
         string_cdr(f"m{k}") for k in range(30)]
-    assert rosbags_counts(tmp_path / "run") == {"/tick": 30}
+    assert read_with_rosbags(tmp_path / "run") == {"/tick": 30}
 
 
 def test_durable_count_is_what_a_reader_finds_after_a_kill(tmp_path: Path) -> None:
@@ -291,7 +282,7 @@ def test_repair_salvages_every_readable_message(tmp_path: Path, qos_text: str | 
     assert out.returncode == 0, out.stderr
     assert f"salvaged {readable} messages" in out.stdout
     assert (bag / "run_0.mcap.broken").read_bytes() == original  # the original, kept
-    assert rosbags_counts(bag) == {"/tick": readable}
+    assert read_with_rosbags(bag) == {"/tick": readable}
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["message_count"] == readable
     again = cli("repair", str(bag))  # now complete: nothing changes
@@ -330,7 +321,7 @@ def test_repair_reruns_after_a_failure_and_reads_an_old_broken_copy(tmp_path: Pa
     (bag / "run_0.mcap").write_bytes(b"")
     out = cli("repair", str(bag))
     assert out.returncode == 0, out.stderr
-    assert rosbags_counts(bag) == {"/tick": readable}
+    assert read_with_rosbags(bag) == {"/tick": readable}
 
 
 def test_repair_into_another_directory_leaves_the_bag_alone(tmp_path: Path) -> None:
@@ -340,7 +331,7 @@ def test_repair_into_another_directory_leaves_the_bag_alone(tmp_path: Path) -> N
     out = cli("repair", str(bag), "--output", str(tmp_path / "fixed"))
     assert out.returncode == 0, out.stderr
     assert digest(bag) == before
-    assert rosbags_counts(tmp_path / "fixed") == {"/tick": readable}
+    assert read_with_rosbags(tmp_path / "fixed") == {"/tick": readable}
     refused = cli("repair", str(bag), "--output", str(tmp_path / "fixed"))
     assert "exists" in one_line_error(refused)
 
@@ -376,11 +367,11 @@ def test_repair_on_a_full_disk_fails_cleanly_and_can_be_rerun(tmp_path: Path) ->
         assert digest(bag) == before  # the only copy untouched, no leftovers
         fixed = cli("repair", str(bag), "--output", str(tmp_path / "fixed"))
         assert fixed.returncode == 0, fixed.stderr  # on another disk
-        assert rosbags_counts(tmp_path / "fixed") == {"/tick": readable}
+        assert read_with_rosbags(tmp_path / "fixed") == {"/tick": readable}
         filler.unlink()  # room again: in place now
         out = cli("repair", str(bag))
         assert out.returncode == 0, out.stderr
-        assert rosbags_counts(bag) == {"/tick": readable}
+        assert read_with_rosbags(bag) == {"/tick": readable}
     finally:
         subprocess.run(["umount", str(disk)], capture_output=True)
 

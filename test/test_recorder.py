@@ -15,16 +15,14 @@ import pytest
 pytest.importorskip("rclpy")
 
 import yaml  # noqa: E402
+from readers import TYPESTORE, read_with_rosbags  # noqa: E402
 from ros_helpers import wait_until  # noqa: E402
-from rosbags.highlevel import AnyReader  # noqa: E402
-from rosbags.typesys import Stores, get_typestore  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
 from crawler_ros.bag import BagReader  # noqa: E402
 
-TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 BIN = Path(sys.executable).parent
 
 
@@ -33,14 +31,6 @@ def cli(*args: str) -> subprocess.CompletedProcess[str]:
                           timeout=120)
 
 
-def read_with_rosbags(path: Path) -> dict[str, int]:
-    """Every message of every topic, deserialized by rosbags; counts per topic."""
-    counts: dict[str, int] = {}
-    with AnyReader([path], default_typestore=TYPESTORE) as reader:
-        for conn, _t, raw in reader.messages():
-            reader.deserialize(raw, conn.msgtype)
-            counts[conn.topic] = counts.get(conn.topic, 0) + 1
-    return counts
 
 
 def metadata_counts(bag: Path) -> dict[str, int]:
