@@ -142,7 +142,7 @@ def test_a_finite_gait_ends_the_run(client, launch) -> None:
     legs = client.subscribe(JointState, "state/legs")
     sim = launch("crawler_sim", "--ros-args", "-p", "clock_mode:=lockstep",
                  "-p", f"rate:={RATE}", "-p", "real_time_factor:=0.0",
-                 "-p", "command_timeout:=0.0")
+                 "-p", "command_timeout:=0.0", "-p", "lockstep_timeout:=10.0")
     # the run is over in well under a second: our subscription must be matched before it
     assert wait_until(lambda: client.matched("state/legs"), 30.0), sim.output
     gait = launch("crawler_gait", "--ros-args", "-p", "use_sim_time:=true",
@@ -159,6 +159,8 @@ def test_a_finite_gait_ends_the_run(client, launch) -> None:
     # said once before the gait came (t=0), once after it left
     assert len(holds) == 2 and not holds[1].rstrip().endswith("t=0"), sim.output
     assert sim.alive()
+    # the gait knows N from the latched state/model: it answers the very first clock
+    assert "of clock t=0;" not in sim.output, sim.output
     # the last answer (zero rates) covers [end, end + tick]; on a busy machine the gait's
     # departure can reach the simulator after a lockstep_timeout, which then goes on with
     # that last command: time may pass, the crawler does not move

@@ -91,6 +91,9 @@ class CrawlerGaitNode(Node):
         self.pending_clock: int | None = None
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.create_subscription(JointState, dialect.SEGMENTS, self._on_state, qos.STATE)
+        # latched: N is known as soon as the simulator is matched, so the first clock
+        # (t = 0, before any state reached us) is answered at once
+        self.create_subscription(String, dialect.MODEL, self._on_model, qos.LATCHED)
         if self.sim_time:
             self.create_subscription(Clock, "/clock", self._on_clock, qos.CLOCK)
         else:
@@ -117,11 +120,28 @@ class CrawlerGaitNode(Node):
 
     # -- inputs ---------------------------------------------------------------------------
 
+    def _learn_segments(self, n: int) -> None:
+        """The crawler's N, from the first state or model message; answers a clock that
+        came before it (open loop: the closed loop waits for the state at that time)."""
+        if self.segments is not None or not 1 <= n <= GAIT["segments"].high:  # type: ignore
+            return
+        self.segments = n
+        self.plan = Plan(self.values, n)
+        self.get_logger().info(f"crawler has {n} segments")
+        if self.pending_clock is not None and self.plan.closed is None:
+            self._answer(self.pending_clock)
+
+    def _on_model(self, msg: String) -> None:
+        try:
+            stiffness = dialect.parse_model(msg.data).get("stiffness")
+        except dialect.DialectError as e:
+            self.get_logger().warn(f"ignored {dialect.MODEL}: {e}")
+            return
+        if isinstance(stiffness, list):
+            self._learn_segments(len(stiffness))
+
     def _on_state(self, msg: JointState) -> None:
-        if self.segments is None:
-            self.segments = len(msg.name)
-            self.plan = Plan(self.values, self.segments)
-            self.get_logger().info(f"crawler has {len(msg.name)} segments")
+        self._learn_segments(len(msg.name))
         if self.plan is not None and self.plan.closed is not None:
             ns = dialect.stamp_ns(msg.header.stamp)
             self.tension[ns] = tuple(msg.effort)
@@ -138,8 +158,8 @@ class CrawlerGaitNode(Node):
                 self._end()  # the simulator ticked with our last command
             return
         plan = self.plan
-        if plan is not None and plan.closed is not None and ns not in self.tension:
-            self.pending_clock = ns  # answer once the state at this clock time is in
+        if plan is None or (plan.closed is not None and ns not in self.tension):
+            self.pending_clock = ns  # answer once N (closed loop: the state then) is known
             return
         self._answer(ns)
 
