@@ -1,8 +1,14 @@
 """Benchmark: the sweep against its baselines, measured in the same run, printed as ratios.
 
 1. Solver throughput: intervals per second per core of a sweep (every point, chunk files
-   and merge included) against one long single-crawler run of the compiled solver without
-   events on the sweep's middle point (goal >= 0.5). Three sweeps: the paper's atlas
+   and merge included) against one long single-crawler run (many periods) of the compiled
+   solver, events not recorded, at a representative point of the same sweep (goal >= 0.5).
+   The rule: the cost of an interval grows with the slip events in it (each face of K met
+   is one more projection and contact search), so the baseline runs the sweep's median
+   point by events per interval: the sweep's points, from its own results.parquet after it
+   ran, sorted by (events_per_period / phases per period, point index), the lower middle
+   one. The old baseline, the grid's middle point (in the atlas: no events after settling,
+   the cheapest kind of interval), is measured and printed too. Three sweeps: the paper's atlas
    (points settle in 1-3 periods: the per-point set-up weighs; 10k points, where the fixed
    cost of a sweep's directory and 8+ chunk files, ~80 ms, weighs too, and 100k), the slow
    settler of
@@ -92,18 +98,37 @@ def timed_sweep(text: str, workers: int | None = None, scheduler: str | None = N
         shutil.rmtree(tmp)
 
 
-def intervals(sweep: object, data: dict[str, list]) -> int:
-    """Intervals the solver played: periods run times phases per period, over all points."""
+def phases_per_point(sweep: object, data: dict[str, list]) -> list[int]:
+    """Intervals (phases) per period of each result row's gait."""
     n = sweep.point(0, sweep.values(range(1))[0]).params.segments  # type: ignore[attr-defined]
     gaits = data.get("gait", [sweep.gait["name"]] * len(data["point"]))  # type: ignore[attr-defined]
     phases = {g: len(gait_phases(g, n)) for g in set(gaits)}
-    return sum(p * phases[g] for p, g in zip(data["periods_run"], gaits))
+    return [phases[g] for g in gaits]
 
 
-def single_crawler_rate(sweep: object) -> float:
-    """Intervals/s of one long compiled run without events of the sweep's middle point."""
-    mid = sweep.total // 2  # type: ignore[attr-defined]
-    point = sweep.point(mid, sweep.values(range(mid, mid + 1))[0])  # type: ignore[attr-defined]
+def intervals(sweep: object, data: dict[str, list]) -> int:
+    """Intervals the solver played: periods run times phases per period, over all points."""
+    return sum(p * k for p, k in zip(data["periods_run"], phases_per_point(sweep, data)))
+
+
+def events_per_interval(sweep: object, data: dict[str, list]) -> dict[int, float]:
+    """Point index -> slip events per interval of its last period (once periodic: the orbit's,
+    which is what a long run of that point plays)."""
+    return {i: e / k for i, e, k in zip(data["point"], data["events_per_period"],
+                                        phases_per_point(sweep, data))}
+
+
+def median_events_point(per_interval: dict[int, float]) -> int:
+    """The baseline rule: the point of median events per interval (lower middle of the
+    points sorted by (events per interval, point index), so a tie is decided by index)."""
+    order = sorted(per_interval, key=lambda i: (per_interval[i], i))
+    return order[(len(order) - 1) // 2]
+
+
+def single_crawler_rate(sweep: object, index: int) -> tuple[float, float]:
+    """(intervals/s, events per interval) of one long compiled run (300k intervals, events
+    counted, not recorded) of the sweep's point ``index``; best of 3."""
+    point = sweep.point(index, sweep.values(range(index, index + 1))[0])  # type: ignore[attr-defined]
     steps = list(point.steps) * (300_000 // len(point.steps))
     best = float("inf")
     for _ in range(3):
@@ -111,7 +136,7 @@ def single_crawler_rate(sweep: object) -> float:
         t0 = time.perf_counter()
         c.run(steps)
         best = min(best, time.perf_counter() - t0)
-    return len(steps) / best
+    return len(steps) / best, c.event_count / len(steps)
 
 
 def plain_loop_rate(data: dict[str, list], periods: int, sample: int) -> float:
@@ -153,21 +178,28 @@ def main() -> int:
 
 def part_solver(quick: bool, cores: int) -> None:
     """Part 1."""
-    print("1. solver throughput per core: sweep (1 process, files included) vs one long run of")
-    print("   its middle point's gait, compiled, no events (goal >= 0.5)")
+    print("1. solver throughput per core: sweep (1 process, files included) vs one long run")
+    print("   (300k intervals, compiled, events not recorded) of the sweep's median point by")
+    print("   events per interval (goal >= 0.5); in [ ]: vs the old baseline, the grid's middle")
+    print("   point (events/interval: in the sweep's last period, in the long run)")
     for name, text in (("atlas", ATLAS % (20 if quick else 50)),
                        ("atlas", ATLAS % (100 if quick else 500)),
                        ("settling", SETTLING % (100 if quick else 1000)),
                        ("lean N=8", LEAN8 % (25 if quick else 200))):
         sweep = sweep_of(text)[0]
-        single = single_crawler_rate(sweep)
         t1, data = min((timed_sweep(text, workers=1) for _ in range(2)), key=lambda r: r[0])
         played = intervals(sweep, data)
         rate = played / t1
+        per_interval = events_per_interval(sweep, data)
+        med, mid = median_events_point(per_interval), sweep.total // 2
+        (single, ev), (single_mid, ev_mid) = (single_crawler_rate(sweep, i) for i in (med, mid))
         print(f"   {name:9s} {len(data['point']):6d} points, {played / len(data['point']):6.1f} "
-              f"intervals/point: {rate / 1e6:.2f} M intervals/s vs {single / 1e6:.2f} M = "
-              f"{rate / single:.2f}x ({t1 / len(data['point']) * 1e6:.1f} us/point)")
-
+              f"intervals/point: {rate / 1e6:.2f} M intervals/s "
+              f"({t1 / len(data['point']) * 1e6:.1f} us/point)")
+        print(f"     vs median point #{med} ({per_interval[med]:.2f} events/interval in the "
+              f"sweep, {ev:.2f} in the long run) {single / 1e6:.2f} M = {rate / single:.2f}x")
+        print(f"     [old: middle point #{mid} ({per_interval[mid]:.2f}, {ev_mid:.2f}) "
+              f"{single_mid / 1e6:.2f} M = {rate / single_mid:.2f}x]")
 
 
 def part_points(quick: bool, cores: int) -> None:
@@ -181,7 +213,6 @@ def part_points(quick: bool, cores: int) -> None:
           f"points/s (60 periods, events recorded): {sweep_rate / loop_rate:.0f}x")
 
 
-
 def part_dask(quick: bool, cores: int) -> None:
     """Part 3: a sweep that keeps one worker busy for seconds (1M atlas points), so that the
     cluster's start of work and the parent's chunk files do not decide the ratio."""
@@ -190,7 +221,6 @@ def part_dask(quick: bool, cores: int) -> None:
     t1, t2 = dask_scaling(big)
     print(f"   {sweep_of(big)[0].total} points: 1 worker {t1:.2f} s, 2 workers {t2:.2f} s: "
           f"efficiency {t1 / (2 * t2):.2f}")
-
 
 
 def part_million(quick: bool, cores: int) -> None:
