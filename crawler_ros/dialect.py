@@ -56,6 +56,11 @@ def seconds(ns: int) -> float:
     return ns * 1e-9
 
 
+def to_ns(seconds: float) -> int:
+    """Seconds -> integer nanoseconds (rounded: 0.3 s is 300_000_000 ns, not one less)."""
+    return round(seconds * NS)
+
+
 def stamp_ns(stamp: object) -> int:
     """A ``builtin_interfaces/Time`` (anything with ``sec`` and ``nanosec``) -> nanoseconds."""
     return int(stamp.sec) * NS + int(stamp.nanosec)  # type: ignore[attr-defined]

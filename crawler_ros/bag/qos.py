@@ -11,8 +11,9 @@ from dataclasses import dataclass
 
 import yaml
 
+from ..dialect import NS
+
 INFINITE_NS = 9_223_372_036_854_775_807  # RMW_DURATION_INFINITE
-NS = 1_000_000_000
 
 #: rmw's enum values, as Humble and older bags store them (rmw/types.h)
 _POLICIES: dict[str, dict[int, str]] = {

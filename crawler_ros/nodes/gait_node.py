@@ -15,7 +15,6 @@ from pathlib import Path
 
 from rclpy.clock import Clock as RclClock
 from rclpy.clock import ClockType
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -27,7 +26,7 @@ from ..model import CrawlerParams, ModelError, Step
 from ..model.scenario import load_schedule_file
 from ..model.strategies import gait_steps
 from . import qos
-from .runner import declare, run_node, watch
+from .runner import declare, ros_duration, run_node, watch
 from .tables import GAIT
 
 #: Longest wait for the simulator to take the last command before exiting.
@@ -206,7 +205,7 @@ class CrawlerGaitNode(Node):
         if self.sim_time:
             self.create_timer(ACK_TIMEOUT_S, self._end, clock=_steady())
         else:
-            self.pub.wait_for_all_acked(_duration(ACK_TIMEOUT_S / 4))
+            self.pub.wait_for_all_acked(ros_duration(ACK_TIMEOUT_S / 4))
             self._end()
 
     def _end(self) -> None:
@@ -243,8 +242,6 @@ class CrawlerGaitNode(Node):
         return 0.01
 
 
-def _duration(seconds: float) -> Duration:
-    return Duration(nanoseconds=round(seconds * 1e9))
 
 
 def _steady() -> RclClock:

@@ -17,6 +17,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
+from .. import dialect
 from ..bag import DEFAULT_LIMITS, BagExistsError, BagWriter, MessageDefinitionError, new_bag_path
 from ..parameters import ConfigError
 from .message_types import message_class
@@ -68,7 +69,7 @@ class CrawlerRecorderNode(Node):
             self.writer = BagWriter(
                 output, compression=str(p["compression"]), chunk_size=int(p["chunk_size"]),
                 split_size=int(p["split_size"]),
-                split_duration_ns=round(float(p["split_duration"]) * 1e9))  # type: ignore
+                split_duration_ns=dialect.to_ns(float(p["split_duration"])))  # type: ignore
         except (ValueError, OSError) as e:
             raise ConfigError("output", str(e)) from None
         self.output = output

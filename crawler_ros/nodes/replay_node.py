@@ -27,7 +27,7 @@ from ..bag import BagReader, MessageDefinitionError, QosError, parse_offered_qos
 from ..parameters import ConfigError
 from .message_types import message_class
 from .qos import CLOCK, from_bag
-from .runner import declare, run_node
+from .runner import declare, ros_duration, run_node
 from .tables import REPLAY, REPLAY_ACK_TIMEOUT_S
 
 ACK_TIMEOUT_S = REPLAY_ACK_TIMEOUT_S
@@ -48,7 +48,7 @@ class ReplayNode(Node):
             raise ConfigError("bag", str(e)) from None
         self.rate = float(p["rate"])  # type: ignore[arg-type]
         self.loop = bool(p["loop"])
-        self.start_offset_ns = round(float(p["start_offset"]) * 1e9)  # type: ignore[arg-type]
+        self.start_offset_ns = dialect.to_ns(float(p["start_offset"]))  # type: ignore[arg-type]
         remaps = {}
         for r in p["remap"]:  # type: ignore[union-attr]
             if not r:
@@ -136,7 +136,7 @@ class ReplayNode(Node):
             left = deadline - time.monotonic()
             if left <= 0 or self.stop.is_set():
                 break
-            if not pub.wait_for_all_acked(timeout=_duration(left)):
+            if not pub.wait_for_all_acked(timeout=ros_duration(left)):
                 self.get_logger().warn(f"{pub.topic_name}: not every subscriber acknowledged "
                                        f"the last messages within {ACK_TIMEOUT_S:g} s")
 
@@ -172,10 +172,6 @@ class ReplayNode(Node):
             self.thread.join(timeout=5.0)
 
 
-def _duration(seconds: float) -> object:
-    from rclpy.duration import Duration
-
-    return Duration(nanoseconds=round(seconds * 1e9))
 
 
 def main(args: Sequence[str] | None = None) -> int:

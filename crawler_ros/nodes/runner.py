@@ -14,11 +14,13 @@ from typing import TypeVar
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.duration import Duration
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
+from .. import dialect
 from ..model import ModelError
 from ..parameters import ConfigError, ParamTable
 from .launcher import early_exit
@@ -170,6 +172,11 @@ class NameGuard:
         self.node.get_logger().error(
             f"another node named {self.full} ({self.older or self.newer}) is on this ROS "
             "domain: its topics and services mix with ours; stop one of them")
+
+
+def ros_duration(seconds: float) -> Duration:
+    """An rclpy Duration of ``seconds`` (waits and timeouts of rclpy calls)."""
+    return Duration(nanoseconds=dialect.to_ns(seconds))
 
 
 def destroy(node: Node) -> None:
