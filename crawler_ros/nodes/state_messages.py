@@ -6,6 +6,8 @@ messages.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PointStamped
@@ -27,6 +29,7 @@ def stamp_of(ns: int) -> Time:
     return Time(sec=sec, nanosec=nanosec)
 
 
+@lru_cache(maxsize=1024)  # a run visits few regimes; the text is built per published tick
 def regime_text(regime: Regime) -> str:
     """``state/regime`` of a regime (the dialect's text)."""
     return dialect.regime_text(regime.code, [f.name for f in regime.faces], regime.unique)
@@ -36,30 +39,34 @@ class StateMessages:
     """Reusable messages for the simulator's state topics (filled in place every tick)."""
 
     def __init__(self, segments: int, frame_id: str) -> None:
+        # one stamp shared by the three headers, set in place: no Time made per tick
+        self.stamp = Time()
         self.legs = JointState()
         self.legs.header.frame_id = frame_id
+        self.legs.header.stamp = self.stamp
         self.legs.name = dialect.leg_names(segments)
         self.segments = JointState()
         self.segments.header.frame_id = frame_id
+        self.segments.header.stamp = self.stamp
         self.segments.name = dialect.segment_names(segments)
         self.centroid = PointStamped()
         self.centroid.header.frame_id = frame_id
+        self.centroid.header.stamp = self.stamp
         self.regime = String()
 
     def fill(self, tick: TickResult) -> Time:
-        """Write one tick's state; returns its stamp."""
-        stamp = stamp_of(tick.stamp_ns)
+        """Write one tick's state; returns its stamp (shared, overwritten by the next fill:
+        publish what uses it before then)."""
+        stamp = self.stamp
+        stamp.sec, stamp.nanosec = dialect.split_ns(tick.stamp_ns)
         legs = self.legs
-        legs.header.stamp = stamp
         legs.position = tick.legs
         legs.velocity = tick.velocity
         legs.effort = friction_forces(tick.tension)
         seg = self.segments
-        seg.header.stamp = stamp
         seg.position = tick.eps
         seg.velocity = tick.rate
         seg.effort = tick.tension
-        self.centroid.header.stamp = stamp
         self.centroid.point.x = sum(tick.legs) / len(tick.legs)
         self.regime.data = regime_text(tick.regime)
         return stamp
@@ -149,6 +156,7 @@ class StatePublisher:
         self.markers = node.create_publisher(MarkerArray, dialect.MARKERS, 10)
         self.model = node.create_publisher(String, dialect.MODEL, qos.LATCHED)
         self.clock = node.create_publisher(Clock, "/clock", qos.CLOCK) if clock else None
+        self._clock_msg = Clock()  # reused: /clock goes out every tick in sim and lockstep
         self.rejected = node.create_publisher(String, "~/rejected", 100)
         self.diagnostics = node.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.node = node
@@ -188,7 +196,9 @@ class StatePublisher:
         if tick.reset:
             self.events.publish(String(data=dialect.reset_text(tick.stamp_ns)))
         if tick.clock_ns is not None and self.clock is not None:
-            self.clock.publish(Clock(clock=stamp_of(tick.clock_ns)))
+            t = self._clock_msg.clock
+            t.sec, t.nanosec = dialect.split_ns(tick.clock_ns)
+            self.clock.publish(self._clock_msg)
 
     def reject(self, reason: str) -> None:
         """``~/rejected``: why a command was refused."""

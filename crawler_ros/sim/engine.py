@@ -93,6 +93,7 @@ class Engine:
         self.config = config
         self.clock = clock
         self.crawler = Crawler(config.params, config.initial_eps, config.initial_legs)
+        self._events = self.crawler.events  # a live view: per tick, only its length is read
         self.lockstep = config.clock_mode == "lockstep"
         self.state = RunState.PAUSED if config.start_paused else RunState.WAITING
         self.started = False  # the initial state went out
@@ -424,6 +425,7 @@ class Engine:
         return drive
 
     def _tick(self, stepping: bool = False) -> TickResult:
+        # the hot path of every mode: each read here is paid per tick (see bench/node.py)
         cfg = self.config
         start = self.stamp_ns
         wall = cfg.clock_mode == "wall"
@@ -437,11 +439,11 @@ class Engine:
         drive = self.drive
         if cfg.command_timeout > 0.0 and type(drive) is RateDrive and any(drive.rate):
             drive = self._applied(end)
-        before = list(crawler.legs)
+        before = crawler.legs  # a fresh list
         t0 = crawler.time
         # ns -> s as the recorded run is re-simulated (analysis.resimulate): bit-identical
         dt = seconds(end - start)
-        if isinstance(drive, RateDrive):  # the common case, without the general machinery
+        if type(drive) is RateDrive:  # the common case, without the general machinery
             rate = drive.rate
             crawler.advance(rate, dt)
         else:
@@ -464,27 +466,34 @@ class Engine:
         self.last_tick_mono = now
         self.next_due = max(self.next_due, now - CATCH_UP * pace) + pace
         if stepping or self.ticks % cfg.publish_every == 0:
-            velocity = ([(b - a) / dt for a, b in zip(before, crawler.legs)] if dt > 0
+            legs = crawler.legs
+            velocity = ([(b - a) / dt for a, b in zip(before, legs)] if dt > 0
                         else [0.0] * len(before))
-            res = self._result(end, velocity, rate, force=True)
+            res = self._state(end, legs, velocity, rate, now)
         else:  # nothing of the state goes out: no copies
             res = TickResult(end, [], [], rate, [], [], None, publish_state=False)
-        if crawler.events:
+        if self._events:
             res.events = take_events(crawler, start, t0)
             self.events_total += len(res.events)
         return self._ask(res)
 
     def _result(self, stamp: int, velocity: list[float], rate: tuple[float, ...],
                 force: bool) -> TickResult:
+        publish = force or self.ticks % self.config.publish_every == 0
+        return self._state(stamp, self.crawler.legs, velocity, rate,
+                           self.clock.now_ns() if publish else None)
+
+    def _state(self, stamp: int, legs: list[float], velocity: list[float],
+               rate: tuple[float, ...], now: int | None) -> TickResult:
+        """The crawler's state at ``stamp`` (``legs``: a fresh list of its legs); ``now``:
+        the monotonic time, for the marker throttle, or None if the state is not published."""
         c = self.crawler
-        cfg = self.config
-        publish = force or self.ticks % cfg.publish_every == 0
         markers = False
-        if publish:
-            now = self.clock.now_ns()
+        if now is not None:
             last = self.last_marker_mono
-            if last is None or now - last >= cfg.marker_ns:
+            if last is None or now - last >= self.config.marker_ns:
                 self.last_marker_mono = now
                 markers = True
-        return TickResult(stamp, list(c.legs), list(c.eps), rate, list(c.tension),
-                          velocity, c.regime, publish_state=publish, publish_markers=markers)
+        # the crawler's lists are fresh copies already: no copies of copies
+        return TickResult(stamp, legs, c.eps, rate, c.tension, velocity, c.regime,
+                          publish_state=now is not None, publish_markers=markers)
