@@ -19,8 +19,8 @@
    (goal >= 20x); the loop runs the SPEC's ``periods`` as a user without the periodicity
    test would.
 3. Scaling on a local Dask cluster (127.0.0.1): 1 worker against 2 (efficiency
-   t1 / (2 t2), goal >= 0.8), on the 1M-point atlas (a few seconds per worker: with the
-   batched solver a 100k-point sweep is over in 0.3 s, too short to measure scaling).
+   t1 / (2 t2), goal >= 0.8), on the N = 8 lean sweep (solver-bound) and on the 1M-point
+   atlas (~3 us a point: the parent's chunk files and merge take a core's share).
 4. A one-million-point sweep, measured (``--quick``: extrapolated from 200k points, and said).
 
 Run: ``python bench/sweep.py`` (about 40 s on 2 cores); ``--quick`` for a shorter run,
@@ -214,13 +214,15 @@ def part_points(quick: bool, cores: int) -> None:
 
 
 def part_dask(quick: bool, cores: int) -> None:
-    """Part 3: a sweep that keeps one worker busy for seconds (1M atlas points), so that the
-    cluster's start of work and the parent's chunk files do not decide the ratio."""
+    """Part 3: sweeps that keep one worker busy for seconds. Two kinds: the N = 8 lean gait,
+    where the solver's work dominates, and the 1M-point atlas, where a point costs ~3 us
+    and the parent's share (chunk files, merge) competes with the workers for the cores."""
     print("3. local Dask cluster, 1 vs 2 workers (goal >= 0.8)")
-    big = ATLAS % (1000 if quick else 5000)  # 200k / 1M points
-    t1, t2 = dask_scaling(big)
-    print(f"   {sweep_of(big)[0].total} points: 1 worker {t1:.2f} s, 2 workers {t2:.2f} s: "
-          f"efficiency {t1 / (2 * t2):.2f}")
+    for name, text in (("lean N=8", LEAN8 % (250 if quick else 1000)),  # 5k / 20k points
+                       ("atlas", ATLAS % (1000 if quick else 5000))):  # 200k / 1M points
+        t1, t2 = dask_scaling(text)
+        print(f"   {name:9s} {sweep_of(text)[0].total:8d} points: 1 worker {t1:.2f} s, "
+              f"2 workers {t2:.2f} s: efficiency {t1 / (2 * t2):.2f}")
 
 
 def part_million(quick: bool, cores: int) -> None:
