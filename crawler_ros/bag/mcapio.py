@@ -91,33 +91,23 @@ class _Body:
         self.size = len(data)
 
 
+#: How each record kind this reader uses is parsed (a message also needs its body's length).
+_READERS = {Opcode.SCHEMA: Schema.read, Opcode.CHANNEL: Channel.read, Opcode.CHUNK: Chunk.read,
+            Opcode.HEADER: Header.read, Opcode.FOOTER: Footer.read,
+            Opcode.DATA_END: DataEnd.read, Opcode.METADATA: Metadata.read,
+            Opcode.STATISTICS: Statistics.read, Opcode.CHUNK_INDEX: ChunkIndex.read}
+
+
 def _parse(opcode: int, body: bytes, where: str) -> McapRecord | None:
     """One record from its body, or None for record kinds that readers here skip."""
+    read = _READERS.get(opcode)  # type: ignore[call-overload]
+    if read is None and opcode != Opcode.MESSAGE:
+        return None
     s = _Body(body).stream
     try:
-        if opcode == Opcode.MESSAGE:
-            return Message.read(s, len(body))
-        if opcode == Opcode.SCHEMA:
-            return Schema.read(s)
-        if opcode == Opcode.CHANNEL:
-            return Channel.read(s)
-        if opcode == Opcode.CHUNK:
-            return Chunk.read(s)
-        if opcode == Opcode.HEADER:
-            return Header.read(s)
-        if opcode == Opcode.FOOTER:
-            return Footer.read(s)
-        if opcode == Opcode.DATA_END:
-            return DataEnd.read(s)
-        if opcode == Opcode.METADATA:
-            return Metadata.read(s)
-        if opcode == Opcode.STATISTICS:
-            return Statistics.read(s)
-        if opcode == Opcode.CHUNK_INDEX:
-            return ChunkIndex.read(s)
+        return Message.read(s, len(body)) if read is None else read(s)
     except _CORRUPT as e:
         raise BagError(f"{where}: a corrupt {_name(opcode)} record ({_why(e)})") from None
-    return None
 
 
 def _name(opcode: int) -> str:
