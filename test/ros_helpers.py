@@ -180,3 +180,21 @@ class Client:
         self._thread.join(timeout=5)
         self.node.destroy_node()
         self.context.try_shutdown()
+
+
+#: The crawler of the node tests' default parameters, as a schedule file writes it.
+CRAWLER = {"stiffness": [1.0, 1.0], "rest_length": [1.0, 1.0], "friction_forward": 1.0,
+           "friction_backward": 1.5}
+
+
+def simulate_json(steps: list[dict[str, Any]], path: Path) -> dict[str, Any]:
+    """``crawler-ros simulate PATH --json`` of ``steps`` on CRAWLER, as a user would run it."""
+    import json
+
+    import yaml
+
+    path.write_text(yaml.safe_dump({"crawler": CRAWLER, "schedule": steps}))
+    out = subprocess.run([str(Path(sys.executable).with_name("crawler-ros")), "simulate",
+                          str(path), "--json"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout)

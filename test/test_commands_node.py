@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -14,7 +11,7 @@ pytest.importorskip("rclpy")
 pytest.importorskip("trajectory_msgs")
 
 from builtin_interfaces.msg import Duration, Time  # noqa: E402
-from ros_helpers import wait_until  # noqa: E402
+from ros_helpers import simulate_json, wait_until  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String  # noqa: E402
@@ -58,22 +55,12 @@ def expected_eps(t: float) -> list[float]:
 
 def offline(tmp_path: Path) -> dict:
     """``crawler-ros simulate`` of the same commands as a schedule."""
-    import yaml
-
-    schedule = {"crawler": {"stiffness": [1.0, 1.0], "rest_length": [1.0, 1.0],
-                            "friction_forward": 1.0, "friction_backward": 1.5},
-                "schedule": [
-                    {"targets": [0.3, -0.2], "eps_rate_limit": 1.0, "duration": 0.4},
-                    {"trajectory": {"points": [
-                        {"time_from_start": 0.2, "positions": [0.1, -0.2]},
-                        {"time_from_start": 0.6, "positions": [0.5, 0.1]}]}},
-                    {"duration": 0.2, "eps_rate": [0.0, 0.0]}]}
-    path = tmp_path / "commands.yaml"
-    path.write_text(yaml.safe_dump(schedule))
-    out = subprocess.run([str(Path(sys.executable).with_name("crawler-ros")), "simulate",
-                          str(path), "--json"], capture_output=True, text=True, timeout=60)
-    assert out.returncode == 0, out.stderr
-    return json.loads(out.stdout)
+    return simulate_json([
+        {"targets": [0.3, -0.2], "eps_rate_limit": 1.0, "duration": 0.4},
+        {"trajectory": {"points": [
+            {"time_from_start": 0.2, "positions": [0.1, -0.2]},
+            {"time_from_start": 0.6, "positions": [0.5, 0.1]}]}},
+        {"duration": 0.2, "eps_rate": [0.0, 0.0]}], tmp_path / "commands.yaml")
 
 
 class Controller:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import signal
 import subprocess
@@ -13,7 +12,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from ros_helpers import BIN, wait_until  # noqa: E402
+from ros_helpers import BIN, simulate_json, wait_until  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String  # noqa: E402
@@ -55,17 +54,8 @@ def tick_rates(period: float, periods: int) -> list[tuple[float, ...]]:
 
 def offline(seq: list[tuple[float, ...]], dt: float, tmp_path: Path) -> dict:
     """``crawler-ros simulate`` of the same rate sequence, as a user would run it."""
-    import yaml
-
-    schedule = {"crawler": {"stiffness": [1.0, 1.0], "rest_length": [1.0, 1.0],
-                            "friction_forward": 1.0, "friction_backward": 1.5},
-                "schedule": [{"duration": dt, "eps_rate": list(r)} for r in seq]}
-    path = tmp_path / "ticks.yaml"
-    path.write_text(yaml.safe_dump(schedule))
-    out = subprocess.run([str(Path(sys.executable).with_name("crawler-ros")), "simulate",
-                          str(path), "--json"], capture_output=True, text=True, timeout=60)
-    assert out.returncode == 0, out.stderr
-    return json.loads(out.stdout)
+    return simulate_json([{"duration": dt, "eps_rate": list(r)} for r in seq],
+                         tmp_path / "ticks.yaml")
 
 
 class LockstepController:
@@ -341,19 +331,6 @@ def test_params_file_is_loaded(client, launch, tmp_path: Path) -> None:
     assert res.values[1].double_value == 40.0 and res.values[2].string_value == "wall"
 
 
-@pytest.mark.parametrize("arg,message", [
-    ("friction_forward:=[0.0]", "'friction_forward[0]': must be > 0"),
-    ("clock_mode:=fast", "'clock_mode': must be one of wall, sim, lockstep"),
-    ("initial_legs:=[0.0,4.0,5.0]", "outside the stasis domain"),
-])
-def test_invalid_startup_parameters_exit_2_with_one_line(launch, arg: str, message: str) -> None:
-    node = launch("crawler_sim", "--ros-args", "-p", arg)
-    assert node.proc.wait(30) == 2
-    fatal = [line for line in node.output.splitlines() if "FATAL" in line]
-    assert len(fatal) == 1 and message in fatal[0], node.output
-    assert "Traceback" not in node.output
-
-
 @pytest.mark.parametrize("command", [["crawler_sim", "--help"], ["crawler_sim", "-h"],
                                      ["python", "-m", "crawler_ros.nodes.sim_node", "--help"]])
 def test_help_exits_0_without_starting(command: list[str]) -> None:
@@ -365,12 +342,16 @@ def test_help_exits_0_without_starting(command: list[str]) -> None:
 
 
 @pytest.mark.parametrize("arg,message", [
+    ("friction_forward:=[0.0]", "'friction_forward[0]': must be > 0"),
+    ("clock_mode:=fast", "'clock_mode': must be one of wall, sim, lockstep"),
+    ("initial_legs:=[0.0,4.0,5.0]", "outside the stasis domain"),
     ("rate:=abc", "parameter 'rate': expected a double (an integer is fine), got 'abc'"),
     ("publish_every:=2.5", "parameter 'publish_every': expected an integer, got 2.5"),
     ("start_paused:=3", "parameter 'start_paused': expected a bool"),
     ("use_sim_time:=true", "parameter 'use_sim_time': clock_mode wall runs on wall time"),
 ])
-def test_wrong_parameter_types_exit_2(launch, arg: str, message: str) -> None:
+def test_invalid_startup_parameters_exit_2_with_one_line(launch, arg: str, message: str) -> None:
+    """Wrong values and wrong types alike: exit 2 and one [FATAL] line naming the parameter."""
     node = launch("crawler_sim", "--ros-args", "-p", arg)
     assert node.proc.wait(30) == 2
     fatal = [line for line in node.output.splitlines() if "FATAL" in line]
