@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from crawler_ros.model import Crawler, CrawlerParams, gait_schedule
+from crawler_ros.model import Crawler, CrawlerParams, closed_forms, gait_schedule
 
 SETTLE = 4  # periods before the motion is periodic (one suffices in the paper; margin here)
 
@@ -16,15 +16,6 @@ def per_period(params: CrawlerParams, gait: str, amplitude: float) -> list[float
     before = list(crawler.legs)
     crawler.run(gait_schedule(gait, amplitude, 0.7, 1, params.segments))
     return [b - a for a, b in zip(before, crawler.legs)]
-
-
-def expected_hexagon(gait: str, amp: float, k: float, length: float, fp: float,
-                     fm: float) -> float:
-    if gait == "backward":
-        return -length * max(0.0, amp - (4 * fm - 2 * fp) / k)
-    if gait == "forward":
-        return length * max(0.0, amp - (5 * fp - fm) / (2 * k))
-    return length * (2 * fm - fp) / k  # both ways and its reverse, above 3 F- / k
 
 
 HEXAGON = [  # (k, L, F+, F-) with F+ < F- < 2F+
@@ -39,12 +30,14 @@ HEXAGON = [  # (k, L, F+, F-) with F+ < F- < 2F+
 @pytest.mark.parametrize("excess", [-0.4, 0.5, 3.0])  # amplitude relative to the threshold
 def test_backward_forward(gait: str, k: float, length: float, fp: float, fm: float,
                           excess: float) -> None:
-    threshold = (4 * fm - 2 * fp) / k if gait == "backward" else (5 * fp - fm) / (2 * k)
-    amp = threshold * (1.0 + excess)
+    threshold = closed_forms.threshold(gait, 2, k, fp, fm)
+    assert threshold is not None
+    amp = threshold.amplitude * (1.0 + excess)
     if gait == "backward" and amp < (fp + fm) / k:
         amp = (fp + fm) / k * 1.05  # the paper's own lower bound for the strategy
     d = per_period(CrawlerParams([k, k], [length, length], fp, fm), gait, amp)
-    want = expected_hexagon(gait, amp, k, length, fp, fm)
+    want = closed_forms.displacement(gait, amp, 2, k, length, fp, fm)
+    assert want is not None
     assert d == pytest.approx([want] * 3, abs=1e-12 * max(1.0, abs(want)))
 
 
@@ -55,7 +48,8 @@ def test_both_ways(gait: str, k: float, length: float, fp: float, fm: float,
                    factor: float) -> None:
     amp = factor * 3 * fm / k
     d = per_period(CrawlerParams([k, k], [length, length], fp, fm), gait, amp)
-    want = expected_hexagon(gait, amp, k, length, fp, fm)
+    want = closed_forms.displacement(gait, amp, 2, k, length, fp, fm)
+    assert want is not None
     assert d == pytest.approx([want] * 3, abs=1e-12)
 
 
@@ -73,7 +67,8 @@ def test_twin_strategies_difference() -> None:
     params = CrawlerParams([k, k], [length, length], fp, fm)
     dp = per_period(params, "forward", amp)[0]
     dm = per_period(params, "backward", amp)[0]
-    assert dp - abs(dm) == pytest.approx(4.5 * length * (fm - fp) / k, abs=1e-12)
+    assert dp - abs(dm) == pytest.approx(closed_forms.twin_difference(k, length, fp, fm),
+                                         abs=1e-12)
 
 
 SAWTOOTH_2 = [  # (k1, k2, L1, L2, F+): unequal segments; only segment 1 is actuated
@@ -90,7 +85,8 @@ def test_sawtooth_two_segments_triangle(k1: float, k2: float, l1: float, l2: flo
     """F- > 2F+: forward by L_1 max(0, d - 3F+/k_1) per cycle."""
     d = 3 * fp / k1 * (1.0 + excess)
     out = per_period(CrawlerParams([k1, k2], [l1, l2], fp, 2.6 * fp), "sawtooth", d)
-    want = l1 * max(0.0, d - 3 * fp / k1)
+    want = closed_forms.displacement("sawtooth", d, 2, k1, l1, fp, 2.6 * fp)
+    assert want is not None
     assert out == pytest.approx([want] * 3, abs=1e-12 * max(1.0, want))
 
 
@@ -100,6 +96,7 @@ def test_sawtooth_two_segments_hexagon(k1: float, k2: float, l1: float, l2: floa
                                        d: float) -> None:
     """F+ < F- < 2F+: zero net displacement after the first cycle."""
     out = per_period(CrawlerParams([k1, k2], [l1, l2], fp, 1.5 * fp), "sawtooth", d)
+    assert closed_forms.displacement("sawtooth", d, 2, k1, l1, fp, 1.5 * fp) == 0.0
     assert out == pytest.approx([0.0] * 3, abs=1e-12)
 
 
@@ -111,7 +108,8 @@ def test_sawtooth_one_segment(ratio: float, k: float, length: float, fp: float,
     """N = 1: L max(0, d - 2F+/k) per cycle, in both regimes."""
     d = 2 * fp / k * (1.0 + excess)
     out = per_period(CrawlerParams([k], [length], fp, ratio * fp), "sawtooth", d)
-    want = length * max(0.0, d - 2 * fp / k)
+    want = closed_forms.displacement("sawtooth", d, 1, k, length, fp, ratio * fp)
+    assert want is not None
     assert out == pytest.approx([want] * 2, abs=1e-12 * max(1.0, want))
 
 

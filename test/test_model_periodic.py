@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from oracle import OracleCrawler
 
-from crawler_ros.model import CrawlerParams, ModelError, Step
+from crawler_ros.model import CrawlerParams, ModelError, Step, closed_forms
 from crawler_ros.model.evolution import new_solver
 from crawler_ros.model.periodic import (
     COLUMNS,
@@ -26,27 +26,20 @@ from crawler_ros.model.strategies import gait_steps
 HEXAGON = [(1.0, 1.0, 1.0, 1.5), (2.5, 0.7, 1.0, 1.2), (0.8, 1.3, 0.5, 0.9)]
 
 
-def backward(amp: float, k: float, length: float, fp: float, fm: float) -> float:
-    return -length * max(0.0, amp - (4 * fm - 2 * fp) / k)
-
-
-def forward(amp: float, k: float, length: float, fp: float, fm: float) -> float:
-    return length * max(0.0, amp - (5 * fp - fm) / (2 * k))
-
-
 @pytest.mark.parametrize("k,length,fp,fm", HEXAGON)
-@pytest.mark.parametrize("gait,law,threshold", [
-    ("backward", backward, lambda k, fp, fm: (4 * fm - 2 * fp) / k),
-    ("forward", forward, lambda k, fp, fm: (5 * fp - fm) / (2 * k))])
+@pytest.mark.parametrize("gait", ["backward", "forward"])
 @pytest.mark.parametrize("excess", [0.5, 3.0])
-def test_backward_and_forward_closed_forms(gait: str, law, threshold, k: float, length: float,
-                                           fp: float, fm: float, excess: float) -> None:
-    amp = threshold(k, fp, fm) * (1.0 + excess)
+def test_backward_and_forward_closed_forms(gait: str, k: float, length: float, fp: float,
+                                           fm: float, excess: float) -> None:
+    threshold = closed_forms.threshold(gait, 2, k, fp, fm)
+    assert threshold is not None
+    amp = threshold.amplitude * (1.0 + excess)
     if gait == "backward":
         amp = max(amp, (fp + fm) / k * 1.05)  # the paper's own lower bound for the strategy
     r = run_periodic(CrawlerParams([k, k], [length, length], fp, fm),
                      gait_steps(gait, amp, 0.7), 50)
-    want = law(amp, k, length, fp, fm)
+    want = closed_forms.displacement(gait, amp, 2, k, length, fp, fm)
+    assert want is not None
     assert r.periodic and r.periods_to_periodic is not None and r.periods_to_periodic <= 4
     assert r.displacement_per_period == pytest.approx(want, abs=1e-12 * max(1.0, abs(want)))
     assert r.stroke_per_period == pytest.approx(4 * amp, rel=1e-15)  # 4 segment strokes
@@ -63,8 +56,8 @@ def test_sawtooth_one_segment(ratio: float, k: float, length: float, fp: float,
     d = 2 * fp / k * (1.0 + excess)
     r = run_periodic(CrawlerParams([k], [length], fp, ratio * fp),
                      gait_steps("sawtooth", d, 1.0, 1), 20)
-    want = length * max(0.0, d - 2 * fp / k)
-    assert r.periodic
+    want = closed_forms.displacement("sawtooth", d, 1, k, length, fp, ratio * fp)
+    assert want is not None and r.periodic
     assert r.displacement_per_period == pytest.approx(want, abs=1e-12 * max(1.0, want))
 
 
@@ -74,7 +67,9 @@ def test_sawtooth_two_segments_triangle() -> None:
     d = 3 * fp / k1 * 2.0
     r = run_periodic(CrawlerParams([k1, 1.0], [l1, 1.0], fp, 2.6 * fp),
                      gait_steps("sawtooth", d, 1.0), 20)
-    assert r.displacement_per_period == pytest.approx(l1 * (d - 3 * fp / k1), abs=1e-12)
+    want = closed_forms.displacement("sawtooth", d, 2, k1, l1, fp, 2.6 * fp)
+    assert want is not None
+    assert r.displacement_per_period == pytest.approx(want, abs=1e-12)
 
 
 def test_geometric_settling_is_reported_with_its_period_count() -> None:
@@ -117,7 +112,7 @@ def test_many_and_initial_state_and_bad_input() -> None:
     period = gait_steps("backward", 8.0, 1.0)
     many = run_periodic_many([(two, period), (two, gait_steps("forward", 8.0, 1.0))], 10)
     assert [m.displacement_per_period for m in many] == pytest.approx(
-        [backward(8.0, 1, 1, 1, 1.5), forward(8.0, 1, 1, 1, 1.5)], abs=1e-12)
+        [closed_forms.displacement(g, 8.0) for g in ("backward", "forward")], abs=1e-12)
     shifted = run_periodic(two, period, 10, legs0=[5.0, 6.0, 7.0])
     assert shifted.displacement_per_period == pytest.approx(many[0].displacement_per_period,
                                                             abs=1e-12)
@@ -239,11 +234,12 @@ def test_batch_against_the_closed_forms_in_one_call() -> None:
     """Every (hexagon regime, gait, amplitude) point in one batch: docs/model.md's laws."""
     rows = []
     for k, length, fp, fm in HEXAGON:
-        for gait, law in (("backward", backward), ("forward", forward)):
+        for gait in ("backward", "forward"):
             for amp in (0.3, 1.3, 2.5, 4.5, 7.0, 11.0):
                 if gait == "backward" and amp < (fp + fm) / k:
                     continue  # below the strategy's own range
-                rows.append((k, length, fp, fm, gait, amp, law(amp, k, length, fp, fm)))
+                rows.append((k, length, fp, fm, gait, amp,
+                             closed_forms.displacement(gait, amp, 2, k, length, fp, fm)))
     period = {g: np.array([s.eps_rate for s in gait_steps(g, 1.0, 1.0)]) for g in
               ("backward", "forward")}
     cols = run_periodic_batch(

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import yaml
 
-from ..model import CrawlerParams, ModelError
+from ..model import CrawlerParams, ModelError, closed_forms
 from ..model.strategies import GAITS, gait_phases, gait_steps
 from ..ros_env import Domain, localhost_only
 
@@ -108,27 +108,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--port", type=int, default=8765,
                    help="--live: the WebSocket port on 127.0.0.1 (default 8765)")
     p.set_defaults(func=run)
-
-
-def expected(gait: str, amp: float, fm: float, n: int) -> float | None:
-    """The closed form of the displacement per period (k = L = F+ = 1), where one exists.
-
-    From docs/model.md: the paper's strategies for N = 2 and F+ < F- < 2F+, and the sawtooth
-    on eps_1 (N = 1 in both regimes; N = 2 with F- > 2F+, and zero for F- < 2F+).
-    """
-    if fm <= 1.0:
-        return None  # the forms assume F- > F+
-    if gait == "sawtooth" and n == 1:
-        return max(0.0, amp - 2.0)
-    if gait == "sawtooth" and n == 2 and fm != 2.0:
-        return max(0.0, amp - 3.0) if fm > 2.0 else 0.0
-    if n != 2 or not 1.0 < fm < 2.0:
-        return None
-    forms = {"backward": -max(0.0, amp - (4 * fm - 2)),
-             "forward": max(0.0, amp - (5 - fm) / 2)}
-    if gait in ("both_ways", "both_ways_reverse") and amp >= 3 * fm:
-        return 2 * fm - 1
-    return forms.get(gait)
 
 
 def _beside(output: Path, suffix: str) -> Path:
@@ -351,7 +330,8 @@ def _report(args: argparse.Namespace, gaits: list[str], output: Path, tau: float
             continue
         a, b = legs[have[0]], legs[have[1]]
         measured = sum(y - x for x, y in zip(a, b)) / len(a)
-        want = expected(g, args.amplitude, args.friction_backward, args.segments)
+        want = closed_forms.displacement(g, args.amplitude, args.segments,
+                                         fm=args.friction_backward)
         form = f"closed form {want:+.6f}" if want is not None else "no closed form"
         way = "backward" if measured < -1e-9 else "forward" if measured > 1e-9 else "still"
         print(f"  {g:<18} displacement per period {measured:+.6f} ({form}; {way})")

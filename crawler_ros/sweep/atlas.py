@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from ..model import closed_forms
 from .spec import SpecError, Sweep
 
 #: |displacement per period| at most this (relative to the largest rest length) is no motion:
@@ -30,30 +31,6 @@ MAX_PANELS = 16
 DERIVED = {"displacement_per_stroke": ("displacement_per_period", "stroke_per_period")}
 LABELS = {"friction_backward": "F-", "friction_forward": "F+", "amplitude": "amplitude eta tau",
           "stiffness": "k", "rest_length": "L", "segments": "N", "phase_duration": "tau"}
-
-
-def threshold(gait: str, n: int, k: float, length: float, fp: float, fm: float
-              ) -> tuple[float, str] | None:
-    """The closed-form amplitude threshold of docs/model.md for this crawler, if one applies.
-
-    Uniform k, L, F+, F- (segment 1 for the sawtooth with N = 2). Returns the amplitude and
-    what it marks, or None where docs/model.md gives no formula.
-    """
-    if n == 1 and gait == "sawtooth":
-        return 2 * fp / k, "2F+/k"
-    if n != 2:
-        return None
-    if gait == "sawtooth" and fm > 2 * fp:
-        return 3 * fp / k, "3F+/k"
-    if not fp < fm < 2 * fp:
-        return None
-    if gait == "backward":
-        return (4 * fm - 2 * fp) / k, "(4F- - 2F+)/k"
-    if gait == "forward":
-        return (5 * fp - fm) / (2 * k), "(5F+ - F-)/2k"
-    if gait in ("both_ways", "both_ways_reverse"):
-        return 3 * fm / k, "3F-/k (full stride)"
-    return None
 
 
 def _column(table: Any, column: str) -> np.ndarray:
@@ -109,9 +86,10 @@ def _threshold_curve(sweep: Sweep, fixed: Mapping[str, object], x: str, y: str,
         fp, fm = _uniform(p["friction_forward"]), _uniform(p["friction_backward"])
         if None in (k, length, fp, fm):
             return None
-        t = threshold(str(p.get("gait", p["name"])), n, k, length, fp, fm)  # type: ignore[arg-type]
-        amp = math.nan if t is None else t[0]
-        label = t[1] if t is not None else label
+        t = closed_forms.threshold(str(p.get("gait", p["name"])), n, k, fp,  # type: ignore[arg-type]
+                                   fm)  # type: ignore[arg-type]
+        amp = math.nan if t is None else t.amplitude
+        label = t.formula if t is not None else label
         px.append(amp if x == "amplitude" else v)
         py.append(v if x == "amplitude" else amp)
     if not label:
