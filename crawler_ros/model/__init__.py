@@ -15,7 +15,8 @@ from .periodic import PeriodicResult, run_periodic, run_periodic_batch, run_peri
 from .polytope import Bound, Face, StasisDomain, friction_forces
 from .projection import Projection, Projector
 from .scenario import Scenario, load_scenario, params_from_dict, scenario_from_dict
-from .schedule import Repeat, Schedule, Step, parse_schedule
+from .schedule import Schedule, parse_schedule
+from .steps import Repeat, Step
 from .strategies import GAITS, gait_schedule
 
 __all__ = [

@@ -14,7 +14,7 @@ import math
 from collections.abc import Mapping, Sequence
 
 from .params import ModelError, finite_number, finite_vector
-from .schedule import Step
+from .steps import Step
 
 #: A trajectory point: (time from start in seconds, eps_1..eps_N).
 Point = tuple[float, Sequence[float]]

@@ -20,7 +20,8 @@ from . import kernel
 from .events import EventLog, Regime
 from .params import LARGEST, CrawlerParams, ModelError, finite_vector
 from .polytope import StasisDomain, friction_forces
-from .schedule import Schedule, Step
+from .schedule import Schedule
+from .steps import Step
 
 #: Safety net: a constant-rate interval meets at most this many faces per leg.
 MAX_EVENTS_PER_LEG = 8

@@ -34,7 +34,7 @@ from . import kernel
 from .evolution import MAX_EVENTS_PER_LEG, SNAP, TIE
 from .params import LARGEST, CrawlerParams, ModelError, finite_vector
 from .polytope import DOMAIN_TOL, StasisDomain
-from .schedule import Step
+from .steps import Step
 
 if TYPE_CHECKING:  # numpy is imported by the functions that run, as elsewhere in the
     import numpy as np  # model: `import crawler_ros.model` stays light for nodes and the CLI
@@ -213,7 +213,8 @@ def _check_finite(k: np.ndarray, length: np.ndarray, d: np.ndarray, r: np.ndarra
     if not rows.size:
         return
     from .scenario import check_finite
-    from .schedule import Repeat, Schedule
+    from .schedule import Schedule
+    from .steps import Repeat
 
     for i in rows.tolist():
         j = i if per_point else 0

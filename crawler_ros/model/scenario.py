@@ -10,7 +10,8 @@ from pathlib import Path
 from .evolution import Crawler, _initial_state
 from .params import LARGEST, CrawlerParams, ModelError, finite_vector
 from .polytope import StasisDomain
-from .schedule import MAX_DEPTH, Item, Schedule, Step, parse_schedule, stroke
+from .schedule import MAX_DEPTH, Schedule, parse_schedule, stroke
+from .steps import Item, Step
 from .strategies import gait_schedule
 
 DEFAULT_CRAWLER = {

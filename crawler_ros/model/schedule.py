@@ -6,39 +6,10 @@ from array import array
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Union
 
+from . import commands
 from .params import ModelError, finite_number, finite_vector
-
-
-@dataclass(frozen=True)
-class Step:
-    """Hold ``eps_rate`` (one value per segment, 1/s) for ``duration`` seconds.
-
-    Validated on construction (finite rates, finite duration >= 0), so that a schedule's
-    steps need no checking each time they are played.
-    """
-
-    duration: float
-    eps_rate: tuple[float, ...]
-
-    def __post_init__(self) -> None:
-        duration = finite_number("duration", self.duration)
-        if duration < 0.0:
-            raise ModelError("duration", f"must be >= 0, got {duration!r}")
-        object.__setattr__(self, "duration", duration)
-        object.__setattr__(self, "eps_rate", finite_vector("eps_rate", self.eps_rate))
-
-
-@dataclass(frozen=True)
-class Repeat:
-    """Play ``body`` ``count`` times."""
-
-    count: int
-    body: tuple[Item, ...]
-
-
-Item = Union[Step, Repeat]
+from .steps import Item, Repeat, Step
 
 
 @dataclass(frozen=True)
@@ -170,8 +141,6 @@ def _keys(field: str, data: Mapping[object, object]) -> set[str]:
 
 def _parse_item(data: object, segments: int, field: str, eps: list[float],
                 depth: int) -> tuple[list[Item], bool]:
-    from . import commands  # commands builds Steps: imported late to avoid a cycle
-
     if not isinstance(data, Mapping):
         raise ModelError(field, f"expected a mapping, got {data!r}")
     keys = _keys(field, data)

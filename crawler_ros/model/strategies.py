@@ -9,7 +9,8 @@ for timing.
 from __future__ import annotations
 
 from .params import ModelError, finite_number
-from .schedule import Repeat, Schedule, Step
+from .schedule import Schedule
+from .steps import Repeat, Step
 
 #: Phase directions per gait for N = 2 (paper, Section 5); ``sawtooth`` works for any N.
 GAITS: dict[str, tuple[tuple[float, ...], ...]] = {

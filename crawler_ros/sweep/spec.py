@@ -620,7 +620,7 @@ def _check_runs(crawler: Mapping[str, object], gait: Mapping[str, object],
     extremes: the largest amplitude over the shortest and over the longest phase, on a
     crawler with the largest stiffness and length everywhere (stricter than any point)."""
     from ..model.scenario import check_finite
-    from ..model.schedule import Repeat, Schedule
+    from ..model import Repeat, Schedule
     from ..model.strategies import gait_steps
 
     def largest(key: str) -> float:
