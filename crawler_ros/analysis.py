@@ -19,7 +19,7 @@ from pathlib import Path
 from . import dialect
 from .bag import BagError, BagReader
 from .model import Crawler, CrawlerParams, params_from_dict
-from .model.scenario import DEFAULT_CRAWLER
+from .model.params import DEFAULTS
 
 Row = tuple[int, list[float], list[float], list[float]]
 
@@ -46,7 +46,7 @@ class Run:
     def params(self) -> CrawlerParams:
         """The crawler parameters recorded on state/model (the paper's defaults if absent)."""
         if self.model is None:
-            return params_from_dict(DEFAULT_CRAWLER)
+            return params_from_dict(DEFAULTS)
         return params_from_dict(dialect.model_params(self.model), dialect.MODEL)
 
     @property

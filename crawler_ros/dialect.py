@@ -15,6 +15,8 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
+from .model.params import PARAMETERS
+
 NS = 1_000_000_000
 
 #: Topic names, relative to the crawler's namespace.
@@ -22,13 +24,10 @@ LEGS, SEGMENTS, CENTROID = "state/legs", "state/segments", "state/centroid"
 REGIME, EVENTS, MODEL = "state/regime", "state/events", "state/model"
 MARKERS, EPS_RATE = "markers", "actuation/eps_rate"
 EPS_TARGET, JOINT_TRAJECTORY = "actuation/eps", "actuation/joint_trajectory"
-STATE_TOPICS = (LEGS, SEGMENTS, CENTROID, REGIME, EVENTS, MODEL)
 
 #: Longest ``state/*`` text a reader accepts (a model of 10k segments fits easily).
 MAX_TEXT = 1 << 20
 
-#: The keys of ``state/model`` that are the crawler's parameters.
-MODEL_PARAMS = ("stiffness", "rest_length", "friction_forward", "friction_backward")
 
 
 class DialectError(ValueError):
@@ -83,7 +82,7 @@ def parse_model(text: str) -> dict[str, object]:
 
 def model_params(model: Mapping[str, object]) -> dict[str, object]:
     """The crawler parameters of a ``state/model`` mapping (input to ``params_from_dict``)."""
-    return {k: model[k] for k in MODEL_PARAMS if k in model}
+    return {k: model[k] for k in PARAMETERS if k in model}
 
 
 # -- state/events ----------------------------------------------------------------------------

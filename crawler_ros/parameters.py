@@ -212,10 +212,6 @@ class ParamTable:
         """Parameter names in table order."""
         return [p.name for p in self.params]
 
-    def defaults(self) -> dict[str, object]:
-        """Every parameter at its default."""
-        return {p.name: p.default for p in self.params}
-
     def check(self, values: Mapping[str, object]) -> dict[str, object]:
         """Every parameter of the table, type- and range-checked; missing ones at default.
 

@@ -21,7 +21,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from crawler_ros.nodes.tables import TABLES
+from crawler_ros.tables import TABLES
 
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH_FILES = sorted((ROOT / "launch").glob("*.launch.xml"))

@@ -14,7 +14,7 @@ def test_plain_python_layers_import_no_ros() -> None:
     """The model, the bag format, the controllers, the analysis and the CLI need no ROS."""
     code = ("import sys, crawler_ros.model, crawler_ros.bag, crawler_ros.control, "
             "crawler_ros.analysis, crawler_ros.ros_env, crawler_ros.sim, crawler_ros.dialect, "
-            "crawler_ros.parameters, crawler_ros.nodes.tables, crawler_ros.nodes.launcher, "
+            "crawler_ros.parameters, crawler_ros.tables, crawler_ros.nodes.launcher, "
             "crawler_ros.cli.main; "
             "crawler_ros.cli.main.build_parser(); "  # every sub-command registered
             "bad = [m for m in sys.modules if m.split('.')[0] in "

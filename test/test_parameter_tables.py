@@ -8,8 +8,8 @@ import pytest
 
 from crawler_ros import dialect
 from crawler_ros.nodes.launcher import early_exit
-from crawler_ros.nodes.tables import TABLES
 from crawler_ros.parameters import MAX_ARRAY, ConfigError, Kind, Param, ParamTable
+from crawler_ros.tables import TABLES
 
 RATE = Param("rate", Kind.DOUBLE, 100.0, "tick rate", low=1e-3, high=1e6)
 EVERY = Param("every", Kind.INTEGER, 1, "k", low=1)
@@ -121,9 +121,9 @@ def test_the_dialect_round_trips() -> None:
 def test_the_node_reference_is_generated_from_the_tables() -> None:
     from pathlib import Path
 
-    from crawler_ros.nodes.tables import reference_markdown
+    from crawler_ros.tables import reference_markdown
 
     doc = Path(__file__).resolve().parents[1] / "docs" / "nodes.md"
     assert doc.read_text(encoding="utf-8") == reference_markdown(), (
-        "docs/nodes.md is stale: python -m crawler_ros.nodes.tables > docs/nodes.md")
+        "docs/nodes.md is stale: python -m crawler_ros.tables > docs/nodes.md")
     assert "wall \\| sim \\| lockstep" in reference_markdown()  # cells escaped

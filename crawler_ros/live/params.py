@@ -14,8 +14,8 @@ from dataclasses import dataclass
 from foxglove import Parameter as FoxgloveParameter
 from foxglove import ParameterType
 
-from ..nodes.tables import SIM
 from ..parameters import ConfigError, Kind, Param, ParamTable
+from ..tables import SIM
 
 #: Parameters one set or get request may name; more is refused, not truncated silently.
 MAX_REQUEST = 64

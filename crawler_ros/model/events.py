@@ -67,11 +67,6 @@ class Regime:
         """The faces of K the tension sits on."""
         return [Face(j, b) for j, b in enumerate(self.active) if b != Bound.NONE]
 
-    @property
-    def stasis(self) -> bool:
-        """True if no leg slides."""
-        return all(s == Slip.STILL for s in self.slip)
-
 
 class EventLog:
     """The slip events a ``Crawler`` recorded, held as columns by the solver.
@@ -125,7 +120,7 @@ class EventColumns(NamedTuple):
     after: Any
 
 
-#: Events written per chunk by ``write_events_json`` (bounds the memory of one chunk).
+#: Events written per chunk by ``write_event_items`` (bounds the memory of one chunk).
 JSON_CHUNK = 65536
 
 
@@ -154,10 +149,3 @@ def write_event_items(log: EventLog, stream: TextIO) -> int:
         stream.write(text if start == 0 else ", " + text)
     return count
 
-
-def write_events_json(log: EventLog, stream: TextIO) -> int:
-    """Write ``log`` as a JSON list, the same text as ``json.dumps`` of its ``as_dict()``s."""
-    stream.write("[")
-    count = write_event_items(log, stream)
-    stream.write("]")
-    return count

@@ -18,8 +18,8 @@ from typing import Any
 
 from . import kernel
 from .events import EventLog, Regime
-from .params import LARGEST, CrawlerParams, ModelError, finite_vector
-from .polytope import StasisDomain, friction_forces
+from .params import LARGEST, CrawlerParams, ModelError
+from .polytope import StasisDomain, check_tension, friction_forces, initial_state
 from .schedule import Schedule
 from .steps import Step
 
@@ -79,17 +79,6 @@ def new_solver(params: CrawlerParams) -> Any:
     return kernel.require().Solver(*solver_model(params))
 
 
-def _initial_state(params: CrawlerParams, domain: StasisDomain, eps: Sequence[float] | None,
-                   legs: Sequence[float] | None) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    """Validated initial ``(eps, legs)``: zeros and X_j by default, tension inside K."""
-    n = params.segments
-    eps0 = (0.0,) * n if eps is None else finite_vector("initial.eps", eps, n)
-    legs0 = params.reference_positions if legs is None else finite_vector(
-        "initial.legs", legs, n + 1)
-    domain.check(params.tension(legs0, eps0), "initial")
-    return eps0, legs0
-
-
 class Crawler:
     """The crawler and its exact solver.
 
@@ -107,7 +96,7 @@ class Crawler:
         record_events: bool = True,
     ) -> None:
         domain = StasisDomain(params)
-        self._initial = _initial_state(params, domain, eps, legs)
+        self._initial = initial_state(params, eps, legs)
         self._solver = new_solver(params)
         self._solver.record = record_events
         self.params, self.domain = params, domain
@@ -136,12 +125,12 @@ class Crawler:
         if params.segments != self.params.segments:
             raise ModelError("stiffness", f"the number of segments is fixed at "
                                           f"{self.params.segments} while running")
-        domain = StasisDomain(params)
         tension = params.tension(self.legs, self.eps)
-        domain.check(tension, "parameters")
-        initial = _initial_state(params, domain, eps, legs)
+        check_tension(params, tension, "parameters")
+        initial = initial_state(params, eps, legs)
         if dry_run:
             return
+        domain = StasisDomain(params)
         old = self.params.stored_energy(self.tension)
         self._solver.set_model(*solver_model(params))
         self._solver.set_tension(tension, domain.active(tension))

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Union
 
@@ -79,6 +79,17 @@ def _friction(field: str, value: FrictionSpec, legs: int) -> tuple[float, ...]:
     return out
 
 
+#: The crawler's parameters by name, in order: the fields of ``CrawlerParams``, and the keys of
+#: a schedule file's ``crawler:``, of ``state/model``, of a sweep SPEC's ``crawler:`` and of the
+#: nodes' crawler parameters (``crawler_ros.tables.crawler_params``).
+PARAMETERS = ("stiffness", "rest_length", "friction_forward", "friction_backward")
+#: Their defaults wherever a crawler may be left unsaid: the paper's example (k = L = F+ = 1,
+#: F- = 1.5, two segments).
+DEFAULTS: dict[str, tuple[float, ...]] = {"stiffness": (1.0, 1.0), "rest_length": (1.0, 1.0),
+                                          "friction_forward": (1.0,),
+                                          "friction_backward": (1.5,)}
+
+
 #: Magnitudes past this are refused: the solver's sums and products must stay finite.
 LARGEST = 1e150
 
@@ -135,6 +146,29 @@ class CrawlerParams:
         _check_ranges(k, length, fp, fm)
         object.__setattr__(self, "friction_forward", fp)
         object.__setattr__(self, "friction_backward", fm)
+
+    @classmethod
+    def from_mapping(cls, data: object, field: str = "crawler") -> CrawlerParams:
+        """CrawlerParams from a mapping with exactly the four ``PARAMETERS`` as keys (a
+        schedule file's ``crawler:``, ``state/model``, a node's parameters); ModelError names
+        the field, prefixed by ``field``."""
+        if not isinstance(data, Mapping):
+            raise ModelError(field, f"expected a mapping, got {type(data).__name__}")
+        unknown = sorted(str(k) for k in data if k not in PARAMETERS)
+        if unknown:
+            raise ModelError(field, f"unknown key(s) {unknown}; expected some of "
+                                    f"{sorted(PARAMETERS)}")
+        missing = sorted(set(PARAMETERS) - set(data))
+        if missing:
+            raise ModelError(field, f"missing key(s) {missing}")
+        try:
+            return cls(*(data[k] for k in PARAMETERS))
+        except ModelError as e:
+            raise ModelError(f"{field}.{e.field}", e.reason) from None
+
+    def as_dict(self) -> dict[str, list[float]]:
+        """The four parameters by name, per segment and per leg (JSON- and YAML-ready)."""
+        return {k: list(getattr(self, k)) for k in PARAMETERS}
 
     @property
     def segments(self) -> int:

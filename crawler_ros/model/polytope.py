@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import IntEnum
 
-from .params import CrawlerParams, ModelError
+from .params import CrawlerParams, ModelError, finite_vector
 
 #: Tension within this fraction of the friction scale of a bound is on it (and in K).
 DOMAIN_TOL = 1e-12
@@ -46,6 +46,39 @@ def friction_forces(tension: Sequence[float]) -> tuple[float, ...]:
     """F_j = T_{j-1} - T_j for the N+1 legs."""
     padded = (0.0, *tension, 0.0)
     return tuple(padded[j] - padded[j + 1] for j in range(len(tension) + 1))
+
+
+def check_tension(params: CrawlerParams, tension: Sequence[float],
+                  field: str = "initial") -> None:
+    """Raise ModelError naming the first leg whose friction bound ``tension`` breaks (beyond
+    DOMAIN_TOL of the friction scale): the rule of ``StasisDomain.check``, without building
+    the domain."""
+    tol = DOMAIN_TOL * params.force_scale
+    forces = friction_forces(tension)
+    for j, (f, fp, fm) in enumerate(zip(forces, params.friction_forward,
+                                        params.friction_backward)):
+        if f < -fp - tol or f > fm + tol:
+            raise ModelError(
+                field,
+                f"tension {tuple(tension)} is outside the stasis domain: friction "
+                f"force on leg {j + 1} is {f:.6g}, admissible [{-fp:.6g}, {fm:.6g}]",
+            )
+
+
+def initial_state(params: CrawlerParams, eps: Sequence[float] | None = None,
+                  legs: Sequence[float] | None = None
+                  ) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """A validated initial ``(eps, legs)``: zeros and the reference positions X_j by default,
+    the right lengths, finite, and a tension inside K (ModelError naming what is wrong).
+
+    The check every start uses (``Crawler``, schedule files, node parameters), with no
+    solver built."""
+    n = params.segments
+    eps0 = (0.0,) * n if eps is None else finite_vector("initial.eps", eps, n)
+    legs0 = params.reference_positions if legs is None else finite_vector(
+        "initial.legs", legs, n + 1)
+    check_tension(params, params.tension(legs0, eps0), "initial")
+    return eps0, legs0
 
 
 class StasisDomain:
@@ -101,13 +134,7 @@ class StasisDomain:
 
     def check(self, tension: Sequence[float], field: str = "initial") -> None:
         """Raise ModelError naming the first leg whose friction bound ``tension`` breaks."""
-        for j, (f, lo, hi) in enumerate(zip(friction_forces(tension), self.lower, self.upper)):
-            if f < lo - self.tol or f > hi + self.tol:
-                raise ModelError(
-                    field,
-                    f"tension {tuple(tension)} is outside the stasis domain: friction "
-                    f"force on leg {j + 1} is {f:.6g}, admissible [{lo:.6g}, {hi:.6g}]",
-                )
+        check_tension(self.params, tension, field)
 
     def vertices(self) -> list[tuple[float, ...]]:
         """The vertices of K, by enumerating N-subsets of faces; ordered by angle for N = 2."""

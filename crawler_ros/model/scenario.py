@@ -7,19 +7,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from .evolution import Crawler, _initial_state
-from .params import LARGEST, CrawlerParams, ModelError, finite_vector
-from .polytope import StasisDomain
+from .evolution import Crawler
+from .params import DEFAULTS, LARGEST, CrawlerParams, ModelError, finite_vector
+from .polytope import initial_state
 from .schedule import MAX_DEPTH, Schedule, parse_schedule, stroke
 from .steps import Item, Step
 from .strategies import gait_schedule
-
-DEFAULT_CRAWLER = {
-    "stiffness": [1.0, 1.0],
-    "rest_length": [1.0, 1.0],
-    "friction_forward": 1.0,
-    "friction_backward": 1.5,
-}
 
 
 @dataclass(frozen=True)
@@ -50,24 +43,14 @@ def _reject_unknown(field: str, data: Mapping[str, object], known: set[str]) -> 
 
 def params_from_dict(data: object, field: str = "crawler") -> CrawlerParams:
     """CrawlerParams from a ``crawler:`` mapping (all four keys required)."""
-    m = _mapping(field, data)
-    _reject_unknown(field, m, set(DEFAULT_CRAWLER))
-    missing = sorted(set(DEFAULT_CRAWLER) - set(m))
-    if missing:
-        raise ModelError(field, f"missing key(s) {missing}")
-    try:
-        return CrawlerParams(
-            m["stiffness"], m["rest_length"], m["friction_forward"], m["friction_backward"]
-        )
-    except ModelError as e:
-        raise ModelError(f"{field}.{e.field}", e.reason) from None
+    return CrawlerParams.from_mapping(data, field)
 
 
 def scenario_from_dict(data: object) -> Scenario:
     """Build and validate a Scenario from a parsed schedule file."""
     top = _mapping("file", data)
     _reject_unknown("file", top, {"crawler", "initial", "schedule", "gait"})
-    params = params_from_dict(top.get("crawler", DEFAULT_CRAWLER))
+    params = params_from_dict(top.get("crawler", DEFAULTS))
     n = params.segments
     initial = _mapping("initial", top.get("initial", {}))
     _reject_unknown("initial", initial, {"eps", "legs"})
@@ -85,7 +68,7 @@ def scenario_from_dict(data: object) -> Scenario:
         schedule = gait_schedule(str(gait["name"]), gait["amplitude"],  # type: ignore[arg-type]
                                  gait.get("phase_duration", 1.0),  # type: ignore[arg-type]
                                  gait.get("periods", 1), n)  # type: ignore[arg-type]
-    _initial_state(params, StasisDomain(params), eps, legs)  # the initial tension is in K
+    initial_state(params, eps, legs)  # the initial tension is in K
     check_finite(params, schedule)
     return Scenario(params, eps, legs, schedule)
 

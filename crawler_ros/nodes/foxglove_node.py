@@ -49,9 +49,9 @@ from ..live.services import (
 )
 from ..model import ModelError, params_from_dict
 from ..parameters import ConfigError, Kind
+from ..tables import FOXGLOVE
 from .qos import LATCHED, VIEW
 from .runner import declare, run_node
-from .tables import FOXGLOVE
 
 _ROS_TYPE = {Kind.DOUBLE: Parameter.Type.DOUBLE, Kind.INTEGER: Parameter.Type.INTEGER,
              Kind.BOOL: Parameter.Type.BOOL, Kind.STRING: Parameter.Type.STRING,

@@ -25,9 +25,9 @@ from ..control import CalibratedGait, PhaseTable, calibrated_for
 from ..model import CrawlerParams, ModelError, Step
 from ..model.scenario import load_schedule_file
 from ..model.strategies import gait_steps
+from ..tables import GAIT
 from . import qos
 from .runner import declare, ros_duration, run_node, watch
-from .tables import GAIT
 
 #: Longest wait for the simulator to take the last command before exiting.
 ACK_TIMEOUT_S = 2.0

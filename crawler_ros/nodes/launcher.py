@@ -12,7 +12,7 @@ import sys
 from collections.abc import Sequence
 
 from ..parameters import ParamTable
-from .tables import TABLES
+from ..tables import TABLES
 
 #: console script -> the module whose ``main(argv)`` runs the node (fixed here, never input)
 NODES = {

@@ -20,10 +20,10 @@ from std_srvs.srv import Trigger
 from .. import dialect
 from ..bag import DEFAULT_LIMITS, BagExistsError, BagWriter, MessageDefinitionError, new_bag_path
 from ..parameters import ConfigError
+from ..tables import RECORDER
 from .message_types import message_class
 from .qos import for_recording, to_bag
 from .runner import declare, run_node
-from .tables import RECORDER
 
 #: Smallest split sizes: below them a new file every few messages helps nobody.
 MIN_SPLIT_SIZE = 1 << 20

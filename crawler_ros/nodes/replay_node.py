@@ -25,10 +25,10 @@ from std_srvs.srv import Trigger
 from .. import dialect
 from ..bag import BagReader, MessageDefinitionError, QosError, parse_offered_qos
 from ..parameters import ConfigError
+from ..tables import REPLAY, REPLAY_ACK_TIMEOUT_S
 from .message_types import message_class
 from .qos import CLOCK, from_bag
 from .runner import declare, ros_duration, run_node
-from .tables import REPLAY, REPLAY_ACK_TIMEOUT_S
 
 ACK_TIMEOUT_S = REPLAY_ACK_TIMEOUT_S
 

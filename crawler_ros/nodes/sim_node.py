@@ -23,10 +23,10 @@ from trajectory_msgs.msg import JointTrajectory
 from .. import dialect
 from ..model import ModelError
 from ..sim import Engine, SimConfig, SystemClock, TickResult
+from ..tables import SIM
 from . import qos
 from .runner import NameGuard, declare, run_node, watch
 from .state_messages import StatePublisher
-from .tables import SIM
 
 #: A lock-step tick due within this many seconds is waited for in the callback; longer
 #: waits go to the 100 Hz watch timer, so that services are answered in between.

@@ -8,9 +8,9 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 
-from ..model import Crawler, CrawlerParams, ModelError
-from ..nodes.tables import SIM
+from ..model import CrawlerParams, ModelError, initial_state
 from ..parameters import ConfigError
+from ..tables import SIM
 
 #: Largest serialised command a subscription accepts beyond 8 bytes per value (header,
 #: layout, joint names): checked on the raw bytes before anything is deserialised.
@@ -62,7 +62,7 @@ class SimConfig:
             raise ConfigError("initial_legs",
                               f"expected {n + 1} values (or none), got {len(legs)}")
         try:
-            Crawler(params, eps or None, legs or None, record_events=False)
+            initial_state(params, eps or None, legs or None)
         except ModelError as e:
             raise ConfigError("initial_legs" if legs else "initial_eps", e.reason) from None
         limit, top = float(v["eps_rate_limit"]), float(v["max_eps_rate"])  # type: ignore

@@ -19,7 +19,7 @@ import numpy as np
 
 from ..control import CLOSED_LOOP_GAITS
 from ..model import CrawlerParams, ModelError, Step
-from ..model.params import finite_number
+from ..model.params import PARAMETERS, finite_number
 from ..model.strategies import gait_phases
 
 #: The SPEC file: at most this many bytes and YAML events (a grid is given by ranges, not lists).
@@ -46,7 +46,7 @@ MAX_CHUNK_POINTS = 65536
 
 #: The varied parameters that split a chunk into solver batches (N, the period's shape).
 GROUP_KEYS = ("segments", "gait", "closed_loop")
-CRAWLER_KEYS = ("stiffness", "rest_length", "friction_forward", "friction_backward")
+CRAWLER_KEYS = PARAMETERS
 GAIT_KEYS = ("name", "amplitude", "phase_duration", "closed_loop")
 TOP_KEYS = ("crawler", "gait", "periods", "vary", "random", "chunk_points")
 #: What ``vary`` may name, and the Arrow type of its column.
@@ -619,8 +619,8 @@ def _check_runs(crawler: Mapping[str, object], gait: Mapping[str, object],
     own check (``scenario.check_finite``) on ``periods`` periods of each (gait, N) at the
     extremes: the largest amplitude over the shortest and over the longest phase, on a
     crawler with the largest stiffness and length everywhere (stricter than any point)."""
-    from ..model.scenario import check_finite
     from ..model import Repeat, Schedule
+    from ..model.scenario import check_finite
     from ..model.strategies import gait_steps
 
     def largest(key: str) -> float:

@@ -31,7 +31,6 @@ from .spec import SpecError, Sweep
 SPEC_NAME = "spec.yaml"
 MANIFEST = "sweep.json"
 RESULTS = "results.parquet"
-ATLAS = "atlas.png"
 CHUNKS = "chunks"
 LOCK = ".lock"
 PART = re.compile(r"part-(\d{5,})\.parquet")

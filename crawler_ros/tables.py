@@ -7,26 +7,36 @@ validation; type, size and range live here.
 
 from __future__ import annotations
 
-from ..parameters import Interface, Kind, Param, ParamTable
+from .model.params import DEFAULTS
+from .parameters import Interface, Kind, Param, ParamTable
 
 D, INT, B, S, DA, SA = (Kind.DOUBLE, Kind.INTEGER, Kind.BOOL, Kind.STRING, Kind.DOUBLE_ARRAY,
                       Kind.STRING_ARRAY)
 
 CLOCK_MODES = ("wall", "sim", "lockstep")
 
+#: What each crawler parameter (``model.params.PARAMETERS``) means, for the tables.
+_CRAWLER_MEANING = {
+    "stiffness": "k_i, one per segment (N values, > 0)",
+    "rest_length": "L_i, reference length of each segment (N values, > 0)",
+    "friction_forward": "F+: one value for all legs, or N+1 (> 0)",
+    "friction_backward": "F-: one value for all legs, or N+1 (> 0)",
+}
+
+
+def crawler_params(prefix: str = "") -> tuple[Param, ...]:
+    """The crawler's four parameters as table entries (``prefix`` before each meaning), with
+    the model's defaults: the one group the simulator and the gait's closed loop share."""
+    return tuple(Param(name, DA, list(DEFAULTS[name]), prefix + meaning, low=0.0,
+                       low_open=True) for name, meaning in _CRAWLER_MEANING.items())
+
+
 SIM = ParamTable(
     node="crawler_sim",
     summary="The exact crawler simulator: eps commands in, exact state out (legs, tensions, "
             "regime, slip events, markers, /diagnostics, /clock in the sim modes).",
     params=(
-        Param("stiffness", DA, [1.0, 1.0], "k_i, one per segment (N values, > 0)", low=0.0,
-              low_open=True),
-        Param("rest_length", DA, [1.0, 1.0], "L_i, reference length of each segment "
-              "(N values, > 0)", low=0.0, low_open=True),
-        Param("friction_forward", DA, [1.0], "F+: one value for all legs, or N+1 (> 0)",
-              low=0.0, low_open=True),
-        Param("friction_backward", DA, [1.5], "F-: one value for all legs, or N+1 (> 0)",
-              low=0.0, low_open=True),
+        *crawler_params(),
         Param("initial_eps", DA, [], "initial distortions eps_i (N values; empty = zeros)"),
         Param("initial_legs", DA, [], "initial absolute leg positions (N+1 values; "
               "empty = reference positions X_j)"),
@@ -121,11 +131,7 @@ GAIT = ParamTable(
         Param("segments", INT, 0, "N (0 = read it from state/segments)", low=0, high=10_000),
         Param("command_rate", D, 50.0, "Hz of the commands on wall time (without "
               "use_sim_time)", low=1e-3, high=1e5),
-        Param("stiffness", DA, [1.0, 1.0], "closed loop: k_i of the simulated crawler",
-              low=0.0, low_open=True),
-        Param("rest_length", DA, [1.0, 1.0], "closed loop: L_i", low=0.0, low_open=True),
-        Param("friction_forward", DA, [1.0], "closed loop: F+", low=0.0, low_open=True),
-        Param("friction_backward", DA, [1.5], "closed loop: F-", low=0.0, low_open=True),
+        *crawler_params("closed loop: the simulated crawler's "),
     ),
     interfaces=(
         Interface("state/segments", "sensor_msgs/msg/JointState", "sub",
@@ -265,8 +271,8 @@ TABLES: dict[str, ParamTable] = {t.node: t for t in (SIM, GAIT, RECORDER, REPLAY
 
 def reference_markdown() -> str:
     """``docs/nodes.md``: every node's parameters, topics and services, from the tables."""
-    head = ("# Node reference\n\nGenerated from `crawler_ros/nodes/tables.py` (the tables the "
-            "nodes declare their parameters from) by `python -m crawler_ros.nodes.tables > "
+    head = ("# Node reference\n\nGenerated from `crawler_ros/tables.py` (the tables the "
+            "nodes declare their parameters from) by `python -m crawler_ros.tables > "
             "docs/nodes.md`; a test keeps it in sync. Every node prints the same with "
             "`--help`. Relative names resolve in the node's namespace "
             "(`--ros-args -r __ns:=/robot1`).\n")
