@@ -9,8 +9,9 @@ import pytest
 import yaml
 
 from crawler_ros.cli.progress import Progress
+from crawler_ros.documents import yaml_parser
 from crawler_ros.model import CrawlerParams, ModelError, load_scenario
-from crawler_ros.model.scenario import MAX_YAML_NODES, _yaml_loader
+from crawler_ros.model.scenario import MAX_YAML_NODES
 
 HEADER = """crawler: {stiffness: [1.0], rest_length: [1.0], friction_forward: 1.0,
           friction_backward: 1.5}
@@ -19,9 +20,9 @@ HEADER = """crawler: {stiffness: [1.0], rest_length: [1.0], friction_forward: 1.
 
 def test_the_fast_loader_is_used_where_libyaml_is_built() -> None:
     if yaml.__with_libyaml__:
-        assert issubclass(_yaml_loader(), yaml.CSafeLoader)
-    assert issubclass(_yaml_loader(), yaml.SafeLoader) or issubclass(
-        _yaml_loader(), yaml.CSafeLoader)
+        assert issubclass(yaml_parser(), yaml.CSafeLoader)
+    assert issubclass(yaml_parser(), yaml.SafeLoader) or issubclass(
+        yaml_parser(), yaml.CSafeLoader)
 
 
 def test_an_alias_bomb_is_refused_before_it_is_walked(tmp_path: Path) -> None:

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import yaml
 
+from .. import documents
+from ..documents import DocumentError, Policy
 from .mcapio import BagError
 from .qos import QosProfile
 
@@ -22,8 +24,7 @@ ROS_DISTRO = "jazzy"
 #: Largest metadata.yaml read (rosbag2's for a thousand topics is far below).
 MAX_METADATA = 4 << 20
 MAX_FILES = 100_000
-#: The C loader when PyYAML has it: the pure-Python one takes seconds on big inputs.
-LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+METADATA = Policy("metadata.yaml", MAX_METADATA, 1_000_000, 64)
 
 
 @dataclass
@@ -165,20 +166,9 @@ def read_metadata(directory: Path) -> Metadata:
     where = f"{directory}/metadata.yaml"
     path = directory / "metadata.yaml"
     try:  # never through a symlink: it could point anywhere (/etc/passwd)
-        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
-    except OSError as e:
-        why = "a symlink (refused)" if path.is_symlink() else e.strerror or str(e)
-        raise BagError(f"{where}: {why}") from None
-    with os.fdopen(fd, "rb") as f:
-        if not stat.S_ISREG(os.fstat(f.fileno()).st_mode):
-            raise BagError(f"{where}: not a regular file")
-        raw = f.read(MAX_METADATA + 1)
-    if len(raw) > MAX_METADATA:
-        raise BagError(f"{where}: larger than {MAX_METADATA} bytes")
-    try:
-        doc = yaml.load(raw.decode("utf-8"), Loader=LOADER)
-    except (yaml.YAMLError, UnicodeDecodeError, RecursionError) as e:
-        raise BagError(f"{where}: not valid YAML ({str(e).splitlines()[0][:80]})") from None
+        doc = documents.load(path, METADATA, follow_symlinks=False)
+    except DocumentError as e:
+        raise BagError(f"{where}: {e.reason}") from None
     info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
     if not isinstance(info, dict):
         raise BagError(f"{where}: no rosbag2_bagfile_information mapping")

@@ -11,7 +11,9 @@ from dataclasses import dataclass
 
 import yaml
 
+from .. import documents
 from ..dialect import NS
+from ..documents import DocumentError, Policy
 
 INFINITE_NS = 9_223_372_036_854_775_807  # RMW_DURATION_INFINITE
 
@@ -26,6 +28,8 @@ _POLICIES: dict[str, dict[int, str]] = {
                    3: "manual_by_topic", 4: "unknown", 5: "best_available"},
 }
 MAX_PROFILES = 1000  # publishers of one topic a bag may list
+#: A channel's ``offered_qos_profiles`` text, as a document.
+OFFERED_QOS = Policy("offered_qos_profiles", 1 << 20, 100_000, 16)
 
 
 class QosError(ValueError):
@@ -78,13 +82,10 @@ def parse_offered_qos(value: object) -> list[QosProfile]:
     if value is None or value == "":
         return []
     if isinstance(value, str):
-        if len(value) > 1 << 20:
-            raise QosError("offered_qos_profiles: longer than 1 MiB")
         try:
-            value = yaml.load(value, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
-        except yaml.YAMLError as e:
-            raise QosError(f"offered_qos_profiles: not YAML ({str(e).splitlines()[0]})") \
-                from None
+            value = documents.parse_yaml(value, OFFERED_QOS)
+        except DocumentError as e:
+            raise QosError(str(e)[:300]) from None
         if value is None:
             return []
     if not isinstance(value, list) or len(value) > MAX_PROFILES:

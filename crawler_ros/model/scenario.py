@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
+from .. import documents
+from ..documents import DocumentError, Policy
 from .evolution import Crawler
 from .params import DEFAULTS, LARGEST, CrawlerParams, ModelError, finite_vector
 from .polytope import initial_state
@@ -107,163 +108,30 @@ def check_finite(params: CrawlerParams, schedule: Schedule, field: str = "schedu
 MAX_GAIT_PHASES = 100_000
 
 
-#: Files larger than this are refused before reading.
+#: Schedule and gait files: at most 256 MiB, 5M YAML nodes once aliases are expanded (a 1e5-step
+#: flat schedule has about 8e5), nested at most two levels per repeat (its mapping and its
+#: steps list) plus a margin.
 MAX_FILE_BYTES = 256 * 1024 * 1024
-#: YAML nodes after expanding aliases (a 1e5-step flat schedule has about 8e5).
 MAX_YAML_NODES = 5_000_000
-#: Nesting of YAML/JSON collections (a repeat nests two: its mapping and its steps list).
 MAX_NESTING = 2 * MAX_DEPTH + 8
+SCHEDULE_FILE = Policy("file", MAX_FILE_BYTES, MAX_YAML_NODES, MAX_NESTING)
+#: A gait file plays one period (at most MAX_GAIT_PHASES phases): 16 MiB is ample.
+GAIT_FILE = Policy("gait_file", 16 * 1024 * 1024, MAX_YAML_NODES, MAX_NESTING)
 
 
-_YAML: tuple[type, object, object] | None = None
-_SCALARS = {"tag:yaml.org,2002:" + t for t in ("null", "bool", "int", "float", "str")}
-_STR = "tag:yaml.org,2002:str"
-_NO_KEY = object()
-
-
-def _yaml_tools() -> tuple[type, object, object]:
-    """(parser class, resolver, constructor): libyaml's parser where built (100x faster).
-
-    The resolver reads ``1e5`` and ``1.0e300`` as numbers, as YAML 1.2 and JSON do (YAML 1.1,
-    PyYAML's dialect, reads them as text for want of a dot and a sign).
-    """
-    global _YAML
-    if _YAML is None:
-        import re
-
-        import yaml
-
-        parser = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
-        resolver_type = type("ScheduleResolver", (yaml.resolver.Resolver,), {})
-        resolver_type.add_implicit_resolver(  # type: ignore[attr-defined]
-            "tag:yaml.org,2002:float",
-            re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
-            list("-+0123456789."))
-        _YAML = (parser, resolver_type(), yaml.constructor.SafeConstructor())
-    return _YAML
-
-
-def _yaml_loader() -> type:
-    """The YAML parser class used (libyaml's where built)."""
-    return _yaml_tools()[0]
-
-
-def load_yaml(text: str) -> object:
-    """Parse one YAML document into plain Python values, safely and in bounded work.
-
-    Built straight from the parser's event stream (no recursion, so any nesting is one clear
-    error past MAX_NESTING, and no per-node Python constructor, 5x faster on big files).
-    Aliases share their anchor's value, and the nodes they stand for are counted as if
-    expanded: a small file standing for a huge tree (an alias bomb), which any walk over it
-    would never finish, is refused past MAX_YAML_NODES. Only the plain scalar types (null,
-    bool, int, float, str) are built; any other tag is refused.
-    """
-    import yaml
-
-    parser, resolver, constructor = _yaml_tools()
-    anchors: dict[str, tuple[object, int]] = {}
-    stack: list[list] = []  # per open collection: value, anchor, size, pending key
-    root: object = None
-    total = documents = 0
-
-    def add(value: object, size: int) -> None:
-        nonlocal root
-        if not stack:
-            root = value
-            return
-        frame = stack[-1]
-        frame[2] += size
-        container = frame[0]
-        if isinstance(container, list):
-            container.append(value)
-        elif frame[3] is _NO_KEY:
-            if isinstance(value, (list, dict)):
-                raise ModelError("file", "a YAML mapping key must be a plain value")
-            frame[3] = value
-        else:
-            container[frame[3]] = value
-            frame[3] = _NO_KEY
-
-    for event in yaml.parse(text, Loader=parser):
-        if isinstance(event, yaml.ScalarEvent):
-            tag = event.tag
-            if tag is None or tag == "!":
-                tag = resolver.resolve(yaml.ScalarNode, event.value, event.implicit)
-                if tag not in _SCALARS:  # a date, say: kept as the text it is
-                    tag = _STR
-            if tag == _STR:
-                value: object = event.value
-            elif tag in _SCALARS:
-                value = constructor.yaml_constructors[tag](  # type: ignore[attr-defined]
-                    constructor, yaml.ScalarNode(tag, event.value))
-            else:
-                raise ModelError("file", f"unsupported YAML tag {tag!r}")
-            if event.anchor:
-                anchors[event.anchor] = (value, 1)
-            add(value, 1)
-            total += 1
-        elif isinstance(event, yaml.AliasEvent):
-            if event.anchor not in anchors:
-                raise ModelError("file", f"YAML alias *{event.anchor} has no anchor before it")
-            value, size = anchors[event.anchor]
-            add(value, size)
-            total += size
-        elif isinstance(event, yaml.CollectionStartEvent):
-            tag = event.tag
-            if tag not in (None, "!", "tag:yaml.org,2002:seq", "tag:yaml.org,2002:map"):
-                raise ModelError("file", f"unsupported YAML tag {tag!r}")
-            if len(stack) >= MAX_NESTING:
-                raise ModelError("file", f"nested deeper than {MAX_NESTING} levels")
-            container = [] if isinstance(event, yaml.SequenceStartEvent) else {}
-            if event.anchor:
-                anchors[event.anchor] = (container, 1)  # an alias inside itself: a cycle
-            stack.append([container, event.anchor, 1, _NO_KEY])
-            total += 1
-        elif isinstance(event, yaml.CollectionEndEvent):
-            container, anchor, size, _ = stack.pop()
-            if anchor:
-                anchors[anchor] = (container, size)
-            add(container, size)
-        elif isinstance(event, yaml.DocumentStartEvent):
-            documents += 1
-            if documents > 1:
-                raise ModelError("file", "more than one YAML document")
-        if total > MAX_YAML_NODES:
-            raise ModelError("file", f"more than {MAX_YAML_NODES:,} YAML nodes once aliases "
-                                     f"are expanded (an alias bomb?)")
-    return root
-
-
-def _read(path: Path) -> object:
-    size = path.stat().st_size
-    if size > MAX_FILE_BYTES:
-        raise ModelError("file", f"{size:,} bytes; at most {MAX_FILE_BYTES:,}")
+def _read(path: Path, policy: Policy = SCHEDULE_FILE, named: bool = False) -> object:
+    """A schedule file's values; ModelError with the reason (``documents`` does the work),
+    the path in it when ``named``."""
     try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as e:
-        raise ModelError("file", f"not UTF-8 text: {e.reason} at byte {e.start}") from None
-    try:
-        if path.suffix.lower() == ".json":
-            try:
-                return json.loads(text)
-            except json.JSONDecodeError as e:
-                raise ModelError("file", f"not valid JSON: {e}") from None
-        import yaml
-
-        try:
-            return load_yaml(text)
-        except yaml.YAMLError as e:
-            raise ModelError("file", f"not valid YAML: {' '.join(str(e).split())}") from None
-    except RecursionError:
-        raise ModelError("file", f"nested too deep (at most {MAX_NESTING} levels)") from None
+        return documents.load(path, policy)
+    except DocumentError as e:
+        raise ModelError(e.field, f"{str(path)[:200]}: {e.reason}" if named else e.reason
+                         ) from None
 
 
 def load_schedule_file(path: str | Path, segments: int) -> list[Step]:
     """One period of a gait file: a YAML/JSON list of steps (repeats allowed), unrolled."""
-    try:
-        data = _read(Path(path))
-    except OSError as e:
-        raise ModelError("gait_file", f"cannot read {path}: {e.strerror or e}") from None
+    data = _read(Path(path), GAIT_FILE, named=True)
     if isinstance(data, Mapping) and "schedule" in data:
         data = data["schedule"]
     schedule = parse_schedule(data, segments, "gait_file")

@@ -17,7 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import documents
 from ..control import CLOSED_LOOP_GAITS
+from ..documents import DocumentError, Policy
 from ..model import CrawlerParams, ModelError, Step
 from ..model.params import PARAMETERS, finite_number
 from ..model.strategies import gait_phases
@@ -64,43 +66,24 @@ class SpecError(ModelError):
 # -- reading ---------------------------------------------------------------------------------
 
 
+#: The SPEC as a document: small, shallow, no aliases (a grid is given by ranges, not lists).
+SPEC_DOCUMENT = Policy("spec", MAX_SPEC_BYTES, MAX_SPEC_EVENTS, MAX_SPEC_DEPTH, aliases=False)
+
+
 def read_spec_text(path: str | Path) -> str:
     """The SPEC file's text, bounded in size."""
-    p = Path(path)
     try:
-        with open(p, "rb") as f:
-            data = f.read(MAX_SPEC_BYTES + 1)
-    except OSError as e:
-        raise SpecError("spec", f"cannot read {p}: {e.strerror or e}") from None
-    if len(data) > MAX_SPEC_BYTES:
-        raise SpecError("spec", f"{p} is larger than {MAX_SPEC_BYTES} bytes")
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError:
-        raise SpecError("spec", f"{p} is not UTF-8 text") from None
+        return documents.read_text(path, SPEC_DOCUMENT)
+    except DocumentError as e:
+        raise SpecError(e.field, e.reason) from None
 
 
 def parse_yaml(text: str) -> object:
-    """Safe YAML: the C loader when present, no aliases, a bounded number of events."""
-    import yaml
-
-    loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
-    depth = 0
+    """The SPEC's values (``documents``: safe YAML, no aliases, bounded, no duplicate keys)."""
     try:
-        for count, event in enumerate(yaml.parse(text, Loader=loader)):
-            if isinstance(event, yaml.AliasEvent):
-                raise SpecError("spec", "YAML aliases (*name) are not accepted")
-            if count > MAX_SPEC_EVENTS:
-                raise SpecError("spec", f"more than {MAX_SPEC_EVENTS} YAML nodes")
-            if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
-                depth += 1
-                if depth > MAX_SPEC_DEPTH:
-                    raise SpecError("spec", f"nested deeper than {MAX_SPEC_DEPTH} levels")
-            elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
-                depth -= 1
-        return yaml.load(text, Loader=loader)  # noqa: S506 - a safe loader
-    except yaml.YAMLError as e:
-        raise SpecError("spec", f"not valid YAML: {' '.join(str(e).split())}") from None
+        return documents.parse_yaml(text, SPEC_DOCUMENT)
+    except DocumentError as e:
+        raise SpecError(e.field, e.reason) from None
 
 
 # -- values ----------------------------------------------------------------------------------
