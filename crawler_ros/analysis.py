@@ -16,7 +16,7 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import dialect
+from . import dialect, timebase
 from .bag import BagError, BagReader
 from .model import Crawler, CrawlerParams, params_from_dict
 from .model.params import DEFAULTS
@@ -94,7 +94,7 @@ def _row(msg: object, width: int | None, topic: str) -> Row:
         raise dialect.DialectError(
             f"{topic}: a message with {len(pos)} positions, {len(vel)} velocities and "
             f"{len(eff)} efforts (expected {width or 'the same number'} of each)")
-    return dialect.stamp_ns(msg.header.stamp), pos, vel, eff  # type: ignore[attr-defined]
+    return timebase.stamp_ns(msg.header.stamp), pos, vel, eff  # type: ignore[attr-defined]
 
 
 def load_run(path: str | Path, prefix: str | None = None) -> Run:
@@ -206,7 +206,7 @@ def resimulate(run: Run) -> Resim:
             crawler = Crawler(params, eps, legs_at[stamp], record_events=False)
             prev = stamp
             continue
-        crawler.advance(rate, dialect.seconds(stamp - prev))
+        crawler.advance(rate, timebase.seconds(stamp - prev))
         prev = stamp
         dev_x = _worst(dev_x, crawler.legs, legs_at[stamp])
         dev_t = _worst(dev_t, crawler.tension, tension)

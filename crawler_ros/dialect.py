@@ -16,8 +16,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from .model.params import PARAMETERS
-
-NS = 1_000_000_000
+from .timebase import seconds, to_ns
 
 #: Topic names, relative to the crawler's namespace.
 LEGS, SEGMENTS, CENTROID = "state/legs", "state/segments", "state/centroid"
@@ -42,27 +41,6 @@ def leg_names(segments: int) -> list[str]:
 def segment_names(segments: int) -> list[str]:
     """``segment_1 .. segment_N`` (also the joint names of trajectory commands)."""
     return [f"segment_{i + 1}" for i in range(segments)]
-
-
-def split_ns(ns: int) -> tuple[int, int]:
-    """Integer nanoseconds -> (sec, nanosec) of a ``builtin_interfaces/Time``."""
-    return ns // NS, ns % NS
-
-
-def seconds(ns: int) -> float:
-    """Integer nanoseconds -> seconds, the one conversion every re-simulation uses: the
-    recorded run and its re-simulation must round alike to agree exactly."""
-    return ns * 1e-9
-
-
-def to_ns(seconds: float) -> int:
-    """Seconds -> integer nanoseconds (rounded: 0.3 s is 300_000_000 ns, not one less)."""
-    return round(seconds * NS)
-
-
-def stamp_ns(stamp: object) -> int:
-    """A ``builtin_interfaces/Time`` (anything with ``sec`` and ``nanosec``) -> nanoseconds."""
-    return int(stamp.sec) * NS + int(stamp.nanosec)  # type: ignore[attr-defined]
 
 
 # -- state/model -----------------------------------------------------------------------------
@@ -100,13 +78,13 @@ class EventRecord:
 
 def event_text(stamp_ns_: int, leg: int, before: str, after: str) -> str:
     """A slip event of leg ``leg`` (0-based) at its exact time."""
-    return json.dumps({"stamp": stamp_ns_ / NS, "stamp_ns": stamp_ns_, "leg": leg + 1,
+    return json.dumps({"stamp": seconds(stamp_ns_), "stamp_ns": stamp_ns_, "leg": leg + 1,
                        "from": before, "to": after})
 
 
 def reset_text(stamp_ns_: int) -> str:
     """The event a reset publishes."""
-    return json.dumps({"reset": True, "stamp": stamp_ns_ / NS, "stamp_ns": stamp_ns_})
+    return json.dumps({"reset": True, "stamp": seconds(stamp_ns_), "stamp_ns": stamp_ns_})
 
 
 def parse_event(text: str) -> EventRecord:
@@ -120,7 +98,7 @@ def parse_event(text: str) -> EventRecord:
         if isinstance(stamp, bool) or not isinstance(stamp, (int, float)) \
                 or not math.isfinite(stamp) or abs(stamp) > 1e10:
             raise DialectError(f"{EVENTS}: no valid stamp")
-        ns = round(stamp * NS)
+        ns = to_ns(stamp)
     if data.get("reset") is True:
         return EventRecord(ns, reset=True)
     leg, before, after = data.get("leg"), data.get("from"), data.get("to")

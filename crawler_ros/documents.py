@@ -92,7 +92,7 @@ def read_text(path: str | Path, policy: Policy, follow_symlinks: bool = True) ->
     except OSError as e:
         why = "a symlink (refused)" if not follow_symlinks and p.is_symlink() else \
             e.strerror or str(e)
-        raise DocumentError(policy.field, f"cannot be read: {why}") from None
+        raise DocumentError(policy.field, f"cannot read: {why}") from None
     with os.fdopen(fd, "rb") as f:
         if not stat.S_ISREG(os.fstat(f.fileno()).st_mode):
             raise DocumentError(policy.field, "not a regular file")

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from crawler_ros import dialect
+from crawler_ros import dialect, timebase
 from crawler_ros.nodes.launcher import early_exit
 from crawler_ros.parameters import MAX_ARRAY, ConfigError, Kind, Param, ParamTable
 from crawler_ros.tables import TABLES
@@ -115,7 +115,7 @@ def test_the_dialect_round_trips() -> None:
     assert (r.code, r.faces, r.unique) == ("-++", ("leg_1-", "leg_2+"), False)
     with pytest.raises(dialect.DialectError):
         dialect.parse_regime("=cmd|x")
-    assert dialect.split_ns(3_000_000_007) == (3, 7)
+    assert timebase.split_ns(3_000_000_007) == (3, 7)
 
 
 def test_the_node_reference_is_generated_from_the_tables() -> None:

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 import yaml
 
 from .. import documents
-from ..dialect import NS
 from ..documents import DocumentError, Policy
+from ..timebase import NS, split_ns
 
 INFINITE_NS = 9_223_372_036_854_775_807  # RMW_DURATION_INFINITE
 
@@ -53,7 +53,7 @@ class QosProfile:
     def as_dict(self) -> dict[str, object]:
         """The rosbag2 (metadata version 9) dictionary."""
         def duration(ns: int) -> dict[str, int]:
-            sec, nsec = divmod(ns, NS)
+            sec, nsec = split_ns(ns)
             return {"sec": sec, "nsec": nsec}
 
         return {

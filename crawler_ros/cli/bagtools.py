@@ -15,6 +15,7 @@ from pathlib import Path
 
 from ..analysis import Run, load_run, resimulate
 from ..bag import BagError, BagReader, repair_bag
+from ..timebase import seconds
 
 RESIM_TOLERANCE = 1e-9
 #: Characters that make a spreadsheet read a text cell as a formula (OWASP's list).
@@ -89,7 +90,7 @@ def info(args: argparse.Namespace) -> int:
     start, end = reader.start_ns or 0, reader.end_ns or 0
     print(f"bag:          {args.run}")
     print(f"files:        {', '.join(f.name for f in reader.files)}")
-    print(f"duration:     {(end - start) * 1e-9:.3f} s")
+    print(f"duration:     {seconds(end - start):.3f} s")
     print(f"messages:     {sum(t.count for t in topics.values())}")
     print(f"compression:  {', '.join(sorted(reader.compression)) or 'none'}")
     width = max((len(printable(t)) for t in topics), default=5)

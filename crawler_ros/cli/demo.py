@@ -21,6 +21,7 @@ import yaml
 from ..model import CrawlerParams, ModelError, closed_forms
 from ..model.strategies import GAITS, gait_phases, gait_steps
 from ..ros_env import Domain, localhost_only
+from ..timebase import to_ns
 
 #: The topics the recorder must have subscribed to before the demo starts moving.
 RECORDED = ("state/legs", "state/segments", "state/regime", "state/events", "state/model",
@@ -320,8 +321,8 @@ def _report(args: argparse.Namespace, gaits: list[str], output: Path, tau: float
     print(f"recorded {output} ({len(run.legs)} states), plot {figure}")
     end = stamps[0]
     for g in gaits:
-        period_ns = round(sum(s.duration for s in gait_steps(g, args.amplitude, tau,
-                                                             args.segments)) * 1e9)
+        period_ns = to_ns(sum(s.duration for s in gait_steps(g, args.amplitude, tau,
+                                                           args.segments)))
         end += args.periods * period_ns  # the end of this gait's block ...
         start = end - period_ns  # ... and of its last full period
         have = min((s for s in stamps if s >= start), default=None), \

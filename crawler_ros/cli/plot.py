@@ -11,6 +11,7 @@ from pathlib import Path
 from ..analysis import Run, load_run
 from ..bag import BagError
 from ..model import StasisDomain
+from ..timebase import seconds
 
 COLOURS = {"+": "#1f5fff", "-": "#e8331a", "0": "#bbbbbb"}
 
@@ -48,7 +49,7 @@ def plot_run(run: Run, output: Path, title: str = "") -> None:
     ax_k = fig.add_subplot(grid[:, 1])
     ax_reg = fig.add_subplot(grid[1, 0], sharex=ax_legs)
     t0 = run.start_ns  # one time base for every panel: the simulation's
-    times = [(s - t0) * 1e-9 for s, *_ in run.legs]
+    times = [seconds(s - t0) for s, *_ in run.legs]
     n1 = len(run.legs[0][1]) if run.legs else 0
     for j in range(n1):
         ax_legs.plot(times, [r[1][j] for r in run.legs], lw=1.4, label=f"leg {j + 1}")
@@ -59,7 +60,7 @@ def plot_run(run: Run, output: Path, title: str = "") -> None:
     # regime timeline: one band per leg, coloured by slip
     if run.regime:
         for j in range(len(run.regime[0][1])):
-            xs = [(t - t0) * 1e-9 for t, _ in run.regime]
+            xs = [seconds(t - t0) for t, _ in run.regime]
             cs = [COLOURS.get(code[j], "#000000") if j < len(code) else "#000000"
                   for _t, code in run.regime]
             ax_reg.scatter(xs, [j + 1] * len(xs), c=cs, marker="|", s=120, linewidths=1.5)

@@ -7,6 +7,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from ..model import ModelError, Step
+from ..timebase import to_ns
 
 
 @dataclass(frozen=True)
@@ -33,7 +34,7 @@ class PhaseTable:
         self.ends: list[int] = []
         total = 0
         for i, p in enumerate(self.phases):
-            ns = round(p.duration * 1e9)
+            ns = to_ns(p.duration)
             if ns <= 0:
                 raise ModelError(f"gait.phases[{i}].duration", "must be > 0 (at least 1 ns)")
             total += ns

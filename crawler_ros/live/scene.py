@@ -31,6 +31,7 @@ from foxglove.messages import (
 
 from ..dialect import SLIP_RGBA
 from ..model import CrawlerParams, StasisDomain
+from ..timebase import split_ns
 from .channels import FOLLOW_FRAME
 
 #: Leg colours by slip (the ``state/regime`` alphabet), as RGBA: the markers' colours.
@@ -51,7 +52,7 @@ def _color(rgba: tuple[float, float, float, float]) -> Color:
 
 
 def _stamp(ns: int) -> Timestamp:
-    return Timestamp(ns // 1_000_000_000, ns % 1_000_000_000)
+    return Timestamp(*split_ns(ns))
 
 
 def _at(x: float, y: float = 0.0, z: float = 0.0) -> Pose:

@@ -35,7 +35,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from .. import dialect
+from .. import dialect, timebase
 from ..bag.msgdefs import MessageDefinitionError, message_definition
 from ..live import channels, sdklog
 from ..live.params import MAX_REQUEST, ParameterMap, to_foxglove
@@ -158,7 +158,7 @@ class LiveBridge:
         tick = self.scene_rate if self.scene_rate > 0 else MIN_TICK
         self._timer = node.create_timer(1.0 / max(tick, MIN_TICK), self._tick,
                                         clock=RclClock(clock_type=ClockType.STEADY_TIME))
-        self._scene_period_ns = round(1e9 / self.scene_rate) if self.scene_rate > 0 else 0
+        self._scene_period_ns = timebase.period_ns(self.scene_rate) if self.scene_rate > 0 else 0
         self._next_scene = 0
         if not channels.is_loopback(host):
             self.log.warn(
@@ -227,7 +227,7 @@ class LiveBridge:
         return clock if clock is not None else time.time_ns()
 
     def _on_clock(self, msg: Clock) -> None:
-        self._clock_ns = dialect.stamp_ns(msg.clock)
+        self._clock_ns = timebase.stamp_ns(msg.clock)
 
     def _on_model(self, data: bytes) -> None:
         try:
@@ -267,7 +267,7 @@ class LiveBridge:
         except Exception as e:  # bytes of another publisher on our topic: skip, say it
             self.log.warn(f"state not drawn: {type(e).__name__}", throttle_duration_sec=5.0)
             return
-        view = self._scene.view(dialect.stamp_ns(legs.header.stamp), legs.header.frame_id,
+        view = self._scene.view(timebase.stamp_ns(legs.header.stamp), legs.header.frame_id,
                                 list(legs.position), regime, list(tension))
         if view is not None:
             self.scene_channel.log(self._scene.scene(view), log_time=now)

@@ -20,7 +20,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
-from .. import dialect
+from .. import dialect, timebase
 from ..control import CalibratedGait, PhaseTable, calibrated_for
 from ..model import CrawlerParams, ModelError, Step
 from ..model.scenario import load_schedule_file
@@ -142,7 +142,7 @@ class CrawlerGaitNode(Node):
     def _on_state(self, msg: JointState) -> None:
         self._learn_segments(len(msg.name))
         if self.plan is not None and self.plan.closed is not None:
-            ns = dialect.stamp_ns(msg.header.stamp)
+            ns = timebase.stamp_ns(msg.header.stamp)
             self.tension[ns] = tuple(msg.effort)
             if len(self.tension) > 64:
                 for old in sorted(self.tension)[:-32]:
@@ -151,7 +151,7 @@ class CrawlerGaitNode(Node):
                 self._answer(ns)
 
     def _on_clock(self, msg: Clock) -> None:
-        ns = dialect.stamp_ns(msg.clock)
+        ns = timebase.stamp_ns(msg.clock)
         if self.finished:
             if ns > self.end_ns:
                 self._end()  # the simulator ticked with our last command
@@ -216,7 +216,7 @@ class CrawlerGaitNode(Node):
         now_ns = self.end_ns
         plan = self.plan
         periods = plan.table.periods if plan is not None else 0
-        elapsed = (now_ns - (now_ns if self.start_ns is None else self.start_ns)) / dialect.NS
+        elapsed = timebase.seconds(now_ns - (now_ns if self.start_ns is None else self.start_ns))
         print(f"[crawler_gait] {self.values['gait']}: {periods} period(s) played in "
               f"{elapsed:.9g} s ({'sim' if self.sim_time else 'wall'} time), "
               f"{self.commands} commands; finished, rates zero", flush=True)
@@ -238,7 +238,7 @@ class CrawlerGaitNode(Node):
         """The simulator's tick, from the spacing of the states received (lock-step)."""
         stamps = sorted(s for s in self.tension if s <= now_ns)
         if len(stamps) >= 2:
-            return (stamps[-1] - stamps[-2]) / dialect.NS
+            return timebase.seconds(stamps[-1] - stamps[-2])
         return 0.01
 
 

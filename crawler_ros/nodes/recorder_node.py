@@ -17,7 +17,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
-from .. import dialect
+from .. import timebase
 from ..bag import DEFAULT_LIMITS, BagExistsError, BagWriter, MessageDefinitionError, new_bag_path
 from ..parameters import ConfigError
 from ..tables import RECORDER
@@ -69,7 +69,7 @@ class CrawlerRecorderNode(Node):
             self.writer = BagWriter(
                 output, compression=str(p["compression"]), chunk_size=int(p["chunk_size"]),
                 split_size=int(p["split_size"]),
-                split_duration_ns=dialect.to_ns(float(p["split_duration"])))  # type: ignore
+                split_duration_ns=timebase.to_ns(float(p["split_duration"])))  # type: ignore
         except (ValueError, OSError) as e:
             raise ConfigError("output", str(e)) from None
         self.output = output

@@ -22,7 +22,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
-from .. import dialect
+from .. import timebase
 from ..bag import BagReader, MessageDefinitionError, QosError, parse_offered_qos
 from ..parameters import ConfigError
 from ..tables import REPLAY, REPLAY_ACK_TIMEOUT_S
@@ -48,7 +48,7 @@ class ReplayNode(Node):
             raise ConfigError("bag", str(e)) from None
         self.rate = float(p["rate"])  # type: ignore[arg-type]
         self.loop = bool(p["loop"])
-        self.start_offset_ns = dialect.to_ns(float(p["start_offset"]))  # type: ignore[arg-type]
+        self.start_offset_ns = timebase.to_ns(float(p["start_offset"]))  # type: ignore[arg-type]
         remaps = {}
         for r in p["remap"]:  # type: ignore[union-attr]
             if not r:
@@ -156,11 +156,11 @@ class ReplayNode(Node):
                 paused_for += time.monotonic() - t
             if self.stop.is_set():
                 return
-            delay = wall0 + paused_for + offset * 1e-9 / self.rate - time.monotonic()
+            delay = wall0 + paused_for + timebase.seconds(offset) / self.rate - time.monotonic()
             if delay > 0:
                 self.stop.wait(delay)
             if self.clock_pub is not None:
-                sec, nanosec = dialect.split_ns(m.log_time_ns)
+                sec, nanosec = timebase.split_ns(m.log_time_ns)
                 self.clock_pub.publish(Clock(clock=Time(sec=sec, nanosec=nanosec)))
             self.pubs[m.topic].publish(m.data)
             self.published += 1

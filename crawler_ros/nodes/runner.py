@@ -20,7 +20,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
-from .. import dialect
+from .. import timebase
 from ..model import ModelError
 from ..parameters import ConfigError, ParamTable
 from .launcher import early_exit
@@ -176,7 +176,7 @@ class NameGuard:
 
 def ros_duration(seconds: float) -> Duration:
     """An rclpy Duration of ``seconds`` (waits and timeouts of rclpy calls)."""
-    return Duration(nanoseconds=dialect.to_ns(seconds))
+    return Duration(nanoseconds=timebase.to_ns(seconds))
 
 
 def destroy(node: Node) -> None:

@@ -20,7 +20,7 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from .. import dialect
+from .. import dialect, timebase
 from ..model import ModelError
 from ..sim import Engine, SimConfig, SystemClock, TickResult
 from ..tables import SIM
@@ -112,10 +112,10 @@ class CrawlerSimNode(Node):
         return on_raw
 
     def _trajectory(self, msg: JointTrajectory) -> None:
-        points = [(dialect.stamp_ns(p.time_from_start), p.positions, p.velocities,
+        points = [(timebase.stamp_ns(p.time_from_start), p.positions, p.velocities,
                    p.accelerations) for p in msg.points]
         self.engine.command_trajectory(list(msg.joint_names), points,
-                                       dialect.stamp_ns(msg.header.stamp))
+                                       timebase.stamp_ns(msg.header.stamp))
 
     def _on_reset(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
         with self.lock:

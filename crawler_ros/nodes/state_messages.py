@@ -17,7 +17,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA, String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from .. import dialect
+from .. import dialect, timebase
 from ..model import CrawlerParams, Regime, Slip, StasisDomain, friction_forces
 from ..sim import SimConfig, TickResult
 from . import qos
@@ -25,7 +25,7 @@ from . import qos
 
 def stamp_of(ns: int) -> Time:
     """builtin_interfaces/Time from integer nanoseconds."""
-    sec, nanosec = dialect.split_ns(ns)
+    sec, nanosec = timebase.split_ns(ns)
     return Time(sec=sec, nanosec=nanosec)
 
 
@@ -58,7 +58,7 @@ class StateMessages:
         """Write one tick's state; returns its stamp (shared, overwritten by the next fill:
         publish what uses it before then)."""
         stamp = self.stamp
-        stamp.sec, stamp.nanosec = dialect.split_ns(tick.stamp_ns)
+        stamp.sec, stamp.nanosec = timebase.split_ns(tick.stamp_ns)
         legs = self.legs
         legs.position = tick.legs
         legs.velocity = tick.velocity
@@ -197,7 +197,7 @@ class StatePublisher:
             self.events.publish(String(data=dialect.reset_text(tick.stamp_ns)))
         if tick.clock_ns is not None and self.clock is not None:
             t = self._clock_msg.clock
-            t.sec, t.nanosec = dialect.split_ns(tick.clock_ns)
+            t.sec, t.nanosec = timebase.split_ns(tick.clock_ns)
             self.clock.publish(self._clock_msg)
 
     def reject(self, reason: str) -> None:

@@ -10,6 +10,8 @@ from __future__ import annotations
 import time
 from typing import Protocol
 
+from ..timebase import to_ns
+
 
 class Clock(Protocol):
     """What the engine reads time from."""
@@ -50,4 +52,4 @@ class ManualClock:
 
     def advance(self, seconds: float = 0.0, ns: int = 0) -> None:
         """Let ``seconds`` (plus ``ns``) pass."""
-        self.mono += round(seconds * 1e9) + ns
+        self.mono += to_ns(seconds) + ns

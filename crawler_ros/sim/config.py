@@ -11,6 +11,7 @@ from functools import cached_property
 from ..model import CrawlerParams, ModelError, initial_state
 from ..parameters import ConfigError
 from ..tables import SIM
+from ..timebase import period_ns
 
 #: Largest serialised command a subscription accepts beyond 8 bytes per value (header,
 #: layout, joint names): checked on the raw bytes before anything is deserialised.
@@ -91,12 +92,12 @@ class SimConfig:
     @cached_property
     def period_ns(self) -> int:
         """The tick of the sim modes in integer nanoseconds (stamps are exact multiples)."""
-        return max(1, round(1e9 / self.rate))
+        return period_ns(self.rate)
 
     @cached_property
     def marker_ns(self) -> int:
         """Wall nanoseconds between marker messages (0: every published tick)."""
-        return round(1e9 / self.marker_rate) if self.marker_rate > 0.0 else 0
+        return period_ns(self.marker_rate) if self.marker_rate > 0.0 else 0
 
     @cached_property
     def pace_ns(self) -> int:
@@ -105,7 +106,7 @@ class SimConfig:
             return self.period_ns
         if self.real_time_factor == 0.0:
             return 0
-        return max(1, round(1e9 / (self.rate * self.real_time_factor)))
+        return period_ns(self.rate * self.real_time_factor)
 
     def command_bytes(self, kind: str) -> int:
         """The largest serialised command of type ``kind`` accepted: N doubles and a slack

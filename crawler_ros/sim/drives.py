@@ -14,9 +14,10 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from ..dialect import NS, segment_names
+from ..dialect import segment_names
 from ..model import ModelError, Step
 from ..model.commands import target_steps, trajectory_steps
+from ..timebase import seconds
 
 #: A piece of a tick: the rate, and how long it is held (seconds).
 Piece = tuple[tuple[float, ...], float]
@@ -31,7 +32,7 @@ class RateDrive:
 
     def pieces(self, start_ns: int, end_ns: int, eps: Sequence[float]) -> list[Piece]:
         """The whole tick at the rate."""
-        return [(self.rate, (end_ns - start_ns) / NS)]
+        return [(self.rate, seconds(end_ns - start_ns))]
 
 
 @dataclass(frozen=True)
@@ -49,7 +50,7 @@ class StepsDrive:
 
     def pieces(self, start_ns: int, end_ns: int, eps: Sequence[float]) -> list[Piece]:
         """The steps the tick overlaps, cut at the tick's ends."""
-        t, end = (start_ns - self.start_ns) / NS, (end_ns - self.start_ns) / NS
+        t, end = seconds(start_ns - self.start_ns), seconds(end_ns - self.start_ns)
         out: list[Piece] = []
         k = bisect.bisect_right(self.ends, t)
         while k < len(self.steps) and t < end:
@@ -91,7 +92,7 @@ def trajectory(names: Sequence[str], points: Sequence[tuple[int, Sequence[float]
                                             f"segment_1..segment_{n})")
     if not points:
         raise ModelError("points", "no points")
-    shift = (stamp_ns - now_ns) / NS if stamp_ns > 0 else 0.0
+    shift = seconds(stamp_ns - now_ns) if stamp_ns > 0 else 0.0
     knots: list[tuple[float, list[float]]] = []
     last = None
     for k, (t_ns, pos, vel, acc) in enumerate(points):
@@ -109,7 +110,7 @@ def trajectory(names: Sequence[str], points: Sequence[tuple[int, Sequence[float]
         knot = list(knots[-1][1] if knots else eps)
         for name, x in zip(names, pos):
             knot[index[name]] = float(x)
-        knots.append((shift + t_ns / NS, knot))
+        knots.append((shift + seconds(t_ns), knot))
     # points already past (a stamp before now) are skipped, as the joint trajectory
     # controller does: eps goes from where it is to the first point still ahead
     keep = [i for i, (t, _p) in enumerate(knots) if t >= 0.0]

@@ -21,8 +21,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import Enum
 
-from ..dialect import NS, seconds
 from ..model import Crawler, ModelError, Regime
+from ..timebase import NS, seconds, to_ns
 from .clock import Clock
 from .config import SimConfig
 from .drives import RateDrive, StepsDrive, target, trajectory
@@ -80,7 +80,7 @@ def take_events(crawler: Crawler, base_ns: int, t0: float) -> list[EventRow]:
     events = crawler.events
     if not events:
         return []
-    rows = [EventRow(base_ns + round((e.time - t0) * NS), int(e.leg), e.before.char,
+    rows = [EventRow(base_ns + to_ns(e.time - t0), int(e.leg), e.before.char,
                      e.after.char) for e in events]
     events.clear()
     return rows
@@ -137,8 +137,8 @@ class Engine:
         if self.lockstep and not self.answered:
             if not self.controller:
                 return 0.0  # poll says so and holds
-            return max(0.0, (self.asked_mono + self.config.lockstep_timeout * NS - now) / NS)
-        return max(0.0, (self.next_due - now) / NS)
+            return max(0.0, seconds(self.asked_mono + to_ns(self.config.lockstep_timeout) - now))
+        return max(0.0, seconds(self.next_due - now))
 
     def poll(self) -> TickResult | None:
         """Do what is due now: start, tick, or the lock-step timeout; None if nothing is."""
@@ -163,14 +163,15 @@ class Engine:
                 self.state = RunState.HOLDING
                 self._say_waiting()
                 return None
-            if now - self.asked_mono < self.config.lockstep_timeout * NS:
+            if now - self.asked_mono < to_ns(self.config.lockstep_timeout):
                 return None
             self.lockstep_timeouts += 1
             if self.lockstep_timeouts == 1 or now - self._last_timeout_note >= NS:
                 self._last_timeout_note = now
                 self.notice("warn", f"lockstep: no command within "
                                     f"{self.config.lockstep_timeout:g} s of clock "
-                                    f"t={self.sim_ns / NS:.9g}; going on with the last command")
+                                    f"t={seconds(self.sim_ns):.9g}; going on with the last "
+                                    "command")
             return self._tick()
         if now < self.next_due:
             return None
@@ -382,7 +383,7 @@ class Engine:
             self.said_waiting = True
             self.notice("warn", "lockstep: waiting for a controller on actuation/eps_rate "
                                 "(or actuation/eps, actuation/joint_trajectory) and /clock; "
-                                f"time holds at t={self.sim_ns / NS:.9g}")
+                                f"time holds at t={seconds(self.sim_ns):.9g}")
 
     def _start(self) -> TickResult:
         self.state = RunState.RUNNING
@@ -416,7 +417,7 @@ class Engine:
         drive = self.drive
         if cfg.command_timeout > 0.0 and isinstance(drive, RateDrive) and any(drive.rate):
             last = self.last_command_ns
-            if last is None or now_ns - last > cfg.command_timeout * NS:
+            if last is None or now_ns - last > to_ns(cfg.command_timeout):
                 if not self.watchdog_tripped:
                     self.watchdog_tripped = True
                     self.notice("warn", f"no valid command for {cfg.command_timeout:g} s: "

@@ -13,7 +13,7 @@ import numpy as np
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from crawler_ros import dialect
+from crawler_ros import dialect, timebase
 from crawler_ros.model import Crawler, CrawlerParams
 
 TS = get_typestore(Stores.ROS2_JAZZY)
@@ -52,7 +52,7 @@ def main() -> None:
                     ns = round(e.time * 1e9)  # the event's exact time, in the run's time
                     w.write(c["events"], log + stamp, ser(string(data=dialect.event_text(
                         ns, e.leg, e.before.char, e.after.char)), "std_msgs/msg/String"))
-            sec, nsec = dialect.split_ns(stamp)
+            sec, nsec = timebase.split_ns(stamp)
             h = hdr(stamp=tm(sec=sec, nanosec=nsec), frame_id="world")
             legs = list(crawler.legs)
             w.write(c["legs"], log + stamp + 1000, ser(js(
