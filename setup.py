@@ -5,31 +5,30 @@ Every module imported at run time by the core (model, bag tools, CLI) is in
 in one line (``crawler_ros.cli.main``). package.xml declares the same for rosdep.
 """
 
+import importlib.util
 from glob import glob
 from pathlib import Path
+from types import ModuleType
 
 from setuptools import Extension, find_packages, setup
 
 PACKAGE = "crawler_ros"
 VERSION = "0.1.0"  # == package.xml and crawler_ros.__version__ (test_packaging checks)
 
-#: ROS 2 Jazzy from PyPI (cp310-cp313 x86_64); unpinned ros-* names resolve to newer distros
-ROS = [
-    "ros-jazzy-rclpy[fastrtps]",
-    "ros-jazzy-std-msgs",
-    "ros-jazzy-geometry-msgs",
-    "ros-jazzy-sensor-msgs",
-    "ros-jazzy-visualization-msgs",
-    "ros-jazzy-std-srvs",
-    "ros-jazzy-rosgraph-msgs",
-    "ros-jazzy-diagnostic-msgs",
-    "ros-jazzy-builtin-interfaces",
-    "ros-jazzy-rcl-interfaces",
-    "ros-jazzy-trajectory-msgs",
-]
-PLOT = ["matplotlib"]
-SWEEP = ["dask>=2026.8", "distributed>=2026.8", "pyarrow>=26"]
-LIVE = ["foxglove-sdk>=0.30.3,<0.31"]  # pre-1.0: measured with 0.30.3
+
+def _requirements() -> ModuleType:
+    """crawler_ros/requirements.py, the one list of dependencies, read before installing."""
+    spec = importlib.util.spec_from_file_location(
+        "crawler_ros_requirements", Path(__file__).with_name(PACKAGE) / "requirements.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+REQ = _requirements()
+EXTRAS = {name: list(pip) for name, (_what, pip, _modules) in REQ.EXTRAS.items()}
+EXTRAS["test"] = [*(r for name in EXTRAS if name != "ros" for r in EXTRAS[name]), *REQ.TEST]
 
 setup(
     name=PACKAGE,
@@ -57,29 +56,8 @@ setup(
         (f"share/{PACKAGE}/config/sweeps", sorted(glob("config/sweeps/*.yaml"))),
         (f"share/{PACKAGE}/launch", sorted(glob("launch/*.launch.xml"))),
     ],
-    # lz4 and zstandard come with mcap, but the bag reader imports them itself
-    install_requires=["numpy", "pyyaml", "mcap>=1.1", "mcap-ros2-support>=0.5", "lz4",
-                      "zstandard"],
-    extras_require={
-        "ros": ROS,
-        "plot": PLOT,
-        "sweep": SWEEP,
-        "live": LIVE,
-        "test": [
-            *PLOT,
-            *SWEEP,
-            *LIVE,
-            "websockets",
-            "protobuf",  # the live view's scene, decoded in the tests
-            "pytest",
-            "pytest-xdist",  # make test: two workers (most node tests wait on DDS)
-            "hypothesis",
-            "scipy",
-            "ruff",
-            "rosbags",
-            "pymcap-cli",
-        ],
-    },
+    install_requires=list(REQ.RUNTIME.values()),
+    extras_require=EXTRAS,
     # the compiled solver; optional so that a machine without a C compiler still installs the
     # bag tools (simulating then says in one line what to install)
     ext_modules=[Extension(

@@ -84,15 +84,16 @@ def yaml_parser() -> type:
 def read_text(path: str | Path, policy: Policy, follow_symlinks: bool = True) -> str:
     """The file's text, at most ``policy.max_bytes`` of UTF-8 (bounded read; regular files
     only, so a device or a fifo is refused rather than read). The reasons of its errors do not
-    repeat the path: the caller says which file it was."""
+    repeat the path: the caller says which file it was. A file that cannot be opened raises
+    the OSError (with its filename)."""
     p = Path(path)
     flags = os.O_RDONLY | os.O_NONBLOCK | (0 if follow_symlinks else os.O_NOFOLLOW)
     try:
         fd = os.open(p, flags)
-    except OSError as e:
-        why = "a symlink (refused)" if not follow_symlinks and p.is_symlink() else \
-            e.strerror or str(e)
-        raise DocumentError(policy.field, f"cannot read: {why}") from None
+    except OSError:
+        if not follow_symlinks and p.is_symlink():
+            raise DocumentError(policy.field, "a symlink (refused)") from None
+        raise  # the caller says which file could not be opened, and why
     with os.fdopen(fd, "rb") as f:
         if not stat.S_ISREG(os.fstat(f.fileno()).st_mode):
             raise DocumentError(policy.field, "not a regular file")

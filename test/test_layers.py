@@ -7,6 +7,8 @@ import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+from crawler_ros.requirements import ROS_PACKAGES
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -32,10 +34,8 @@ def test_package_xml() -> None:
     assert root.findtext("name") == "crawler_ros"
     assert root.find("export/build_type").text == "ament_python"
     deps = {e.text for e in root if e.tag.endswith("depend")}
-    for dep in ("rclpy", "rcl_interfaces", "builtin_interfaces", "std_msgs", "geometry_msgs",
-                "sensor_msgs", "trajectory_msgs", "visualization_msgs", "std_srvs",
-                "rosgraph_msgs", "diagnostic_msgs", "python3-numpy", "python3-yaml",
-                "python3-pytest"):
+    # rosdep's view holds every ROS package the nodes import (crawler_ros.requirements)
+    for dep in (*ROS_PACKAGES, "python3-numpy", "python3-yaml", "python3-pytest"):
         assert dep in deps
     assert (ROOT / "resource" / "crawler_ros").exists()
     setup = (ROOT / "setup.py").read_text()

@@ -167,6 +167,8 @@ def read_metadata(directory: Path) -> Metadata:
     path = directory / "metadata.yaml"
     try:  # never through a symlink: it could point anywhere (/etc/passwd)
         doc = documents.load(path, METADATA, follow_symlinks=False)
+    except OSError as e:
+        raise BagError(f"{where}: {e.strerror or e}") from None
     except DocumentError as e:
         raise BagError(f"{where}: {e.reason}") from None
     info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None

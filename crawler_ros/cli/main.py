@@ -15,7 +15,7 @@ import sys
 import textwrap
 from collections.abc import Callable, Sequence
 
-from .. import __version__
+from .. import __version__, requirements
 from ..model import ModelError
 
 PROG = "crawler-ros"
@@ -38,21 +38,14 @@ crawler-ros COMMAND --help shows the options of each command.
 
 #: Optional extras of setup.py: what each brings (for the message) and the modules it provides.
 EXTRAS: dict[str, tuple[str, tuple[str, ...]]] = {
-    "ros": ("the ROS 2 wheels", ("rclpy", "rcl_interfaces", "builtin_interfaces", "std_msgs",
-                                 "std_srvs", "sensor_msgs", "geometry_msgs",
-                                 "visualization_msgs", "rosgraph_msgs", "diagnostic_msgs")),
-    "plot": ("matplotlib", ("matplotlib",)),
-    "sweep": ("dask, distributed and pyarrow", ("dask", "distributed", "pyarrow")),
-    "live": ("the Foxglove SDK", ("foxglove",)),
-}
+    name: (what, modules) for name, (what, _pip, modules) in requirements.EXTRAS.items()}
 
 #: The extras a sub-command needs before it starts (checked up front: nothing half-done).
 NEEDS: dict[str, tuple[str, ...]] = {"demo": ("ros", "plot"), "plot": ("plot",),
                                      "sweep": ("sweep",)}
 
 #: Runtime dependencies (install_requires) by module: a ROS install takes them from pip.
-RUNTIME: dict[str, str] = {"mcap": "mcap", "mcap_ros2": "mcap-ros2-support", "yaml": "pyyaml",
-                           "numpy": "numpy", "lz4": "lz4", "zstandard": "zstandard"}
+RUNTIME: dict[str, str] = requirements.RUNTIME
 
 #: The sub-command modules of crawler_ros.cli and the commands each registers, in help order.
 COMMANDS: tuple[tuple[str, tuple[str, ...]], ...] = (
@@ -181,7 +174,8 @@ def _missing_module(command: str, e: ModuleNotFoundError) -> str:
     if extra is not None:
         return f"{who} needs {EXTRAS[extra][0]}: pip install 'crawler_ros[{extra}]'"
     if top in RUNTIME:
-        return f"{who} needs the Python package {RUNTIME[top]}: pip install {RUNTIME[top]}"
+        name = requirements.project(RUNTIME[top])
+        return f"{who} needs the Python package {name}: pip install {name}"
     return error(f"missing Python module {e.name!r} (reinstall crawler_ros)")
 
 

@@ -124,6 +124,11 @@ def _read(path: Path, policy: Policy = SCHEDULE_FILE, named: bool = False) -> ob
     the path in it when ``named``."""
     try:
         return documents.load(path, policy)
+    except OSError as e:
+        if not named:
+            raise  # the command line names the file and the reason
+        raise ModelError(policy.field, f"cannot read {str(path)[:200]}: {e.strerror or e}"
+                         ) from None
     except DocumentError as e:
         raise ModelError(e.field, f"{str(path)[:200]}: {e.reason}" if named else e.reason
                          ) from None

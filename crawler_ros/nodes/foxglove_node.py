@@ -11,7 +11,6 @@ one line (a status message, or the service call's failure), never as an exceptio
 
 from __future__ import annotations
 
-import importlib
 import json
 import threading
 import time
@@ -28,7 +27,6 @@ from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
-from rclpy.qos import qos_profile_parameter_events
 from rclpy.serialization import deserialize_message
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
@@ -50,7 +48,8 @@ from ..live.services import (
 from ..model import ModelError, params_from_dict
 from ..parameters import ConfigError, Kind
 from ..tables import FOXGLOVE
-from .qos import LATCHED, VIEW
+from .message_types import message_class, service_class
+from .qos import LATCHED, PARAMETER_EVENTS, VIEW
 from .runner import declare, run_node
 
 _ROS_TYPE = {Kind.DOUBLE: Parameter.Type.DOUBLE, Kind.INTEGER: Parameter.Type.INTEGER,
@@ -61,12 +60,6 @@ _ROS_TYPE = {Kind.DOUBLE: Parameter.Type.DOUBLE, Kind.INTEGER: Parameter.Type.IN
 MAX_REASONS = 8
 #: Housekeeping (time, parameter prefetch) runs at least this often, in Hz.
 MIN_TICK = 5.0
-
-
-def _message_class(type_name: str) -> Any:
-    """The Python class of ``pkg/msg/Type`` (ImportError/AttributeError if not installed)."""
-    package, _, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{package}.msg"), name)
 
 
 class _Listener(ServerListener):
@@ -132,7 +125,7 @@ class LiveBridge:
         # (whose callbacks use the server) come after it
         self.param_client = AsyncParameterClient(node, self.sim)
         self.service_clients = {
-            name: node.create_client(_srv_class(kind), f"{self.sim}/{name}")
+            name: node.create_client(service_class(kind.type_name), f"{self.sim}/{name}")
             for name, kind in SIM_SERVICES.items()}
         services = [self._service(name, kind) for name, kind in SIM_SERVICES.items()]
         try:
@@ -152,7 +145,7 @@ class LiveBridge:
             channels.resolve(ns, channels.TRANSFORMS_TOPIC), context=self.ctx)
         node.create_subscription(Clock, "/clock", self._on_clock, VIEW)
         node.create_subscription(ParameterEvent, "/parameter_events", self._on_parameter_event,
-                                 qos_profile_parameter_events)
+                                 PARAMETER_EVENTS)
         self.host, self.port = host, self.server.port
         self.scene_rate = float(scene_rate)
         tick = self.scene_rate if self.scene_rate > 0 else MIN_TICK
@@ -197,7 +190,7 @@ class LiveBridge:
 
     def _forward(self, topic: str, f: channels.Forwarded) -> None:
         try:
-            msg_type = _message_class(f.type_name)
+            msg_type = message_class(f.type_name)
             definition = message_definition(f.type_name)
         except (ImportError, AttributeError, MessageDefinitionError):
             self.log.info(f"not forwarding {topic}: {f.type_name} is not installed")
@@ -436,11 +429,6 @@ class LiveBridge:
 
 class ServiceCallError(Exception):
     """A service call that failed; its text is what the Foxglove client sees."""
-
-
-def _srv_class(kind: ServiceKind) -> Any:
-    package, _, name = kind.type_name.split("/")
-    return getattr(importlib.import_module(f"{package}.srv"), name)
 
 
 class CrawlerFoxgloveNode(Node):

@@ -1,8 +1,9 @@
-"""Every QoS of the nodes, and the one conversion between rclpy's QoS and the bag's.
+"""Every QoS of the nodes: named profiles for each kind of topic, so that publishers and
+subscribers agree by construction, and the translations between rclpy's QoS and the bag's.
 
-Named profiles for each kind of topic, so that publisher and subscriber agree by
-construction; ``to_bag`` / ``from_bag`` translate a publisher's QoS to rosbag2's stored form
-(``crawler_ros.bag.qos.QosProfile``) and back for playing.
+``to_bag`` stores a publisher's QoS in rosbag2's form (``crawler_ros.bag.qos.QosProfile``),
+``from_bag`` makes the player's publisher from the stored ones, ``for_recording`` the
+recorder's subscription from the publishers it finds. No node writes a QoS literal.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from rclpy.qos import (
     LivelinessPolicy,
     QoSProfile,
     ReliabilityPolicy,
+    qos_profile_parameter_events,
 )
 
 from ..bag.qos import INFINITE_NS, QosProfile
@@ -23,6 +25,10 @@ from ..bag.qos import INFINITE_NS, QosProfile
 COMMANDS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 #: State topics: every tick matters to a recorder, so a deep reliable queue.
 STATE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+#: Occasional outputs whose readers keep up easily: markers, /diagnostics, rejections.
+EVENTUAL = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+#: Rejections come in floods when a peer misbehaves: room for a second's worth of them.
+REJECTIONS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 #: Published once and kept for late joiners (state/model).
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -69,6 +75,9 @@ def from_bag(profiles: list[QosProfile], min_depth: int = 100) -> QoSProfile:
         q.deadline = Duration(nanoseconds=deadline)
     return q
 
+
+#: /parameter_events, as rclpy's parameter services publish it.
+PARAMETER_EVENTS = qos_profile_parameter_events
 
 #: A viewer's subscriptions (the Foxglove bridge): it takes what arrives and never holds a
 #: publisher back; a reliable publisher serves it too.

@@ -22,7 +22,7 @@ from ..bag import DEFAULT_LIMITS, BagExistsError, BagWriter, MessageDefinitionEr
 from ..parameters import ConfigError
 from ..tables import RECORDER
 from .message_types import message_class
-from .qos import for_recording, to_bag
+from .qos import EVENTUAL, for_recording, to_bag
 from .runner import declare, run_node
 
 #: Smallest split sizes: below them a new file every few messages helps nobody.
@@ -91,7 +91,7 @@ class CrawlerRecorderNode(Node):
                           clock=steady)
         self.create_timer(float(p["flush_period"]), self._flush, clock=steady)  # type: ignore
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
-        self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", EVENTUAL)
         self.create_service(Trigger, "~/pause", self._on_pause)
         self.create_service(Trigger, "~/resume", self._on_resume)
         self.create_service(Trigger, "~/split", self._on_split)

@@ -153,12 +153,12 @@ class StatePublisher:
         self.centroid = node.create_publisher(PointStamped, dialect.CENTROID, qos.STATE)
         self.regime = node.create_publisher(String, dialect.REGIME, qos.STATE)
         self.events = node.create_publisher(String, dialect.EVENTS, qos.STATE)
-        self.markers = node.create_publisher(MarkerArray, dialect.MARKERS, 10)
+        self.markers = node.create_publisher(MarkerArray, dialect.MARKERS, qos.EVENTUAL)
         self.model = node.create_publisher(String, dialect.MODEL, qos.LATCHED)
         self.clock = node.create_publisher(Clock, "/clock", qos.CLOCK) if clock else None
         self._clock_msg = Clock()  # reused: /clock goes out every tick in sim and lockstep
-        self.rejected = node.create_publisher(String, "~/rejected", 100)
-        self.diagnostics = node.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.rejected = node.create_publisher(String, "~/rejected", qos.REJECTIONS)
+        self.diagnostics = node.create_publisher(DiagnosticArray, "/diagnostics", qos.EVENTUAL)
         self.node = node
         # per topic: a shutdown can interrupt a tick between two of its publishes
         self.count = {"legs": 0, "segments": 0, "centroid": 0, "regime": 0}

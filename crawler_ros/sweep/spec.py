@@ -74,6 +74,8 @@ def read_spec_text(path: str | Path) -> str:
     """The SPEC file's text, bounded in size."""
     try:
         return documents.read_text(path, SPEC_DOCUMENT)
+    except OSError as e:
+        raise SpecError("spec", f"cannot read {str(path)[:200]}: {e.strerror or e}") from None
     except DocumentError as e:
         raise SpecError(e.field, e.reason) from None
 

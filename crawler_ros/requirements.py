@@ -1,0 +1,62 @@
+"""What crawler_ros needs besides itself: the one list.
+
+``setup.py`` reads it (by path, before the package is installed) for ``install_requires`` and
+the extras, the command line checks the modules of an extra before a command starts, and a
+test holds ``package.xml`` (rosdep's view) to the same ROS packages. Plain data, no imports.
+"""
+
+from __future__ import annotations
+
+#: Runtime dependencies: module -> pip requirement (lz4 and zstandard come with mcap, but the
+#: bag reader imports them itself).
+RUNTIME: dict[str, str] = {
+    "numpy": "numpy", "yaml": "pyyaml", "mcap": "mcap>=1.1",
+    "mcap_ros2": "mcap-ros2-support>=0.5", "lz4": "lz4", "zstandard": "zstandard",
+}
+
+#: ROS 2 packages the nodes import (module name = package name). From PyPI as ros-jazzy-*
+#: wheels (cp310-cp313 x86_64; unpinned ros-* names resolve to newer distros), in a ROS install
+#: from apt (package.xml).
+ROS_PACKAGES: tuple[str, ...] = (
+    "rclpy", "rcl_interfaces", "builtin_interfaces", "std_msgs", "std_srvs", "sensor_msgs",
+    "geometry_msgs", "trajectory_msgs", "visualization_msgs", "rosgraph_msgs",
+    "diagnostic_msgs",
+)
+
+
+def project(requirement: str) -> str:
+    """The project name of a pip requirement (``mcap>=1.1`` -> ``mcap``)."""
+    for mark in "<>=![; ":
+        requirement = requirement.split(mark)[0]
+    return requirement
+
+
+def ros_wheel(package: str) -> str:
+    """The PyPI wheel of a ROS 2 Jazzy package (rclpy with its Fast DDS middleware)."""
+    return "ros-jazzy-" + package.replace("_", "-") + ("[fastrtps]" if package == "rclpy" else "")
+
+
+#: Optional extras: name -> (what it brings, in words; pip requirements; modules it provides).
+EXTRAS: dict[str, tuple[str, tuple[str, ...], tuple[str, ...]]] = {
+    "ros": ("the ROS 2 wheels", tuple(ros_wheel(p) for p in ROS_PACKAGES), ROS_PACKAGES),
+    "plot": ("matplotlib", ("matplotlib",), ("matplotlib",)),
+    "sweep": ("dask, distributed and pyarrow",
+              ("dask>=2026.8", "distributed>=2026.8", "pyarrow>=26"),
+              ("dask", "distributed", "pyarrow")),
+    # pre-1.0: measured with 0.30.3
+    "live": ("the Foxglove SDK", ("foxglove-sdk>=0.30.3,<0.31",), ("foxglove",)),
+}
+
+#: The test extra: every extra but ros (the Makefile installs that one beside it), and the
+#: test tools.
+TEST: tuple[str, ...] = (
+    "websockets",
+    "protobuf",  # the live view's scene, decoded in the tests
+    "pytest",
+    "pytest-xdist",  # make test: two workers (most node tests wait on DDS)
+    "hypothesis",
+    "scipy",
+    "ruff",
+    "rosbags",
+    "pymcap-cli",
+)
