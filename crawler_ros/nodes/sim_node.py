@@ -22,7 +22,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from .. import dialect, timebase
 from ..model import ModelError
-from ..sim import Engine, SimConfig, SystemClock, TickResult
+from ..sim import Engine, RunState, SimConfig, SystemClock, TickResult
 from ..tables import SIM
 from . import qos
 from .runner import NameGuard, declare, run_node, watch
@@ -57,9 +57,9 @@ class CrawlerSimNode(Node):
                                      raw=True)
             for kind, topic, handle in (
                 (Float64MultiArray, dialect.EPS_RATE,
-                 lambda m: self.engine.command_rate(m.data)),
+                 lambda m, at: self.engine.command_rate(m.data, at)),
                 (Float64MultiArray, dialect.EPS_TARGET,
-                 lambda m: self.engine.command_target(m.data)),
+                 lambda m, at: self.engine.command_target(m.data, at)),
                 (JointTrajectory, dialect.JOINT_TRAJECTORY, self._trajectory))]
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/pause", self._on_pause)
@@ -91,8 +91,17 @@ class CrawlerSimNode(Node):
             self._log_notices()
             self.lock.notify_all()
 
-    def _on_raw(self, kind: type, handle: Callable[[object], None]) -> Callable[[bytes], None]:
-        def on_raw(raw: bytes) -> None:
+    def _on_raw(self, kind: type, handle: Callable[[object, int | None], None]
+                ) -> Callable[..., None]:
+        """A command topic's callback. The latest command to *arrive* wins, on whichever
+        topic: wall and sim run on the SingleThreadedExecutor, whose callbacks of different
+        subscriptions run in creation order, not arrival order, so each command carries the
+        middleware's reception stamp (MessageInfo) and a command that arrived before the one
+        in force is superseded. Lockstep runs on the EventsExecutor, which runs callbacks in
+        the order the messages arrived (and cannot hand over MessageInfo)."""
+        def on_raw(raw: bytes, info: dict[str, int] | None) -> None:
+            # rclpy passes MessageInfo to a callback of exactly two parameters
+            arrival = info.get("received_timestamp") if info else None
             with self.lock:
                 engine = self.engine
                 try:
@@ -101,7 +110,7 @@ class CrawlerSimNode(Node):
                         msg = deserialize_message(raw, kind)
                     except Exception:  # noqa: BLE001 - malformed bytes from the wire
                         engine.refuse(f"{kind.__name__}: malformed message")
-                    handle(msg)
+                    handle(msg, arrival or None)
                 except ModelError:
                     self.out.reject(engine.last_rejection)
                     self._log_notices()
@@ -109,13 +118,16 @@ class CrawlerSimNode(Node):
                 self.lock.notify_all()
                 if engine.lockstep:
                     self._lockstep_go()
+
+        if self.engine.lockstep:
+            return lambda raw: on_raw(raw, None)
         return on_raw
 
-    def _trajectory(self, msg: JointTrajectory) -> None:
+    def _trajectory(self, msg: JointTrajectory, arrival: int | None) -> None:
         points = [(timebase.stamp_ns(p.time_from_start), p.positions, p.velocities,
                    p.accelerations) for p in msg.points]
         self.engine.command_trajectory(list(msg.joint_names), points,
-                                       timebase.stamp_ns(msg.header.stamp))
+                                       timebase.stamp_ns(msg.header.stamp), arrival)
 
     def _on_reset(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
         with self.lock:
@@ -167,15 +179,28 @@ class CrawlerSimNode(Node):
             self.get_logger().fatal(f"simulation loop failed: {type(e).__name__}: {e}")
             raise
 
-    def _controller_present(self) -> bool:
+    def _controller_present(self, starting: bool) -> bool:
+        """Lockstep: a /clock subscriber and a command publisher are matched; before a start
+        (``starting``) also that one node is both: a recorder's /clock subscription beside a
+        controller whose own /clock subscription is not discovered yet is no controller (its
+        first /clock would be lost, and the run would wait out lockstep_timeout)."""
         clock = self.out.clock
-        return (clock is not None and clock.get_subscription_count() > 0
-                and any(s.get_publisher_count() > 0 for s in self.commands))
+        if clock is None or clock.get_subscription_count() == 0 or not any(
+                s.get_publisher_count() > 0 for s in self.commands):
+            return False
+        if not starting:
+            return True
+        listeners = {(i.node_name, i.node_namespace)
+                     for i in self.get_subscriptions_info_by_topic("/clock")}
+        return any((i.node_name, i.node_namespace) in listeners
+                   for s in self.commands for i in self.get_publishers_info_by_topic(
+                       s.topic_name))
 
     def _watch_lockstep(self) -> None:
         """100 Hz: who is there, timeouts, waits too long for a callback."""
         with self.lock:
-            self.engine.set_controller(self._controller_present())
+            starting = self.engine.state in (RunState.WAITING, RunState.HOLDING)
+            self.engine.set_controller(self._controller_present(starting))
             self._lockstep_go()
 
     def _lockstep_go(self) -> None:
