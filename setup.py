@@ -30,6 +30,7 @@ ROS = [
 PLOT = ["matplotlib"]
 SWEEP = ["dask>=2026.8", "distributed>=2026.8", "pyarrow>=26"]
 LIVE = ["foxglove-sdk>=0.30.3,<0.31"]  # pre-1.0: measured with 0.30.3
+VIEW = ["rerun-sdk>=0.41,<0.42"]  # pre-1.0: measured with 0.41.0 (crawler_ros.view.server)
 
 setup(
     name=PACKAGE,
@@ -65,10 +66,13 @@ setup(
         "plot": PLOT,
         "sweep": SWEEP,
         "live": LIVE,
+        "view": VIEW,
         "test": [
             *PLOT,
             *SWEEP,
             *LIVE,
+            *VIEW,
+            "playwright",  # drives the system's Chromium in test_view (never downloads one)
             "websockets",
             "protobuf",  # the live view's scene, decoded in the tests
             "pytest",

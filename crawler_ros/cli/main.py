@@ -44,11 +44,12 @@ EXTRAS: dict[str, tuple[str, tuple[str, ...]]] = {
     "plot": ("matplotlib", ("matplotlib",)),
     "sweep": ("dask, distributed and pyarrow", ("dask", "distributed", "pyarrow")),
     "live": ("the Foxglove SDK", ("foxglove",)),
+    "view": ("rerun-sdk", ("rerun",)),
 }
 
 #: The extras a sub-command needs before it starts (checked up front: nothing half-done).
 NEEDS: dict[str, tuple[str, ...]] = {"demo": ("ros", "plot"), "plot": ("plot",),
-                                     "sweep": ("sweep",)}
+                                     "sweep": ("sweep",), "view": ("view",)}
 
 #: Runtime dependencies (install_requires) by module: a ROS install takes them from pip.
 RUNTIME: dict[str, str] = {"mcap": "mcap", "mcap_ros2": "mcap-ros2-support", "yaml": "pyyaml",
@@ -58,7 +59,7 @@ RUNTIME: dict[str, str] = {"mcap": "mcap", "mcap_ros2": "mcap-ros2-support", "ya
 COMMANDS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("demo", ("demo",)), ("simulate", ("simulate",)),
     ("bagtools", ("info", "resim", "export", "repair")), ("plot", ("plot",)),
-    ("sweep", ("sweep",)))
+    ("view", ("view",)), ("sweep", ("sweep",)))
 
 #: Help for sub-commands whose own parser lacks it: (description, epilog with examples).
 HELP: dict[str, tuple[str, str]] = {
