@@ -15,6 +15,7 @@ import sys
 import textwrap
 import time
 from pathlib import Path
+from typing import Any
 
 import yaml
 
@@ -107,6 +108,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                         "printing the address to open); implies --real-time")
     p.add_argument("--port", type=int, default=8765,
                    help="--live: the WebSocket port on 127.0.0.1 (default 8765)")
+    p.add_argument("--view", action="store_true",
+                   help="also stream the run to Rerun's web viewer on 127.0.0.1 (printing the "
+                        "address; it serves the run until Ctrl-C); implies --real-time")
+    p.add_argument("--view-port", type=int, default=9090,
+                   help="--view: the viewer's port on 127.0.0.1 (default 9090; 0: any free)")
     p.set_defaults(func=run)
 
 
@@ -216,6 +222,13 @@ def run(args: argparse.Namespace) -> int:
         if not 1 <= args.port <= 65535:
             raise ModelError("--port", f"must be 1 to 65535, got {args.port}")
         args.real_time = True  # a run to watch: as fast as possible would be over at once
+    if args.view:
+        from .main import require
+
+        require("demo --view", "view")
+        if not 0 <= args.view_port <= 65535:
+            raise ModelError("--view-port", f"must be 0 to 65535, got {args.view_port}")
+        args.real_time = True
     gaits = _check(args)
     _node_classes()
     n = args.segments
@@ -234,18 +247,40 @@ def run(args: argparse.Namespace) -> int:
     if "ROS_DOMAIN_ID" not in os.environ:
         domain = Domain()
         os.environ["ROS_DOMAIN_ID"] = str(domain.id)
-    t0 = time.monotonic()
+    viewer = _viewer(args, n, output) if args.view else None
     try:
-        _play(args, n, gait_file, output, sum(s.duration for s in phases))
+        t0 = time.monotonic()
+        try:
+            _play(args, n, gait_file, output, sum(s.duration for s in phases), viewer)
+        finally:
+            if domain is not None:
+                domain.close()
+        elapsed = time.monotonic() - t0
+        code = _report(args, gaits, output, TAU, elapsed)
+        if viewer is not None:
+            from ..view.server import serve_until_stopped
+
+            print(f"viewer: still serving the run at {viewer.url} (Ctrl-C stops)", flush=True)
+            print(f"crawler-ros demo: viewer {serve_until_stopped(viewer.server)}",
+                  file=sys.stderr)
+        return code
     finally:
-        if domain is not None:
-            domain.close()
-    elapsed = time.monotonic() - t0
-    return _report(args, gaits, output, TAU, elapsed)
+        if viewer is not None:
+            viewer.close()
+
+
+def _viewer(args: argparse.Namespace, n: int, output: Path) -> Any:
+    """--view: the browser viewer the run streams to (crawler_ros.view.live)."""
+    from ..view.live import LiveViewer
+
+    viewer = LiveViewer(args.view_port, CrawlerParams([1.0] * n, [1.0] * n, 1.0,
+                                                      args.friction_backward), output.name)
+    print(f"viewer: {viewer.url} (Rerun; the run streams to it)", flush=True)
+    return viewer
 
 
 def _play(args: argparse.Namespace, n: int, gait_file: Path, output: Path,
-          duration_s: float) -> None:
+          duration_s: float, viewer: Any = None) -> None:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
@@ -273,6 +308,11 @@ def _play(args: argparse.Namespace, n: int, gait_file: Path, output: Path,
             Parameter("gait_file", value=str(gait_file)), Parameter("periods", value=1),
             Parameter("segments", value=n), *model])
         nodes.append(gait)
+        if viewer is not None:  # --view: a subscriber node in this process
+            from rclpy.node import Node
+
+            nodes.append(Node("crawler_viewer"))
+            viewer.attach(nodes[-1])
         if args.live:
             from ..nodes.foxglove_node import CrawlerFoxgloveNode
 

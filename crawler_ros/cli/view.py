@@ -12,8 +12,6 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .main import error
-
 if TYPE_CHECKING:
     from ..view.recording import Recorded
 
@@ -78,13 +76,9 @@ def serve(recorded: Recorded, rid: str, port: int, what: str) -> int:
     """Stream ``recorded`` into a new viewer on ``port``; serve it until Ctrl-C/SIGTERM."""
     from ..view import recording
     from ..view.entities import blueprint
-    from ..view.server import ViewerError, ViewerServer, serve_until_stopped
+    from ..view.server import ViewerServer, serve_until_stopped
 
-    try:
-        server = ViewerServer(port)
-    except ViewerError as e:
-        print(error(e), file=sys.stderr)
-        return 2
+    server = ViewerServer(port)  # a port in use: ViewerError, one line and exit 2
     try:
         rec = recording.new_stream(rid)
         rec.connect_grpc(server.grpc_url, default_blueprint=blueprint(recorded.params))

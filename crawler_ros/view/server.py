@@ -47,8 +47,8 @@ _GRPC = re.compile(r"Listening for gRPC connections on 127\.0\.0\.1:(\d+)")
 _WEB = re.compile(r"Hosting a web-viewer at http://127\.0\.0\.1:(\d+)")
 
 
-class ViewerError(RuntimeError):
-    """The viewer could not be started (one line: why)."""
+class ViewerError(OSError):
+    """The viewer could not be started (one line: why; the CLI's exit 2 for OS errors)."""
 
 
 def analytics_env(base: Mapping[str, str] | None = None) -> dict[str, str]:
