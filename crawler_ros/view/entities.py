@@ -11,8 +11,8 @@ message at a time (batches of one); both give the same entities on the timeline
   timeline; ``events``: each slip event at its exact time, and resets;
 - ``crawler/body``, ``crawler/legs``: the body and its legs in 3D, the legs coloured by
   their slip (``dialect.SLIP_RGBA``);
-- for N = 2, ``stasis/K``: the stasis polygon K, ``stasis/tension``: the tension T moving
-  in it, and ``stasis/path``: where T has been.
+- for N = 2, ``stasis/K``: the stasis polygon K, and ``stasis/tension``: the tension T
+  moving in it.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ LEGS, EPS, TENSION = "legs", "segments/eps", "segments/tension"
 REGIME, EVENTS = "regime", "events"
 SCENE, STASIS = "crawler", "stasis"
 BODY, LEG_POINTS = f"{SCENE}/body", f"{SCENE}/legs"
-POLYGON, TENSION_POINT, TENSION_PATH = f"{STASIS}/K", f"{STASIS}/tension", f"{STASIS}/path"
+POLYGON, TENSION_POINT = f"{STASIS}/K", f"{STASIS}/tension"
 
 #: What each slip character means, in the state timeline and the event log.
 SLIP_WORDS = {"+": "sliding forward", "-": "sliding backward", "0": "still"}
@@ -96,8 +96,6 @@ class RecordingLogger:
             scale = params.force_scale
             self.rec.log(TENSION_POINT, rr.Points2D.from_fields(
                 radii=[0.04 * scale], colors=[rgba8(TENSION_RGBA)]), static=True)
-            self.rec.log(TENSION_PATH, rr.Points2D.from_fields(
-                radii=[0.012 * scale], colors=[(200, 200, 200, 160)]), static=True)
 
     def _styles(self, n: int) -> None:
         if self._styled == n:
@@ -156,8 +154,7 @@ class RecordingLogger:
             rec.send_columns(f"{EPS}/{name}", times, rr.Scalars.columns(scalars=e[:, i]))
             rec.send_columns(f"{TENSION}/{name}", times, rr.Scalars.columns(scalars=t[:, i]))
         if width == 2:
-            for entity in (TENSION_POINT, TENSION_PATH):
-                rec.send_columns(entity, times, rr.Points2D.columns(positions=t))
+            rec.send_columns(TENSION_POINT, times, rr.Points2D.columns(positions=t))
 
     def regime(self, stamps: Sequence[int], codes: Sequence[str]) -> None:
         """``state/regime`` codes (stamped with their tick): each leg's changes of slip, and
@@ -219,10 +216,7 @@ def blueprint(params: CrawlerParams | None) -> rrb.Blueprint:
         right.append(rrb.Spatial2DView(
             origin=STASIS, name="tension T in the stasis domain K",
             visual_bounds=rrb.VisualBounds2D(x_range=(min(xs) - pad, max(xs) + pad),
-                                             y_range=(min(ys) - pad, max(ys) + pad)),
-            overrides={TENSION_PATH: rrb.VisibleTimeRanges(
-                timeline=TIMELINE, start=rrb.TimeRangeBoundary(None, "infinite"),
-                end=rrb.TimeRangeBoundary(0, "cursor_relative"))}))
+                                             y_range=(min(ys) - pad, max(ys) + pad))))
     right.append(rrb.TextLogView(origin=EVENTS, name="slip events"))
     left = rrb.Vertical(
         rrb.TimeSeriesView(origin=LEGS, name="leg positions"),
