@@ -6,10 +6,10 @@ import math
 
 import pytest
 
-from crawler_ros import dialect
+from crawler_ros import dialect, timebase
 from crawler_ros.nodes.launcher import early_exit
-from crawler_ros.nodes.tables import TABLES
 from crawler_ros.parameters import MAX_ARRAY, ConfigError, Kind, Param, ParamTable
+from crawler_ros.tables import TABLES
 
 RATE = Param("rate", Kind.DOUBLE, 100.0, "tick rate", low=1e-3, high=1e6)
 EVERY = Param("every", Kind.INTEGER, 1, "k", low=1)
@@ -115,15 +115,15 @@ def test_the_dialect_round_trips() -> None:
     assert (r.code, r.faces, r.unique) == ("-++", ("leg_1-", "leg_2+"), False)
     with pytest.raises(dialect.DialectError):
         dialect.parse_regime("=cmd|x")
-    assert dialect.split_ns(3_000_000_007) == (3, 7)
+    assert timebase.split_ns(3_000_000_007) == (3, 7)
 
 
 def test_the_node_reference_is_generated_from_the_tables() -> None:
     from pathlib import Path
 
-    from crawler_ros.nodes.tables import reference_markdown
+    from crawler_ros.tables import reference_markdown
 
     doc = Path(__file__).resolve().parents[1] / "docs" / "nodes.md"
     assert doc.read_text(encoding="utf-8") == reference_markdown(), (
-        "docs/nodes.md is stale: python -m crawler_ros.nodes.tables > docs/nodes.md")
+        "docs/nodes.md is stale: python -m crawler_ros.tables > docs/nodes.md")
     assert "wall \\| sim \\| lockstep" in reference_markdown()  # cells escaped

@@ -17,13 +17,13 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
-from .. import dialect
+from .. import timebase
 from ..bag import DEFAULT_LIMITS, BagExistsError, BagWriter, MessageDefinitionError, new_bag_path
 from ..parameters import ConfigError
+from ..tables import RECORDER
 from .message_types import message_class
-from .qos import for_recording, to_bag
+from .qos import EVENTUAL, for_recording, to_bag
 from .runner import declare, run_node
-from .tables import RECORDER
 
 #: Smallest split sizes: below them a new file every few messages helps nobody.
 MIN_SPLIT_SIZE = 1 << 20
@@ -69,7 +69,7 @@ class CrawlerRecorderNode(Node):
             self.writer = BagWriter(
                 output, compression=str(p["compression"]), chunk_size=int(p["chunk_size"]),
                 split_size=int(p["split_size"]),
-                split_duration_ns=dialect.to_ns(float(p["split_duration"])))  # type: ignore
+                split_duration_ns=timebase.to_ns(float(p["split_duration"])))  # type: ignore
         except (ValueError, OSError) as e:
             raise ConfigError("output", str(e)) from None
         self.output = output
@@ -91,7 +91,7 @@ class CrawlerRecorderNode(Node):
                           clock=steady)
         self.create_timer(float(p["flush_period"]), self._flush, clock=steady)  # type: ignore
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
-        self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", EVENTUAL)
         self.create_service(Trigger, "~/pause", self._on_pause)
         self.create_service(Trigger, "~/resume", self._on_resume)
         self.create_service(Trigger, "~/split", self._on_split)
