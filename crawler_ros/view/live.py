@@ -18,8 +18,8 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from .. import dialect
-from ..model import CrawlerParams, params_from_dict
+from .. import dialect, timebase
+from ..model import CrawlerParams
 from ..nodes import qos
 from .entities import RecordingLogger, blueprint
 from .server import ViewerServer, quiet_sdk
@@ -81,7 +81,7 @@ class LiveViewer:
         if not 0 < len(pos) <= MAX_WIDTH or len(eff) != len(pos) \
                 or not all(math.isfinite(x) for x in pos):
             raise ValueError("not a crawler state")
-        return dialect.stamp_ns(msg.header.stamp), pos, eff
+        return timebase.stamp_ns(msg.header.stamp), pos, eff
 
     def on_legs(self, msg: JointState) -> None:
         """``state/legs``: positions of the N+1 legs."""
@@ -106,8 +106,8 @@ class LiveViewer:
 
     def on_model(self, msg: String) -> None:
         """``state/model``: the crawler's parameters (K, names); a new N relays the layout."""
-        params = params_from_dict(dialect.model_params(dialect.parse_model(msg.data)),
-                                  dialect.MODEL)
+        params = CrawlerParams.from_mapping(
+            dialect.model_params(dialect.parse_model(msg.data)), dialect.MODEL)
         if params != self.params:
             self.log.model(params)
             if self.params is None or params.segments != self.params.segments:

@@ -68,6 +68,18 @@ def quiet_sdk() -> None:
     os.environ["TELEMETRY_ENABLED"] = NO_TELEMETRY["TELEMETRY_ENABLED"]
 
 
+def _die_with_parent() -> None:
+    """In the child: be sent SIGTERM if this process dies without closing it (Linux)."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+        import signal
+
+        try:
+            ctypes.CDLL(None).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+
+
 def rerun_executable() -> Path:
     """The ``rerun`` program of the installed rerun-sdk wheel (the same version as the SDK)."""
     import importlib.util
@@ -171,7 +183,8 @@ class ViewerServer:
             self.proc = subprocess.Popen(
                 cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                 stderr=subprocess.STDOUT, text=True, errors="replace", env=analytics_env(),
-                start_new_session=True)  # a Ctrl-C is ours to handle, not the child's
+                start_new_session=True,  # a Ctrl-C is ours to handle, not the child's
+                preexec_fn=_die_with_parent)
         except BaseException:
             self.front.server_close()
             raise
