@@ -45,6 +45,8 @@ EXTRAS: dict[str, tuple[str, tuple[str, ...], tuple[str, ...]]] = {
               ("dask", "distributed", "pyarrow")),
     # pre-1.0: measured with 0.30.3
     "live": ("the Foxglove SDK", ("foxglove-sdk>=0.30.3,<0.31",), ("foxglove",)),
+    # pre-1.0: measured with 0.41.0 (crawler_ros.view.server reads its log, serves its page)
+    "view": ("rerun-sdk", ("rerun-sdk>=0.41,<0.42",), ("rerun",)),
 }
 
 #: The test extra: every extra but ros (the Makefile installs that one beside it), and the
@@ -59,4 +61,5 @@ TEST: tuple[str, ...] = (
     "ruff",
     "rosbags",
     "pymcap-cli",
+    "playwright",  # drives the system's Chromium in test_view (never downloads a browser)
 )
