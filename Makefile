@@ -16,7 +16,7 @@ else \
 fi
 endef
 
-$(STAMP): setup.py setup.cfg package.xml crawler_ros/model/_kernel.c
+$(STAMP): setup.py setup.cfg package.xml crawler_ros/requirements.py crawler_ros/model/_kernel.c
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "need Python >= 3.11, found " + sys.version.split()[0])'
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV) || { \
 	  $(call apt,python3-venv,$(PYTHON) -m venv failed: python3-venv is missing) && \
