@@ -114,6 +114,43 @@ def test_gait_file_and_phase_topic(client, launch) -> None:
     assert wait_until(lambda: any("gait=file period=4" in m.data for m in list(phase)), 10.0)
 
 
+def test_three_segment_gait_file_and_closed_loop_start_without_segments(
+        client, launch, tmp_path: Path) -> None:
+    """N from the gait file (and the closed loop from its own parameters) with segments left
+    at 0: before, both were checked with N = 2 and refused at start-up."""
+    from crawler_ros.model import Crawler, CrawlerParams
+    from crawler_ros.model.strategies import gait_steps
+
+    phases = gait_steps("lean", 10.0, TAU, 3)
+    path = tmp_path / "lean3.yaml"
+    path.write_text("".join(f"- {{duration: {s.duration!r}, eps_rate: {list(s.eps_rate)}}}\n"
+                            for s in phases))
+    legs = run_gait(client, launch, "file", 10.0, 3, [1.0] * 3, [1.0] * 3, 1.0, 2.5,
+                    "-p", f"gait_file:={path}", period_s=4 * TAU)
+    crawler = Crawler(CrawlerParams([1.0] * 3, [1.0] * 3, 1.0, 2.5))
+    for _ in range(3):
+        for step in phases:
+            crawler.advance(step.eps_rate, step.duration)
+    by = {ns_of(m): list(m.position) for m in legs}
+    assert by[round(3 * 4 * TAU * 1e9)] == pytest.approx(crawler.legs, abs=1e-9)
+
+
+def test_closed_loop_of_three_segments_starts_without_segments(client, launch) -> None:
+    legs = run_gait(client, launch, "lean", 10.0, 2, [1.0] * 3, [1.0] * 3, 1.0, 2.5,
+                    "-p", "closed_loop:=true")
+    assert legs[-1].position[0] < legs[0].position[0] - 0.5  # it went backward
+
+
+def test_a_two_segment_gait_on_a_three_segment_crawler_ends_in_one_line(client,
+                                                                        launch) -> None:
+    launch("crawler_sim", "--ros-args", "-p", "stiffness:=[1.0,1.0,1.0]",
+           "-p", "rest_length:=[1.0,1.0,1.0]")
+    gait = launch("crawler_gait", "--ros-args", "-p", "gait:=backward")
+    assert gait.proc.wait(60) == 2
+    fatal = [line for line in gait.output.splitlines() if "[FATAL]" in line]
+    assert len(fatal) == 1 and "3 segments" in fatal[0] and "Traceback" not in gait.output
+
+
 def test_invalid_gait_parameters_are_rejected(client, launch) -> None:
     node = launch("crawler_gait", "--ros-args", "-p", "gait:=moonwalk")
     assert node.proc.wait(30) == 2

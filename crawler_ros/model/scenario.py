@@ -11,7 +11,7 @@ from ..documents import DocumentError, Policy
 from .evolution import Crawler
 from .params import DEFAULTS, LARGEST, CrawlerParams, ModelError, finite_vector
 from .polytope import initial_state
-from .schedule import MAX_DEPTH, Schedule, parse_schedule, stroke
+from .schedule import MAX_DEPTH, Schedule, parse_schedule, segments_of, stroke
 from .steps import Item, Step
 from .strategies import gait_schedule
 
@@ -134,11 +134,17 @@ def _read(path: Path, policy: Policy = SCHEDULE_FILE, named: bool = False) -> ob
                          ) from None
 
 
-def load_schedule_file(path: str | Path, segments: int) -> list[Step]:
-    """One period of a gait file: a YAML/JSON list of steps (repeats allowed), unrolled."""
+def load_schedule_file(path: str | Path, segments: int | None = None) -> list[Step]:
+    """One period of a gait file: a YAML/JSON list of steps (repeats allowed), unrolled, for
+    a crawler of ``segments`` segments (None: as many as the file's steps have)."""
     data = _read(Path(path), GAIT_FILE, named=True)
     if isinstance(data, Mapping) and "schedule" in data:
         data = data["schedule"]
+    if segments is None:
+        segments = segments_of(data)
+        if segments is None or segments < 1:
+            raise ModelError("gait_file", "no step says how many segments (eps_rate, targets "
+                                          "or trajectory positions)")
     schedule = parse_schedule(data, segments, "gait_file")
     if schedule.step_count > MAX_GAIT_PHASES:
         raise ModelError("gait_file", f"{schedule.step_count} phases; at most {MAX_GAIT_PHASES}")

@@ -99,6 +99,40 @@ def stroke(items: Sequence[Item], segments: int) -> list[float]:
     return out
 
 
+def segments_of(data: object) -> int | None:
+    """N as a ``schedule:`` list says it: the length of a step's ``eps_rate``, ``targets`` or
+    first trajectory point's ``positions`` (the shallowest first; repeats searched without
+    recursion); None if it says nothing (the parser then reports what is wrong)."""
+    pending = [data]
+    while pending:
+        items = pending.pop(0)
+        if isinstance(items, (str, bytes)) or not isinstance(items, Sequence):
+            continue
+        for item in items:
+            if not isinstance(item, Mapping):
+                continue
+            n = _step_width(item)
+            if n is not None:
+                return n
+            if "steps" in item:
+                pending.append(item["steps"])
+    return None
+
+
+def _step_width(item: Mapping[object, object]) -> int | None:
+    for key in ("eps_rate", "targets"):
+        value = item.get(key)
+        if isinstance(value, Sequence) and not isinstance(value, (str, bytes)):
+            return len(value)
+    trajectory = item.get("trajectory")
+    points = trajectory.get("points") if isinstance(trajectory, Mapping) else None
+    if isinstance(points, Sequence) and points and isinstance(points[0], Mapping):
+        positions = points[0].get("positions")
+        if isinstance(positions, Sequence) and not isinstance(positions, (str, bytes)):
+            return len(positions)
+    return None
+
+
 def parse_schedule(data: object, segments: int, field: str = "schedule",
                    eps0: Sequence[float] | None = None) -> Schedule:
     """Build a Schedule from the ``schedule:`` list of a schedule file.

@@ -8,10 +8,10 @@ run is exact; on wall time it publishes at ``command_rate`` Hz. A finite gait (`
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 from collections.abc import Sequence
-from pathlib import Path
 
 from rclpy.clock import Clock as RclClock
 from rclpy.clock import ClockType
@@ -21,10 +21,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
 from .. import dialect, timebase
-from ..control import CalibratedGait, PhaseTable, calibrated_for
-from ..model import CrawlerParams, ModelError, Step
-from ..model.scenario import load_schedule_file
-from ..model.strategies import gait_steps
+from ..control import CalibratedGait
+from ..control.gait import GaitPlan, known_segments, plan_if_known
+from ..model import ModelError
 from ..tables import GAIT
 from . import qos
 from .runner import declare, ros_duration, run_node, watch
@@ -33,50 +32,16 @@ from .runner import declare, ros_duration, run_node, watch
 ACK_TIMEOUT_S = 2.0
 
 
-def phases_for(values: dict[str, object], segments: int) -> list[Step]:
-    """One period of the configured open-loop gait."""
-    name = str(values["gait"])
-    if name == "file":
-        path = str(values["gait_file"])
-        if not path:
-            raise ModelError("gait_file", "gait is 'file' but gait_file is empty")
-        return load_schedule_file(Path(path), segments)
-    return gait_steps(name, float(values["amplitude"]),  # type: ignore[arg-type]
-                      float(values["phase_duration"]), segments)  # type: ignore[arg-type]
-
-
-def calibrated(values: dict[str, object], phases: list[Step], n: int) -> CalibratedGait:
-    """The closed-loop controller of the configured gait (ModelError if there is none)."""
-    params = CrawlerParams(values["stiffness"], values["rest_length"],  # type: ignore[arg-type]
-                           values["friction_forward"],  # type: ignore[arg-type]
-                           values["friction_backward"])  # type: ignore[arg-type]
-    if params.segments != n:
-        raise ModelError("stiffness", f"the closed loop model has {params.segments} "
-                                      f"segments, the crawler {n}")
-    return calibrated_for(str(values["gait"]), params, phases)
-
-
-class Plan:
-    """A validated configuration for N segments: the phase table and the closed loop."""
-
-    def __init__(self, values: dict[str, object], segments: int) -> None:
-        phases = phases_for(values, segments)
-        self.values = values
-        self.table = PhaseTable(phases, int(values["periods"]))  # type: ignore[arg-type]
-        self.closed = calibrated(values, phases, segments) if values["closed_loop"] else None
-
-
 class CrawlerGaitNode(Node):
     """The gait controller; see ``crawler_gait --help``."""
 
     def __init__(self, **kwargs: object) -> None:
         super().__init__("crawler_gait", **kwargs)  # type: ignore[arg-type]
         self.values = declare(self, GAIT)
-        self.segments: int | None = int(self.values["segments"]) or None  # type: ignore
-        self.plan: Plan | None = None
-        checked = Plan(self.values, self.segments or 2)  # refuse a bad start-up at once
-        if self.segments:
-            self.plan = checked
+        # N from segments, the gait file or the closed loop, checked at once; else learnt
+        # from the crawler (and checked then)
+        self.plan: GaitPlan | None = plan_if_known(self.values)
+        self.segments: int | None = self.plan.segments if self.plan is not None else None
         self.pub = self.create_publisher(Float64MultiArray, dialect.EPS_RATE, qos.COMMANDS)
         self.pub_phase = self.create_publisher(String, "gait/phase", qos.STATE)
         self.start_ns: int | None = None
@@ -106,14 +71,15 @@ class CrawlerGaitNode(Node):
 
     # -- configuration ------------------------------------------------------------------
 
-    def _validate(self, values: dict[str, object]) -> dict[str, object]:
-        Plan(values, self.segments or 2)
-        return values
+    def _validate(self, values: dict[str, object]) -> tuple[dict[str, object],
+                                                            GaitPlan | None]:
+        n = self.segments or known_segments(values)
+        return values, None if n is None else GaitPlan(values, n)
 
-    def _apply(self, values: dict[str, object]) -> None:
-        self.values = values
-        if self.segments:
-            self.plan = Plan(values, self.segments)  # restarts the gait at the next clock
+    def _apply(self, checked: tuple[dict[str, object], GaitPlan | None]) -> None:
+        self.values, plan = checked
+        if plan is not None:  # restarts the gait at the next clock
+            self.plan, self.segments = plan, plan.segments
         self.start_ns = None
         self.finished = False
 
@@ -124,8 +90,15 @@ class CrawlerGaitNode(Node):
         came before it (open loop: the closed loop waits for the state at that time)."""
         if self.segments is not None or not 1 <= n <= GAIT["segments"].high:  # type: ignore
             return
+        try:
+            self.plan = GaitPlan(self.values, n)
+        except ModelError as e:  # the checks that waited for N
+            print(f"[FATAL] crawler_gait: invalid parameters for a crawler of {n} segments: "
+                  f"{e}", file=sys.stderr, flush=True)
+            self.exit_code = 2
+            self.done.set()
+            return
         self.segments = n
-        self.plan = Plan(self.values, n)
         self.get_logger().info(f"crawler has {n} segments")
         if self.pending_clock is not None and self.plan.closed is None:
             self._answer(self.pending_clock)
