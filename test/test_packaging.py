@@ -138,6 +138,21 @@ def test_one_version_one_python_one_license() -> None:
     assert kw["maintainer_email"] == maintainer.get("email")
 
 
+def test_citation_file_names_this_version_and_the_paper() -> None:
+    import yaml
+
+    cff = yaml.safe_load((ROOT / "CITATION.cff").read_text())
+    assert cff["cff-version"] == "1.2.0" and cff["message"] and cff["title"]
+    assert cff["version"] == setup_kwargs()["version"]
+    assert cff["license"] == setup_kwargs()["license"]
+    assert cff["authors"] and all("name" in a or "family-names" in a for a in cff["authors"])
+    paper = cff["references"][0]
+    assert (paper["journal"], paper["year"], paper["doi"]) == (
+        "Meccanica", 2017, "10.1007/s11012-016-0408-0")
+    for doc in ("README.md", "docs/model.md"):  # where readers look first
+        assert paper["doi"] in (ROOT / doc).read_text()
+
+
 def test_share_holds_config_and_launch() -> None:
     kw = setup_kwargs()
     data = {dest: set(files) for dest, files in kw["data_files"]}  # type: ignore[misc]
