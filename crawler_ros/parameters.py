@@ -15,6 +15,9 @@ from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 
+from . import timebase
+from .oneline import cut, line
+
 #: Longest array a parameter may hold, and longest string: bounds before anything is built.
 MAX_ARRAY = 10_000
 MAX_STRING = 4096
@@ -24,9 +27,9 @@ class ConfigError(ValueError):
     """A parameter value that is not acceptable; ``str()`` is one line naming it."""
 
     def __init__(self, name: str, reason: str) -> None:
-        super().__init__(f"parameter '{name}': {reason}")
-        self.name = name
-        self.reason = reason
+        self.name = cut(name)
+        self.reason = line(reason)
+        super().__init__(f"parameter '{self.name}': {self.reason}")
 
     def __reduce__(self) -> tuple[type, tuple[str, str]]:
         return (type(self), (self.name, self.reason))
@@ -41,6 +44,24 @@ class Kind(StrEnum):
     STRING = "string"
     DOUBLE_ARRAY = "double_array"
     STRING_ARRAY = "string_array"
+
+
+class Unit(StrEnum):
+    """What a number is converted to (``crawler_ros.timebase``): its bounds follow from it.
+
+    A ``SECONDS`` parameter becomes integer nanoseconds (``to_ns``), a ``HERTZ`` one a period
+    in integer nanoseconds (``period_ns``): both must fit int64 nanoseconds, so the table
+    entry takes its missing bounds from the unit, and one outside them is a definition error.
+    """
+
+    NONE = ""
+    SECONDS = "s"
+    HERTZ = "Hz"
+
+
+#: The widest range of each unit: (lowest positive value, highest value).
+UNIT_RANGE = {Unit.SECONDS: (timebase.MIN_SECONDS, timebase.MAX_SECONDS),
+              Unit.HERTZ: (timebase.MIN_HZ, timebase.MAX_HZ)}
 
 
 def _kind_of(value: object) -> str:
@@ -70,8 +91,9 @@ class Param:
     """One parameter: its name, type, default, meaning, and what values it takes.
 
     ``low`` / ``high`` bound numbers (and every element of a double array), inclusive unless
-    ``low_open``; ``choices`` lists the values a string may take; ``read_only`` parameters are
-    set at start-up only.
+    ``low_open``; ``off`` is one more value accepted outside them (0: "never", "off");
+    ``unit`` says what a number is converted to, and bounds it (``Unit``); ``choices`` lists
+    the values a string may take; ``read_only`` parameters are set at start-up only.
     """
 
     name: str
@@ -83,6 +105,27 @@ class Param:
     low_open: bool = False
     choices: tuple[str, ...] = ()
     read_only: bool = False
+    unit: Unit = Unit.NONE
+    off: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.unit is Unit.NONE:
+            return
+        if self.kind is not Kind.DOUBLE:
+            raise ValueError(f"{self.name}: a unit is for double parameters")
+        lowest, highest = UNIT_RANGE[self.unit]
+        low = lowest if self.low is None else self.low
+        high = highest if self.high is None else self.high
+        # 0 s is a duration (of nothing); any other value must convert to >= 1 ns and fit
+        zero_ok = self.unit is Unit.SECONDS and low == 0.0 and not self.low_open
+        if not (zero_ok or low >= lowest) or not low <= high <= highest:
+            raise ValueError(f"{self.name}: bounds [{low:g}, {high:g}] outside what "
+                             f"{self.unit.value} converts to in int64 nanoseconds "
+                             f"([{lowest:g}, {highest:g}]; 0 s, or off=0 for 'never')")
+        if self.off is not None and self.off != 0.0:
+            raise ValueError(f"{self.name}: off is 0 or nothing")
+        object.__setattr__(self, "low", low)
+        object.__setattr__(self, "high", high)
 
     def check(self, value: object) -> object:
         """The value converted to this parameter's type, or ConfigError saying why not.
@@ -134,12 +177,18 @@ class Param:
 
     def _in_range(self, x: float, where: str | None = None) -> float:
         name = where or self.name
+        if self.off is not None and x == self.off:
+            return x
         if self.low is not None and (x <= self.low if self.low_open else x < self.low):
-            raise ConfigError(name, f"must be {'>' if self.low_open else '>='} {self.low:g}, "
-                                    f"got {x:g}")
+            off = f"{self.off:g} or " if self.off is not None else ""
+            raise ConfigError(name, f"must be {off}{'>' if self.low_open else '>='} "
+                                    f"{self._shown_bound(self.low)}, got {x:g}")
         if self.high is not None and x > self.high:
-            raise ConfigError(name, f"must be <= {self.high:g}, got {x:g}")
+            raise ConfigError(name, f"must be <= {self._shown_bound(self.high)}, got {x:g}")
         return x
+
+    def _shown_bound(self, x: float) -> str:
+        return str(int(x)) if self.kind is Kind.INTEGER else f"{x:g}"
 
     def _type_error(self, value: object, where: str | None = None) -> ConfigError:
         want = {Kind.DOUBLE: "a double (an integer is fine)", Kind.INTEGER: "an integer",
@@ -161,15 +210,24 @@ class Param:
     def constraints(self) -> str:
         """The accepted values in words ('' when any value of the type will do)."""
         parts = []
+        if self.off is not None:
+            parts.append(f"{self.off:g} or")
         if self.choices:
             parts.append(" | ".join(self.choices))
         if self.low is not None:
-            parts.append(f"{'>' if self.low_open else '>='} {self.low:g}")
+            parts.append(f"{'>' if self.low_open else '>='} {self._shown_bound(self.low)}")
         if self.high is not None:
-            parts.append(f"<= {self.high:g}")
+            parts.append(f"<= {self._shown_bound(self.high)}")
         if self.read_only:
             parts.append("read-only")
-        return ", ".join(parts)
+        return ", ".join(parts).replace(" or, ", " or ")
+
+
+#: What a node does with a parameter name it does not have (``runner.unknown_parameters``).
+UNKNOWN_NAMES = ("A name given to the node that is none of its parameters (-p, or the "
+                 "node's own section of a\nparams file) is refused, naming the closest one; "
+                 "one in a wildcard section (/**) may be another\nnode's: it is only warned "
+                 "about, if no crawler_ros node has such a parameter.")
 
 
 @dataclass(frozen=True)
@@ -222,7 +280,8 @@ class ParamTable:
     def help(self, usage: Sequence[str] = ()) -> str:
         """The ``--help`` text: what the node does, its parameters, topics and services."""
         lines = [f"usage: {self.node} [--ros-args -p NAME:=VALUE ... | --params-file FILE]",
-                 *(f"       {u}" for u in usage), "", self.summary, "", "parameters:"]
+                 *(f"       {u}" for u in usage), f"       {self.node} -h | --help | --version",
+                 "", self.summary, "", "parameters:"]
         for p in self.params:
             limits = f"; {p.constraints}" if p.constraints else ""
             lines.append(f"  {p.name} ({p.type_name}, default {_default_text(p)}{limits})")
@@ -236,7 +295,7 @@ class ParamTable:
         if self.notes:
             lines += ["", self.notes]
         lines += ["", "Relative names resolve in the node's namespace "
-                      "(--ros-args -r __ns:=/robot1)."]
+                      "(--ros-args -r __ns:=/robot1).", UNKNOWN_NAMES]
         return "\n".join(lines) + "\n"
 
     def markdown(self) -> str:

@@ -8,10 +8,16 @@ validation; type, size and range live here.
 from __future__ import annotations
 
 from .model.params import DEFAULTS
-from .parameters import Interface, Kind, Param, ParamTable
+from .parameters import UNKNOWN_NAMES, Interface, Kind, Param, ParamTable, Unit
 
 D, INT, B, S, DA, SA = (Kind.DOUBLE, Kind.INTEGER, Kind.BOOL, Kind.STRING, Kind.DOUBLE_ARRAY,
                       Kind.STRING_ARRAY)
+#: Durations (to integer nanoseconds) and rates (to a period in nanoseconds): bounded by
+#: their unit (``parameters.Unit``) to what fits int64 nanoseconds.
+SEC, HZ = Unit.SECONDS, Unit.HERTZ
+#: The largest count (periods, bytes) a parameter takes: far below int64, and a count times
+#: a period in nanoseconds stays a plain Python int anyway.
+MAX_COUNT = 10**15
 
 CLOCK_MODES = ("wall", "sim", "lockstep")
 
@@ -40,9 +46,9 @@ SIM = ParamTable(
         Param("initial_eps", DA, [], "initial distortions eps_i (N values; empty = zeros)"),
         Param("initial_legs", DA, [], "initial absolute leg positions (N+1 values; "
               "empty = reference positions X_j)"),
-        Param("rate", D, 100.0, "tick rate in Hz", low=1e-3, high=1e6),
+        Param("rate", D, 100.0, "tick rate in Hz", low=1e-3, high=1e6, unit=HZ),
         Param("command_timeout", D, 0.5, "seconds without a valid rate command before the "
-              "rates drop to 0 (node clock; 0 disables)", low=0.0, high=3600.0),
+              "rates drop to 0 (node clock; 0 disables)", low=0.0, high=3600.0, unit=SEC),
         Param("max_eps_rate", D, 100.0, "commands with any |epsdot_i| above this are "
               "rejected (1/s), also trajectories that would need it", low=1e-9, high=1e9),
         Param("eps_rate_limit", D, 1.0, "actuation/eps: the speed (1/s, per segment, "
@@ -51,18 +57,19 @@ SIM = ParamTable(
         Param("clock_mode", S, "wall", "wall: wall-clock ticks; sim: publish /clock, fixed "
               "1/rate steps; lockstep: sim plus one command per clock tick",
               choices=CLOCK_MODES, read_only=True),
+        # times rate, a wall tick rate: >= 1e-6 keeps it >= 1e-9 Hz (timebase.MIN_HZ)
         Param("real_time_factor", D, 1.0, "speed of sim and lockstep time; 0 = as fast as "
-              "possible", low=0.0, high=1e6),
+              "possible", low=1e-6, high=1e6, off=0.0),
         Param("lockstep_timeout", D, 1.0, "lockstep: wall seconds to wait for the "
               "controller's answer before going on with the last command (no controller: "
-              "time holds)", low=1e-3, high=3600.0),
+              "time holds)", low=1e-3, high=3600.0, unit=SEC),
         Param("frame_id", S, "world", "frame of the published states and markers"),
         Param("publish_every", INT, 1, "publish the state every k-th tick", low=1,
               high=1_000_000),
         Param("start_paused", B, False, "start paused (resume with ~/pause false); in "
               "lockstep the handshake begins at the resume", read_only=True),
         Param("marker_rate", D, 20.0, "markers are published at most this often, in wall Hz "
-              "(0 = every published tick)", low=0.0, high=1000.0),
+              "(0 = every published tick)", low=1e-3, high=1000.0, unit=HZ, off=0.0),
     ),
     interfaces=(
         Interface("actuation/eps_rate", "std_msgs/msg/Float64MultiArray", "sub",
@@ -121,16 +128,18 @@ GAIT = ParamTable(
     params=(
         Param("gait", S, "backward", "the gait to play (lean takes any N; the others N = 2; "
               "file: gait_file)", choices=GAIT_NAMES),
-        Param("amplitude", D, 6.0, "eta*tau: change of eps per phase", low=0.0, low_open=True),
-        Param("phase_duration", D, 0.5, "tau, seconds per phase", low=0.0, low_open=True),
-        Param("periods", INT, 0, "periods to play (0 = until stopped)", low=0),
+        Param("amplitude", D, 6.0, "eta*tau: change of eps per phase", low=0.0, low_open=True,
+              high=1e9),
+        Param("phase_duration", D, 0.5, "tau, seconds per phase", low=1e-9, unit=SEC),
+        Param("periods", INT, 0, "periods to play (0 = until stopped)", low=0,
+              high=MAX_COUNT),
         Param("gait_file", S, "", "gait: file -> a YAML list of phases, as the schedule: of "
               "a schedule file"),
         Param("closed_loop", B, False, "calibrated gait from the measured tension (backward, "
               "lean, forward)"),
         Param("segments", INT, 0, "N (0 = read it from state/segments)", low=0, high=10_000),
         Param("command_rate", D, 50.0, "Hz of the commands on wall time (without "
-              "use_sim_time)", low=1e-3, high=1e5),
+              "use_sim_time)", low=1e-3, high=1e5, unit=HZ),
         *crawler_params("closed loop: the simulated crawler's "),
     ),
     interfaces=(
@@ -173,13 +182,13 @@ RECORDER = ParamTable(
               "readers' 64 MiB, so that every bag stays readable)", low=1024,
               high=64 << 20, read_only=True),
         Param("split_size", INT, 0, "start a new file after this many bytes (0 = never; "
-              "else at least 1 MiB)", low=0, read_only=True),
+              "else at least 1 MiB)", low=0, high=MAX_COUNT, read_only=True),
         Param("split_duration", D, 0.0, "start a new file after this many seconds (0 = never; "
-              "else at least 1 s)", low=0.0, read_only=True),
+              "else at least 1 s)", low=0.0, read_only=True, unit=SEC),
         Param("discovery_period", D, 0.2, "seconds between looks for new topics", low=0.01,
-              high=3600.0, read_only=True),
+              high=3600.0, read_only=True, unit=SEC),
         Param("flush_period", D, 1.0, "seconds between forced chunk flushes (SIGKILL loses "
-              "at most this)", low=0.01, high=3600.0, read_only=True),
+              "at most this)", low=0.01, high=3600.0, read_only=True, unit=SEC),
         Param("fsync", B, False, "fsync at every flush (survives power loss, costs time)",
               read_only=True),
     ),
@@ -204,17 +213,18 @@ REPLAY = ParamTable(
     summary="Plays a bag (ours or any rosbag2 MCAP) onto its topics with the recorded timing.",
     params=(
         Param("bag", S, "", "bag directory or .mcap file to play (required)", read_only=True),
-        Param("rate", D, 1.0, "speed factor (2.0 = twice as fast)", low=0.0, low_open=True,
-              high=1e6, read_only=True),
+        Param("rate", D, 1.0, "speed factor (2.0 = twice as fast)", low=1e-6, high=1e6,
+              read_only=True),
         Param("loop", B, False, "start again at the end", read_only=True),
         Param("start_offset", D, 0.0, "seconds into the bag to start at", low=0.0,
-              read_only=True),
+              read_only=True, unit=SEC),
         Param("topics", SA, [""], "topics to play (empty = all)", read_only=True),
         Param("remap", SA, [""], "'from:=to' topic remaps", read_only=True),
         Param("publish_clock", B, False, "publish /clock from the recorded log times (the "
               "recorded /clock, if any, is then not played)", read_only=True),
         Param("wait_for_subscribers", D, 0.0, "seconds to wait, at most, for a subscriber on "
-              "every played topic before starting", low=0.0, high=3600.0, read_only=True),
+              "every played topic before starting", low=0.0, high=3600.0, read_only=True,
+              unit=SEC),
     ),
     interfaces=(
         Interface("/clock", "rosgraph_msgs/msg/Clock", "pub", "with publish_clock"),
@@ -246,9 +256,9 @@ FOXGLOVE = ParamTable(
         Param("sim_node", S, "crawler_sim", "the simulator's node name, in that namespace",
               read_only=True),
         Param("scene_rate", D, 20.0, "3D scene and time updates per wall second (0 = no scene)",
-              low=0.0, high=1000.0, read_only=True),
+              low=1e-3, high=1000.0, read_only=True, unit=HZ, off=0.0),
         Param("call_timeout", D, 3.0, "wall seconds to wait for the simulator to answer a "
-              "parameter or service request", low=0.01, high=60.0, read_only=True),
+              "parameter or service request", low=0.01, high=60.0, read_only=True, unit=SEC),
     ),
     interfaces=(
         Interface("state/*, actuation/*, gait/phase, <sim_node>/rejected", "(as published)",
@@ -274,8 +284,9 @@ def reference_markdown() -> str:
     head = ("# Node reference\n\nGenerated from `crawler_ros/tables.py` (the tables the "
             "nodes declare their parameters from) by `python -m crawler_ros.tables > "
             "docs/nodes.md`; a test keeps it in sync. Every node prints the same with "
-            "`--help`. Relative names resolve in the node's namespace "
-            "(`--ros-args -r __ns:=/robot1`).\n")
+            "`--help`, and its version with `--version`. Relative names resolve in the "
+            "node's namespace (`--ros-args -r __ns:=/robot1`).\n\n"
+            f"{' '.join(UNKNOWN_NAMES.split()).replace('/**', '`/**`')}\n")
     return "\n".join([head, *(t.markdown_section() for t in TABLES.values())])
 
 

@@ -10,6 +10,17 @@ from __future__ import annotations
 
 NS = 1_000_000_000
 
+#: The largest integer nanosecond count (int64: the stamps of ROS and of the bag).
+MAX_NS = 2**63 - 1
+#: The longest duration a parameter may give, in seconds (31.7 years): a round bound with
+#: room to spare in int64 nanoseconds (MAX_NS is 9.2e9 s), so that a stamp plus such a
+#: duration still fits. The shortest positive one is 1 ns (shorter ones round to 0).
+MAX_SECONDS = 1e9
+MIN_SECONDS = 1e-9
+#: The rates whose period (``period_ns``) is within 1 ns .. MAX_SECONDS.
+MAX_HZ = 1e9
+MIN_HZ = 1.0 / MAX_SECONDS
+
 
 def seconds(ns: int) -> float:
     """Integer nanoseconds -> seconds (every duration handed to the solver)."""

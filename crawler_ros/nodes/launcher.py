@@ -11,6 +11,7 @@ import importlib.util
 import sys
 from collections.abc import Sequence
 
+from .. import __version__
 from ..parameters import ParamTable
 from ..tables import TABLES
 
@@ -28,13 +29,17 @@ ROS_HINT = ("pip install 'crawler_ros[ros]' (the ROS 2 Jazzy wheels), or source 
 
 
 def early_exit(table: ParamTable, argv: Sequence[str]) -> int | None:
-    """Answer ``-h`` / ``--help`` (exit 0) or refuse stray arguments (exit 2); else None.
+    """Answer ``-h`` / ``--help`` and ``--version`` (exit 0) or refuse stray arguments
+    (exit 2); else None.
 
     ``argv`` is without the program name; what follows ``--ros-args`` is rclpy's.
     """
     own = list(argv[:list(argv).index("--ros-args")] if "--ros-args" in argv else argv)
     if "-h" in own or "--help" in own:
         sys.stdout.write(table.help())
+        return 0
+    if "--version" in own:
+        print(f"{table.node} {__version__}")
         return 0
     if own:
         print(f"{table.node}: unknown argument {own[0]!r} (parameters go after --ros-args: "

@@ -1,9 +1,11 @@
 """What every node shares: ``main()`` (init, spin, clean shutdown on SIGINT / SIGTERM),
-teardown, and its parameters: declared from the node's table, validated in the on-set
+teardown, and its parameters: declared from the node's table (a name given to the node that
+is none of its parameters refused, with the closest one named), validated in the on-set
 callback, applied in the post-set callback (the split ros2/demos use)."""
 
 from __future__ import annotations
 
+import difflib
 import os
 import signal
 import socket
@@ -20,9 +22,12 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
-from .. import timebase
+from .. import documents, timebase
+from ..documents import DocumentError, Policy
 from ..model import ModelError
+from ..oneline import cut
 from ..parameters import ConfigError, ParamTable
+from ..tables import TABLES
 from .launcher import early_exit
 
 T = TypeVar("T")
@@ -56,6 +61,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     exits with status 2.
     """
     argv = list(sys.argv if args is None else args)
+    _started_with[:] = argv  # for declare(): where the node's parameters came from
     if table is not None:
         code = early_exit(table, argv[1:])
         if code is not None:
@@ -201,13 +207,155 @@ def declare(node: Node, table: ParamTable) -> dict[str, object]:
 
     Descriptors are dynamically typed so that a value of the wrong type reaches our check
     (one line naming the parameter, the expected type and the value) instead of rclpy's
-    traceback, and so that ``rate:=100`` is accepted for a double. Raises ConfigError.
+    traceback, and so that ``rate:=100`` is accepted for a double. A name given to this
+    node that it does not declare (``-p rat:=10``) is refused (``unknown_parameters``).
+    Raises ConfigError.
     """
     for p in table:
         node.declare_parameter(p.name, p.default, ParameterDescriptor(
             name=p.name, description=p.description, additional_constraints=p.constraints,
             read_only=p.read_only, dynamic_typing=True))
+    unknown_parameters(node, table)
     return table.check(parameter_values(node, table.names()))
+
+
+#: The command line the node was started with (run_node sets it; declare reads it).
+_started_with: list[str] = []
+#: A params file is read a second time, here, to see which section a name came from.
+PARAMS_FILE = Policy("--params-file", 16 * 1024 * 1024, 1_000_000, 64)
+#: Every parameter some crawler_ros node has: a name in a shared section that is none of
+#: them is a typo whichever node it was meant for.
+ANY_NODE = frozenset([*(name for t in TABLES.values() for name in t.names()), "use_sim_time"])
+
+
+def unknown_parameters(node: Node, table: ParamTable) -> None:
+    """Refuse (ConfigError) a parameter given to this node that it does not declare.
+
+    rclpy keeps every override it hands to a node, from every source, in the node's
+    parameter overrides: ``-p NAME:=VALUE``, the sections of ``--params-file`` files that
+    match the node, and the constructor's ``parameter_overrides``. A name there that the
+    node has not declared would be ignored without a word. Addressed to this node, and
+    refused with the closest declared name: every ``-p`` name (a node process of ours holds
+    one node), a section that names the node (``crawler_sim:``, ``/robot1/crawler_sim:``,
+    ``/**/crawler_sim:``) and the constructor's overrides. A wildcard section (``/**``,
+    ``/*``, ``/robot1/*``: what ``ros2 launch`` writes a ``<param>`` into too) may hold
+    parameters of other nodes: a name there is only warned about, in one line, if no
+    crawler_ros node has it.
+    """
+    # rclpy has no public accessor for the overrides a node was given (Jazzy)
+    given = getattr(node, "_parameter_overrides", {})
+    unknown = sorted(n for n in given if not node.has_parameter(n))
+    if not unknown:
+        return
+    flagged, shared = _given_to(node.get_fully_qualified_name(), _started_with)
+    addressed = [n for n in unknown if n not in shared or n in flagged]
+    declared = [*table.names(), "use_sim_time"]  # rclpy's own, declared on every node
+    if addressed:
+        first = addressed[0]
+        close = difflib.get_close_matches(first, declared, n=1)
+        hint = f"; did you mean '{close[0]}'?" if close else ""
+        more = addressed[1:]
+        also = f"also unknown: {', '.join(repr(cut(n, 60)) for n in more[:5])}" \
+               f"{' ...' if len(more) > 5 else ''}; " if more else ""
+        raise ConfigError(first, f"not a parameter of {table.node}{hint} ({also}"
+                                 f"`{table.node} --help` lists its parameters)")
+    stray = [n for n in unknown if n not in ANY_NODE]
+    if stray:
+        names = ", ".join(repr(cut(n, 60)) for n in stray[:5])
+        close = difflib.get_close_matches(stray[0], sorted(ANY_NODE), n=1)
+        node.get_logger().warning(
+            f"ignoring {names}{' ...' if len(stray) > 5 else ''} in a shared params-file "
+            "section (/**): no crawler_ros node has such a parameter"
+            f"{f' (did you mean {close[0]!r}?)' if close else ''}")
+
+
+def _given_to(fqn: str, argv: Sequence[str]) -> tuple[set[str], set[str]]:
+    """Names addressed to the node ``fqn`` by ``argv`` (``-p``, its own params-file
+    sections), and names given in wildcard sections (which may be other nodes')."""
+    own: set[str] = set()
+    shared: set[str] = set()
+    for flag, value in _ros_options(argv):
+        if flag in ("-p", "--param"):
+            target, _, name = value.partition(":=")[0].rpartition(":")
+            if not target or _section_matches(target, fqn):
+                own.add(name)
+        elif flag == "--params-file":
+            for section, names in _params_file_sections(value):
+                last = section.rstrip("/").rpartition("/")[2]
+                if last in ("*", "**"):
+                    shared.update(names)
+                elif _section_matches(section, fqn):
+                    own.update(names)
+    return own, shared
+
+
+def _ros_options(argv: Sequence[str]) -> list[tuple[str, str]]:
+    """(flag, value) of the ``-p``/``--param``/``--params-file`` options in the ROS
+    arguments of ``argv`` (between each ``--ros-args`` and the next ``--``)."""
+    out: list[tuple[str, str]] = []
+    inside = False
+    args = list(argv)
+    i = 0
+    while i < len(args):
+        a = args[i]
+        if a == "--ros-args":
+            inside = True
+        elif a == "--":
+            inside = False
+        elif inside and a in ("-p", "--param", "--params-file") and i + 1 < len(args):
+            out.append((a, args[i + 1]))
+            i += 1
+        i += 1
+    return out
+
+
+def _section_matches(section: str, fqn: str) -> bool:
+    """Whether a params-file section name (``/**/crawler_sim``) names the node ``fqn``:
+    ``*`` stands for one name of the path, ``**`` for any number (rcl's wildcards)."""
+    pattern = [t for t in ("/" + section.lstrip("/")).split("/") if t]
+    names = [t for t in fqn.split("/") if t]
+
+    def match(i: int, j: int) -> bool:
+        if i == len(pattern):
+            return j == len(names)
+        if pattern[i] == "**":
+            return any(match(i + 1, k) for k in range(j, len(names) + 1))
+        return j < len(names) and pattern[i] in ("*", names[j]) and match(i + 1, j + 1)
+
+    return len(pattern) <= 64 and match(0, 0)
+
+
+def _params_file_sections(path: str) -> list[tuple[str, list[str]]]:
+    """(section, parameter names) of a params file: a section is the path of keys down to
+    a ``ros__parameters`` mapping; nested mappings below it are dotted names."""
+    try:
+        data = documents.load(path, PARAMS_FILE)
+    except (OSError, DocumentError) as e:
+        raise ConfigError("--params-file", f"{cut(path)}: {e}") from None
+    out: list[tuple[str, list[str]]] = []
+    todo: list[tuple[list[str], object]] = [([], data)]
+    while todo:  # no recursion: the nesting is bounded by the policy
+        path_keys, value = todo.pop()
+        if not isinstance(value, dict):
+            continue
+        for key, item in value.items():
+            if key == "ros__parameters":
+                out.append(("/".join(path_keys) or "/", _dotted(item)))
+            else:
+                todo.append(([*path_keys, str(key)], item))
+    return out
+
+
+def _dotted(value: object) -> list[str]:
+    names: list[str] = []
+    todo: list[tuple[str, object]] = [("", value)]
+    while todo:
+        prefix, item = todo.pop()
+        if isinstance(item, dict):
+            todo.extend((f"{prefix}{k}.", v) for k, v in item.items())
+        elif prefix:
+            names.append(prefix[:-1])
+    return names
 
 
 def watch(node: Node, table: ParamTable, validate: Callable[[dict[str, object]], T],

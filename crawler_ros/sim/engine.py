@@ -21,11 +21,12 @@ from collections.abc import Callable, Sequence
 from typing import TypeVar
 
 from ..model import ModelError
+from ..oneline import cut
 from ..timebase import NS
 from .clock import Clock
 from .config import SimConfig
 from .drives import RateDrive, StepsDrive, target, trajectory
-from .notices import Notices, cut
+from .notices import Notices
 from .pacer import Action, Pacer, RunState
 from .stepper import EventRow, Stepper, TickResult, take_events
 

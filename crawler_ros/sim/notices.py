@@ -3,19 +3,11 @@ counted and summarised when they come in floods. No ROS import."""
 
 from __future__ import annotations
 
+from ..oneline import cut
 from .clock import Clock
 
 #: Rejections reported one by one per second before they are summarised.
 LOG_BURST = 20
-#: Longest text of a value quoted in a line (a 900 kB name is not a "one line").
-MAX_QUOTE = 200
-
-
-def cut(text: str, limit: int = MAX_QUOTE) -> str:
-    """``text`` cut to ``limit`` characters, saying how much was left out."""
-    if len(text) <= limit:
-        return text
-    return f"{text[:limit]}... ({len(text) - limit} more characters)"
 
 
 class Notices:
