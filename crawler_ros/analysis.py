@@ -5,7 +5,9 @@ stamps, events in their own stamps; a ``state/regime`` text has no stamp, so eac
 stamp of the ``state/legs`` message of the same tick (the simulator publishes both in one
 tick: the legs message received closest to it). Every state text is read with the topic
 dialect (``crawler_ros.dialect``); a message that does not follow it is a one-line
-``DialectError``.
+``DialectError``. A bag is anyone's: a crawler topic of another type than the simulator
+publishes (a String on ``state/legs``), or a message without the fields of its type (a forged
+schema), is one line too, never the AttributeError of a missing field.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from __future__ import annotations
 import bisect
 import math
 import re
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,12 +23,15 @@ from . import dialect, timebase
 from .bag import BagError, BagReader
 from .model import Crawler, CrawlerParams, params_from_dict
 from .model.params import DEFAULTS
+from .tables import SIM
 
 Row = tuple[int, list[float], list[float], list[float]]
 
 _KINDS = {dialect.LEGS: "legs", dialect.SEGMENTS: "segments", dialect.REGIME: "regime",
           dialect.EVENTS: "events", dialect.MODEL: "model"}
 _STATE = re.compile(r"^(.*)/(state/(?:legs|segments|regime|events|model))$")
+#: The type of each state topic read here: the one the simulator publishes (its table).
+TYPES = {i.name: i.type_name for i in SIM.interfaces if i.name in _KINDS}
 
 
 @dataclass
@@ -39,6 +45,7 @@ class Run:
     segments: list[Row] = field(default_factory=list)
     regime: list[tuple[int, str]] = field(default_factory=list)  # (stamp, code)
     resets: list[int] = field(default_factory=list)  # stamps of resets
+    events: list[dialect.EventRecord] = field(default_factory=list)  # slips and resets
     model: dict[str, object] | None = None
     namespace: str = ""
 
@@ -55,6 +62,31 @@ class Run:
         stamps = [r[0] for r in self.legs[:1] + self.segments[:1]] + [s for s, _ in
                                                                        self.regime[:1]]
         return min(stamps, default=0)
+
+
+def wrong_types(reader: BagReader) -> list[str]:
+    """The crawler state topics of the bag (any namespace) whose type is not the one the
+    simulator publishes, each as ``"topic is TYPE, not EXPECTED"`` (bounded, printable)."""
+    return [f"{_shown(topic)} is {_shown(found or 'of no type')}, not {expected}"
+            for topic, found, expected in _mistyped(reader, reader.topics())]
+
+
+def _mistyped(reader: BagReader, topics: Iterable[str]) -> list[tuple[str, str, str]]:
+    """(topic, its type, the expected type) of the crawler state topics among ``topics``
+    whose type is not the simulator's."""
+    infos = reader.topics()
+    out = []
+    for topic in sorted(topics):
+        m = _STATE.match(topic)
+        if m and infos[topic].type != TYPES[m.group(2)]:
+            out.append((topic, infos[topic].type, TYPES[m.group(2)]))
+    return out
+
+
+def _shown(text: str, limit: int = 200) -> str:
+    """A name from a bag: control characters as '?', cut (it may be anything)."""
+    shown = "".join(c if c.isprintable() else "?" for c in text[:limit])
+    return shown + (f"... ({len(text) - limit} more characters)" if len(text) > limit else "")
 
 
 def crawlers(reader: BagReader) -> list[str]:
@@ -86,15 +118,50 @@ def find_namespace(reader: BagReader, namespace: str | None = None) -> str:
 
 
 def _row(msg: object, width: int | None, topic: str) -> Row:
-    pos = list(msg.position)  # type: ignore[attr-defined]
-    vel = list(msg.velocity)  # type: ignore[attr-defined]
-    eff = list(msg.effort)  # type: ignore[attr-defined]
+    try:
+        pos = _floats(msg.position)  # type: ignore[attr-defined]
+        vel = _floats(msg.velocity)  # type: ignore[attr-defined]
+        eff = _floats(msg.effort)  # type: ignore[attr-defined]
+        stamp = msg.header.stamp  # type: ignore[attr-defined]
+        sec, nanosec = stamp.sec, stamp.nanosec
+    except (AttributeError, TypeError) as e:
+        raise dialect.DialectError(f"{_shown(topic)}: a message without the fields of "
+                                   f"{TYPES[dialect.LEGS]} ({_why(e)})") from None
+    if not all(isinstance(v, int) and not isinstance(v, bool) for v in (sec, nanosec)) or \
+            not 0 <= nanosec < timebase.NS:
+        raise dialect.DialectError(f"{_shown(topic)}: a header stamp that is not a time")
     if not pos or len(vel) != len(pos) or len(eff) != len(pos) or \
             (width is not None and len(pos) != width):
         raise dialect.DialectError(
-            f"{topic}: a message with {len(pos)} positions, {len(vel)} velocities and "
+            f"{_shown(topic)}: a message with {len(pos)} positions, {len(vel)} velocities and "
             f"{len(eff)} efforts (expected {width or 'the same number'} of each)")
-    return timebase.stamp_ns(msg.header.stamp), pos, vel, eff  # type: ignore[attr-defined]
+    return timebase.stamp_ns(stamp), pos, vel, eff
+
+
+def _floats(values: object) -> list[float]:
+    """The numbers of a float64[] field; TypeError if they are not numbers."""
+    out = list(values)  # type: ignore[call-overload]
+    if not all(isinstance(v, float) for v in out):
+        out = [float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else
+               _not_a_number(v) for v in out]
+    return out
+
+
+def _not_a_number(value: object) -> float:
+    raise TypeError(f"{type(value).__name__} where a float64 belongs")
+
+
+def _text(msg: object, topic: str) -> str:
+    """The ``data`` of a std_msgs/String message; DialectError if it has none."""
+    data = getattr(msg, "data", None)
+    if not isinstance(data, str):
+        raise dialect.DialectError(f"{_shown(topic)}: a message without the text field of "
+                                   f"{TYPES[dialect.REGIME]}")
+    return data
+
+
+def _why(e: BaseException) -> str:
+    return f"{type(e).__name__}: {_shown(str(e).splitlines()[0] if str(e) else '', 100)}"
 
 
 def load_run(path: str | Path, prefix: str | None = None) -> Run:
@@ -104,6 +171,12 @@ def load_run(path: str | Path, prefix: str | None = None) -> Run:
     ns = find_namespace(reader, prefix)
     names = {f"{ns}/{t}": k for t, k in _KINDS.items()}
     present = [t for t in names if t in reader.topics()]
+    wrong = _mistyped(reader, present)
+    if wrong:
+        topic, found, expected = wrong[0]
+        raise BagError(f"{reader.path}: {_shown(topic)} is {_shown(found or 'of no type')}, "
+                       f"not {expected}: the topic has the wrong type (a recording of "
+                       "another program?)")
     run = Run(namespace=ns)
     regime_log: list[tuple[int, str]] = []
     legs_log: list[tuple[int, int]] = []  # (log time, stamp)
@@ -119,16 +192,23 @@ def load_run(path: str | Path, prefix: str | None = None) -> Run:
             else:
                 run.segments.append(row)
         elif kind == "regime":
-            code = dialect.parse_regime(msg.data).code  # type: ignore[attr-defined]
+            code = dialect.parse_regime(_text(msg, bm.topic)).code
             regime_log.append((bm.log_time_ns, code))
         elif kind == "events":
-            event = dialect.parse_event(msg.data)  # type: ignore[attr-defined]
+            event = dialect.parse_event(_text(msg, bm.topic))
+            run.events.append(event)
             if event.reset:
                 run.resets.append(event.stamp_ns)
         elif kind == "model" and run.model is None:
-            run.model = dialect.parse_model(msg.data)  # type: ignore[attr-defined]
+            run.model = dialect.parse_model(_text(msg, bm.topic))
     if run.model is not None:
-        run.params  # noqa: B018 - a junk model is refused here, in one line
+        n = run.params.segments  # a junk model is refused here, in one line
+        if "segments" in width and width["segments"] != n:
+            raise dialect.DialectError(f"{ns}/{dialect.SEGMENTS}: {width['segments']} "
+                                       f"segments, {ns}/{dialect.MODEL} says {n}")
+    if "segments" in width and "legs" in width and width["legs"] != width["segments"] + 1:
+        raise dialect.DialectError(f"{ns}/{dialect.LEGS}: {width['legs']} legs for "
+                                   f"{width['segments']} segments (expected one more)")
     legs_width = width.get("legs")
     bad = next((c for _t, c in regime_log if legs_width and len(c) != legs_width), None)
     if bad is not None:

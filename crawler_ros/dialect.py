@@ -16,7 +16,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from .model.params import PARAMETERS
-from .timebase import seconds, to_ns
+from .oneline import cut, line
+from .timebase import MAX_NS, seconds, to_ns
 
 #: Topic names, relative to the crawler's namespace.
 LEGS, SEGMENTS, CENTROID = "state/legs", "state/segments", "state/centroid"
@@ -26,11 +27,16 @@ EPS_TARGET, JOINT_TRAJECTORY = "actuation/eps", "actuation/joint_trajectory"
 
 #: Longest ``state/*`` text a reader accepts (a model of 10k segments fits easily).
 MAX_TEXT = 1 << 20
+#: Largest leg number an event may name (the parameter arrays hold at most 10k values).
+MAX_LEGS = 10_001
 
 
 
 class DialectError(ValueError):
-    """A state message that does not follow the dialect (one line)."""
+    """A state message that does not follow the dialect (one bounded line)."""
+
+    def __init__(self, message: str = "") -> None:
+        super().__init__(line(message))
 
 
 def leg_names(segments: int) -> list[str]:
@@ -99,11 +105,13 @@ def parse_event(text: str) -> EventRecord:
                 or not math.isfinite(stamp) or abs(stamp) > 1e10:
             raise DialectError(f"{EVENTS}: no valid stamp")
         ns = to_ns(stamp)
+    if not 0 <= ns <= MAX_NS:  # a time of int64 nanoseconds, as every stamp
+        raise DialectError(f"{EVENTS}: stamp_ns {cut(str(ns), 40)} is not a time")
     if data.get("reset") is True:
         return EventRecord(ns, reset=True)
     leg, before, after = data.get("leg"), data.get("from"), data.get("to")
     if isinstance(leg, bool) or not isinstance(leg, int) or leg < 1 \
-            or before not in SLIP_CHARS or after not in SLIP_CHARS:
+            or leg > MAX_LEGS or before not in SLIP_CHARS or after not in SLIP_CHARS:
         raise DialectError(f"{EVENTS}: expected leg (>= 1), from and to (one of +-0)")
     return EventRecord(ns, leg, before, after)
 

@@ -9,7 +9,7 @@ cannot make it read forever), text that is not UTF-8, a mapping with the same ke
 (YAML and JSON allow it and the last one silently wins), an integer beyond 64 bits (a
 4000-digit ``repeat`` is a typo, not a count), YAML tags other than the plain scalars,
 more than one YAML document, and (past the policy's count) aliases expanded.
-No ROS import, no import of the package's other floors.
+No ROS import, no import of the package's other floors (but ``oneline``, the lowest).
 """
 
 from __future__ import annotations
@@ -21,14 +21,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from .oneline import cut, line
+
 
 class DocumentError(ValueError):
     """A document that cannot be read; ``field`` names what it is, ``reason`` why."""
 
     def __init__(self, field: str, reason: str) -> None:
-        super().__init__(f"{field}: {reason}")
-        self.field = field
-        self.reason = reason
+        self.field = cut(field)
+        self.reason = line(reason)
+        super().__init__(f"{self.field}: {self.reason}")
 
     def __reduce__(self) -> tuple[type, tuple[str, str]]:
         return (type(self), (self.field, self.reason))

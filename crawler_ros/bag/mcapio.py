@@ -39,6 +39,8 @@ from mcap.records import (
     Statistics,
 )
 
+from ..oneline import line
+
 MAGIC = b"\x89MCAP0\r\n"
 MiB = 1 << 20
 
@@ -66,7 +68,11 @@ _CORRUPT = (McapError, struct.error, UnicodeDecodeError, ValueError, KeyError, I
 
 
 class BagError(ValueError):
-    """A bag or MCAP file that cannot be read as it is (one line, naming the file)."""
+    """A bag or MCAP file that cannot be read as it is (one line, naming the file; cut to a
+    bounded length, whatever names from the bag it quotes)."""
+
+    def __init__(self, message: str = "") -> None:
+        super().__init__(line(message))
 
 
 class IncompleteBagError(BagError):

@@ -10,10 +10,11 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+import sys
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
-from ..analysis import Run, load_run, resimulate
+from ..analysis import Run, load_run, resimulate, wrong_types
 from ..bag import BagError, BagReader, repair_bag
 from ..timebase import seconds
 
@@ -97,6 +98,11 @@ def info(args: argparse.Namespace) -> int:
     print("topics:")
     for name, t in sorted(topics.items()):
         print(f"  {printable(name):<{width}}  {t.count:>8}  {printable(t.type)}")
+    wrong = wrong_types(reader)
+    if wrong:  # listed as they are, but said: plot, resim, export and view refuse them
+        more = f" and {len(wrong) - 3} more" if len(wrong) > 3 else ""
+        print(f"crawler-ros: warning: {'; '.join(wrong[:3])}{more}: the wrong type for a "
+              "crawler topic (plot, resim, export and view refuse it)", file=sys.stderr)
     return 0
 
 

@@ -17,6 +17,7 @@ from collections.abc import Callable, Sequence
 
 from .. import __version__, requirements
 from ..model import ModelError
+from ..oneline import line
 
 PROG = "crawler-ros"
 
@@ -140,8 +141,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def error(*parts: object) -> str:
-    """``crawler-ros: error: a: b: c``, leaving out empty parts (never ``error: : x``)."""
-    return f"{PROG}: error: " + ": ".join(str(p) for p in parts if p not in (None, ""))
+    """``crawler-ros: error: a: b: c``, leaving out empty parts (never ``error: : x``); each
+    part one bounded line (a 900 kB argument is not quoted whole)."""
+    return f"{PROG}: error: " + ": ".join(line(str(p)) for p in parts if p not in (None, ""))
 
 
 def _os_error(e: OSError) -> str:
@@ -225,8 +227,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as e:  # a bug: still one line; the traceback on request
         if os.environ.get("CRAWLER_ROS_DEBUG"):
             raise
-        print(f"{PROG}: internal error: {type(e).__name__}: {e} (CRAWLER_ROS_DEBUG=1 shows "
-              f"the traceback; please report it)", file=sys.stderr)
+        print(f"{PROG}: internal error: {type(e).__name__}: {line(str(e))} "
+              "(CRAWLER_ROS_DEBUG=1 shows the traceback; please report it)", file=sys.stderr)
         return 1
 
 

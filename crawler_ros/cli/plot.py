@@ -70,7 +70,7 @@ def plot_run(run: Run, output: Path, title: str = "") -> None:
     ax_reg.set_title("regime (blue: sliding forward, red: backward, grey: still)", fontsize=9)
     # the stasis domain and the tension path
     params = run.params
-    if params.segments == 2:
+    if params.segments == 2 and all(len(r[3]) == 2 for r in run.segments[:1]):
         verts = StasisDomain(params).vertices()
         xs = [v[0] for v in verts] + [verts[0][0]]
         ys = [v[1] for v in verts] + [verts[0][1]]

@@ -7,17 +7,20 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Union
 
+from ..oneline import cut, line
+
 Number = Union[int, float]
 FrictionSpec = Union[Number, Sequence[Number]]
 
 
 class ModelError(ValueError):
-    """An invalid model input; the message names the field and the reason."""
+    """An invalid model input; the message names the field and the reason (both cut to a
+    bounded line: a value quoted whole could be 900 kB)."""
 
     def __init__(self, field: str, reason: str) -> None:
-        super().__init__(f"{field}: {reason}")
-        self.field = field
-        self.reason = reason
+        self.field = cut(field)
+        self.reason = line(reason)
+        super().__init__(f"{self.field}: {self.reason}")
 
     def __reduce__(self) -> tuple[type, tuple[str, str]]:
         # round-trips through pickle: raised in a process pool or a Dask worker, it must
@@ -35,8 +38,12 @@ def finite_number(field: str, value: object) -> float:
                 hint = " (text, not a number: remove the quotes)"
             except ValueError:
                 pass
-        raise ModelError(field, f"expected a number, got {value!r}{hint}")
-    x = float(value)
+        raise ModelError(field, f"expected a number, got {cut(repr(value))}{hint}")
+    try:
+        x = float(value)
+    except OverflowError:  # an integer beyond the largest double (a 400-digit number)
+        raise ModelError(field, f"must be finite, got an integer of {value.bit_length()} "
+                                "bits") from None
     if not math.isfinite(x):
         raise ModelError(field, f"must be finite, got {x!r}")
     return x
@@ -45,12 +52,13 @@ def finite_number(field: str, value: object) -> float:
 def finite_vector(field: str, values: object, length: int | None = None) -> tuple[float, ...]:
     """Return ``values`` as a tuple of finite floats, optionally of a given length."""
     if isinstance(values, (str, bytes)):
-        raise ModelError(field, f"expected a list of numbers, got {values!r}")
+        raise ModelError(field, f"expected a list of numbers, got {cut(repr(values))}")
     if not isinstance(values, Sequence):
         try:
             values = list(values)  # numpy arrays and other iterables
         except TypeError:
-            raise ModelError(field, f"expected a list of numbers, got {values!r}") from None
+            raise ModelError(field, f"expected a list of numbers, got {cut(repr(values))}"
+                             ) from None
     out = tuple(finite_number(f"{field}[{i}]", v) for i, v in enumerate(values))
     if length is not None and len(out) != length:
         raise ModelError(field, f"expected {length} values, got {len(out)}")

@@ -5,13 +5,15 @@ callback, applied in the post-set callback (the split ros2/demos use)."""
 
 from __future__ import annotations
 
+import contextlib
 import difflib
 import os
 import signal
 import socket
 import sys
+import tempfile
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import TypeVar
 
 import rclpy
@@ -25,7 +27,7 @@ from rclpy.signals import SignalHandlerOptions
 from .. import documents, timebase
 from ..documents import DocumentError, Policy
 from ..model import ModelError
-from ..oneline import cut
+from ..oneline import cut, line
 from ..parameters import ConfigError, ParamTable
 from ..tables import TABLES
 from .launcher import early_exit
@@ -70,11 +72,12 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     done_code: list[int] = []
     options = SignalHandlerOptions.NO if own_signals else SignalHandlerOptions.ALL
     try:
-        rclpy.init(args=argv, signal_handler_options=options)
+        with _rcl_lines_held():
+            rclpy.init(args=argv, signal_handler_options=options)
     except Exception as e:  # rcl's argument parser (-p regex:=[a): one line, not its trace
         name = table.node if table is not None else "node"
         reason = (str(e).strip().splitlines() or [type(e).__name__])[-1]
-        print(f"[FATAL] {name}: invalid arguments: {reason}", file=sys.stderr)
+        print(f"[FATAL] {name}: invalid arguments: {line(reason)}", file=sys.stderr)
         return 2
     stop: list[int] = []
     if own_signals:
@@ -97,7 +100,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
             executor.spin()
     except (ConfigError, ModelError) as e:
         name = table.node if table is not None else "node"
-        print(f"[FATAL] {name}: invalid parameters: {e}", file=sys.stderr)
+        print(f"[FATAL] {name}: invalid parameters: {line(str(e))}", file=sys.stderr)
         code = 2
     except StartupError as e:
         name = table.node if table is not None else "node"
@@ -114,6 +117,33 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
             destroy(node)
         rclpy.try_shutdown()
     return done_code[0] if done_code and code == 0 else code
+
+
+@contextlib.contextmanager
+def _rcl_lines_held() -> Iterator[None]:
+    """What rcl writes to stderr while it parses the arguments (its own "[ERROR] [rcl]:
+    Failed to parse global arguments" and rcutils' truncation notes, before rclpy raises)
+    is held back: on success it is written out as it was; on failure the [FATAL] line says
+    it all, in one line."""
+    sys.stderr.flush()
+    try:
+        saved = os.dup(2)
+    except OSError:  # no stderr to hold
+        yield
+        return
+    with tempfile.TemporaryFile() as held:
+        os.dup2(held.fileno(), 2)
+        failed = True
+        try:
+            yield
+            failed = False
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            if not failed:
+                held.seek(0)
+                sys.stderr.buffer.write(held.read(1 << 20))
+                sys.stderr.flush()
 
 
 class NameGuard:
@@ -369,7 +399,7 @@ def watch(node: Node, table: ParamTable, validate: Callable[[dict[str, object]],
     pending: list[T] = []
 
     def on_set(changes: list[Parameter]) -> SetParametersResult:
-        names = ", ".join(p.name for p in changes)
+        names = cut(", ".join(p.name for p in changes))
         try:
             for p in changes:
                 if p.name in table and table[p.name].read_only:
@@ -392,7 +422,7 @@ def watch(node: Node, table: ParamTable, validate: Callable[[dict[str, object]],
 
     def pre_set(changes: list[Parameter]) -> list[Parameter]:
         # rclpy refuses read-only parameters itself, before on_set: log those here
-        names = ", ".join(p.name for p in changes)
+        names = cut(", ".join(p.name for p in changes))
         for p in changes:
             if p.name in table and table[p.name].read_only:
                 error = ConfigError(p.name, "is read-only while the node runs")

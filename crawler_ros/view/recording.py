@@ -2,8 +2,8 @@
 through ``entities``. No ROS import.
 
 The states come from ``analysis.load_run`` (one time base: the simulation's; each regime
-text takes the stamp of its tick), the slip events from the same bag's ``state/events``
-(their exact times), both read with the topic dialect.
+text takes the stamp of its tick), and so do the slip events of ``state/events`` (their exact
+times), all read with the topic dialect and the topics' types checked.
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ from pathlib import Path
 import rerun as rr
 
 from .. import dialect
-from ..analysis import Run, find_namespace, load_run
-from ..bag import BagError, BagReader
+from ..analysis import Run, load_run
+from ..bag import BagError
 from ..model import CrawlerParams
 from .entities import RecordingLogger, blueprint
 
@@ -49,14 +49,7 @@ def read_bag(path: Path, namespace: str | None = None) -> Recorded:
     if not run.legs:
         raise BagError(f"{path}: no state/legs messages of the crawler "
                        f"{run.namespace or '/'}; nothing to show")
-    reader = BagReader(path)
-    topic = f"{find_namespace(reader, run.namespace)}/{dialect.EVENTS}"
-    events = []
-    if topic in reader.topics():
-        for _bm, msg in reader.decoded([topic]):
-            events.append(dialect.parse_event(msg.data))  # type: ignore[attr-defined]
-    events.sort(key=lambda e: e.stamp_ns)
-    return Recorded(run, events)
+    return Recorded(run, sorted(run.events, key=lambda e: e.stamp_ns))
 
 
 def recording_id(path: Path, namespace: str) -> str:
