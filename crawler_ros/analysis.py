@@ -28,8 +28,8 @@ from .tables import SIM
 Row = tuple[int, list[float], list[float], list[float]]
 
 _KINDS = {dialect.LEGS: "legs", dialect.SEGMENTS: "segments", dialect.REGIME: "regime",
-          dialect.EVENTS: "events", dialect.MODEL: "model"}
-_STATE = re.compile(r"^(.*)/(state/(?:legs|segments|regime|events|model))$")
+          dialect.EVENTS: "events", dialect.MODEL: "model", dialect.PIECES: "pieces"}
+_STATE = re.compile(r"^(.*)/(state/(?:legs|segments|regime|events|model|pieces))$")
 #: The type of each state topic read here: the one the simulator publishes (its table).
 TYPES = {i.name: i.type_name for i in SIM.interfaces if i.name in _KINDS}
 
@@ -46,6 +46,8 @@ class Run:
     regime: list[tuple[int, str]] = field(default_factory=list)  # (stamp, code)
     resets: list[int] = field(default_factory=list)  # stamps of resets
     events: list[dialect.EventRecord] = field(default_factory=list)  # slips and resets
+    #: end stamp -> the pieces of a tick whose rate changed inside it (state/pieces)
+    pieces: dict[int, dialect.PiecesRecord] = field(default_factory=dict)
     model: dict[str, object] | None = None
     namespace: str = ""
 
@@ -201,6 +203,9 @@ def load_run(path: str | Path, prefix: str | None = None) -> Run:
                 run.resets.append(event.stamp_ns)
         elif kind == "model" and run.model is None:
             run.model = dialect.parse_model(_text(msg, bm.topic))
+        elif kind == "pieces":
+            record = dialect.parse_pieces(_text(msg, bm.topic))
+            run.pieces[record.end_ns] = record
     if run.model is not None:
         n = run.params.segments  # a junk model is refused here, in one line
         if "segments" in width and width["segments"] != n:
@@ -259,7 +264,9 @@ def resimulate(run: Run) -> Resim:
     """Replay the recorded applied rates and tick stamps through the solver; compare.
 
     Starts from the first ``state/segments`` message that has a ``state/legs`` twin (same
-    stamp), and re-starts after every reset. Raises ValueError if there is nothing to compare.
+    stamp), and re-starts after every reset. A tick whose rate changed inside it (a target
+    reached, a trajectory knot: its state has the mean rate) follows its ``state/pieces``,
+    as the simulator did. Raises ValueError if there is nothing to compare.
     """
     legs_at = {s: pos for s, pos, _v, _e in run.legs}
     params = run.params
@@ -286,7 +293,13 @@ def resimulate(run: Run) -> Resim:
             crawler = Crawler(params, eps, legs_at[stamp], record_events=False)
             prev = stamp
             continue
-        crawler.advance(rate, timebase.seconds(stamp - prev))
+        inside = run.pieces.get(stamp)
+        if inside is not None and inside.start_ns == prev and \
+                all(len(r) == len(rate) for r, _d in inside.pieces):
+            for piece_rate, duration in inside.pieces:
+                crawler.advance(piece_rate, duration)
+        else:
+            crawler.advance(rate, timebase.seconds(stamp - prev))
         prev = stamp
         dev_x = _worst(dev_x, crawler.legs, legs_at[stamp])
         dev_t = _worst(dev_t, crawler.tension, tension)

@@ -22,6 +22,7 @@ from .timebase import MAX_NS, seconds, to_ns
 #: Topic names, relative to the crawler's namespace.
 LEGS, SEGMENTS, CENTROID = "state/legs", "state/segments", "state/centroid"
 REGIME, EVENTS, MODEL = "state/regime", "state/events", "state/model"
+PIECES = "state/pieces"
 MARKERS, EPS_RATE = "markers", "actuation/eps_rate"
 EPS_TARGET, JOINT_TRAJECTORY = "actuation/eps", "actuation/joint_trajectory"
 
@@ -114,6 +115,58 @@ def parse_event(text: str) -> EventRecord:
             or leg > MAX_LEGS or before not in SLIP_CHARS or after not in SLIP_CHARS:
         raise DialectError(f"{EVENTS}: expected leg (>= 1), from and to (one of +-0)")
     return EventRecord(ns, leg, before, after)
+
+
+# -- state/pieces ----------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class PiecesRecord:
+    """One ``state/pieces`` message: the tick from ``start_ns`` to ``end_ns`` was driven by
+    these constant-rate pieces ``(rate, seconds)``, in order (a target reached, a trajectory
+    knot inside the tick); the tick's state says only their mean rate."""
+
+    start_ns: int
+    end_ns: int
+    pieces: tuple[tuple[tuple[float, ...], float], ...]
+
+
+def pieces_text(start_ns: int, end_ns: int,
+                pieces: Sequence[tuple[Sequence[float], float]]) -> str:
+    """``state/pieces``: strict JSON, floats as ``repr`` (they read back bit for bit)."""
+    return json.dumps({"start_ns": start_ns, "stamp_ns": end_ns,
+                       "pieces": [[duration, list(rate)] for rate, duration in pieces]},
+                      allow_nan=False)
+
+
+def parse_pieces(text: str) -> PiecesRecord:
+    """A pieces text -> PiecesRecord; DialectError if it is not one."""
+    data = _json(text, PIECES)
+    if not isinstance(data, dict):
+        raise DialectError(f"{PIECES}: expected a JSON object")
+    start, end, items = data.get("start_ns"), data.get("stamp_ns"), data.get("pieces")
+    if not all(isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= MAX_NS
+               for v in (start, end)) or start > end:  # type: ignore[operator]
+        raise DialectError(f"{PIECES}: expected start_ns <= stamp_ns, times in nanoseconds")
+    if not isinstance(items, list) or not items:
+        raise DialectError(f"{PIECES}: expected a list of pieces")
+    out = []
+    for item in items:
+        if not (isinstance(item, list) and len(item) == 2 and _finite(item[0])
+                and item[0] >= 0 and isinstance(item[1], list)
+                and all(_finite(x) for x in item[1])):
+            raise DialectError(f"{PIECES}: expected pieces [seconds, [rates]] of finite "
+                               "numbers")
+        out.append((tuple(float(x) for x in item[1]), float(item[0])))
+    if len({len(r) for r, _d in out}) != 1:
+        raise DialectError(f"{PIECES}: pieces of different lengths")
+    return PiecesRecord(start, end, tuple(out))  # type: ignore[arg-type]
+
+
+def _finite(x: object) -> bool:
+    if isinstance(x, bool):
+        return False
+    return (isinstance(x, float) and math.isfinite(x)) or (isinstance(x, int)
+                                                           and abs(x) <= MAX_NS)
 
 
 # -- state/regime ----------------------------------------------------------------------------

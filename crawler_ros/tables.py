@@ -93,6 +93,9 @@ SIM = ParamTable(
                   "one JSON object per slip event, with its exact time"),
         Interface("state/model", "std_msgs/msg/String", "pub",
                   "latched JSON of the parameters a recording needs to be re-simulated"),
+        Interface("state/pieces", "std_msgs/msg/String", "pub",
+                  "JSON, for a tick in which the applied rate changed (a target reached, a "
+                  "trajectory knot): its constant-rate pieces, which a re-simulation follows"),
         Interface("markers", "visualization_msgs/msg/MarkerArray", "pub",
                   "body, legs coloured by regime, the stasis polygon (N = 2)"),
         Interface("~/rejected", "std_msgs/msg/String", "pub",
@@ -159,8 +162,9 @@ GAIT = ParamTable(
 
 #: Recorded by default; relative names resolve in the recorder's namespace.
 DEFAULT_TOPICS = ["state/legs", "state/segments", "state/centroid", "state/regime",
-                  "state/events", "state/model", "markers", "actuation/eps_rate", "gait/phase",
-                  "crawler_sim/rejected", "/clock", "/diagnostics"]
+                  "state/events", "state/model", "state/pieces", "markers",
+                  "actuation/eps_rate", "actuation/eps", "actuation/joint_trajectory",
+                  "gait/phase", "crawler_sim/rejected", "/clock", "/diagnostics"]
 
 RECORDER = ParamTable(
     node="crawler_recorder",

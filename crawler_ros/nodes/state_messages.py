@@ -153,6 +153,7 @@ class StatePublisher:
         self.centroid = node.create_publisher(PointStamped, dialect.CENTROID, qos.STATE)
         self.regime = node.create_publisher(String, dialect.REGIME, qos.STATE)
         self.events = node.create_publisher(String, dialect.EVENTS, qos.STATE)
+        self.pieces = node.create_publisher(String, dialect.PIECES, qos.STATE)
         self.markers = node.create_publisher(MarkerArray, dialect.MARKERS, qos.EVENTUAL)
         self.model = node.create_publisher(String, dialect.MODEL, qos.LATCHED)
         self.clock = node.create_publisher(Clock, "/clock", qos.CLOCK) if clock else None
@@ -176,6 +177,9 @@ class StatePublisher:
 
     def publish(self, tick: TickResult) -> None:
         """Everything one tick produced."""
+        if tick.pieces is not None:
+            start, pieces = tick.pieces
+            self.pieces.publish(String(data=dialect.pieces_text(start, tick.stamp_ns, pieces)))
         if tick.publish_state:
             m = self.messages
             stamp = m.fill(tick)

@@ -46,6 +46,9 @@ class TickResult:
     publish_markers: bool = False
     clock_ns: int | None = None  # publish /clock at this time
     reset: bool = False
+    # a tick whose rate changed inside it (a target reached, a trajectory knot): its start
+    # and its pieces, for state/pieces (the state carries their mean rate only)
+    pieces: tuple[int, list[tuple[tuple[float, ...], float]]] | None = None
 
 
 def take_events(crawler: Crawler, base_ns: int, t0: float) -> list[EventRow]:
@@ -164,6 +167,8 @@ class Stepper:
             res = self.state(end, legs, velocity, rate, mono_now)
         else:  # nothing of the state goes out: no copies
             res = TickResult(end, [], [], rate, [], [], None, publish_state=False)
+        if type(drive) is not RateDrive and len(pieces) > 1:  # pieces: the else above
+            res.pieces = (start, pieces)
         if self._events:
             res.events = take_events(crawler, start, t0)
             self.events_total += len(res.events)
