@@ -13,6 +13,33 @@ import tempfile
 from pathlib import Path
 
 LOCK_DIR = Path(tempfile.gettempdir()) / "crawler_ros_domains"
+#: The domains handed out unless CRAWLER_ROS_DOMAINS says otherwise (LOW-HIGH, inclusive).
+DOMAINS_VARIABLE = "CRAWLER_ROS_DOMAINS"
+DEFAULT_DOMAINS = range(10, 100)
+#: The highest ROS_DOMAIN_ID the DDS port mapping allows on Linux.
+MAX_DOMAIN_ID = 232
+
+
+class DomainRangeError(ValueError):
+    """A CRAWLER_ROS_DOMAINS value that is not a range of domain IDs (one line)."""
+
+
+def domain_range(value: str | None = None) -> range:
+    """The domains to choose from: ``value`` (default: $CRAWLER_ROS_DOMAINS) as ``LOW-HIGH``
+    (inclusive, ``N`` for one), within 0..MAX_DOMAIN_ID; 10-99 when unset or empty."""
+    text = os.environ.get(DOMAINS_VARIABLE, "") if value is None else value
+    if not text.strip():
+        return DEFAULT_DOMAINS
+    low, sep, high = text.strip().partition("-")
+    if not sep:
+        high = low
+    digits = [x.strip() for x in (low, high)]
+    if not (all(x.isascii() and x.isdigit() for x in digits) and len(low + high) <= 8
+            and int(low) <= int(high) <= MAX_DOMAIN_ID):
+        shown = text if len(text) <= 40 else text[:40] + "..."
+        raise DomainRangeError(f"{DOMAINS_VARIABLE}={shown!r}: expected LOW-HIGH, domain IDs "
+                               f"in 0..{MAX_DOMAIN_ID} with LOW <= HIGH (e.g. 10-99)")
+    return range(int(low), int(high) + 1)
 
 
 class LockFileError(RuntimeError):
@@ -51,15 +78,17 @@ def _open_lock(dir_fd: int, name: str) -> int:
 
 
 class Domain:
-    """A ROS_DOMAIN_ID in 10..99 that no other process holds (a lock file each)."""
+    """A ROS_DOMAIN_ID that no other process holds (a lock file each), from ``domains``
+    (default: ``domain_range()``, 10..99 unless CRAWLER_ROS_DOMAINS says otherwise)."""
 
-    def __init__(self, lock_dir: Path | None = None) -> None:
+    def __init__(self, lock_dir: Path | None = None, domains: range | None = None) -> None:
         directory = LOCK_DIR if lock_dir is None else lock_dir
+        ids = domain_range() if domains is None else domains
         dir_fd = _lock_dir(directory)
         try:
-            start = os.getpid() % 90
-            for i in range(90):  # bounded
-                domain = 10 + (start + i) % 90
+            start = os.getpid() % len(ids)
+            for i in range(len(ids)):  # bounded
+                domain = ids[(start + i) % len(ids)]
                 try:
                     fd = _open_lock(dir_fd, f"{domain}.lock")
                 except OSError as e:
@@ -77,7 +106,8 @@ class Domain:
                 return
         finally:
             os.close(dir_fd)
-        raise RuntimeError("no free ROS_DOMAIN_ID in 10..99")
+        raise RuntimeError(f"no free ROS_DOMAIN_ID in {ids.start}..{ids.stop - 1} (set "
+                           f"{DOMAINS_VARIABLE}=LOW-HIGH for others)")
 
     def close(self) -> None:
         """Release the domain."""

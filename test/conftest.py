@@ -17,6 +17,16 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_LOG_DIR", str(Path(tempfile.gettempdir()) / "crawler_ros_logs"))
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    """A CRAWLER_ROS_DOMAINS that is no range of domain IDs stops the run in one line."""
+    from crawler_ros.ros_env import DomainRangeError, domain_range
+
+    try:
+        domain_range()
+    except DomainRangeError as e:
+        raise pytest.UsageError(str(e)) from None
+
+
 @pytest.fixture
 def domain() -> Iterator[int]:
     """A ROS_DOMAIN_ID of this test's own."""

@@ -6,6 +6,7 @@ The table tests need no ROS; the node tests start the real console scripts."""
 from __future__ import annotations
 
 import math
+import os
 import re
 import subprocess
 import sys
@@ -281,3 +282,53 @@ def test_every_node_has_version_and_says_so_in_its_help(script: str) -> None:
     text = subprocess.run([str(BIN / script), "--help"], capture_output=True, text=True,
                           timeout=60).stdout
     assert "--version" in text.splitlines()[1]
+
+
+# -- the test suite's ROS domains: CRAWLER_ROS_DOMAINS ---------------------------------------
+
+@pytest.mark.parametrize(("text", "expected"), [
+    ("", range(10, 100)), ("10-99", range(10, 100)), (" 150 - 151 ", range(150, 152)),
+    ("7", range(7, 8)), ("0-232", range(0, 233))])
+def test_the_domain_range_is_read_from_the_environment(text: str, expected: range) -> None:
+    from crawler_ros.ros_env import domain_range
+
+    assert domain_range(text) == expected
+
+
+@pytest.mark.parametrize("text", ["abc", "99-10", "10-233", "-5", "10-", "1e2-3", "10-99-3",
+                                  "\u00b2-9", "9" * 100, "10,20"])
+def test_a_bad_domain_range_is_one_line(text: str) -> None:
+    from crawler_ros.ros_env import DomainRangeError, domain_range
+
+    with pytest.raises(DomainRangeError) as e:
+        domain_range(text)
+    assert str(e.value).startswith("CRAWLER_ROS_DOMAINS=") and "\n" not in str(e.value)
+    assert len(str(e.value)) < 200
+
+
+def test_domains_come_from_the_range_and_run_out_in_one_line(tmp_path: Path,
+                                                             monkeypatch: pytest.MonkeyPatch
+                                                             ) -> None:
+    from crawler_ros.ros_env import Domain
+
+    monkeypatch.setenv("CRAWLER_ROS_DOMAINS", "150-151")
+    a, b = Domain(lock_dir=tmp_path), Domain(lock_dir=tmp_path)
+    try:
+        assert {a.id, b.id} == {150, 151}
+        with pytest.raises(RuntimeError, match=r"no free ROS_DOMAIN_ID in 150\.\.151"):
+            Domain(lock_dir=tmp_path)
+    finally:
+        a.close()
+        b.close()
+
+
+def test_the_suite_refuses_a_bad_range_in_one_line() -> None:
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                          "test/test_bounds.py", "-k", "version"], capture_output=True,
+                         text=True, timeout=120, cwd=root,
+                         env={**os.environ, "CRAWLER_ROS_DOMAINS": "ten-99"})
+    assert out.returncode == 4, (out.returncode, out.stdout, out.stderr)
+    lines = [x for x in (out.stdout + out.stderr).splitlines() if x.strip()]
+    assert lines == ["ERROR: CRAWLER_ROS_DOMAINS='ten-99': expected LOW-HIGH, domain IDs in "
+                     "0..232 with LOW <= HIGH (e.g. 10-99)"], lines

@@ -164,7 +164,7 @@ def test_lock_files_never_follow_a_planted_symlink(tmp_path: Path) -> None:
     for d in range(10, 100):  # every name but one is a planted symlink
         if d != 42:
             (locks / f"{d}.lock").symlink_to(victim)
-    domain = Domain(lock_dir=locks)
+    domain = Domain(lock_dir=locks, domains=range(10, 100))
     try:
         assert domain.id == 42
     finally:
@@ -173,7 +173,7 @@ def test_lock_files_never_follow_a_planted_symlink(tmp_path: Path) -> None:
     (locks / "42.lock").unlink()
     (locks / "42.lock").symlink_to(victim)
     with pytest.raises(RuntimeError, match="no free ROS_DOMAIN_ID"):
-        Domain(lock_dir=locks)
+        Domain(lock_dir=locks, domains=range(10, 100))
     assert victim.read_text() == "keep me"
 
 
@@ -182,7 +182,7 @@ def test_an_existing_lock_file_is_not_truncated(tmp_path: Path) -> None:
     locks.mkdir(mode=0o700)
     for d in range(10, 100):
         (locks / f"{d}.lock").write_text("old")
-    domain = Domain(lock_dir=locks)
+    domain = Domain(lock_dir=locks, domains=range(10, 100))
     domain.close()
     assert {(locks / f"{d}.lock").read_text() for d in range(10, 100)} == {"old"}
 
