@@ -110,6 +110,25 @@ def test_the_gait_converts_its_extreme_phases() -> None:
             assert table.at(table.period_ns * 3 + 1) is not None
 
 
+def test_a_gait_files_phases_must_fit_int64_ns_too() -> None:
+    """Phases from a gait file are converted like phase_duration: refused beyond it."""
+    from crawler_ros.model import ModelError, Step
+
+    PhaseTable([Step(timebase.MAX_SECONDS, (1.0, 0.0))] * 9)  # 9e18 ns: fits
+    for steps, words in (([Step(1e300, (1.0, 0.0))], "phases[0].duration: must be <= 1e+09"),
+                         ([Step(timebase.MAX_SECONDS, (1.0, 0.0))] * 10, "int64")):
+        with pytest.raises(ModelError, match=re.escape(words)):
+            PhaseTable(steps)
+
+
+def test_a_gait_file_of_1e300_seconds_is_one_line(env: dict[str, str], tmp_path: Path) -> None:
+    f = tmp_path / "gait.yaml"
+    f.write_text("- {duration: 1.0e300, eps_rate: [0.0, 1.0]}\n")
+    line = one_fatal_line(run("crawler_gait", "--ros-args", "-p", "gait:=file", "-p",
+                              f"gait_file:={f}", "-p", "segments:=2", env=env))
+    assert "gait.phases[0].duration: must be <= 1e+09 s" in line, line
+
+
 # -- the nodes: refused in one line, or started and stopped cleanly --------------------------
 
 def one_fatal_line(out: subprocess.CompletedProcess[str]) -> str:

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from ..model import ModelError, Step
-from ..timebase import to_ns
+from ..timebase import MAX_NS, MAX_SECONDS, to_ns
 
 
 @dataclass(frozen=True)
@@ -34,11 +34,17 @@ class PhaseTable:
         self.ends: list[int] = []
         total = 0
         for i, p in enumerate(self.phases):
+            if not p.duration <= MAX_SECONDS:  # a phase is played in int64 nanoseconds
+                raise ModelError(f"gait.phases[{i}].duration", f"must be <= {MAX_SECONDS:g} "
+                                                               f"s, got {p.duration:g}")
             ns = to_ns(p.duration)
             if ns <= 0:
                 raise ModelError(f"gait.phases[{i}].duration", "must be > 0 (at least 1 ns)")
             total += ns
             self.ends.append(total)
+        if total > MAX_NS:
+            raise ModelError("gait", f"a period of {total / 1e9:g} s is longer than int64 "
+                                     "nanoseconds hold")
         self.period_ns = total
 
     def at(self, offset_ns: int) -> PhaseAt | None:
