@@ -140,13 +140,15 @@ def _row(msg: object, width: int | None, topic: str) -> Row:
     return timebase.stamp_ns(stamp), pos, vel, eff
 
 
-def _floats(values: object) -> list[float]:
-    """The numbers of a float64[] field; TypeError if they are not numbers."""
-    out = list(values)  # type: ignore[call-overload]
-    if not all(isinstance(v, float) for v in out):
-        out = [float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else
-               _not_a_number(v) for v in out]
-    return out
+def _floats(values: Iterable[object]) -> list[float]:
+    """The numbers of a float64[] field; TypeError if they are not numbers (a forged
+    schema, or no sequence at all)."""
+    items = list(values)
+    out = [v for v in items if isinstance(v, float)]
+    if len(out) == len(items):
+        return out
+    return [float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else
+            _not_a_number(v) for v in items]
 
 
 def _not_a_number(value: object) -> float:
