@@ -18,7 +18,7 @@ from pathlib import Path
 
 from . import dialect, timebase
 from .bag import BagError, BagReader
-from .model import Crawler, CrawlerParams, params_from_dict
+from .model import Crawler, CrawlerParams, ModelError, Scenario, friction_forces, params_from_dict
 from .model.params import DEFAULTS
 
 Row = tuple[int, list[float], list[float], list[float]]
@@ -135,6 +135,37 @@ def load_run(path: str | Path, prefix: str | None = None) -> Run:
         raise dialect.DialectError(f"{ns}/{dialect.REGIME}: code {bad[:40]!r} has "
                                    f"{len(bad)} legs, state/legs has {legs_width}")
     run.regime = _stamp_regimes(regime_log, legs_log)
+    return run
+
+
+#: Stretches of constant motion a schedule may have to be plotted (the plot's vertices).
+MAX_PLOT_STRETCHES = 2_000_000
+
+
+def run_of_scenario(scenario: Scenario, limit: int = MAX_PLOT_STRETCHES) -> Run:
+    """A schedule file's run as a ``Run``, from the solver: one row at the start and after
+    every stretch of constant motion (the motion is linear in between, so these vertices are
+    the whole exact trajectory). ModelError if it has more than ``limit`` stretches."""
+    crawler = scenario.crawler(record_events=False)
+    run = Run(model={**scenario.params.as_dict()})
+    count = 0
+
+    def add(_t0: float, c: Crawler) -> None:
+        nonlocal count
+        count += 1
+        if count > limit:
+            raise ModelError("schedule", f"more than {limit:,} stretches of constant motion "
+                                         "to plot; plot a shorter schedule")
+        stamp = timebase.to_ns(c.time)
+        tension = c.tension
+        run.legs.append((stamp, c.legs, list(c.velocity), list(friction_forces(tension))))
+        run.segments.append((stamp, c.eps, list(c.eps_rate), tension))
+        run.regime.append((stamp, c.regime.code))
+
+    add(0.0, crawler)
+    count = 0
+    run.regime[0] = (0, "0" * scenario.params.legs)  # nothing slid before the start
+    crawler.run(scenario.schedule, on_segment=add)
     return run
 
 

@@ -82,6 +82,40 @@ def test_plot_has_one_time_axis(tmp_path: Path) -> None:
     assert (tmp_path / "run.png").stat().st_size > 10_000
 
 
+@pytest.mark.parametrize("suffix,magic", [(".png", b"\x89PNG"), (".pdf", b"%PDF"),
+                                          (".svg", b"<?xml")])
+def test_plot_of_a_schedule_file_in_every_format(tmp_path: Path, suffix: str,
+                                                 magic: bytes) -> None:
+    import json
+
+    from crawler_ros.analysis import run_of_scenario
+    from crawler_ros.model import load_scenario
+
+    schedule = tmp_path / "three.yaml"
+    schedule.write_text("crawler: {stiffness: [1.0, 1.0, 1.0], rest_length: [1.0, 1.0, 1.0], "
+                        "friction_forward: 1.0, friction_backward: 2.5}\n"
+                        "gait: {name: lean, amplitude: 10.0, phase_duration: 1.0, "
+                        "periods: 2}\n")
+    figure = tmp_path / f"fig{suffix}"
+    out = cli("plot", str(schedule), "-o", str(figure), "--dpi", "300")
+    assert out.returncode == 0, out.stderr
+    assert figure.read_bytes()[:len(magic)] == magic
+    # the plotted vertices are the exact run: its end is simulate's end
+    run = run_of_scenario(load_scenario(schedule))
+    final = json.loads(cli("simulate", str(schedule), "--json").stdout)
+    assert run.legs[-1][1] == final["legs"] and run.legs[0][1] == [0.0, 1.0, 2.0, 3.0]
+    assert len(run.legs) == len(run.regime) == len(run.segments) > final["event_count"] / 4
+    # never over an existing figure, a name as given or refused, a bounded --dpi
+    again = cli("plot", str(schedule), "-o", str(figure))
+    assert again.returncode == 2 and "exists" in one_line_error(again)
+    assert cli("plot", str(schedule), "-o", str(figure), "--force").returncode == 0
+    bare = cli("plot", str(schedule), "-o", str(tmp_path / "bare"))
+    assert bare.returncode == 2 and "ending in .png" in one_line_error(bare)
+    assert not (tmp_path / "bare").exists() and not (tmp_path / "bare.png").exists()
+    assert cli("plot", str(schedule), "-o", str(tmp_path / "x.png"), "--dpi",
+               "100000").returncode == 2
+
+
 def test_a_namespaced_crawler_is_found_by_itself(tmp_path: Path) -> None:
     bag = crawler_bag(tmp_path / "run", ("/robot1",))
     out = cli("export", str(bag), "--csv", str(tmp_path / "csv"))

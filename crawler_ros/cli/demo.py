@@ -23,6 +23,7 @@ from ..model import CrawlerParams, ModelError, closed_forms
 from ..model.strategies import GAITS, gait_phases, gait_steps
 from ..ros_env import Domain, localhost_only
 from ..timebase import to_ns
+from .plot import DPI, dpi_arg
 
 #: The topics the recorder must have subscribed to before the demo starts moving.
 RECORDED = ("state/legs", "state/segments", "state/regime", "state/events", "state/model",
@@ -102,6 +103,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="bag directory (default: a new runs/demo_<timestamp>)")
     p.add_argument("--force", action="store_true",
                    help="replace an existing OUTPUT bag, OUTPUT.png and OUTPUT.gait.yaml")
+    p.add_argument("--figure-format", choices=("png", "pdf", "svg"), default="png",
+                   help="the plot's format (default png; pdf or svg for publication)")
+    p.add_argument("--dpi", type=dpi_arg, default=DPI,
+                   help=f"the plot's resolution if png (default {DPI}; 300 for print)")
     p.add_argument("--real-time", action="store_true",
                    help="run at real time instead of as fast as possible")
     p.add_argument("--live", action="store_true",
@@ -122,8 +127,8 @@ def _beside(output: Path, suffix: str) -> Path:
     return output.parent / (output.name + suffix)
 
 
-def _outputs(output: Path) -> list[Path]:
-    return [output, _beside(output, ".png"), _beside(output, ".gait.yaml")]
+def _outputs(output: Path, figure: str = "png") -> list[Path]:
+    return [output, _beside(output, f".{figure}"), _beside(output, ".gait.yaml")]
 
 
 def _is_a_bag(path: Path) -> bool:
@@ -136,9 +141,9 @@ def _is_a_bag(path: Path) -> bool:
         and (p.name == "metadata.yaml" or p.suffix in (".mcap", ".broken")) for p in entries)
 
 
-def _clear_outputs(output: Path, force: bool) -> None:
+def _clear_outputs(output: Path, force: bool, figure: str = "png") -> None:
     """Refuse existing outputs, or (``--force``) remove them and say so."""
-    existing = [p for p in _outputs(output) if p.exists() or p.is_symlink()]
+    existing = [p for p in _outputs(output, figure) if p.exists() or p.is_symlink()]
     if not existing:
         return
     names = ", ".join(str(p) for p in existing)
@@ -216,7 +221,7 @@ def run(args: argparse.Namespace) -> int:
     from ..bag import new_bag_path
 
     output: Path = args.output or new_bag_path("runs", "demo")
-    _clear_outputs(output, args.force)
+    _clear_outputs(output, args.force, args.figure_format)
     output.parent.mkdir(parents=True, exist_ok=True)
     gait_file = _beside(output, ".gait.yaml")
     with open(gait_file, "x", encoding="utf-8") as f:  # "x": never through a planted file
@@ -352,18 +357,23 @@ def _report(args: argparse.Namespace, gaits: list[str], output: Path, tau: float
     run = load_run(output)
     if not run.legs:
         raise ModelError("output", f"{output} holds no crawler states: the run did not start")
-    figure = _beside(output, ".png")
-    plot_run(run, figure, title=f"crawler-ros demo: {', '.join(gaits)} "
-                                f"(amplitude {args.amplitude:g})")
-    resim = resimulate(run)
     legs = {s: pos for s, pos, _v, _e in run.legs}
     stamps = sorted(legs)
-    print(f"recorded {output} ({len(run.legs)} states), plot {figure}")
-    end = stamps[0]
+    blocks = []  # (gait, period, start of its block) on the recording's time
+    start = stamps[0]
     for g in gaits:
         period_ns = to_ns(sum(s.duration for s in gait_steps(g, args.amplitude, tau,
                                                            args.segments)))
-        end += args.periods * period_ns  # the end of this gait's block ...
+        blocks.append((g, period_ns, start))
+        start += args.periods * period_ns
+    figure = _beside(output, f".{args.figure_format}")
+    plot_run(run, figure, title=f"crawler-ros demo: {', '.join(gaits)} "
+                                f"(amplitude {args.amplitude:g})",
+             marks=[(b, g) for g, _p, b in blocks], dpi=args.dpi)
+    resim = resimulate(run)
+    print(f"recorded {output} ({len(run.legs)} states), plot {figure}")
+    for g, period_ns, block in blocks:
+        end = block + args.periods * period_ns  # the end of this gait's block ...
         start = end - period_ns  # ... and of its last full period
         have = min((s for s in stamps if s >= start), default=None), \
             min((s for s in stamps if s >= end), default=None)

@@ -8,16 +8,12 @@ text takes the stamp of its tick), the slip events from the same bag's ``state/e
 
 from __future__ import annotations
 
-import errno
-import os
-import shutil
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import rerun as rr
 
-from .. import dialect
+from .. import dialect, outputs
 from ..analysis import Run, find_namespace, load_run
 from ..bag import BagError, BagReader
 from ..model import CrawlerParams
@@ -96,38 +92,12 @@ def save_rrd(recorded: Recorded, path: Path, rid: str) -> None:
 
 
 def check_output(path: Path, force: bool) -> None:
-    """Refuse ``path`` up front if it exists (without ``force``) or is a directory."""
-    if path.suffix != ".rrd":
-        raise BagError(f"{path}: a Rerun recording is written to a name ending in .rrd")
-    if path.is_dir() and not path.is_symlink():
-        raise BagError(f"{path} is a directory; not replacing it")
-    if (path.exists() or path.is_symlink()) and not force:
-        raise BagError(f"{path} exists; nothing is ever overwritten (--force replaces it)")
+    """Refuse ``path`` up front if it is not an ``.rrd`` name, a directory, or exists
+    (without ``force``)."""
+    outputs.check(path, (".rrd",), force, "Rerun recording")
 
 
 def write_rrd(recorded: Recorded, path: Path, rid: str, force: bool = False) -> None:
-    """``save_rrd`` into a private temporary directory beside ``path``, then one rename:
-    a new name is linked (never replacing what appeared meanwhile), ``force`` renames over
-    it (a symlink there is replaced itself, never followed)."""
+    """``save_rrd`` put in place the way every output is (``crawler_ros.outputs``)."""
     check_output(path, force)
-    parent = path.parent if str(path.parent) else Path(".")
-    tmpdir = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=parent))  # mode 0700, ours
-    try:
-        tmp = tmpdir / path.name
-        save_rrd(recorded, tmp, rid)
-        if force:
-            os.replace(tmp, path)
-        else:
-            try:
-                os.link(tmp, path, follow_symlinks=False)
-            except FileExistsError:
-                raise BagError(f"{path} appeared meanwhile; not overwriting it") from None
-            except OSError as e:
-                if e.errno not in (errno.EPERM, errno.ENOTSUP, errno.EXDEV):
-                    raise
-                # no hard links here (e.g. vfat): claim the name exclusively, then rename
-                fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644)
-                os.close(fd)
-                os.replace(tmp, path)
-    finally:
-        shutil.rmtree(tmpdir, ignore_errors=True)
+    outputs.write_new(path, lambda tmp: save_rrd(recorded, tmp, rid), force)
