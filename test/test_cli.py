@@ -331,3 +331,29 @@ def test_events_drained_in_batches_are_every_event_in_order() -> None:
         [(e["leg"], e["from"], e["to"]) for e in want]
     assert [e["time"] for e in r["events"]] == pytest.approx([e["time"] for e in want],
                                                              abs=1e-12)
+
+
+@pytest.mark.parametrize("gait,segments", [("backward", 2), ("lean", 3), ("sawtooth", 1)])
+def test_a_schedule_that_moves_nothing_says_what_would(tmp_path: Path, gait: str,
+                                                       segments: int) -> None:
+    """The hint's amplitude is the threshold: a little above it a leg slides, a little below
+    none does (checked by running both, not by the hint's own arithmetic)."""
+    def write(amplitude: float) -> Path:
+        path = tmp_path / f"{gait}_{amplitude!r}.yaml"
+        path.write_text(yaml.safe_dump({
+            "crawler": {"stiffness": [1.0] * segments, "rest_length": [1.0] * segments,
+                        "friction_forward": 1.0, "friction_backward": 1.5},
+            "gait": {"name": gait, "amplitude": amplitude, "periods": 3}}))
+        return path
+
+    out = cli("simulate", str(write(0.2)))
+    assert out.returncode == 0, out.stderr
+    hint = [line for line in out.stdout.splitlines() if line.startswith("hint")]
+    assert len(hint) == 1 and "no leg slid" in hint[0], out.stdout
+    margin = json.loads(cli("simulate", str(write(0.2)), "--json").stdout)["stasis_margin"]
+    assert f"{margin['amplitude']:.4g}" in hint[0] and 0.0 < margin["ratio"] < 1.0
+    threshold = margin["amplitude"]
+    for factor, moves in ((0.999, False), (1.001, True)):
+        run = json.loads(cli("simulate", str(write(threshold * factor)), "--json").stdout)
+        assert (run["event_count"] > 0) is moves, (factor, run["event_count"])
+        assert ("stasis_margin" in run) is not moves

@@ -13,8 +13,9 @@ import tempfile
 from pathlib import Path
 from typing import TextIO
 
-from ..model import Crawler, CrawlerState, ModelError, Scenario, load_scenario
+from ..model import Crawler, CrawlerState, Face, ModelError, Scenario, initial_state, load_scenario
 from ..model.events import write_event_items
+from ..model.polytope import stasis_margin
 from .progress import Progress
 
 #: Constant-rate intervals a run may hold: about 3 to 4 minutes at the measured 5M/s.
@@ -58,6 +59,37 @@ def result_dict(crawler: Crawler, initial_legs: tuple[float, ...]) -> dict[str, 
                    "work": s.energy.work, "initial": s.energy.initial,
                    "imbalance": s.energy.imbalance},
     }
+
+
+def margin_dict(scenario: Scenario) -> dict[str, object] | None:
+    """A run in which no leg slid: how far the tensions stayed inside K
+    (``model.stasis_margin``), and what would move the crawler; None if not computed."""
+    params = scenario.params
+    eps0, legs0 = initial_state(params, scenario.eps, scenario.legs)
+    m = stasis_margin(params, eps0, legs0,
+                      ((s.duration, s.eps_rate) for s in scenario.schedule.steps()))
+    if m is None:
+        return None
+    finite = math.isfinite(m.scale)  # inf: no stroke loads a leg (strict JSON: null)
+    out: dict[str, object] = {"ratio": m.ratio, "leg": m.leg + 1,
+                              "face": Face(m.leg, m.bound).name,
+                              "scale": m.scale if finite else None}
+    if scenario.amplitude is not None and finite:
+        out["amplitude"] = scenario.amplitude * m.scale
+    return out
+
+
+def margin_text(m: dict[str, object] | None) -> str:
+    """The hint for a run that moved nothing (one line)."""
+    if m is None:
+        return "no leg slid (the schedule is too long to say by how much)"
+    text = (f"no leg slid: the largest friction force reached {m['ratio']:.3g} of its bound "
+            f"(leg {m['leg']}, face {m['face']}); ")
+    if "amplitude" in m:
+        return text + f"amplitudes below about {m['amplitude']:.4g} do not move this crawler"
+    if m["scale"] is None:
+        return text + "no stroke of this schedule loads a leg"
+    return text + f"the strokes would have to grow by a factor of about {m['scale']:.3g}"
 
 
 def check_finite(result: dict[str, object]) -> None:
@@ -200,6 +232,8 @@ def run(args: argparse.Namespace) -> int:
         if trace is not None:
             trace.close()
     result = result_dict(crawler, initial_legs)
+    if not interrupted and crawler.event_count == 0:
+        result["stasis_margin"] = margin_dict(scenario)
     check_finite(result)
     if interrupted:
         result["interrupted"] = True
@@ -234,3 +268,5 @@ def print_summary(r: dict[str, object], out: TextIO) -> None:
     out.write(f"events        {r['event_count']}\n")
     out.write(f"energy        stored {e['stored']:.6g}, dissipated {e['dissipated']:.6g}, "
               f"work {e['work']:.6g} (imbalance {e['imbalance']:.2g})\n")
+    if "stasis_margin" in r:
+        out.write(f"hint          {margin_text(r['stasis_margin'])}\n")  # type: ignore[arg-type]

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from enum import IntEnum
 
@@ -79,6 +79,54 @@ def initial_state(params: CrawlerParams, eps: Sequence[float] | None = None,
         "initial.legs", legs, n + 1)
     check_tension(params, params.tension(legs0, eps0), "initial")
     return eps0, legs0
+
+
+@dataclass(frozen=True)
+class Margin:
+    """How far a motion without slip stayed inside K: the largest friction force as a
+    fraction of its bound (leg 0-based, the face it approached), and the factor by which the
+    eps path (every stroke) could grow, from the same start, before that leg would slide."""
+
+    ratio: float
+    leg: int
+    bound: Bound
+    scale: float
+
+
+#: Steps a margin is computed over at most (a longer schedule: no margin, not a guess).
+MAX_MARGIN_STEPS = 10_000_000
+
+
+def stasis_margin(params: CrawlerParams, eps0: Sequence[float], legs0: Sequence[float],
+                  steps: Iterable[tuple[float, Sequence[float]]]) -> Margin | None:
+    """The margin of a motion in which no leg slides: the shape stays put, so each tension
+    changes by ``-k_i (eps_i - eps0_i)`` and every friction force is affine in eps; along a
+    path of constant-rate ``(duration, eps_rate)`` steps its extremes are at the steps' ends.
+    None for an empty path, or one of more than MAX_MARGIN_STEPS steps."""
+    f0 = friction_forces(params.tension(legs0, eps0))
+    eps = list(eps0)
+    k = params.stiffness
+    fp, fm = params.friction_forward, params.friction_backward
+    best: tuple[float, int, Bound] | None = None
+    scale = math.inf
+    for count, (duration, rate) in enumerate(steps):
+        if count >= MAX_MARGIN_STEPS:
+            return None
+        eps = [e + r * duration for e, r in zip(eps, rate)]
+        dt = [-ki * (e - e0) for ki, e, e0 in zip(k, eps, eps0)]
+        for j, (d, start) in enumerate(zip(friction_forces(dt), f0)):
+            f = start + d
+            ratio, bound = (f / fm[j], Bound.BACKWARD) if f >= 0 else (-f / fp[j],
+                                                                        Bound.FORWARD)
+            if best is None or ratio > best[0]:
+                best = (ratio, j, bound)
+            if d > 0:
+                scale = min(scale, (fm[j] - start) / d)
+            elif d < 0:
+                scale = min(scale, (-fp[j] - start) / d)
+    if best is None:
+        return None
+    return Margin(best[0], best[1], best[2], scale)
 
 
 class StasisDomain:

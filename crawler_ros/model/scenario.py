@@ -24,6 +24,7 @@ class Scenario:
     eps: tuple[float, ...] | None
     legs: tuple[float, ...] | None
     schedule: Schedule
+    amplitude: float | None = None  # the gait's, when the file plays a built-in gait
 
     def crawler(self, record_events: bool = True) -> Crawler:
         """A fresh crawler in this scenario's initial state."""
@@ -59,6 +60,7 @@ def scenario_from_dict(data: object) -> Scenario:
     legs = finite_vector("initial.legs", initial["legs"], n + 1) if "legs" in initial else None
     if ("schedule" in top) == ("gait" in top):
         raise ModelError("file", "needs exactly one of 'schedule' or 'gait'")
+    amplitude = None
     if "schedule" in top:
         schedule = parse_schedule(top["schedule"], n, eps0=eps)
     else:
@@ -69,9 +71,10 @@ def scenario_from_dict(data: object) -> Scenario:
         schedule = gait_schedule(str(gait["name"]), gait["amplitude"],  # type: ignore[arg-type]
                                  gait.get("phase_duration", 1.0),  # type: ignore[arg-type]
                                  gait.get("periods", 1), n)  # type: ignore[arg-type]
+        amplitude = float(gait["amplitude"])  # type: ignore[arg-type]  # gait_schedule checked
     initial_state(params, eps, legs)  # the initial tension is in K
     check_finite(params, schedule)
-    return Scenario(params, eps, legs, schedule)
+    return Scenario(params, eps, legs, schedule, amplitude)
 
 
 def _check_rates(params: CrawlerParams, items: tuple[Item, ...], field: str) -> None:
