@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.crawler_ros-installed
 
-.PHONY: demo test lint bench clean-venv
+.PHONY: demo test bench clean-venv
 
 # System packages are installed only as root; anyone else is told the exact command to run.
 # $(call apt,PACKAGES,WHY) -- exits non-zero if they are still missing afterwards

@@ -1,6 +1,7 @@
 """Real ROS 2 between real processes, kept on the loopback interface.
 
-- ``free_domain()`` reserves a ROS_DOMAIN_ID no other test process holds (a lock file each);
+- ``Domain`` (from ``crawler_ros.ros_env``) reserves a ROS_DOMAIN_ID no other test process
+  holds (a lock file each);
 - ``ros_env()`` is the environment every ROS process of the tests gets: localhost-only
   discovery, its own domain, logs in a temporary folder;
 - ``NodeProcess`` starts a console script (``crawler_sim`` ...) in a subprocess and stops it;
