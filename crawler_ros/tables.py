@@ -101,10 +101,10 @@ SIM = ParamTable(
         Interface("~/pause", "std_srvs/srv/SetBool", "service", "pause (true) / resume (false)"),
         Interface("~/step", "std_srvs/srv/Trigger", "service", "one tick while paused"),
     ),
-    notes="Commands: the latest valid command on any of the three actuation topics wins; "
-          "a command larger than the\nlimit is refused before it is deserialised. Lockstep: "
-          "the simulator starts as soon as a controller is\nthere (a /clock subscriber and a "
-          "publisher on a command topic), publishes /clock after each tick and\nticks again "
+    notes="Commands: the latest valid command to arrive on any of the three actuation "
+          "topics wins; a command larger\nthan the limit is refused before it is "
+          "deserialised. Lockstep: the simulator starts as soon as a\ncontroller is there "
+          "(one node subscribed to /clock and publishing on a command topic), publishes /clock after each tick and\nticks again "
           "when the controller answers on any command topic (or after lockstep_timeout with "
           "the last\ncommand). Without a controller, time holds and the node says so once; it "
           "goes on when one appears.\nuse_sim_time is refused in wall mode. Two simulators of "
