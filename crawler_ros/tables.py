@@ -104,7 +104,7 @@ SIM = ParamTable(
     notes="Commands: the latest valid command to arrive on any of the three actuation "
           "topics wins; a command larger\nthan the limit is refused before it is "
           "deserialised. Lockstep: the simulator starts as soon as a\ncontroller is there "
-          "(one node subscribed to /clock and publishing on a command topic), publishes /clock after each tick and\nticks again "
+          "(one node subscribed to /clock and publishing on a command topic),\npublishes /clock after each tick and ticks again "
           "when the controller answers on any command topic (or after lockstep_timeout with "
           "the last\ncommand). Without a controller, time holds and the node says so once; it "
           "goes on when one appears.\nuse_sim_time is refused in wall mode. Two simulators of "
