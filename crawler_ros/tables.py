@@ -101,14 +101,15 @@ SIM = ParamTable(
         Interface("~/pause", "std_srvs/srv/SetBool", "service", "pause (true) / resume (false)"),
         Interface("~/step", "std_srvs/srv/Trigger", "service", "one tick while paused"),
     ),
-    notes="Commands: the latest valid command to arrive on any of the three actuation "
-          "topics wins; a command larger\nthan the limit is refused before it is "
-          "deserialised. Lockstep: the simulator starts as soon as a\ncontroller is there "
-          "(one node subscribed to /clock and publishing on a command topic),\npublishes /clock after each tick and ticks again "
-          "when the controller answers on any command topic (or after lockstep_timeout with "
-          "the last\ncommand). Without a controller, time holds and the node says so once; it "
-          "goes on when one appears.\nuse_sim_time is refused in wall mode. Two simulators of "
-          "the same name and namespace: the newcomer\nrefuses to start (exit 2).",
+    notes=("Commands: the latest valid command to arrive on any of the three actuation topics\n"
+           "wins; a command larger than the limit is refused before it is deserialised.\n"
+           "Lockstep: the simulator starts as soon as a controller is there (one node subscribed\n"
+           "to /clock and publishing on a command topic), publishes /clock after each tick and\n"
+           "ticks again when the controller answers on any command topic (or after\n"
+           "lockstep_timeout with the last command). Without a controller, time holds and the\n"
+           "node says so once; it goes on when one appears. use_sim_time is refused in wall\n"
+           "mode. Two simulators of the same name and namespace: the newcomer refuses to start\n"
+           "(exit 2)."),
 )
 
 GAIT_NAMES = ("backward", "forward", "both_ways", "both_ways_reverse", "sawtooth", "lean",
