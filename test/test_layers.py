@@ -1,7 +1,9 @@
-"""Layering and packaging: the model imports no ROS; package metadata is complete."""
+"""Layering and packaging: the floors of docs/architecture.md hold on the import graph, the
+floors below the nodes import no ROS; package metadata is complete."""
 
 from __future__ import annotations
 
+import ast
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
@@ -10,6 +12,71 @@ from pathlib import Path
 from crawler_ros.requirements import ROS_PACKAGES
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+#: docs/architecture.md's floors: a module may import from its floor and the ones below.
+FLOORS = {
+    0: ("timebase", "documents", "outputs", "ros_env", "requirements"),
+    1: ("model",),
+    2: ("tables", "parameters", "dialect"),
+    3: ("sim", "control", "bag", "live", "view", "sweep", "analysis", "apidoc"),
+    4: ("nodes",),
+    5: ("cli",),
+}
+ROS = ("rclpy", "rosidl_runtime_py", "rcl_interfaces", "builtin_interfaces", "std_msgs",
+       "std_srvs", "sensor_msgs", "geometry_msgs", "trajectory_msgs", "visualization_msgs",
+       "rosgraph_msgs", "diagnostic_msgs", "simulation_interfaces", "control_msgs", "tf2_msgs",
+       "action_msgs", "service_msgs")
+
+
+def floor_of(module: str) -> int:
+    """The floor of ``crawler_ros.<room>...`` (the package's own __init__ is floor 0)."""
+    parts = module.split(".")
+    room = parts[1] if len(parts) > 1 else "timebase"
+    if room.startswith("__"):  # crawler_ros.__version__ and the like: the package itself
+        return 0
+    return next(f for f, rooms in FLOORS.items() if room in rooms)
+
+
+def imports(path: Path) -> list[tuple[str, int]]:
+    """(imported module, line) of every import in a source file, relative ones resolved."""
+    rel = path.relative_to(ROOT).with_suffix("")
+    parts = list(rel.parts)
+    package = parts[:-1] if parts[-1] != "__init__" else parts[:-1]
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    out = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            out += [(a.name, node.lineno) for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package[:len(package) - node.level + 1]
+                name = ".".join(base + ([node.module] if node.module else []))
+                if not node.module:  # from . import x: each x is a module
+                    out += [(f"{name}.{a.name}", node.lineno) for a in node.names]
+                    continue
+            else:
+                name = node.module or ""
+            out.append((name, node.lineno))
+    return out
+
+
+def test_every_import_goes_down_the_floors() -> None:
+    wrong = []
+    for path in sorted((ROOT / "crawler_ros").rglob("*.py")):
+        rel = path.relative_to(ROOT).with_suffix("")
+        module = ".".join(rel.parts[:-1] if rel.parts[-1] == "__init__" else rel.parts)
+        floor = floor_of(module)
+        for name, line in imports(path):
+            top = name.split(".")[0]
+            if top == "crawler_ros" and name != "crawler_ros" and \
+                    floor_of(name) > floor:
+                wrong.append(f"{rel}:{line}: floor {floor} imports {name} "
+                             f"(floor {floor_of(name)})")
+            if top in ROS and floor < 4:
+                wrong.append(f"{rel}:{line}: floor {floor} imports ROS ({name})")
+    assert not wrong, "\n".join(wrong)
 
 
 def test_plain_python_layers_import_no_ros() -> None:

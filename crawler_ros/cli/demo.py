@@ -255,8 +255,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _viewer(args: argparse.Namespace, n: int, output: Path) -> Any:
-    """--view: the browser viewer the run streams to (crawler_ros.view.live)."""
-    from ..view.live import LiveViewer
+    """--view: the browser viewer the run streams to (crawler_ros.nodes.view_bridge)."""
+    from ..nodes.view_bridge import LiveViewer
 
     viewer = LiveViewer(args.view_port, CrawlerParams([1.0] * n, [1.0] * n, 1.0,
                                                       args.friction_backward), output.name)

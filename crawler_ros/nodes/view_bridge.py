@@ -1,5 +1,6 @@
-"""A live run into the viewer: the crawler's state topics, subscribed on a node, logged
-through ``entities`` as they arrive. The only module of ``crawler_ros.view`` that imports ROS.
+"""A live run into the browser viewer (``crawler_ros.view``): the crawler's state topics,
+subscribed on a node, logged through ``view.entities`` as they arrive (the ROS side of
+``crawler-ros demo --view``; the viewer itself has no ROS import).
 
 ``LiveViewer`` owns the viewer (``server.ViewerServer``) and its recording stream;
 ``attach(node)`` subscribes to ``state/legs``, ``state/segments``, ``state/regime``,
@@ -20,9 +21,9 @@ from std_msgs.msg import String
 
 from .. import dialect, timebase
 from ..model import CrawlerParams
-from ..nodes import qos
-from .entities import RecordingLogger, blueprint
-from .server import ViewerServer, quiet_sdk
+from ..view.entities import RecordingLogger, blueprint
+from ..view.server import ViewerServer, quiet_sdk
+from . import qos
 
 #: The widest state a viewer takes (legs); a larger message is dropped, not allocated.
 MAX_WIDTH = 10_000
@@ -34,7 +35,7 @@ class LiveViewer:
     def __init__(self, port: int = 0, params: CrawlerParams | None = None,
                  recording_id: str = "live") -> None:
         quiet_sdk()
-        from .recording import new_stream
+        from ..view.recording import new_stream
 
         self.server = ViewerServer(port)
         try:
