@@ -30,6 +30,33 @@ ROS = [
 PLOT = ["matplotlib"]
 SWEEP = ["dask>=2026.8", "distributed>=2026.8", "pyarrow>=26"]
 LIVE = ["foxglove-sdk>=0.30.3,<0.31"]  # pre-1.0: measured with 0.30.3
+#: crawler-ros build-interfaces: ament_cmake and the rosidl generators from the ROS wheels, and
+#: the build dependencies those wheels use but do not declare (measured: without any one of
+#: these, configuring an interface package fails)
+INTERFACES = [
+    "ros-jazzy-ament-cmake",
+    "ros-jazzy-ament-cmake-ros",
+    "ros-jazzy-ament-cmake-include-directories",
+    "ros-jazzy-ament-cmake-gmock",
+    "ros-jazzy-ament-cmake-gtest",
+    "ros-jazzy-ament-cmake-pytest",
+    "ros-jazzy-ament-package",
+    "ros-jazzy-gmock-vendor",
+    "ros-jazzy-gtest-vendor",
+    "ros-jazzy-domain-coordinator",
+    "ros-jazzy-python-cmake-module",
+    "ros-jazzy-fastrtps-cmake-module",
+    "ros-jazzy-rmw-implementation-cmake",
+    "ros-jazzy-rosidl-cmake",
+    "ros-jazzy-rosidl-adapter",
+    "ros-jazzy-rosidl-generator-type-description",
+    "ros-jazzy-rosidl-generator-c",
+    "ros-jazzy-rosidl-typesupport-fastrtps-c",
+    "ros-jazzy-rosidl-typesupport-introspection-c",
+    "ros-jazzy-rosidl-typesupport-c",
+    "ros-jazzy-rosidl-generator-py",
+    "catkin_pkg",
+]
 
 setup(
     name=PACKAGE,
@@ -49,7 +76,13 @@ setup(
         "Topic :: Scientific/Engineering :: Physics",
     ],
     packages=find_packages(exclude=["test", "test.*", "bench"]),
-    package_data={PACKAGE: ["py.typed"]},
+    # the interface definitions crawler-ros build-interfaces builds, and its CMake fix-ups
+    package_data={PACKAGE: ["py.typed"],
+                  f"{PACKAGE}.interfaces": ["cmake/*.cmake", "definitions/COLCON_IGNORE",
+                                            "definitions/*/package.xml",
+                                            "definitions/*/CMakeLists.txt",
+                                            "definitions/*/*/*.msg", "definitions/*/*/*.srv",
+                                            "definitions/*/*/*.action"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
@@ -65,6 +98,7 @@ setup(
         "plot": PLOT,
         "sweep": SWEEP,
         "live": LIVE,
+        "interfaces": INTERFACES,
         "test": [
             *PLOT,
             *SWEEP,

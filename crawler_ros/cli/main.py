@@ -58,7 +58,7 @@ RUNTIME: dict[str, str] = {"mcap": "mcap", "mcap_ros2": "mcap-ros2-support", "ya
 COMMANDS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("demo", ("demo",)), ("simulate", ("simulate",)),
     ("bagtools", ("info", "resim", "export", "repair")), ("plot", ("plot",)),
-    ("sweep", ("sweep",)))
+    ("sweep", ("sweep",)), ("build_interfaces", ("build-interfaces",)))
 
 #: Help for sub-commands whose own parser lacks it: (description, epilog with examples).
 HELP: dict[str, tuple[str, str]] = {

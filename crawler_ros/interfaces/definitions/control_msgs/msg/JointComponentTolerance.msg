@@ -1,0 +1,14 @@
+# A tolerance on one component of a joint with several degrees of freedom (planar or floating).
+# X_AXIS, Y_AXIS, Z_AXIS: along that axis; TRANSLATION: the Euclidean distance (m, m/s, m/s^2);
+# ROTATION: the angle between the orientations (rad, rad/s, rad/s^2).
+uint16 X_AXIS = 1
+uint16 Y_AXIS = 2
+uint16 Z_AXIS = 3
+uint16 TRANSLATION = 4
+uint16 ROTATION = 5
+
+string joint_name
+uint16 component
+float64 position
+float64 velocity
+float64 acceleration
