@@ -16,15 +16,22 @@ else \
 fi
 endef
 
-$(STAMP): setup.py setup.cfg package.xml crawler_ros/model/_kernel.c
+# the standard interface packages PyPI lacks, built into the venv by crawler-ros build-interfaces
+INTERFACES := crawler_ros/interfaces/build.py crawler_ros/interfaces/cmake/wheel_fixups.cmake \
+              $(wildcard crawler_ros/interfaces/definitions/*/*.* crawler_ros/interfaces/definitions/*/*/*)
+
+$(STAMP): setup.py setup.cfg package.xml crawler_ros/model/_kernel.c $(INTERFACES)
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "need Python >= 3.11, found " + sys.version.split()[0])'
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV) || { \
 	  $(call apt,python3-venv,$(PYTHON) -m venv failed: python3-venv is missing) && \
 	  $(PYTHON) -m venv $(VENV); }
 	@{ command -v cc >/dev/null && $(PYTHON) -c 'import os, sys, sysconfig; sys.exit(not os.path.exists(os.path.join(sysconfig.get_paths()["include"], "Python.h")))'; } || { \
 	  $(call apt,gcc python3-dev,the solver is compiled C: no C compiler or Python headers); }
+	@{ command -v cmake && command -v c++; } >/dev/null || { \
+	  $(call apt,cmake g++,the standard interfaces are built with cmake and a C++ compiler: one is missing); }
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e ".[ros,plot,test]"
+	$(PY) -m pip install -q -e ".[ros,plot,test,interfaces]"
+	$(VENV)/bin/crawler-ros build-interfaces
 	@touch $@
 
 # DDS stays on this machine; crawler-ros demo picks a free ROS_DOMAIN_ID unless one is set
@@ -33,6 +40,8 @@ ROS_ENV := ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST AMENT_PREFIX_PATH=$(abspath $
 demo: $(STAMP)
 	$(ROS_ENV) $(VENV)/bin/crawler-ros demo
 
+# the tests of the built interfaces fail here, rather than skip, if they are missing
+test: export CRAWLER_ROS_REQUIRE_INTERFACES = 1
 test: $(STAMP)
 	$(VENV)/bin/ruff check crawler_ros test bench
 	$(ROS_ENV) $(PY) -m pytest -q -n 2 --durations=10 test

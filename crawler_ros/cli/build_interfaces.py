@@ -35,14 +35,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``crawler-ros build-interfaces``."""
-    from ..interfaces.build import BuildError, build_interfaces
-    from .main import error
+    from ..interfaces.build import BuildError, MissingError, build_interfaces
+    from .main import PROG, error
 
     def say(line: str) -> None:
         print(f"build-interfaces: {line}", file=sys.stderr, flush=True)
 
     try:
         outcome = build_interfaces(jobs=args.jobs, force=args.force, say=say)
+    except MissingError as e:  # as a missing extra is said: crawler-ros X needs Y: command
+        print(f"{PROG} build-interfaces {e}", file=sys.stderr)
+        return 2
     except BuildError as e:
         print(error("build-interfaces", e), file=sys.stderr)
         return 2

@@ -83,6 +83,10 @@ class BuildError(Exception):
     """build-interfaces cannot go on; the message is one line for the user."""
 
 
+class MissingError(BuildError):
+    """Something to install first; the message says what and how: ``needs X: command``."""
+
+
 @dataclass
 class Outcome:
     """What a run did."""
@@ -151,8 +155,8 @@ def check_tools(env: dict[str, str]) -> dict[str, str]:
     if not (Path(include) / "Python.h").is_file():
         missing.append((f"the Python headers ({include}/Python.h)", "python3-dev"))
     if missing:
-        raise BuildError(f"build-interfaces needs {_and([m[0] for m in missing])}: "
-                         f"{apt_line([m[1] for m in missing])}")
+        raise MissingError(f"needs {_and([m[0] for m in missing])}: "
+                           f"{apt_line([m[1] for m in missing])}")
     return found
 
 
@@ -165,9 +169,9 @@ def check_wheels(prefix: Path) -> None:
     missing += [(m, "interfaces") for m in PYTHON_MODULES if importlib.util.find_spec(m) is None]
     if missing:
         extras = ",".join(sorted({extra for _p, extra in missing}, reverse=True))
-        raise BuildError(f"build-interfaces needs the ROS build wheels (missing: "
-                         f"{', '.join(p for p, _e in missing)}): pip install "
-                         f"'crawler_ros[{extras}]'")
+        raise MissingError(f"needs the ROS build wheels (missing: "
+                           f"{', '.join(p for p, _e in missing)}): pip install "
+                           f"'crawler_ros[{extras}]'")
 
 
 def _first_line(cmd: list[str], env: dict[str, str]) -> str:
@@ -190,8 +194,8 @@ def tool_versions(tools: dict[str, str], env: dict[str, str]) -> dict[str, str]:
     m = re.search(r"(\d+)\.(\d+)", versions["cmake"])
     if m is None or (int(m.group(1)), int(m.group(2))) < CMAKE_MIN:
         need = ".".join(map(str, CMAKE_MIN))
-        raise BuildError(f"build-interfaces needs cmake >= {need}, found "
-                         f"{versions['cmake']!r} ({tools['cmake']})")
+        raise MissingError(f"needs cmake >= {need}, found {versions['cmake']!r} "
+                           f"({tools['cmake']})")
     return versions
 
 
@@ -291,28 +295,47 @@ def locked(prefix: Path) -> Iterator[None]:
 # --- running the build -------------------------------------------------------------------
 
 _NOISE = re.compile(r"^(g?make(\[\d+\])?: |-- |See also |Call Stack|\s*$)")
+_EXCEPTION = re.compile(r"^\s*[A-Za-z_][\w.]*(Error|Exception|Invalid\w*|Exit)\b.*:")
+
+
+def _paragraph(lines: list[str]) -> str:
+    """The lines up to the first blank one (or make's or CMake's chatter), as one line."""
+    out = []
+    for line in lines:
+        if _NOISE.match(line):
+            break
+        out.append(line.strip())
+    return " ".join(out)
 
 
 def last_meaningful_line(log: Path, limit: int = 300) -> str:
-    """The line of a build log that says what went wrong: a CMake error with its reason, a
-    compiler's or generator's error, else the last line that is not make's or CMake's chatter."""
+    """What went wrong, from a build log: the exception of a generator's traceback, else a
+    CMake error with its reason, else a compiler's error, else the last line that is not
+    make's or CMake's chatter."""
     with open(log, "rb") as f:
         f.seek(max(0, os.path.getsize(log) - (256 << 10)))  # the tail is enough, and bounded
         lines = f.read().decode("utf-8", "replace").splitlines()
 
-    def cut(text: str) -> str:
-        text = " ".join(text.split())
-        return text if len(text) <= limit else text[:limit - 3] + "..."
+    def last(test: Callable[[str], bool]) -> int:
+        return next((i for i in range(len(lines) - 1, -1, -1) if test(lines[i])), -1)
 
-    for i in range(len(lines) - 1, -1, -1):
-        if lines[i].startswith("CMake Error"):
-            reason = next((s.strip() for s in lines[i + 1:] if s.strip()), "")
-            return cut(f"{lines[i].strip()} {reason}")
-    for pattern in (r"\berror\b", r"^[A-Za-z_.]*(Error|Exception)\b"):
-        for line in reversed(lines):
-            if re.search(pattern, line, re.I) and not _NOISE.match(line):
-                return cut(line)
-    return cut(next((s for s in reversed(lines) if not _NOISE.match(s)), "no output"))
+    cmake_error = last(lambda s: s.startswith("CMake Error"))
+    traceback = last(lambda s: s.strip().startswith("Traceback (most recent call last)"))
+    text = ""
+    if traceback > cmake_error:
+        at = next((i for i in range(traceback + 1, len(lines)) if _EXCEPTION.match(lines[i])),
+                  -1)
+        text = _paragraph(lines[at:]) if at >= 0 else ""
+    if not text and cmake_error >= 0:
+        rest = lines[cmake_error + 1:]
+        reason = _paragraph(rest[next((i for i, s in enumerate(rest) if s.strip()), 0):])
+        text = f"{lines[cmake_error].strip()} {reason}"
+    if not text:
+        at = last(lambda s: bool(re.search(r"\berror\b", s, re.I)) and not _NOISE.match(s))
+        at = at if at >= 0 else last(lambda s: not _NOISE.match(s))
+        text = lines[at] if at >= 0 else "no output"
+    text = " ".join(text.split())
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def _stop(proc: subprocess.Popen[bytes]) -> None:
@@ -351,15 +374,18 @@ def run_logged(cmd: list[str], log: Path, env: dict[str, str], timeout: float,
     return time.monotonic() - start
 
 
-def build_package(package: str, build_root: Path, destdir: Path, prefix: Path,
+def build_package(package: str, source: Path, build_root: Path, destdir: Path, prefix: Path,
                   env: dict[str, str], cmake: str, jobs: int) -> dict[str, float]:
-    """Configure, build and stage one package; seconds per stage."""
+    """Configure ``source`` (a package's definitions) in ``build_root/package``, build it,
+    and install it with ``DESTDIR=destdir``; seconds per stage. Its log is
+    ``build_root/package.log``."""
     import numpy  # the generator compiles against this environment's numpy
 
     build = build_root / package
+    build.mkdir(parents=True, exist_ok=True)
     log = build_root / f"{package}.log"
     configure = [
-        cmake, "-S", str(DEFINITIONS / package), "-B", str(build), "-G", "Unix Makefiles",
+        cmake, "-S", str(source), "-B", str(build), "-G", "Unix Makefiles",
         f"-DCMAKE_INSTALL_PREFIX={prefix}", f"-DCMAKE_PREFIX_PATH={prefix}",
         f"-DCMAKE_BUILD_TYPE={BUILD_TYPE}", "-DBUILD_TESTING=OFF",
         f"-DPython3_EXECUTABLE={sys.executable}",
@@ -404,11 +430,11 @@ def staged_entries(package: str, staged: Path) -> list[str]:
     return sorted(entries, key=_order)
 
 
-def _remove(path: Path) -> None:
-    if path.is_dir() and not path.is_symlink():
-        shutil.rmtree(path)
-    elif os.path.lexists(path):
-        path.unlink()
+def foreign_entries(prefix: Path, new: dict[str, list[str]],
+                    old: dict[str, list[str]]) -> list[str]:
+    """The entries to install that exist in the prefix but are not ours (per the stamp)."""
+    return [e for p, v in new.items() for e in v
+            if os.path.lexists(prefix / e) and e not in old.get(p, [])]
 
 
 def move_into_place(prefix: Path, staging: Path, new: dict[str, list[str]],
@@ -416,6 +442,7 @@ def move_into_place(prefix: Path, staging: Path, new: dict[str, list[str]],
     """Replace each package's old entries by its staged ones. A package is unpublished first
     (ament markers, then Python package, gone), then its files arrive, Python and markers
     last: at any moment it is complete, or absent."""
+    forced = 0
     for package, entries in new.items():
         staged = Path(f"{staging / package}{prefix}")
         gone = sorted(old.get(package, []), key=_order, reverse=True)
@@ -426,7 +453,8 @@ def move_into_place(prefix: Path, staging: Path, new: dict[str, list[str]],
             dest = prefix / entry
             dest.parent.mkdir(parents=True, exist_ok=True)
             if os.path.lexists(dest):  # --force over something that was not ours
-                os.replace(dest, trash / f"{package}.forced.{len(list(trash.iterdir()))}")
+                forced += 1
+                os.replace(dest, trash / f"{package}.forced.{forced}")
             os.replace(staged / entry, dest)
 
 
@@ -473,14 +501,14 @@ def _build_and_install(prefix: Path, env: dict[str, str], cmake: str, jobs: int,
     try:
         for package in PACKAGES:
             say(f"{package}: configure, build (-j{jobs}) ...")
-            outcome.seconds[package] = build_package(package, build_root, staging / package,
-                                                     prefix, env, cmake, jobs)
+            outcome.seconds[package] = build_package(
+                package, DEFINITIONS / package, build_root, staging / package, prefix, env,
+                cmake, jobs)
             s = outcome.seconds[package]
             say(f"{package}: configured in {s['configure']:.1f} s, built in "
                 f"{s['build']:.1f} s, staged in {s['install']:.1f} s")
         new = {p: staged_entries(p, Path(f"{staging / p}{prefix}")) for p in PACKAGES}
-        theirs = [e for p, v in new.items() for e in v
-                  if os.path.lexists(prefix / e) and e not in old.get(p, [])]
+        theirs = foreign_entries(prefix, new, old)
         if theirs and not force:
             raise BuildError(f"{prefix / theirs[0]} exists and build-interfaces did not "
                              f"install it ({len(theirs)} such paths): remove them, or "
