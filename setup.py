@@ -30,9 +30,9 @@ ROS = [
 PLOT = ["matplotlib"]
 SWEEP = ["dask>=2026.8", "distributed>=2026.8", "pyarrow>=26"]
 LIVE = ["foxglove-sdk>=0.30.3,<0.31"]  # pre-1.0: measured with 0.30.3
-#: crawler-ros build-interfaces: ament_cmake and the rosidl generators from the ROS wheels, and
-#: the build dependencies those wheels use but do not declare (measured: without any one of
-#: these, configuring an interface package fails)
+#: crawler-ros build-interfaces: ament_cmake and the rosidl generators of the ROS wheels, with
+#: the build dependencies those wheels use but do not declare (measured one by one in a clean
+#: venv: without any of these, configuring an interface package fails)
 INTERFACES = [
     "ros-jazzy-ament-cmake",
     "ros-jazzy-ament-cmake-ros",
@@ -41,12 +41,8 @@ INTERFACES = [
     "ros-jazzy-ament-cmake-gtest",
     "ros-jazzy-ament-cmake-pytest",
     "ros-jazzy-ament-package",
-    "ros-jazzy-gmock-vendor",
-    "ros-jazzy-gtest-vendor",
-    "ros-jazzy-domain-coordinator",
     "ros-jazzy-python-cmake-module",
     "ros-jazzy-fastrtps-cmake-module",
-    "ros-jazzy-rmw-implementation-cmake",
     "ros-jazzy-rosidl-cmake",
     "ros-jazzy-rosidl-adapter",
     "ros-jazzy-rosidl-generator-type-description",
