@@ -8,6 +8,7 @@ own; nothing here changes the venv.
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
 import shutil
@@ -253,6 +254,11 @@ except (KeyboardInterrupt, ExternalShutdownException):
 """
 
 
+def ros(module: str) -> Any:
+    """A ROS module (untyped)."""
+    return importlib.import_module(module)
+
+
 class Server:
     """The server script in a process of its own on the test's domain."""
 
@@ -277,41 +283,40 @@ class Server:
 
 def test_service_action_and_topic_round_trip_between_processes(
         built: None, domain: int, client: Any, tmp_path: Path) -> None:
-    from action_msgs.msg import GoalStatus
-    from builtin_interfaces.msg import Duration
-    from control_msgs.action import FollowJointTrajectory
-    from control_msgs.msg import JointComponentTolerance, JointTolerance
-    from rclpy.action import ActionClient
     from ros_helpers import wait_until
-    from simulation_interfaces.msg import Result, SimulatorFeatures
-    from simulation_interfaces.srv import GetSimulatorFeatures, StepSimulation
-    from tf2_msgs.msg import TFMessage
-    from trajectory_msgs.msg import JointTrajectoryPoint
+
+    # the ROS packages have no type information: their modules are Any here
+    si_msg, si_srv = ros("simulation_interfaces.msg"), ros("simulation_interfaces.srv")
+    cm_msg, cm_action = ros("control_msgs.msg"), ros("control_msgs.action")
+    fjt = cm_action.FollowJointTrajectory
+    point = ros("trajectory_msgs.msg").JointTrajectoryPoint
+    duration = ros("builtin_interfaces.msg").Duration
+    tf_message = ros("tf2_msgs.msg").TFMessage
 
     server = Server(domain, tmp_path)
     try:
-        tfs = client.subscribe(TFMessage, "/tf")
-        res = client.call(StepSimulation, "/iface_test/step_simulation",
-                          StepSimulation.Request(steps=12), timeout=20)
-        assert (res.result.result, res.result.error_message) == (Result.RESULT_OK, "stepped 12")
-        res = client.call(GetSimulatorFeatures, "/iface_test/get_simulator_features",
-                          GetSimulatorFeatures.Request(), timeout=20)
-        assert list(res.features.features) == [SimulatorFeatures.STEP_SIMULATION_SINGLE,
-                                                SimulatorFeatures.STEP_SIMULATION_ACTION]
+        tfs = client.subscribe(tf_message, "/tf")
+        res = client.call(si_srv.StepSimulation, "/iface_test/step_simulation",
+                          si_srv.StepSimulation.Request(steps=12), timeout=20)
+        assert res.result.result == si_msg.Result.RESULT_OK
+        assert res.result.error_message == "stepped 12"
+        res = client.call(si_srv.GetSimulatorFeatures, "/iface_test/get_simulator_features",
+                          si_srv.GetSimulatorFeatures.Request(), timeout=20)
+        assert list(res.features.features) == [si_msg.SimulatorFeatures.STEP_SIMULATION_SINGLE,
+                                                si_msg.SimulatorFeatures.STEP_SIMULATION_ACTION]
         assert res.features.custom_info == "test server"
 
-        action = ActionClient(client.node, FollowJointTrajectory,
-                              "/iface_test/follow_joint_trajectory")
+        action = ros("rclpy.action").ActionClient(client.node, fjt,
+                                                  "/iface_test/follow_joint_trajectory")
         assert action.wait_for_server(timeout_sec=20), server.log.read_text()
-        goal = FollowJointTrajectory.Goal()
+        goal = fjt.Goal()
         goal.trajectory.joint_names = ["segment_1", "segment_2"]
-        goal.trajectory.points = [JointTrajectoryPoint(positions=[0.1, 0.2]),
-                                  JointTrajectoryPoint(positions=[0.3, -0.4],
-                                                       time_from_start=Duration(sec=1))]
-        goal.goal_tolerance = [JointTolerance(name="segment_2", position=0.01)]
-        goal.component_path_tolerance = [JointComponentTolerance(
-            joint_name="segment_1", component=JointComponentTolerance.TRANSLATION)]
-        goal.goal_time_tolerance = Duration(nanosec=500_000_000)
+        goal.trajectory.points = [point(positions=[0.1, 0.2]),
+                                  point(positions=[0.3, -0.4], time_from_start=duration(sec=1))]
+        goal.goal_tolerance = [cm_msg.JointTolerance(name="segment_2", position=0.01)]
+        goal.component_path_tolerance = [cm_msg.JointComponentTolerance(
+            joint_name="segment_1", component=cm_msg.JointComponentTolerance.TRANSLATION)]
+        goal.goal_time_tolerance = duration(nanosec=500_000_000)
         feedbacks: list[Any] = []
         sent = action.send_goal_async(goal, feedback_callback=feedbacks.append)
         assert wait_until(sent.done, 20)
@@ -327,11 +332,11 @@ def test_service_action_and_topic_round_trip_between_processes(
         assert wait_until(canceled.done, 20)
         got = handle.get_result_async()
         assert wait_until(got.done, 20)
-        assert got.result().status == GoalStatus.STATUS_CANCELED
+        assert got.result().status == ros("action_msgs.msg").GoalStatus.STATUS_CANCELED
         result = got.result().result
-        assert result.error_code == FollowJointTrajectory.Result.GOAL_TOLERANCE_VIOLATED
+        assert result.error_code == fjt.Result.GOAL_TOLERANCE_VIOLATED
         assert result.error_string == (
-            f"segment_2 {JointComponentTolerance.TRANSLATION} 500000000")
+            f"segment_2 {cm_msg.JointComponentTolerance.TRANSLATION} 500000000")
 
         assert wait_until(lambda: bool(tfs), 20)
         assert [t.child_frame_id for t in tfs[0].transforms] == ["leg_1", "leg_2", "leg_3"]

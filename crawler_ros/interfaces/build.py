@@ -104,10 +104,11 @@ class Outcome:
 def venv_prefix() -> Path:
     """The prefix of the running interpreter's virtual environment."""
     if sys.prefix == sys.base_prefix:
-        raise BuildError("no virtual environment is active: build-interfaces installs into "
-                         "one (python3 -m venv .venv && .venv/bin/pip install "
-                         "'crawler_ros[ros,interfaces]', then .venv/bin/crawler-ros "
-                         "build-interfaces)")
+        raise BuildError("no virtual environment is active: build-interfaces is for the pip "
+                         "path and installs into one (python3 -m venv .venv && .venv/bin/pip "
+                         "install 'crawler_ros[ros,interfaces]' && .venv/bin/crawler-ros "
+                         "build-interfaces); a ROS install has these packages from its "
+                         "distribution")
     return Path(sys.prefix)
 
 
