@@ -156,7 +156,7 @@ def test_every_command_works_or_names_its_extra(fresh: FreshInstall, tmp_path: P
     commands = set(listed.stdout.split())
     # every command of the installed crawler-ros has its case below (a new one must add it)
     assert commands == {"demo", "simulate", "info", "resim", "export", "repair", "plot",
-                        "sweep"}, commands
+                        "sweep", "build-interfaces"}, commands
     for args in (["--help"], ["--version"], *([c, "--help"] for c in sorted(commands))):
         res = fresh.cli(*args)
         assert res.returncode == 0 and "Traceback" not in res.stderr, (args, res.stderr)
@@ -193,6 +193,14 @@ def test_every_command_works_or_names_its_extra(fresh: FreshInstall, tmp_path: P
     spec.write_text("gait: backward\n")
     one_line(fresh.cli("sweep", spec, "--out", tmp_path / "sweep"), NEEDS_SWEEP)
     assert not (tmp_path / "sweep").exists()
+    # build-interfaces: the ROS wheels and build tools (or first cmake and a compiler)
+    res = fresh.cli("build-interfaces")
+    assert res.returncode == 2 and res.stdout == "", res.stdout + res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1, res.stderr
+    assert res.stderr.startswith("crawler-ros build-interfaces needs "), res.stderr
+    assert res.stderr.rstrip().endswith(("pip install 'crawler_ros[ros,interfaces]'",
+                                         "cmake", "g++", "make", "python3-dev")), res.stderr
+    assert not (fresh.venv / ".crawler_ros-interfaces.json").exists()
 
 
 def test_errors_are_one_line_in_the_fresh_install(fresh: FreshInstall, tmp_path: Path) -> None:
@@ -210,7 +218,8 @@ def test_help_is_plain_text_with_examples(fresh: FreshInstall) -> None:
     top = fresh.cli("--help").stdout
     assert "``" not in top and "**" not in top and ":class:" not in top, top
     assert "examples:" in top
-    for command in ("demo", "simulate", "info", "resim", "export", "repair", "plot", "sweep"):
+    for command in ("demo", "simulate", "info", "resim", "export", "repair", "plot", "sweep",
+                    "build-interfaces"):
         text = fresh.cli(command, "--help").stdout
         usage, _, rest = text.partition("\n\n")
         assert rest.strip() and not rest.startswith("positional"), (command, text)  # a description

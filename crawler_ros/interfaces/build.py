@@ -72,6 +72,8 @@ CMAKE_PACKAGES = (
     *((m, "ros") for m in ("builtin_interfaces", "std_msgs", "geometry_msgs", "trajectory_msgs",
                            "action_msgs", "service_msgs", "unique_identifier_msgs")),
 )
+#: What each extra brings, for the message (the words of the CLI's EXTRAS for ``ros``).
+WHAT = {"ros": "the ROS 2 wheels", "interfaces": "the ROS build tools"}
 #: Python modules the generators import that only the interfaces extra brings.
 PYTHON_MODULES = ("ament_package", "catkin_pkg")
 
@@ -169,10 +171,11 @@ def check_wheels(prefix: Path) -> None:
                           for s in ("Config.cmake", "-config.cmake"))]
     missing += [(m, "interfaces") for m in PYTHON_MODULES if importlib.util.find_spec(m) is None]
     if missing:
-        extras = ",".join(sorted({extra for _p, extra in missing}, reverse=True))
-        raise MissingError(f"needs the ROS build wheels (missing: "
-                           f"{', '.join(p for p, _e in missing)}): pip install "
-                           f"'crawler_ros[{extras}]'")
+        extras = [x for x in ("ros", "interfaces") if any(e == x for _p, e in missing)]
+        names = [p for p, _e in missing]
+        shown = ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+        raise MissingError(f"needs {' and '.join(WHAT[x] for x in extras)} (missing: {shown}): "
+                           f"pip install 'crawler_ros[{','.join(extras)}]'")
 
 
 def _first_line(cmd: list[str], env: dict[str, str]) -> str:
