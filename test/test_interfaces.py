@@ -84,9 +84,10 @@ def built() -> None:
 
 
 @pytest.fixture
-def wheels() -> None:
-    """The ROS build wheels (the interfaces extra) are installed, as for ``built``."""
+def build_tools() -> None:
+    """cmake, the compilers and the ROS build wheels are installed, as for ``built``."""
     try:
+        b.check_tools(b.build_env(PREFIX))
         b.check_wheels(PREFIX)
     except b.BuildError as e:
         if os.environ.get("CRAWLER_ROS_REQUIRE_INTERFACES"):
@@ -409,7 +410,7 @@ def test_no_virtual_environment(monkeypatch: pytest.MonkeyPatch) -> None:
         b.build_interfaces()
 
 
-def test_a_failing_build_names_its_log_and_the_reason(wheels: None, tmp_path: Path) -> None:
+def test_a_failing_build_names_its_log_and_the_reason(build_tools: None, tmp_path: Path) -> None:
     """A definition the generators reject: configure fails, and the one line says why and
     where the log is; nothing is installed."""
     source = tmp_path / "tf2_msgs"
@@ -537,3 +538,13 @@ def test_definitions_are_ignored_by_colcon_and_rosdep() -> None:
     catkin_pkg = pytest.importorskip("catkin_pkg.packages")
     assert catkin_pkg.find_package_paths(str(b.DEFINITIONS.parent)) == []
     assert sorted(p.name for p in b.DEFINITIONS.iterdir() if p.is_dir()) == sorted(PACKAGES)
+
+
+def test_one_build_at_a_time(build_tools: None, tmp_path: Path) -> None:
+    """A second build-interfaces on the same venv while one runs stops at once, untouched."""
+    stamp = PREFIX / b.STAMP_NAME
+    before = stamp.read_bytes() if stamp.exists() else None
+    with b.locked(PREFIX), pytest.raises(b.BuildError, match="^another build-interfaces is "
+                                                             "running on "):
+        b.build_interfaces(force=True)
+    assert (stamp.read_bytes() if stamp.exists() else None) == before
