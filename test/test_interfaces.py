@@ -541,10 +541,14 @@ def test_definitions_are_ignored_by_colcon_and_rosdep() -> None:
 
 
 def test_one_build_at_a_time(build_tools: None, tmp_path: Path) -> None:
-    """A second build-interfaces on the same venv while one runs stops at once, untouched."""
+    """A second build-interfaces on the same venv waits for the first; past its bound it
+    stops, untouched. (The lock is held only for a moment: a concurrent no-op run of another
+    test waits it out.)"""
     stamp = PREFIX / b.STAMP_NAME
     before = stamp.read_bytes() if stamp.exists() else None
+    said: list[str] = []
     with b.locked(PREFIX), pytest.raises(b.BuildError, match="^another build-interfaces is "
-                                                             "running on "):
-        b.build_interfaces(force=True)
+                                                             r"running on .* \(waited 0 s\)$"):
+        b.build_interfaces(force=True, say=said.append, lock_timeout=0.3)
+    assert said == [f"waiting for another build-interfaces on {PREFIX} ..."]
     assert (stamp.read_bytes() if stamp.exists() else None) == before

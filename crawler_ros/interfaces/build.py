@@ -56,6 +56,9 @@ STAMP_FORMAT = 1
 TOOL_TIMEOUT = 30.0
 TIMEOUTS = {"configure": 600.0, "build": 3600.0, "install": 600.0}
 
+#: How long a second build-interfaces on the same venv waits for the first (a whole build).
+LOCK_TIMEOUT = sum(TIMEOUTS.values()) * 2
+
 #: The oldest cmake wheel_fixups.cmake runs on (IMPORTED_TARGETS, cmake_language(DEFER)).
 CMAKE_MIN = (3, 21)
 
@@ -280,17 +283,28 @@ def up_to_date(stamp: dict[str, Any] | None, want: str, prefix: Path) -> bool:
 
 
 @contextlib.contextmanager
-def locked(prefix: Path) -> Iterator[None]:
-    """Hold the prefix's build lock (another running build-interfaces is an error)."""
+def locked(prefix: Path, timeout: float = 0.0,
+           say: Callable[[str], None] = lambda line: None) -> Iterator[None]:
+    """Hold the prefix's build lock, waiting up to ``timeout`` seconds for another
+    build-interfaces to finish (then it is an error)."""
     fd = os.open(prefix / LOCK_NAME, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC,
                  0o644)
     try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as e:
-            if e.errno in (errno.EAGAIN, errno.EACCES):
-                raise BuildError(f"another build-interfaces is running on {prefix}") from None
-            raise
+        deadline, told = time.monotonic() + timeout, False
+        while True:  # bounded by the deadline
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except OSError as e:
+                if e.errno not in (errno.EAGAIN, errno.EACCES):
+                    raise
+            if time.monotonic() >= deadline:
+                raise BuildError(f"another build-interfaces is running on {prefix}"
+                                 + (f" (waited {timeout:.0f} s)" if timeout else ""))
+            if not told:
+                say(f"waiting for another build-interfaces on {prefix} ...")
+                told = True
+            time.sleep(0.2)
         yield
     finally:
         os.close(fd)
@@ -476,16 +490,18 @@ def installed_size(prefix: Path, entries: dict[str, list[str]]) -> int:
 
 
 def build_interfaces(jobs: int = 2, force: bool = False,
-                     say: Callable[[str], None] = lambda line: None) -> Outcome:
+                     say: Callable[[str], None] = lambda line: None,
+                     lock_timeout: float = LOCK_TIMEOUT) -> Outcome:
     """Build and install ``PACKAGES`` into the running virtual environment, unless its stamp
-    says they are up to date (``force``: rebuild anyway, and replace what is in the way)."""
+    says they are up to date (``force``: rebuild anyway, and replace what is in the way). A
+    build running on the same venv is waited for, up to ``lock_timeout`` seconds."""
     if not 1 <= jobs <= 64:
         raise BuildError(f"--jobs must be in 1..64, got {jobs}")
     prefix = venv_prefix()
     env = build_env(prefix)
     tools = check_tools(env)
     check_wheels(prefix)
-    with locked(prefix):
+    with locked(prefix, lock_timeout, say):
         want = digest(tool_versions(tools, env), wheel_versions())
         stamp = read_stamp(prefix)
         if not force and stamp is not None and up_to_date(stamp, want, prefix):
