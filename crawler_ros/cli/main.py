@@ -51,7 +51,7 @@ RUNTIME: dict[str, str] = requirements.RUNTIME
 COMMANDS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("demo", ("demo",)), ("simulate", ("simulate",)),
     ("bagtools", ("info", "resim", "export", "repair")), ("plot", ("plot",)),
-    ("view", ("view",)), ("sweep", ("sweep",)))
+    ("view", ("view",)), ("sweep", ("sweep",)), ("build_interfaces", ("build-interfaces",)))
 
 #: Help for sub-commands whose own parser lacks it: (description, epilog with examples).
 HELP: dict[str, tuple[str, str]] = {
