@@ -19,7 +19,7 @@ FLOORS = {
     0: ("timebase", "documents", "outputs", "ros_env", "requirements"),
     1: ("model",),
     2: ("tables", "parameters", "dialect"),
-    3: ("sim", "control", "bag", "live", "view", "sweep", "analysis", "apidoc"),
+    3: ("sim", "control", "bag", "live", "view", "sweep", "analysis", "apidoc", "interfaces"),
     4: ("nodes",),
     5: ("cli",),
 }

@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ..requirements import EXTRAS
 from . import PACKAGES
 
 HERE = Path(__file__).resolve().parent
@@ -75,8 +76,8 @@ CMAKE_PACKAGES = (
     *((m, "ros") for m in ("builtin_interfaces", "std_msgs", "geometry_msgs", "trajectory_msgs",
                            "action_msgs", "service_msgs", "unique_identifier_msgs")),
 )
-#: What each extra brings, for the message (the words of the CLI's EXTRAS for ``ros``).
-WHAT = {"ros": "the ROS 2 wheels", "interfaces": "the ROS build tools"}
+#: What each extra brings, for the message (the words of crawler_ros.requirements).
+WHAT = {x: EXTRAS[x][0] for x in ("ros", "interfaces")}
 #: Python modules the generators import that only the interfaces extra brings.
 PYTHON_MODULES = ("ament_package", "catkin_pkg")
 
