@@ -68,8 +68,10 @@ _CORRUPT = (McapError, struct.error, UnicodeDecodeError, ValueError, KeyError, I
 
 
 class BagError(ValueError):
-    """A bag or MCAP file that cannot be read as it is (one line, naming the file; cut to a
-    bounded length, whatever names from the bag it quotes)."""
+    """A bag or MCAP file that cannot be read as it is (one line, naming the file).
+
+    The line is cut to a bounded length (``oneline``), whatever names from the bag it quotes.
+    """
 
     def __init__(self, message: str = "") -> None:
         super().__init__(line(message))

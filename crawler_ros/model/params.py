@@ -14,8 +14,9 @@ FrictionSpec = Union[Number, Sequence[Number]]
 
 
 class ModelError(ValueError):
-    """An invalid model input; the message names the field and the reason (both cut to a
-    bounded line: a value quoted whole could be 900 kB)."""
+    """An invalid model input; the message names the field and the reason.
+
+    Both are cut to a bounded line (``oneline``): a value quoted whole could be 900 kB."""
 
     def __init__(self, field: str, reason: str) -> None:
         self.field = cut(field)
