@@ -172,6 +172,10 @@ def test_an_overflowing_duration_or_rate_is_one_line(env: dict[str, str], tmp_pa
     assert not (tmp_path / "bag").exists()
 
 
+READY = {"crawler_recorder": "recording to ", "crawler_gait": "crawler_gait: backward, on",
+         "crawler_sim": "crawler_sim: N=2"}
+
+
 @pytest.mark.parametrize(("script", "args"), [
     ("crawler_recorder", ["-p", "split_duration:=1e9", "-p", "flush_period:=3600.0",
                           "-p", "discovery_period:=3600.0"]),
@@ -191,7 +195,8 @@ def test_the_largest_accepted_values_run(launch, tmp_path: Path, script: str,
     if script == "crawler_recorder":
         args = [*args, "-p", f"output:={tmp_path / 'bag'}"]
     node = launch(script, "--ros-args", *args)
-    assert wait_until(lambda: "] [" in node.output or not node.alive(), 30.0), node.output
+    ready = READY[script]  # the node's last start-up line: it spins from here on
+    assert wait_until(lambda: ready in node.output or not node.alive(), 60.0), node.output
     assert node.alive(), node.output
     assert node.stop() == 0, node.output
     assert "Traceback" not in node.output and "FATAL" not in node.output, node.output
