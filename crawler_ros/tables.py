@@ -198,36 +198,65 @@ RECORDER = ParamTable(
 
 #: Wall seconds the player waits, at the end, for subscribers to acknowledge the tail.
 REPLAY_ACK_TIMEOUT_S = 10.0
+#: The replay plays once the graph has shown no new subscriber for this long (and every one
+#: it shows has matched): the subscribers already running get the head of the bag.
+REPLAY_DISCOVERY_QUIET_S = 0.5
 
 REPLAY = ParamTable(
     node="crawler_replay",
-    summary="Plays a bag (ours or any rosbag2 MCAP) onto its topics with the recorded timing.",
+    summary="Plays a bag (ours or any rosbag2 MCAP) onto its topics with the recorded timing, "
+            "with rosbag2's player controls (pause, resume, seek, rate, play next).",
     params=(
         Param("bag", S, "", "bag directory or .mcap file to play (required)", read_only=True),
-        Param("rate", D, 1.0, "speed factor (2.0 = twice as fast)", low=0.0, low_open=True,
-              high=1e6, read_only=True),
+        Param("rate", D, 1.0, "speed factor at the start (2.0 = twice as fast; ~/set_rate "
+              "changes it while playing)", low=1e-6, high=1e6, read_only=True),
         Param("loop", B, False, "start again at the end", read_only=True),
         Param("start_offset", D, 0.0, "seconds into the bag to start at", low=0.0,
-              read_only=True),
+              high=9e9, read_only=True),
+        Param("start_paused", B, False, "start paused (~/resume, ~/play_next or a viewer's "
+              "play button starts it)", read_only=True),
+        Param("hold", B, False, "at the end of the bag, stay (paused at the end, ~/seek plays "
+              "again) instead of exiting: for a viewer's playback bar", read_only=True),
         Param("topics", SA, [""], "topics to play (empty = all)", read_only=True),
         Param("remap", SA, [""], "'from:=to' topic remaps", read_only=True),
         Param("publish_clock", B, False, "publish /clock from the recorded log times (the "
               "recorded /clock, if any, is then not played)", read_only=True),
+        Param("match_timeout", D, 5.0, "seconds to wait, at most, before playing, until every "
+              "subscriber the ROS graph shows on a played topic has matched (0 = do not wait)",
+              low=0.0, high=3600.0, read_only=True),
         Param("wait_for_subscribers", D, 0.0, "seconds to wait, at most, for a subscriber on "
-              "every played topic before starting", low=0.0, high=3600.0, read_only=True),
+              "every played topic before starting (for subscribers that start later)",
+              low=0.0, high=3600.0, read_only=True),
     ),
     interfaces=(
+        Interface("(the bag's topics)", "(as recorded)", "pub", "the recorded bytes"),
         Interface("/clock", "rosgraph_msgs/msg/Clock", "pub", "with publish_clock"),
+        Interface("~/progress", "std_msgs/msg/String", "pub", "latched JSON: bag, state "
+                  "(playing, paused, ended), time_ns, start_ns, end_ns, rate, played, "
+                  "generation (+1 per seek or loop), loop; on every change and 10 Hz while "
+                  "playing"),
         Interface("~/pause", "std_srvs/srv/Trigger", "service", "pause playing"),
         Interface("~/resume", "std_srvs/srv/Trigger", "service", "resume playing"),
+        Interface("~/toggle_paused", "std_srvs/srv/Trigger", "service", "pause or resume"),
+        Interface("~/play_next", "std_srvs/srv/Trigger", "service", "while paused: publish "
+                  "the next message now (fails when not paused)"),
+        Interface("~/seek", "builtin_interfaces/msg/Time", "sub", "go to this time of the "
+                  "bag (absolute, as the log times; clamped into the bag); /clock follows"),
+        Interface("~/set_rate", "std_msgs/msg/Float64", "sub", "a new speed factor "
+                  "(1e-6..1e6)"),
     ),
     notes="Every recorded topic is published under its recorded name (or its remap). A "
           "topic is played only if its type is a message of an installed ROS interface "
           "package (ament index) whose definition matches the bag's schema; others are "
-          "refused by name. Before exiting, the player waits (at most "
+          "refused by name. Seek and set_rate are topics: no standard service type carries a "
+          "time or a number (rosbag2_interfaces is not on PyPI). Before playing, the player "
+          f"waits until the graph has shown no new subscriber for {REPLAY_DISCOVERY_QUIET_S:g}"
+          " s and every one it shows has matched (at most match_timeout; it says so once). "
+          "Before exiting, it waits (at most "
           f"{REPLAY_ACK_TIMEOUT_S:g} s) until reliable subscribers have acknowledged the "
-          "last messages. Exit status: 0 played, 1 playing failed, 2 invalid parameters or "
-          "an unusable bag.",
+          "last messages. Exit status: 0 played to the end (or a loop stopped), 1 playing "
+          "failed, 2 invalid parameters or an unusable bag, 130 / 143 stopped by SIGINT / "
+          "SIGTERM before the end (it says how much was played).",
 )
 
 FOXGLOVE = ParamTable(

@@ -4,33 +4,50 @@ The recorded bytes are published as they are, with the original timing scaled by
 optionally looping, from ``start_offset`` seconds in, for a topic subset, with remaps, and
 with ``/clock`` from the recorded log times. A topic is played only if its type is an
 installed ROS message type whose definition matches the bag's schema (a bag never chooses
-what is imported). Before it exits, the player waits until every reliable subscriber has
-acknowledged the last messages. A failure while playing exits with status 1.
+what is imported).
+
+Where the player is and when a message is due is ``bag.player.Player`` (ROS-free); this node
+moves messages: it reads the bag in a thread of its own, publishes what is due, and turns
+the controls (services ``~/pause``, ``~/resume``, ``~/toggle_paused``, ``~/play_next``;
+topics ``~/seek``, ``~/set_rate``) into the player's calls. ``~/progress`` (latched) says
+where it is. Before playing it waits (bounded, said once) until the subscribers the graph
+shows have matched, so that no subscriber already running loses the head of the bag; before
+it exits, until every reliable subscriber has acknowledged the tail. Exit status: 0 played to
+the end, 1 playing failed, 2 invalid parameters or an unusable bag, 130 / 143 stopped by
+SIGINT / SIGTERM before the end (the log says how much was played).
 """
 
 from __future__ import annotations
 
-import os
 import signal
 import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from builtin_interfaces.msg import Time
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
 from .. import timebase
 from ..bag import BagReader, MessageDefinitionError, QosError, parse_offered_qos
+from ..bag.player import ENDED, PAUSED, Player, PlayerError
 from ..parameters import ConfigError
-from ..tables import REPLAY, REPLAY_ACK_TIMEOUT_S
+from ..tables import REPLAY, REPLAY_ACK_TIMEOUT_S, REPLAY_DISCOVERY_QUIET_S
 from .message_types import message_class
-from .qos import CLOCK, from_bag
+from .qos import CLOCK, COMMANDS, LATCHED, from_bag
 from .runner import declare, ros_duration, run_node
 
 ACK_TIMEOUT_S = REPLAY_ACK_TIMEOUT_S
+#: Progress while playing goes out at most this often (wall seconds).
+PROGRESS_PERIOD_S = 0.1
+#: The reader thread wakes at least this often while it waits (controls also wake it).
+MAX_WAIT_S = 0.5
+EXIT_ON_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
 
 
 class ReplayNode(Node):
@@ -46,9 +63,6 @@ class ReplayNode(Node):
             topics = self.reader.topics()
         except (OSError, ValueError) as e:
             raise ConfigError("bag", str(e)) from None
-        self.rate = float(p["rate"])  # type: ignore[arg-type]
-        self.loop = bool(p["loop"])
-        self.start_offset_ns = timebase.to_ns(float(p["start_offset"]))  # type: ignore[arg-type]
         remaps = {}
         for r in p["remap"]:  # type: ignore[union-attr]
             if not r:
@@ -64,7 +78,7 @@ class ReplayNode(Node):
             raise ConfigError("topics", f"not in the bag: {', '.join(unknown)}")
         played = [t for t in topics if (not wanted or t in wanted)
                   and not (self.publish_clock and t == "/clock")]
-        self.pubs = {}
+        self.pubs: dict[str, Publisher] = {}
         for t in played:
             info = topics[t]
             try:
@@ -80,59 +94,213 @@ class ReplayNode(Node):
                                            f"({str(e).splitlines()[0][:80]})") from None
         if not self.pubs:
             raise ConfigError("bag", f"{p['bag']}: no topic that can be played")
+        self.total = sum(topics[t].count for t in self.pubs)
+        start, end = self._range()
+        self.player = Player(start, end, rate=float(p["rate"]),  # type: ignore[arg-type]
+                             loop=bool(p["loop"]), bag=Path(str(p["bag"])).name,
+                             start_offset_ns=timebase.to_ns(
+                                 float(p["start_offset"])),  # type: ignore[arg-type]
+                             paused=bool(p["start_paused"]))
+        self.hold = bool(p["hold"])
         self.clock_pub = self.create_publisher(Clock, "/clock", CLOCK) if self.publish_clock \
             else None
         self.wait_s = float(p["wait_for_subscribers"])  # type: ignore[arg-type]
-        self.paused = threading.Event()
+        self.match_s = float(p["match_timeout"])  # type: ignore[arg-type]
+        self.cond = threading.Condition()
         self.stop = threading.Event()
-        self.published = 0
+        #: set when the work is over (played, or failed): the runner stops spinning
+        self.done = threading.Event()
+        self.exit_code = 0
         self.failed: str | None = None
-        self.create_service(Trigger, "~/pause", self._on_pause)
-        self.create_service(Trigger, "~/resume", self._on_resume)
+        self.signalled: int | None = None
+        self._progress_at = 0.0
+        self.progress_pub = self.create_publisher(String, "~/progress", LATCHED)
+        self.create_service(Trigger, "~/pause", self._control(self.player.pause, "paused",
+                                                              "not playing"))
+        self.create_service(Trigger, "~/resume", self._control(self.player.resume, "playing",
+                                                               "not paused"))
+        self.create_service(Trigger, "~/toggle_paused", self._toggle)
+        self.create_service(Trigger, "~/play_next", self._control(
+            self.player.play_next, "playing the next message", "not paused (pause first)"))
+        self.create_subscription(Time, "~/seek", self._on_seek, COMMANDS)
+        self.create_subscription(Float64, "~/set_rate", self._on_set_rate, COMMANDS)
+        self._publish_progress()
         self.thread = threading.Thread(target=self._play, daemon=True)
         self.thread.start()
-        self.get_logger().info(f"playing {len(self.pubs)} topics from {p['bag']} at "
-                               f"rate {self.rate:g}{' (loop)' if self.loop else ''}")
+        state = " (paused)" if self.player.state == PAUSED else ""
+        self.get_logger().info(
+            f"playing {len(self.pubs)} topics from {p['bag']} at rate {self.player.rate:g}"
+            f"{' (loop)' if self.player.loop else ''}{state}")
 
-    def _on_pause(self, _q: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        self.paused.set()
-        res.success, res.message = True, "paused"
+    def _range(self) -> tuple[int, int]:
+        """The bag's first and last log time (its summary's, or read once if it has none)."""
+        start, end = self.reader.start_ns, self.reader.end_ns
+        if start is None or end is None:
+            times = [m.log_time_ns for m in self.reader.messages(self.pubs)]
+            start, end = (min(times), max(times)) if times else (0, 0)
+        return start, end
+
+    # -- controls (executor thread) --------------------------------------------------------
+
+    def _control(self, action: Any, done: str, refused: str) -> Any:
+        def serve(_q: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+            with self.cond:
+                res.success = bool(action())
+                self.cond.notify_all()
+            res.message = done if res.success else refused
+            self._publish_progress()
+            return res
+        return serve
+
+    def _toggle(self, _q: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+        with self.cond:
+            before = self.player.state
+            state = self.player.toggle()
+            self.cond.notify_all()
+        res.success = state != before
+        res.message = state if res.success else f"not toggled: {state}"
+        self._publish_progress()
         return res
 
-    def _on_resume(self, _q: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        self.paused.clear()
-        res.success, res.message = True, "playing"
-        return res
+    def _on_seek(self, msg: Time) -> None:
+        ns = timebase.stamp_ns(msg)
+        with self.cond:
+            at = self.player.seek(ns)
+            self.cond.notify_all()
+        if self.clock_pub is not None:  # /clock follows at once, also while paused
+            self.clock_pub.publish(Clock(clock=_time(at)))
+        self.get_logger().info(f"seek to {timebase.seconds(at - self.player.start_ns):.3f} s "
+                               "into the bag")
+        self._publish_progress()
+
+    def _on_set_rate(self, msg: Float64) -> None:
+        try:
+            with self.cond:
+                rate = self.player.set_rate(msg.data)
+                self.cond.notify_all()
+        except PlayerError as e:
+            self.get_logger().warn(f"set_rate refused: {e}", throttle_duration_sec=1.0)
+            return
+        self.get_logger().info(f"rate {rate:g}")
+        self._publish_progress()
+
+    def _publish_progress(self) -> None:
+        with self.cond:
+            text = self.player.progress().to_json()
+        self._progress_at = time.monotonic()
+        try:
+            self.progress_pub.publish(String(data=text))
+        except Exception:  # noqa: BLE001 - the context is going down (shutdown)
+            pass
+
+    # -- the reader thread -----------------------------------------------------------------
 
     def _play(self) -> None:
         try:
-            deadline = time.monotonic() + self.wait_s
-            while self.wait_s and time.monotonic() < deadline and not self.stop.is_set():
-                if all(p.get_subscription_count() > 0 for p in self.pubs.values()):
-                    break
-                time.sleep(0.01)
-            while not self.stop.is_set():
-                self._play_once()
-                if not self.loop:
-                    break
+            self._wait_for_matches()
+            self._wait_for_subscribers()
+            self._read()
             self._wait_for_acks()
-            self.get_logger().info(f"replay finished: {self.published} messages")
+            if self.finished:
+                self.get_logger().info(f"replay finished: {self.player.played} messages")
         except Exception as e:  # noqa: BLE001 - reported in one line, exit status 1
             self.failed = f"{type(e).__name__}: {e}"
+            self.exit_code = 1
             if self.context.ok():
                 self.get_logger().error(f"replay failed: {self.failed}")
         finally:
-            if not self.stop.is_set():
-                # end the node's spin the way a user would: the runner's signal handler
-                # stops the loop and tears down in the main thread (a context shut down
-                # from this thread left executors half-destroyed)
-                os.kill(os.getpid(), signal.SIGTERM)
+            self.done.set()
+
+    def _all_pubs(self) -> list[Publisher]:
+        return [*self.pubs.values(), *([self.clock_pub] if self.clock_pub else [])]
+
+    def _wait_for_matches(self) -> None:
+        """Until every subscriber the graph shows on a played topic has matched (and the
+        graph has shown no new one for REPLAY_DISCOVERY_QUIET_S), at most ``match_timeout``."""
+        if not self.match_s:
+            return
+        deadline = time.monotonic() + self.match_s
+        seen: tuple[int, ...] | None = None
+        quiet_since = time.monotonic()
+        said = False
+        missing: list[str] = []
+        while not self.stop.is_set():
+            pubs = self._all_pubs()
+            now_seen = tuple(self.count_subscribers(p.topic_name) for p in pubs)
+            if now_seen != seen:
+                seen, quiet_since = now_seen, time.monotonic()
+            missing = [f"{p.topic_name} ({p.get_subscription_count()} of {n})"
+                       for p, n in zip(pubs, now_seen) if p.get_subscription_count() < n]
+            if not missing and time.monotonic() - quiet_since >= REPLAY_DISCOVERY_QUIET_S:
+                return
+            if missing and not said:
+                said = True
+                self.get_logger().info(f"waiting up to {self.match_s:g} s for the subscribers "
+                                       f"already there to match: {', '.join(missing[:4])}")
+            if time.monotonic() >= deadline:
+                break
+            self.stop.wait(0.01)
+        if missing:
+            self.get_logger().warn(f"playing although not every subscriber matched within "
+                                   f"{self.match_s:g} s: {', '.join(missing[:4])}")
+
+    def _wait_for_subscribers(self) -> None:
+        """``wait_for_subscribers``: at most that long for one subscriber on every topic."""
+        deadline = time.monotonic() + self.wait_s
+        while self.wait_s and time.monotonic() < deadline and not self.stop.is_set():
+            if all(p.get_subscription_count() > 0 for p in self.pubs.values()):
+                return
+            self.stop.wait(0.01)
+
+    def _read(self) -> None:
+        """Publish every message when it is due, reading again after a seek or a loop."""
+        with self.cond:
+            self.player.start()  # the timeline starts now, after the waits
+        while not self.stop.is_set():
+            with self.cond:
+                generation, start = self.player.generation, self.player.read_from_ns
+            if not self._pass(generation, start):
+                continue  # a seek: read again from its position
+            with self.cond:
+                if self.player.generation != generation:
+                    continue  # a seek at the very end
+                if self.player.at_end():
+                    continue  # loop
+            self._publish_progress()
+            if not self.hold:
+                return
+            with self.cond:  # hold: stay at the end until a seek (or a signal)
+                while self.player.generation == generation and not self.stop.is_set():
+                    self.cond.wait(MAX_WAIT_S)
+
+    def _pass(self, generation: int, start: int) -> bool:
+        """One read through the bag from ``start``; False if a seek (or a stop) cut it."""
+        for m in self.reader.messages(self.pubs):
+            if m.log_time_ns < start:
+                if self.player.generation != generation or self.stop.is_set():
+                    return False
+                continue
+            with self.cond:
+                while True:
+                    if self.stop.is_set() or self.player.generation != generation:
+                        return False
+                    wait = self.player.due_in(m.log_time_ns)
+                    if wait <= 0:
+                        break
+                    self.cond.wait(min(wait, MAX_WAIT_S))
+                if self.clock_pub is not None:
+                    self.clock_pub.publish(Clock(clock=_time(m.log_time_ns)))
+                self.pubs[m.topic].publish(m.data)
+                self.player.published(m.log_time_ns)
+                stepped = self.player.state == PAUSED
+            if stepped or time.monotonic() - self._progress_at >= PROGRESS_PERIOD_S:
+                self._publish_progress()
+        return not self.stop.is_set()
 
     def _wait_for_acks(self) -> None:
         """The tail reaches every reliable subscriber before the process ends."""
         deadline = time.monotonic() + ACK_TIMEOUT_S
-        pubs = [*self.pubs.values(), *([self.clock_pub] if self.clock_pub else [])]
-        for pub in pubs:
+        for pub in [*self._all_pubs(), self.progress_pub]:
             left = deadline - time.monotonic()
             if left <= 0 or self.stop.is_set():
                 break
@@ -140,56 +308,70 @@ class ReplayNode(Node):
                 self.get_logger().warn(f"{pub.topic_name}: not every subscriber acknowledged "
                                        f"the last messages within {ACK_TIMEOUT_S:g} s")
 
-    def _play_once(self) -> None:
-        first: int | None = None
-        wall0 = time.monotonic()
-        paused_for = 0.0
-        for m in self.reader.messages(self.pubs):
-            if first is None:
-                first = m.log_time_ns
-            offset = m.log_time_ns - first - self.start_offset_ns
-            if offset < 0:
-                continue
-            while self.paused.is_set() and not self.stop.is_set():
-                t = time.monotonic()
-                time.sleep(0.01)
-                paused_for += time.monotonic() - t
-            if self.stop.is_set():
-                return
-            delay = wall0 + paused_for + timebase.seconds(offset) / self.rate - time.monotonic()
-            if delay > 0:
-                self.stop.wait(delay)
-            if self.clock_pub is not None:
-                sec, nanosec = timebase.split_ns(m.log_time_ns)
-                self.clock_pub.publish(Clock(clock=Time(sec=sec, nanosec=nanosec)))
-            self.pubs[m.topic].publish(m.data)
-            self.published += 1
+    @property
+    def finished(self) -> bool:
+        """Played to the end of the bag (and, with ``hold``, not sought back since)."""
+        return self.player.state == ENDED
+
+    def summary(self) -> str:
+        """How much was played: the line said when a signal cut the replay short."""
+        with self.cond:
+            p = self.player.progress()
+        at = timebase.seconds(p.time_ns - p.start_ns)
+        span = timebase.seconds(p.end_ns - p.start_ns)
+        how = "stopped while looping" if p.loop else "stopped before the end"
+        return (f"{how}: at {at:.3f} s of {span:.3f} s of the bag, {p.played} messages "
+                f"played ({self.total} in the bag)")
 
     def close(self) -> None:
         """Stop playing."""
         self.stop.set()
+        with self.cond:
+            self.cond.notify_all()
         if self.thread is not threading.current_thread():
             self.thread.join(timeout=5.0)
 
 
+def _time(ns: int) -> Time:
+    sec, nanosec = timebase.split_ns(ns)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """Console script ``crawler_replay``: exit 0 when played, 1 if playing failed, 2 for
-    invalid parameters or an unusable bag."""
+    """Console script ``crawler_replay``: exit 0 when played to the end, 1 if playing failed,
+    2 for invalid parameters or an unusable bag, 130 / 143 when SIGINT / SIGTERM cut it short."""
     made: list[ReplayNode] = []
 
     def factory() -> ReplayNode:
-        made.append(ReplayNode())
-        return made[-1]
+        node = ReplayNode()
+        made.append(node)
+        # the runner's handlers stop the spin; note which signal it was, to say so
+        for sig in EXIT_ON_SIGNAL:
+            before = signal.getsignal(sig)
+
+            def note(number: int, frame: object, before: Any = before) -> None:
+                node.signalled = number
+                if callable(before):
+                    before(number, frame)
+            signal.signal(sig, note)
+        return node
 
     # the runner's own signal handling (events predicate False: the plain executor, spun in
-    # short slices) so that the player thread ends the run with a signal, cleanly
+    # short slices); the node's ``done`` event ends the spin when the work is over
     code = run_node(factory, args, events=lambda _node: False, table=REPLAY)
-    if code == 0 and made and made[0].failed:
-        print(f"[crawler_replay] replay failed: {made[0].failed}", flush=True)
+    if code != 0 or not made:
+        return code
+    node = made[0]
+    if node.failed:
+        print(f"[crawler_replay] replay failed: {node.failed}", flush=True)
         return 1
-    return code
+    if not node.finished:
+        print(f"[crawler_replay] {node.summary()}", flush=True)
+        if node.player.loop:
+            return 0  # a loop has no end: a signal is how it ends
+        return EXIT_ON_SIGNAL.get(signal.Signals(node.signalled), 130) if node.signalled \
+            else 130
+    return 0
 
 
 if __name__ == "__main__":
