@@ -335,7 +335,10 @@ def test_every_node_shuts_down_cleanly(launch, tmp_path: Path, script: str, args
               "crawler_recorder": "recording to", "crawler_replay": "playing"}[script]
     assert wait_until(lambda: marker in node.output, 30.0), node.output
     wait_until(lambda: False, 0.5)
-    assert node.stop(sig) == 0, node.output
+    # a replay stopped before the end of its bag says so, and is not "finished" (rc 0)
+    cut_short = {signal.SIGINT: 130, signal.SIGTERM: 143}[sig] if script == "crawler_replay" \
+        else 0
+    assert node.stop(sig) == cut_short, node.output
     assert "Traceback" not in node.output and "FATAL" not in node.output
     if script == "crawler_recorder":
         assert (tmp_path / "bag" / "metadata.yaml").exists()

@@ -10,7 +10,7 @@ Where the player is and when a message is due is ``bag.player.Player`` (ROS-free
 moves messages: it reads the bag in a thread of its own, publishes what is due, and turns
 the controls (services ``~/pause``, ``~/resume``, ``~/toggle_paused``, ``~/play_next``;
 topics ``~/seek``, ``~/set_rate``) into the player's calls. ``~/progress`` (latched) says
-where it is. Before playing it waits (bounded, said once) until the subscribers the graph
+where it is (latched, and again every second while it stands still). Before playing it waits (bounded, said once) until the subscribers the graph
 shows have matched, so that no subscriber already running loses the head of the bag; before
 it exits, until every reliable subscriber has acknowledged the tail. Exit status: 0 played to
 the end, 1 playing failed, 2 invalid parameters or an unusable bag, 130 / 143 stopped by
@@ -43,8 +43,10 @@ from .qos import CLOCK, COMMANDS, LATCHED, from_bag
 from .runner import declare, ros_duration, run_node
 
 ACK_TIMEOUT_S = REPLAY_ACK_TIMEOUT_S
-#: Progress while playing goes out at most this often (wall seconds).
+#: Progress while playing goes out at most this often (wall seconds), and at least every
+#: PROGRESS_IDLE_S while paused or held (for subscribers that are not transient-local).
 PROGRESS_PERIOD_S = 0.1
+PROGRESS_IDLE_S = 1.0
 #: The reader thread wakes at least this often while it waits (controls also wake it).
 MAX_WAIT_S = 0.5
 EXIT_ON_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
@@ -184,6 +186,10 @@ class ReplayNode(Node):
         self.get_logger().info(f"rate {rate:g}")
         self._publish_progress()
 
+    def _idle_progress(self) -> None:
+        if time.monotonic() - self._progress_at >= PROGRESS_IDLE_S:
+            self._publish_progress()
+
     def _publish_progress(self) -> None:
         with self.cond:
             text = self.player.progress().to_json()
@@ -272,6 +278,7 @@ class ReplayNode(Node):
             with self.cond:  # hold: stay at the end until a seek (or a signal)
                 while self.player.generation == generation and not self.stop.is_set():
                     self.cond.wait(MAX_WAIT_S)
+                    self._idle_progress()
 
     def _pass(self, generation: int, start: int) -> bool:
         """One read through the bag from ``start``; False if a seek (or a stop) cut it."""
@@ -288,6 +295,7 @@ class ReplayNode(Node):
                     if wait <= 0:
                         break
                     self.cond.wait(min(wait, MAX_WAIT_S))
+                    self._idle_progress()
                 if self.clock_pub is not None:
                     self.clock_pub.publish(Clock(clock=_time(m.log_time_ns)))
                 self.pubs[m.topic].publish(m.data)
