@@ -3,12 +3,15 @@
 A Foxglove client names a parameter ``<sim node>.<parameter>`` (``/crawler_sim.rate``, the
 naming of foxglove_bridge). What it sends is hostile: the name must be one of the
 simulator's table, the value is checked by that table (type, size, range) before anything is
-sent to the simulator, and the simulator's own validation has the last word.
+sent to the simulator, and the simulator's own validation has the last word. The values
+shown are a cache (``ParameterCache``) kept by the bridge's ROS side.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import threading
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 from foxglove import Parameter as FoxgloveParameter
@@ -81,3 +84,93 @@ def to_foxglove(name: str, param: Param, value: object) -> FoxgloveParameter:
     if param.kind is Kind.STRING_ARRAY:
         return FoxgloveParameter(name, value=[str(v) for v in value or []])  # type: ignore
     return FoxgloveParameter(name, value=value)  # type: ignore[arg-type]
+
+
+#: Rejection reasons reported per set request (the rest are counted in one more line).
+MAX_REASONS = 8
+
+
+def check_set(params: ParameterMap, requested: Iterable[tuple[object, object]]
+              ) -> tuple[list[tuple[str, object]], list[str]]:
+    """(accepted (name, value) pairs, rejection reasons) of one set request of (Foxglove name,
+    value) pairs; more than MAX_REQUEST pairs are refused whole."""
+    pairs = list(requested)
+    if len(pairs) > MAX_REQUEST:
+        return [], [f"more than {MAX_REQUEST} parameters in one request"]
+    accepted: list[tuple[str, object]] = []
+    reasons: list[str] = []
+    for name, value in pairs:
+        try:
+            param, checked = params.check(name, value)
+        except ConfigError as e:
+            reasons.append(str(e))
+            continue
+        accepted.append((param.name, checked))
+    return accepted, reasons
+
+
+def bounded_reasons(reasons: Sequence[str]) -> list[str]:
+    """At most MAX_REASONS reasons, and one line counting the rest."""
+    out = list(reasons[:MAX_REASONS])
+    if len(reasons) > MAX_REASONS:
+        out.append(f"... and {len(reasons) - MAX_REASONS} more rejections")
+    return out
+
+
+class ParameterCache:
+    """The simulator's parameter values as last heard: a prefetch, its parameter events, the
+    sets it accepted. Thread-safe (the executor writes, the SDK's threads read)."""
+
+    def __init__(self, params: ParameterMap, retry_s: float,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.params = params
+        self.retry_s = float(retry_s)
+        self._clock = clock
+        self._lock = threading.Lock()
+        self._values: dict[str, object] = {}
+        self._asked_until = 0.0
+        #: set once a prefetch was answered: the cache holds every parameter
+        self.ready = threading.Event()
+
+    def should_ask(self) -> bool:
+        """True if a prefetch is to be sent now (none answered yet, and none pending: an
+        unanswered one is asked again after ``retry_s``)."""
+        now = self._clock()
+        if self.ready.is_set() or now < self._asked_until:
+            return False
+        self._asked_until = now + self.retry_s
+        return True
+
+    def unanswered(self) -> None:
+        """The pending prefetch failed: the next tick may ask again."""
+        self._asked_until = 0.0
+
+    def fill(self, values: Mapping[str, object]) -> None:
+        """A prefetch's answer: every parameter of the table."""
+        with self._lock:
+            self._values.update({k: v for k, v in values.items() if k in self.params.table})
+        self._asked_until = 0.0
+        self.ready.set()
+
+    def update(self, values: Mapping[str, object]) -> list[str]:
+        """Values the simulator now has (events, accepted sets); the table's names changed."""
+        changed = [k for k in values if k in self.params.table]
+        with self._lock:
+            for k in changed:
+                self._values[k] = values[k]
+        return changed
+
+    def foxglove(self, names: Iterable[str]) -> list[FoxgloveParameter]:
+        """The named parameters as Foxglove shows them (unknown or mistyped values left out)."""
+        with self._lock:
+            values = dict(self._values)
+        out = []
+        for name in names:
+            if name not in values:
+                continue
+            try:
+                out.append(to_foxglove(self.params.name(name), self.params.table[name],
+                                       values[name]))
+            except (TypeError, ValueError):
+                continue  # a value of another type than the table's: not shown
+        return out

@@ -8,7 +8,10 @@ hostile: bounded in size, strict JSON, exactly the fields of the ROS request.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
+
+from foxglove import MessageSchema, Schema, Service, ServiceRequest, ServiceSchema
 
 #: Longest request payload accepted (a Trigger request is ``{}``).
 MAX_PAYLOAD = 4096
@@ -83,3 +86,35 @@ def parse_request(kind: ServiceKind, encoding: str, payload: bytes) -> dict[str,
 def response_payload(success: bool, message: str) -> bytes:
     """The JSON answer of a Trigger or SetBool call."""
     return json.dumps({"success": bool(success), "message": str(message)}).encode()
+
+
+class ServiceCallError(Exception):
+    """A service call that failed; its text is what the Foxglove client sees (the SDK sends
+    an exception's text as the call's failure)."""
+
+
+def request_fields(node: str, name: str, kind: ServiceKind, encoding: str,
+                   payload: bytes) -> dict[str, bool]:
+    """The checked fields of a call of ``node``'s service ``name``; ServiceCallError naming
+    the service otherwise."""
+    try:
+        return parse_request(kind, encoding, payload)
+    except RequestError as e:
+        raise ServiceCallError(f"{node}/{name}: {e}") from None
+
+
+def foxglove_service(full_name: str, kind: ServiceKind,
+                     handler: Callable[[ServiceRequest], bytes]) -> Service:
+    """The Foxglove service ``full_name`` of ``kind`` (JSON requests and responses, their
+    JSON schemas advertised), answered by ``handler`` on the SDK's threads."""
+    def schema(title: str, body: dict[str, object]) -> MessageSchema:
+        return MessageSchema(encoding="json", schema=Schema(
+            name=title, encoding="jsonschema", data=json.dumps(body).encode()))
+
+    return Service(
+        name=full_name,
+        schema=ServiceSchema(name=kind.type_name,
+                             request=schema(f"{kind.type_name}_Request", kind.request_schema),
+                             response=schema(f"{kind.type_name}_Response",
+                                             kind.response_schema)),
+        handler=handler)

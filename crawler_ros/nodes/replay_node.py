@@ -9,12 +9,13 @@ what is imported).
 Where the player is and when a message is due is ``bag.player.Player`` (ROS-free); this node
 moves messages: it reads the bag in a thread of its own, publishes what is due, and turns
 the controls (services ``~/pause``, ``~/resume``, ``~/toggle_paused``, ``~/play_next``;
-topics ``~/seek``, ``~/set_rate``) into the player's calls. ``~/progress`` (latched) says
-where it is (latched, and again every second while it stands still). Before playing it waits (bounded, said once) until the subscribers the graph
-shows have matched, so that no subscriber already running loses the head of the bag; before
-it exits, until every reliable subscriber has acknowledged the tail. Exit status: 0 played to
-the end, 1 playing failed, 2 invalid parameters or an unusable bag, 130 / 143 stopped by
-SIGINT / SIGTERM before the end (the log says how much was played).
+topics ``~/seek``, ``~/set_rate``) into the player's calls. ``~/progress`` (latched, and
+again every second while it stands still) says where it is. Before playing it waits
+(bounded, said once) until the subscribers the graph shows have matched, so that no
+subscriber already running loses the head of the bag; before it exits, until every reliable
+subscriber has acknowledged the tail. Exit status: 0 played to the end, 1 playing failed,
+2 invalid parameters or an unusable bag, 130 / 143 stopped by SIGINT / SIGTERM before the
+end (the log says how much was played).
 """
 
 from __future__ import annotations
