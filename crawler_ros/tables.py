@@ -276,8 +276,11 @@ FOXGLOVE = ParamTable(
               read_only=True),
         Param("scene_rate", D, 20.0, "3D scene and time updates per wall second (0 = no scene)",
               low=0.0, high=1000.0, read_only=True),
-        Param("call_timeout", D, 3.0, "wall seconds to wait for the simulator to answer a "
-              "parameter or service request", low=0.01, high=60.0, read_only=True),
+        Param("call_timeout", D, 3.0, "wall seconds to wait for the simulator (or the replay) "
+              "to answer a parameter, service or playback request", low=0.01, high=60.0,
+              read_only=True),
+        Param("replay_node", S, "crawler_replay", "the replay's node name, in that namespace: "
+              "its ~/progress gives Foxglove's playback bar (empty = none)", read_only=True),
     ),
     interfaces=(
         Interface("state/*, actuation/*, gait/phase, <sim_node>/rejected", "(as published)",
@@ -288,10 +291,20 @@ FOXGLOVE = ParamTable(
                   "the simulator's parameter changes, pushed to Foxglove"),
         Interface("<sim_node>/reset, pause, step", "std_srvs", "service",
                   "called for Foxglove clients (JSON requests)"),
+        Interface("<replay_node>/progress", "std_msgs/msg/String", "sub", "a replay's state: "
+                  "Foxglove's playbackControl with the bag's time range"),
+        Interface("<replay_node>/pause, resume", "std_srvs/srv/Trigger", "service",
+                  "called for Foxglove's play and pause"),
+        Interface("<replay_node>/seek", "builtin_interfaces/msg/Time", "pub",
+                  "Foxglove's seeks"),
+        Interface("<replay_node>/set_rate", "std_msgs/msg/Float64", "pub",
+                  "Foxglove's playback speed"),
     ),
     notes="Foxglove channels: every forwarded topic under its full ROS name, live/scene "
           "(foxglove.SceneUpdate) and\nlive/transforms (the frame 'crawler' at the centroid). "
-          "Parameters: '<sim node>.<name>'. See docs/live.md.",
+          "Parameters: '<sim node>.<name>'. The port takes clients offering the subprotocol "
+          "foxglove.sdk.v1, foxglove.sdk.v1.1 or the older foxglove.websocket.v1 (Lichtblick, "
+          "PlotJuggler, roslibjs-foxglove). See docs/live.md.",
 )
 
 #: Node name -> table, for --help, the docs and the launch-file test.

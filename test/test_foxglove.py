@@ -31,34 +31,41 @@ from ros_helpers import BIN, wait_until  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String  # noqa: E402
-from websockets.exceptions import ConnectionClosed  # noqa: E402
+from websockets.exceptions import ConnectionClosed, InvalidStatus  # noqa: E402
 from websockets.sync.client import ClientConnection, connect  # noqa: E402
 
 SUBPROTOCOL = "foxglove.sdk.v1"
-
+#: The older name, all that Lichtblick before PR #819, PlotJuggler and roslibjs-foxglove offer.
+LEGACY = "foxglove.websocket.v1"
 
 
 class FoxgloveClient:
-    """One connection; ``json``, ``data``, ``times`` and ``responses`` fill as messages come."""
+    """One connection; ``json``, ``data``, ``times``, ``responses`` and ``states`` fill as
+    messages come, ``events`` holds every message's kind in arrival order."""
 
-    def __init__(self, url: str, timeout: float = 30.0) -> None:
+    def __init__(self, url: str, timeout: float = 30.0,
+                 subprotocols: tuple[str, ...] = (SUBPROTOCOL,)) -> None:
         deadline = time.monotonic() + timeout
         while True:  # the server may still be starting: bounded retries
             try:
                 # the context-manager form: what every websockets version supports
-                self._connection = connect(url, subprotocols=[SUBPROTOCOL], open_timeout=5,
-                                           max_size=1 << 24)
+                self._connection = connect(url, subprotocols=list(subprotocols),
+                                           open_timeout=5, max_size=1 << 24)
                 self.ws: ClientConnection = self._connection.__enter__()
                 break
             except (OSError, TimeoutError):
                 if time.monotonic() > deadline:
                     raise
                 time.sleep(0.1)
+        self.subprotocol = self.ws.subprotocol
         self.lock = threading.Lock()
         self.json: list[dict[str, Any]] = []
         self.data: dict[int, list[tuple[int, bytes]]] = {}
         self.times: list[int] = []
         self.responses: dict[int, tuple[int, str, bytes]] = {}
+        self.states: list[dict[str, Any]] = []
+        self.events: list[tuple[str, Any]] = []
+        self.closed = False
         self._stop = False
         self._thread = threading.Thread(target=self._read, daemon=True)
         self._thread.start()
@@ -70,21 +77,31 @@ class FoxgloveClient:
             except TimeoutError:
                 continue
             except ConnectionClosed:
+                self.closed = True
                 return
             with self.lock:
                 if isinstance(msg, str):
                     self.json.append(json.loads(msg))
+                    self.events.append((self.json[-1].get("op"), self.json[-1]))
                     continue
                 op = msg[0]
                 if op == 1:
                     sub, log_time = struct.unpack_from("<IQ", msg, 1)
                     self.data.setdefault(sub, []).append((log_time, bytes(msg[13:])))
+                    self.events.append(("data", (sub, log_time)))
                 elif op == 2:
                     self.times.append(struct.unpack_from("<Q", msg, 1)[0])
+                    self.events.append(("time", self.times[-1]))
                 elif op == 3:
                     service, call, n = struct.unpack_from("<III", msg, 1)
                     encoding = msg[13:13 + n].decode()
                     self.responses[call] = (service, encoding, bytes(msg[13 + n:]))
+                elif op == 5:  # playback state (foxglove-sdk's layout)
+                    status, now, speed, did_seek, n = struct.unpack_from("<BQfBI", msg, 1)
+                    self.states.append({"status": status, "time": now, "speed": speed,
+                                        "did_seek": bool(did_seek),
+                                        "id": bytes(msg[19:19 + n]).decode()})
+                    self.events.append(("state", self.states[-1]))
 
     def wait(self, predicate: Callable[[], Any], timeout: float = 20.0) -> Any:
         """The first truthy value of ``predicate`` within ``timeout`` s (None if none)."""
@@ -111,6 +128,12 @@ class FoxgloveClient:
         """A service call request (binary opcode 2)."""
         enc = encoding.encode()
         self.ws.send(struct.pack("<BIII", 2, service_id, call_id, len(enc)) + enc + payload)
+
+    def playback(self, play: bool, speed: float, seek_ns: int | None, request_id: str) -> None:
+        """A playback control request (binary opcode 3, foxglove-sdk's layout)."""
+        rid = request_id.encode()
+        self.ws.send(struct.pack("<BBfBQI", 3, 0 if play else 1, speed, seek_ns is not None,
+                                 seek_ns or 0, len(rid)) + rid)
 
     def close(self) -> None:
         """Close the connection and stop reading."""
@@ -208,6 +231,65 @@ def values_of(fox: FoxgloveClient, request_id: str) -> dict[str, Any] | None:
 def statuses(fox: FoxgloveClient) -> list[str]:
     """The messages of every error status so far."""
     return [m["message"] for m in fox.ops("status") if m.get("level") == 2]
+
+
+# -- the v1 specification (github.com/foxglove/ws-protocol docs/spec.md, foxglove.websocket.v1),
+# written down here, not derived from the code: the fields a legacy client reads ------------
+
+
+def _object(value: Any, required: dict[str, Any], optional: dict[str, Any]) -> list[str]:
+    """What is wrong with ``value`` as a JSON object of those fields and types."""
+    if not isinstance(value, dict):
+        return [f"not an object: {value!r:.80}"]
+    wrong = [f"{k} missing or not {t}" for k, t in required.items()
+             if not isinstance(value.get(k), t)]
+    wrong += [f"{k} not {t}" for k, t in optional.items() if k in value
+              and not isinstance(value[k], t)]
+    return wrong
+
+
+_SCHEMA = {"encoding": str, "schemaName": str, "schemaEncoding": str, "schema": str}
+
+
+def v1_problems(m: dict[str, Any]) -> list[str]:
+    """Why a server message is not one of the v1 specification (empty: it is)."""
+    op = m.get("op")
+    if op == "serverInfo":
+        wrong = _object(m, {"name": str, "capabilities": list},
+                        {"supportedEncodings": list, "metadata": dict, "sessionId": str})
+        return wrong + [f"capability {c!r}" for c in m.get("capabilities", [])
+                        if not isinstance(c, str)]
+    if op == "advertise":
+        return [w for c in m.get("channels", [None]) for w in _object(
+            c, {"id": int, "topic": str, "encoding": str, "schemaName": str, "schema": str},
+            {"schemaEncoding": str})]
+    if op == "advertiseServices":
+        wrong = []
+        for svc in m.get("services", [None]):
+            wrong += _object(svc, {"id": int, "name": str, "type": str}, {})
+            for part in ("request", "response"):
+                if part in svc:
+                    wrong += _object(svc[part], _SCHEMA, {})
+                elif not isinstance(svc.get(f"{part}Schema"), str):
+                    wrong.append(f"{part} and {part}Schema missing")
+        return wrong
+    if op == "parameterValues":
+        wrong = _object(m, {"parameters": list}, {"id": str})
+        for p in m.get("parameters", []):
+            wrong += _object(p, {"name": str}, {})
+            if p.get("type") not in (None, "byte_array", "float64", "float64_array"):
+                wrong.append(f"parameter type {p.get('type')!r}")
+        return wrong
+    if op == "status":
+        return _object(m, {"level": int, "message": str}, {"id": str}) + (
+            [] if m.get("level") in (0, 1, 2) else ["level"])
+    if op == "serviceCallFailure":
+        return _object(m, {"serviceId": int, "callId": int, "message": str}, {})
+    if op in ("unadvertise", "unadvertiseServices", "removeStatus"):
+        key = {"unadvertise": "channelIds", "unadvertiseServices": "serviceIds",
+               "removeStatus": "statusIds"}[op]
+        return _object(m, {key: list}, {})
+    return [f"op {op!r} is not in the v1 specification"]
 
 
 # -- the test ----------------------------------------------------------------------------------
@@ -519,12 +601,122 @@ def test_bridge_on_a_node_of_ours(client, launch) -> None:
         bridge.close()
 
 
-def test_bridge_serves_a_replay(launch, tmp_path: Path) -> None:
+def _one_generation(fox: FoxgloveClient, offer: tuple[str, ...], legs: list[Any],
+                    clocks: list[Any], bridge: Any) -> dict[str, Any]:
+    """Everything a client of one generation uses, checked; its serverInfo."""
+    assert fox.subprotocol == (SUBPROTOCOL if SUBPROTOCOL in offer else LEGACY), offer
+    info = fox.wait(lambda: fox.ops("serverInfo"))
+    assert info, bridge.output
+    assert {"parameters", "services", "time"} <= set(info[0]["capabilities"])
+
+    def advertised() -> dict[str, dict[str, Any]]:
+        return {c["topic"]: c for m in fox.ops("advertise") for c in m["channels"]}
+
+    assert fox.wait(lambda: set(STATE + SCENE) <= set(advertised())), advertised().keys()
+    services = fox.wait(lambda: {s["name"]: s["id"] for m in fox.ops("advertiseServices")
+                                 for s in m["services"]})
+    channel = advertised()["/state/legs"]
+    fox.send({"op": "subscribe", "subscriptions": [{"id": 3, "channelId": channel["id"]}]})
+    decode = ros_decoder(channel)
+
+    def matched() -> list[tuple[Any, Any]]:
+        ref = {ns_of(m.header.stamp): m for m in list(legs)}
+        got = [decode(p) for _t, p in list(fox.data.get(3, []))]
+        return [(d, ref[ns_of(d.header.stamp)]) for d in got if ns_of(d.header.stamp) in ref]
+
+    assert fox.wait(lambda: len(matched()) >= 3), bridge.output
+    assert all(list(d.position) == list(r.position) for d, r in matched())
+    assert fox.wait(lambda: len(fox.times) >= 3)
+    assert wait_until(lambda: set(fox.times[-3:]) <= {ns_of(m.clock) for m in list(clocks)},
+                      5.0)
+    fox.send({"op": "getParameters", "parameterNames": ["/crawler_sim.rate"], "id": "g"})
+    assert fox.wait(lambda: values_of(fox, "g")) == {"/crawler_sim.rate": 20.0}
+    fox.send({"op": "setParameters", "id": "bad", "parameters": [
+        {"name": "/crawler_sim.rate", "value": -5}]})  # refused: a status message
+    assert fox.wait(lambda: values_of(fox, "bad")) == {"/crawler_sim.rate": 20.0}
+    assert fox.wait(lambda: statuses(fox))
+    fox.call(services["/crawler_sim/pause"], 1, b'{"data": false}')
+    answer = fox.wait(lambda: fox.responses.get(1))
+    assert answer and answer[1] == "json" and json.loads(answer[2])["success"] is True
+    fox.call(services["/crawler_sim/pause"], 2, b'{"data": 1}')
+    assert fox.wait(lambda: [m for m in fox.ops("serviceCallFailure") if m["callId"] == 2])
+    with fox.lock:
+        wrong = {m.get("op"): v1_problems(m) for m in fox.json if v1_problems(m)}
+    assert not wrong, wrong  # every message the client got is one of the v1 specification
+    return {k: v for k, v in info[0].items()}
+
+
+def test_clients_of_every_generation(client, launch) -> None:
+    """foxglove.sdk.v1, the older foxglove.websocket.v1 alone, both (either order): each
+    client gets the same server, channels, data, time, parameters and services, in messages
+    of the v1 specification; foxglove.sdk.v1.1 passes through; anything else is refused."""
+    legs = client.subscribe(JointState, "state/legs")
+    clocks = client.subscribe(Clock, "/clock")
+    launch("crawler_sim", "--ros-args", "-p", "clock_mode:=sim", "-p", "rate:=20.0")
+    port = free_port()
+    bridge = start_bridge(launch, f"port:={port}", "scene_rate:=5.0")
+    url = f"ws://127.0.0.1:{port}"
+    assert wait_until(lambda: len(legs) > 2, 30.0)
+    infos = {}
+    for offer in ((SUBPROTOCOL,), (LEGACY,), (LEGACY, SUBPROTOCOL), (SUBPROTOCOL, LEGACY)):
+        fox = FoxgloveClient(url, subprotocols=offer)
+        try:
+            infos[offer] = _one_generation(fox, offer, legs, clocks, bridge)
+        finally:
+            fox.close()
+    assert len({json.dumps(i, sort_keys=True) for i in infos.values()}) == 1, infos
+    newest = FoxgloveClient(url, subprotocols=("foxglove.sdk.v1.1", SUBPROTOCOL))
+    try:
+        assert newest.subprotocol == "foxglove.sdk.v1.1"
+        assert newest.wait(lambda: [c for m in newest.ops("advertise")
+                                    for c in m["channels"] if "schemaId" in c])
+    finally:
+        newest.close()
+    for offer in (["nope"], None):
+        with pytest.raises(InvalidStatus) as refused:
+            with connect(url, subprotocols=offer, open_timeout=5):
+                pass
+        assert refused.value.response.status_code == 400
+    assert bridge.alive() and "Traceback" not in bridge.output, bridge.output
+
+
+def serving_playback(url: str, timeout: float = 60.0) -> FoxgloveClient:
+    """A client of the bridge once it serves playback control: it restarts its server with
+    the bag's range when it hears the replay, closing earlier clients (bounded reconnects)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        fox = FoxgloveClient(url)
+        info = fox.wait(lambda fox=fox: fox.ops("serverInfo"), 10.0)
+        if info and "playbackControl" in info[0]["capabilities"]:
+            return fox
+        fox.wait(lambda fox=fox: fox.closed, 10.0)
+        fox.close()
+        assert time.monotonic() < deadline, "the bridge never served playback control"
+
+
+def bag_range(bag: Path) -> tuple[int, int]:
+    """First and last log time of a bag, from its files' statistics (mcap's own reader)."""
+    from mcap.reader import make_reader
+
+    starts, ends = [], []
+    for f in bag.glob("*.mcap"):
+        with open(f, "rb") as stream:
+            stats = make_reader(stream).get_summary().statistics
+            starts.append(stats.message_start_time)
+            ends.append(stats.message_end_time)
+    return min(starts), max(ends)
+
+
+def test_bridge_serves_a_replay_with_its_playback_bar(client, launch, tmp_path: Path) -> None:
     """A bag played by crawler_replay, seen through the bridge: the recorded states, exactly;
-    no simulator behind it, and the bridge says so instead of failing."""
+    no simulator behind it (the bridge says so); Foxglove's playback bar over the bag's time
+    range: pause, seek and play at another speed (the first messages after the seek are
+    stamped from the seek time, /clock follows), the end."""
     import subprocess
 
     from mcap_ros2.reader import read_ros2_messages
+
+    from crawler_ros.nodes.qos import LATCHED
 
     bag = tmp_path / "bag"
     run = subprocess.run([str(BIN / "crawler-ros"), "demo", "--periods", "1", "--output",
@@ -535,12 +727,21 @@ def test_bridge_serves_a_replay(launch, tmp_path: Path) -> None:
         for m in read_ros2_messages(str(mcap), topics=["/state/legs"]):
             recorded[ns_of(m.ros_msg.header.stamp)] = list(m.ros_msg.position)
     assert len(recorded) > 50
-    launch("crawler_replay", "--ros-args", "-p", f"bag:={bag}", "-p", "loop:=true",
-           "-p", "publish_clock:=true")
+    start, end = bag_range(bag)
+    progress: list[dict[str, Any]] = []
+    client.node.create_subscription(String, "/crawler_replay/progress",
+                                    lambda m: progress.append(json.loads(m.data)), LATCHED)
+    clocks = client.subscribe(Clock, "/clock")
+    replay = launch("crawler_replay", "--ros-args", "-p", f"bag:={bag}", "-p", "hold:=true",
+                    "-p", "publish_clock:=true")
     port = free_port()
-    bridge = start_bridge(launch, f"port:={port}", "call_timeout:=0.5")
-    fox = FoxgloveClient(f"ws://127.0.0.1:{port}")
+    bridge = start_bridge(launch, f"port:={port}", "call_timeout:=2.0")
+    fox = serving_playback(f"ws://127.0.0.1:{port}")
     try:
+        info = fox.ops("serverInfo")[0]
+        assert (info["dataStartTime"], info["dataEndTime"]) == (
+            {"sec": start // 10**9, "nsec": start % 10**9},
+            {"sec": end // 10**9, "nsec": end % 10**9})
         channel = fox.wait(lambda: {c["topic"]: c for m in fox.ops("advertise")
                                     for c in m["channels"]}.get("/state/legs"))
         fox.send({"op": "subscribe", "subscriptions": [{"id": 1, "channelId": channel["id"]}]})
@@ -556,6 +757,39 @@ def test_bridge_serves_a_replay(launch, tmp_path: Path) -> None:
                                    for s in m["services"]})["/crawler_sim/step"], 1, b"{}")
         failure = fox.wait(lambda: [m["message"] for m in fox.ops("serviceCallFailure")])
         assert failure and "not available" in failure[0]
+
+        def state(request_id: str) -> dict[str, Any] | None:
+            return next((s for s in fox.states if s["id"] == request_id), None)
+
+        fox.playback(False, 1.0, None, "pause")
+        assert fox.wait(lambda: state("pause")), (fox.states, bridge.output)
+        assert state("pause")["status"] == 1  # paused
+        assert wait_until(lambda: progress and progress[-1]["state"] == "paused", 10.0)
+
+        middle = start + (end - start) // 2
+        fox.playback(True, 2.0, middle, "seek")
+        got = fox.wait(lambda: state("seek"))
+        assert got and got["did_seek"] and got["time"] == middle and got["status"] == 0, got
+        assert got["speed"] == 2.0
+        assert wait_until(lambda: progress[-1]["rate"] == 2.0 and progress[-1]["state"]
+                          == "playing" and progress[-1]["generation"] >= 1, 10.0), progress[-1]
+        assert wait_until(lambda: middle in {ns_of(c.clock) for c in list(clocks)}, 10.0)
+        with fox.lock:
+            at = next(i for i, (kind, v) in enumerate(fox.events)
+                      if kind == "state" and v["did_seek"])
+        n = len(fox.events)
+        assert fox.wait(lambda: [v for kind, v in fox.events[n:] if kind == "data"])
+        with fox.lock:
+            after = fox.events[at:]
+        first = next(v for kind, v in after if kind == "data")[1]
+        assert middle <= first <= middle + 10**9, (first - middle)
+        assert all(v >= middle for kind, v in after if kind == "time")
+
+        fox.playback(True, 2.0, end - 10**8, "to the end")
+        assert fox.wait(lambda: [s for s in fox.states if s["status"] == 3], 30.0), \
+            (fox.states[-3:], progress[-1])  # ended, said by the bridge
+        assert progress[-1]["state"] == "ended"
     finally:
         fox.close()
+    assert replay.alive()  # hold: at the end, seekable
     assert bridge.alive() and "Traceback" not in bridge.output, bridge.output

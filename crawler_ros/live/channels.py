@@ -69,10 +69,11 @@ def namespace(value: str, own: str = "/") -> str:
     return "/" + text.strip("/")
 
 
-def node_name(value: str) -> str:
-    """A node's base name (the simulator's), checked; ConfigError if it is not one."""
+def node_name(value: str, param: str = "sim_node") -> str:
+    """A node's base name (the simulator's, the replay's), checked; ConfigError naming
+    ``param`` if it is not one."""
     if not _NODE_NAME.match(value) or len(value) > 255:
-        raise ConfigError("sim_node", f"not a ROS node name: {value[:60]!r}")
+        raise ConfigError(param, f"not a ROS node name: {value[:60]!r}")
     return value
 
 

@@ -93,10 +93,8 @@ MAX_REASONS = 8
 def check_set(params: ParameterMap, requested: Iterable[tuple[object, object]]
               ) -> tuple[list[tuple[str, object]], list[str]]:
     """(accepted (name, value) pairs, rejection reasons) of one set request of (Foxglove name,
-    value) pairs; more than MAX_REQUEST pairs are refused whole."""
+    value) pairs (the caller refuses more than MAX_REQUEST whole)."""
     pairs = list(requested)
-    if len(pairs) > MAX_REQUEST:
-        return [], [f"more than {MAX_REQUEST} parameters in one request"]
     accepted: list[tuple[str, object]] = []
     reasons: list[str] = []
     for name, value in pairs:

@@ -13,7 +13,8 @@ import logging
 import sys
 import time
 
-SDK_LOGGERS = ("foxglove", "tungstenite")
+#: The SDK's loggers, and the gate's (``websockets`` and its own).
+SDK_LOGGERS = ("foxglove", "tungstenite", "websockets", "crawler_ros.live.gate")
 
 
 class BoundedLines(logging.Filter):
@@ -35,6 +36,10 @@ class BoundedLines(logging.Filter):
             return False
         self.passed += 1
         text = " ".join(record.getMessage().split())
+        if record.exc_info and record.exc_info[1] is not None:  # one line, never a traceback
+            e = record.exc_info[1]
+            text = f"{text}: {type(e).__name__}: {' '.join(str(e).split())}"
+        record.exc_info, record.exc_text, record.stack_info = None, None, None
         if len(text) > self.width:
             text = f"{text[:self.width]}... ({len(text)} characters)"
         if self.dropped:

@@ -1,26 +1,44 @@
 """``crawler_foxglove``: a running crawler (or a replay) served to Foxglove, live.
 
-``LiveBridge`` does the work on any rclpy node (the node's executor delivers the ROS side;
-the Foxglove SDK's own threads serve the WebSocket clients): every forwarded topic as it is
-received (cdr, ros2msg schema), the 3D scene at ``scene_rate``, ``/clock`` as the server time,
-the simulator's parameters (read through its parameter services, kept fresh from
-``/parameter_events``, set through a real parameter client) and its services. What a client
-sends is checked before anything reaches ROS, and every failure goes back to that client as
-one line (a status message, or the service call's failure), never as an exception here.
+``LiveBridge`` puts together, on any rclpy node (the node's executor delivers the ROS side;
+the Foxglove SDK's own threads serve the WebSocket clients), one part per concern, each a
+thin ROS side over a ROS-free part of ``crawler_ros.live``:
+
+- forwarding (``Forwarder`` + ``live.forwarding``): every forwarded topic as it is received
+  (cdr, ros2msg schema), the latched ones again to a newcomer;
+- the scene (``SceneView`` + ``live.scene``, ``live.timing``): the 3D scene at
+  ``scene_rate``, drawn only when the state changed;
+- the time (``live.timing.ServerTime``): ``/clock`` as the server time;
+- the simulator's parameters (``SimParameters`` + ``live.params``): read through its
+  parameter services, kept fresh from ``/parameter_events``, set through a parameter client;
+- the simulator's services (``SimServices`` + ``live.services``);
+- the replay behind it (``ReplayControl`` + ``live.playback``): Foxglove's playback bar;
+- the port (``live.gate``): clients of every generation of the protocol.
+
+What a client sends is checked before anything reaches ROS, and every failure goes back to
+that client as one line (a status message, or the service call's failure), never as an
+exception here.
 """
 
 from __future__ import annotations
 
-import json
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import foxglove
-from foxglove import Channel, MessageSchema, Schema, Service, ServiceRequest, ServiceSchema
+from builtin_interfaces.msg import Time
+from foxglove import Channel, Schema, Service, ServiceRequest
 from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
-from foxglove.websocket import Capability, ServerListener, StatusLevel
+from foxglove.websocket import (
+    Capability,
+    PlaybackControlRequest,
+    PlaybackState,
+    ServerListener,
+    StatusLevel,
+    WebSocketServer,
+)
 from rcl_interfaces.msg import ParameterEvent
 from rclpy.clock import Clock as RclClock
 from rclpy.clock import ClockType
@@ -31,35 +49,62 @@ from rclpy.serialization import deserialize_message
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import String
+from std_msgs.msg import Float64, String
+from std_srvs.srv import Trigger
 
 from .. import dialect, timebase
 from ..bag.msgdefs import MessageDefinitionError, message_definition
+from ..bag.player import PlayerError, Progress
 from ..live import channels, sdklog
-from ..live.params import MAX_REQUEST, ParameterMap, to_foxglove
+from ..live.forwarding import Latest
+from ..live.gate import Gate
+from ..live.params import (
+    MAX_REQUEST,
+    ParameterCache,
+    ParameterMap,
+    bounded_reasons,
+    check_set,
+)
+from ..live.playback import PlaybackView, plan
 from ..live.scene import SceneBuilder
 from ..live.services import (
     SIM_SERVICES,
-    RequestError,
+    ServiceCallError,
     ServiceKind,
-    parse_request,
+    foxglove_service,
+    request_fields,
     response_payload,
 )
+from ..live.timing import ScenePacer, ServerTime
 from ..model import ModelError, params_from_dict
 from ..parameters import ConfigError, Kind
 from ..tables import FOXGLOVE
 from .message_types import message_class, service_class
-from .qos import LATCHED, PARAMETER_EVENTS, VIEW
+from .qos import COMMANDS, LATCHED, PARAMETER_EVENTS, VIEW
 from .runner import declare, run_node
 
 _ROS_TYPE = {Kind.DOUBLE: Parameter.Type.DOUBLE, Kind.INTEGER: Parameter.Type.INTEGER,
              Kind.BOOL: Parameter.Type.BOOL, Kind.STRING: Parameter.Type.STRING,
              Kind.DOUBLE_ARRAY: Parameter.Type.DOUBLE_ARRAY,
              Kind.STRING_ARRAY: Parameter.Type.STRING_ARRAY}
-#: Rejection reasons reported per set request (the rest are counted).
-MAX_REASONS = 8
 #: Housekeeping (time, parameter prefetch) runs at least this often, in Hz.
 MIN_TICK = 5.0
+
+__all__ = ["CrawlerFoxgloveNode", "LiveBridge", "ServiceCallError", "main"]
+
+
+def wait_future(future: Future, timeout: float) -> Any:
+    """The future's result, or None after ``timeout`` s (bounded; never on the executor that
+    completes it: the SDK's threads only)."""
+    done = threading.Event()
+    future.add_done_callback(lambda _f: done.set())
+    if not (future.done() or done.wait(timeout)):
+        future.cancel()
+        return None
+    try:
+        return future.result()
+    except Exception:  # noqa: BLE001 - the peer went away mid-call: no answer
+        return None
 
 
 class _Listener(ServerListener):
@@ -79,6 +124,307 @@ class _Listener(ServerListener):
     def on_subscribe(self, client: Any, channel: Any) -> None:
         self.bridge.on_subscribe(str(channel.topic))
 
+    def on_playback_control_request(self, playback_control_request: PlaybackControlRequest
+                                    ) -> PlaybackState | None:
+        return self.bridge.replay.request(playback_control_request)
+
+
+class Forwarder:
+    """The forwarded topics: one raw subscription and one Foxglove channel each."""
+
+    def __init__(self, node: Node, ctx: foxglove.Context, ns: str, sim: str, latest: Latest,
+                 now_ns: Callable[[], int], on_model: Callable[[bytes], None]) -> None:
+        self.node, self.ctx, self.latest, self.now_ns = node, ctx, latest, now_ns
+        self.model_topic = channels.resolve(ns, dialect.MODEL)
+        self.on_model = on_model
+        self.channels: dict[str, Channel] = {}
+        for topic, f in channels.forwarded_topics(ns, sim):
+            self._forward(topic, f)
+
+    def _forward(self, topic: str, f: channels.Forwarded) -> None:
+        try:
+            msg_type = message_class(f.type_name)
+            definition = message_definition(f.type_name)
+        except (ImportError, AttributeError, MessageDefinitionError):
+            self.node.get_logger().info(f"not forwarding {topic}: {f.type_name} is not "
+                                        "installed")
+            return
+        channel = Channel(topic, schema=Schema(name=f.type_name, encoding="ros2msg",
+                                               data=definition.encode()),
+                          message_encoding="cdr", context=self.ctx)
+        self.channels[topic] = channel
+        if f.latched:
+            self.latest.keep(topic, latched=True)
+
+        def on_message(data: bytes) -> None:
+            if self.latest.offer(topic, data) and topic == self.model_topic:
+                self.on_model(data)
+            if channel.has_sinks():
+                channel.log(data, log_time=self.now_ns())
+
+        self.node.create_subscription(msg_type, topic, on_message,
+                                      LATCHED if f.latched else VIEW, raw=True)
+
+    def resend(self, topic: str) -> None:
+        """A latched topic's last message again (to every subscriber: the SDK has no
+        per-client send)."""
+        data = self.latest.for_newcomer(topic)
+        channel = self.channels.get(topic)
+        if data is not None and channel is not None:
+            channel.log(data, log_time=self.now_ns())
+
+
+class SceneView:
+    """The 3D scene and the followed frame, from the kept state, at the pacer's rate."""
+
+    def __init__(self, node: Node, ctx: foxglove.Context, ns: str, latest: Latest,
+                 rate: float) -> None:
+        self.log = node.get_logger()
+        self.topics = [channels.resolve(ns, t) for t in (dialect.LEGS, dialect.SEGMENTS,
+                                                          dialect.REGIME)]
+        for t in self.topics:
+            latest.keep(t)
+        self.latest = latest
+        self.builder = SceneBuilder()
+        self.pacer = ScenePacer(rate)
+        self.scene_channel = SceneUpdateChannel(channels.resolve(ns, channels.SCENE_TOPIC),
+                                                context=ctx)
+        self.transforms_channel = FrameTransformsChannel(
+            channels.resolve(ns, channels.TRANSFORMS_TOPIC), context=ctx)
+
+    def set_model(self, data: bytes) -> None:
+        """``state/model`` changed: the stasis domain drawn is the new model's."""
+        try:
+            model = dialect.parse_model(deserialize_message(data, String).data)
+            self.builder.set_model(params_from_dict(dialect.model_params(model)))
+        except (dialect.DialectError, ModelError, ValueError, TypeError) as e:
+            self.log.warn(f"state/model not drawn: {str(e)[:160]}", throttle_duration_sec=5.0)
+            self.builder.set_model(None)
+        self.pacer.invalidate()
+
+    def draw(self, now_ns: int) -> None:
+        """The scene, if due, watched and new."""
+        if not self.pacer.due():
+            return
+        legs, segs, regime = (self.latest.get(t) for t in self.topics)
+        if not legs or not (self.scene_channel.has_sinks()
+                            or self.transforms_channel.has_sinks()):
+            return
+        if not self.pacer.new((now_ns, legs, segs, regime)):
+            return  # paused: nothing new to draw
+        try:
+            state = deserialize_message(legs, JointState)
+            tension = deserialize_message(segs, JointState).effort if segs else []
+            code = deserialize_message(regime, String).data if regime else ""
+        except Exception as e:  # noqa: BLE001 - another publisher's bytes on our topic
+            self.log.warn(f"state not drawn: {type(e).__name__}", throttle_duration_sec=5.0)
+            return
+        view = self.builder.view(timebase.stamp_ns(state.header.stamp), state.header.frame_id,
+                                 list(state.position), code, list(tension))
+        if view is not None:
+            self.scene_channel.log(self.builder.scene(view), log_time=now_ns)
+            self.transforms_channel.log(self.builder.follow(view), log_time=now_ns)
+
+
+class SimParameters:
+    """The simulator's parameters: prefetched, kept fresh from its events, set through it."""
+
+    def __init__(self, node: Node, sim: str, call_timeout: float,
+                 refuse: Callable[[str], None],
+                 publish: Callable[[list[foxglove.Parameter]], None]) -> None:
+        self.sim, self.call_timeout = sim, call_timeout
+        self.map = ParameterMap(sim)
+        self.cache = ParameterCache(self.map, call_timeout)
+        self.refuse, self.publish = refuse, publish
+        # what the SDK's callbacks use exists before the server starts
+        self.client = AsyncParameterClient(node, sim)
+        node.create_subscription(ParameterEvent, "/parameter_events", self._on_event,
+                                 PARAMETER_EVENTS)
+
+    def prefetch(self) -> None:
+        """Ask the simulator for its parameters once it is there (never blocks)."""
+        if self.cache.ready.is_set() or not self.client.services_are_ready() or \
+                not self.cache.should_ask():
+            return
+        names = self.map.table.names()
+
+        def done(f: Future) -> None:
+            try:
+                result = f.result()
+            except Exception:  # noqa: BLE001 - the simulator went away: ask again
+                self.cache.unanswered()
+                return
+            if result is None:
+                self.cache.unanswered()
+                return
+            self.cache.fill({n: parameter_value_to_python(v)
+                             for n, v in zip(names, result.values)})
+
+        self.client.get_parameters(names).add_done_callback(done)
+
+    def _on_event(self, event: ParameterEvent) -> None:
+        if event.node != self.sim:
+            return
+        changed = self.cache.update({p.name: parameter_value_to_python(p.value)
+                                     for p in (*event.new_parameters,
+                                               *event.changed_parameters)})
+        out = self.cache.foxglove(changed)
+        if out:
+            self.publish(out)
+
+    def get(self, names: Sequence[object]) -> list[foxglove.Parameter]:
+        """The current values of the named parameters (all for none), as the simulator has
+        them; empty while it has not answered (said to the client)."""
+        try:
+            wanted = self.map.wanted(names)
+        except ConfigError as e:
+            self.refuse(str(e))
+            return []
+        if not self.cache.ready.wait(self.call_timeout):
+            self.refuse(f"{self.sim}: its parameters are not available (is it running?)")
+            return []
+        return self.cache.foxglove([p.name for p in wanted])
+
+    def set(self, parameters: Sequence[foxglove.Parameter]) -> list[foxglove.Parameter]:
+        """Set parameters on the simulator; every rejection goes back with its reason. The
+        answer holds every named parameter at its value after the request."""
+        if len(parameters) > MAX_REQUEST:
+            self.refuse(f"more than {MAX_REQUEST} parameters in one request")
+            return []
+        accepted, reasons = check_set(self.map, [(p.name, p.get_value()) for p in parameters])
+        if accepted:
+            ros = [Parameter(name, _ROS_TYPE[self.map.table[name].kind], value)
+                   for name, value in accepted]
+            result = wait_future(self.client.set_parameters(ros), self.call_timeout)
+            if result is None:
+                reasons.append(f"{self.sim}: no answer within {self.call_timeout:g} s")
+            else:
+                for (name, value), r in zip(accepted, result.results):
+                    if r.successful:
+                        self.cache.update({name: value})
+                    else:
+                        reasons.append(r.reason or f"parameter '{name}': refused by {self.sim}")
+        for reason in bounded_reasons(reasons):
+            self.refuse(reason)
+        named = [p for p in (self.map.param(q.name) for q in parameters) if p is not None]
+        return self.cache.foxglove(list(dict.fromkeys(p.name for p in named)))
+
+
+class SimServices:
+    """The simulator's services, called for Foxglove clients (JSON requests, checked)."""
+
+    def __init__(self, node: Node, sim: str, call_timeout: float) -> None:
+        self.sim, self.call_timeout = sim, call_timeout
+        self.clients = {name: node.create_client(service_class(kind.type_name),
+                                                 f"{sim}/{name}")
+                        for name, kind in SIM_SERVICES.items()}
+
+    def foxglove_services(self) -> list[Service]:
+        """The services as the server advertises them."""
+        return [foxglove_service(f"{self.sim}/{name}", kind,
+                                 lambda request, name=name, kind=kind: self.call(name, kind,
+                                                                                 request))
+                for name, kind in SIM_SERVICES.items()]
+
+    def call(self, name: str, kind: ServiceKind, request: ServiceRequest) -> bytes:
+        """Forward one Foxglove service call to the simulator (SDK thread). Raises
+        ServiceCallError: the SDK sends its one-line text to the client as the call's failure."""
+        fields = request_fields(self.sim, name, kind, request.encoding, bytes(request.payload))
+        client = self.clients[name]
+        if not client.service_is_ready():
+            raise ServiceCallError(f"{self.sim}/{name}: not available (is the simulator "
+                                   "running?)")
+        req = client.srv_type.Request()
+        for field, value in fields.items():
+            setattr(req, field, value)
+        res = wait_future(client.call_async(req), self.call_timeout)
+        if res is None:
+            raise ServiceCallError(f"{self.sim}/{name}: no answer within "
+                                   f"{self.call_timeout:g} s")
+        return response_payload(res.success, res.message)
+
+
+class ReplayControl:
+    """The replay behind the bridge (``<replay_node>/progress``): its time range for the
+    server, its state for the clients, their playback requests turned into its controls."""
+
+    def __init__(self, bridge: LiveBridge, replay: str) -> None:
+        node = bridge.node
+        self.bridge, self.replay, self.log = bridge, replay, node.get_logger()
+        self.view = PlaybackView()
+        self._heard = threading.Condition()
+        self.pause = node.create_client(Trigger, f"{replay}/pause")
+        self.resume = node.create_client(Trigger, f"{replay}/resume")
+        self.seek_pub = node.create_publisher(Time, f"{replay}/seek", COMMANDS)
+        self.rate_pub = node.create_publisher(Float64, f"{replay}/set_rate", COMMANDS)
+        node.create_subscription(String, f"{replay}/progress", self._on_progress, LATCHED)
+
+    def _on_progress(self, msg: String) -> None:
+        try:
+            progress = Progress.parse(msg.data)
+        except PlayerError as e:
+            self.log.warn(f"{self.replay}/progress ignored: {e}", throttle_duration_sec=5.0)
+            return
+        with self._heard:
+            change = self.view.update(progress)
+            self._heard.notify_all()
+        if change.restart:
+            self.bridge.serve(self.view.time_range)
+            return
+        if change.seeked:  # the time jumped: the next messages are stamped from there
+            self.bridge.time.seeked(progress.time_ns)
+            self.bridge.server.broadcast_time(progress.time_ns)
+        elif self.bridge.time.clock_ns is None:  # a replay without publish_clock
+            self.bridge.time.heard(progress.time_ns)
+        if change.seeked or change.state:
+            state = self.view.state(did_seek=change.seeked)
+            if state is not None:
+                self.bridge.server.broadcast_playback_state(state)
+
+    def request(self, req: PlaybackControlRequest) -> PlaybackState | None:
+        """A client's playback request (SDK thread): the replay's controls, in order; the
+        state the client is answered with. Never raises."""
+        try:
+            return self._request(req)
+        except Exception as e:  # noqa: BLE001 - never out of an SDK callback
+            self.bridge.refuse(f"playback request failed: {type(e).__name__}: {str(e)[:120]}")
+            return self.view.state()
+
+    def _request(self, req: PlaybackControlRequest) -> PlaybackState | None:
+        progress = self.view.progress
+        if progress is None:
+            self.bridge.refuse(f"{self.replay}: no replay to control")
+            return None
+        p = plan(req.playback_command, req.playback_speed, req.seek_time, progress)
+        if p.refused:
+            self.bridge.refuse(p.refused)
+        timeout = self.bridge.call_timeout
+        if p.seek_ns is not None:
+            self._publish(self.seek_pub, _time(p.seek_ns))
+            with self._heard:  # the seek first: a resume must not overtake it
+                self._heard.wait_for(lambda: self.view.progress is not None and
+                                     self.view.progress.generation > progress.generation,
+                                     timeout)
+        if p.rate is not None:
+            self._publish(self.rate_pub, Float64(data=p.rate))
+        client = self.resume if p.play else self.pause
+        if client.service_is_ready():
+            wait_future(client.call_async(Trigger.Request()), timeout)
+        else:
+            self.bridge.refuse(f"{client.srv_name}: not available (is the replay running?)")
+        return self.view.state(did_seek=p.seek_ns is not None, plan=p)
+
+    def _publish(self, pub: Any, msg: Any) -> None:
+        deadline = time.monotonic() + self.bridge.call_timeout
+        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        pub.publish(msg)
+
+
+def _time(ns: int) -> Any:
+    sec, nanosec = timebase.split_ns(ns)
+    return Time(sec=sec, nanosec=nanosec)
+
 
 class LiveBridge:
     """Serve the crawler in ``namespace`` to Foxglove on ``ws://host:port``, through ``node``.
@@ -92,343 +438,151 @@ class LiveBridge:
 
     def __init__(self, node: Node, namespace: str = "", host: str = "127.0.0.1",
                  port: int = 8765, scene_rate: float = 20.0, sim_node: str = "crawler_sim",
-                 call_timeout: float = 3.0) -> None:
+                 call_timeout: float = 3.0, replay_node: str = "crawler_replay") -> None:
         self.node = node
         self.log = node.get_logger()
         self.namespace = channels.namespace(namespace, node.get_namespace())
         sim = channels.node_name(sim_node)
         self.sim = channels.resolve(self.namespace, sim)
-        self.params = ParameterMap(self.sim)
         self.call_timeout = float(call_timeout)
-        self._lock = threading.Lock()
-        self._values: dict[str, object] = {}
-        self._have_values = threading.Event()
-        self._fetching = 0.0  # monotonic time before which no new prefetch is sent
-        self._clock_ns: int | None = None
-        #: wall time goes to the clients only once no /clock has come for this long
-        self._wall_time_after = time.monotonic() + 1.0
-        self._latest: dict[str, bytes] = {}
         #: set once a client has subscribed to a channel (the demo waits for a viewer)
         self.subscribed = threading.Event()
-        self._last_scene: tuple[int, bytes, bytes, bytes] | None = None
-        self._scene = SceneBuilder()
         sdklog.install()
         self.ctx = foxglove.Context()
-        ns = self.namespace
-        self.topics = {"legs": channels.resolve(ns, dialect.LEGS),
-                       "segments": channels.resolve(ns, dialect.SEGMENTS),
-                       "regime": channels.resolve(ns, dialect.REGIME),
-                       "model": channels.resolve(ns, dialect.MODEL)}
-        self.channels: dict[str, Channel] = {}
-        self._latched: set[str] = set()
+        self.time = ServerTime()
+        self.latest = Latest()
+        self._server: WebSocketServer | None = None
+        self._serving = threading.Lock()
         # what the SDK's callbacks use exists before the server starts; the subscriptions
         # (whose callbacks use the server) come after it
-        self.param_client = AsyncParameterClient(node, self.sim)
-        self.service_clients = {
-            name: node.create_client(service_class(kind.type_name), f"{self.sim}/{name}")
-            for name, kind in SIM_SERVICES.items()}
-        services = [self._service(name, kind) for name, kind in SIM_SERVICES.items()]
+        self.params = SimParameters(node, self.sim, self.call_timeout, self.refuse,
+                                    lambda values: self.server.publish_parameter_values(values))
+        self.services = SimServices(node, self.sim, self.call_timeout)
+        self._listener = _Listener(self)
+        self.replay: ReplayControl | None = None
+        self.serve(None)
         try:
-            self.server = foxglove.start_server(
-                name="crawler_foxglove", host=host, port=port,
-                capabilities=[Capability.Parameters, Capability.Services, Capability.Time],
-                server_listener=_Listener(self), supported_encodings=["json"],
-                services=services, context=self.ctx)
-        except (RuntimeError, OSError, ValueError) as e:
+            self.gate = Gate(host, port, self.backend_port)
+        except (OSError, ValueError, RuntimeError) as e:
+            self.server.stop()
             raise ConfigError("port", f"cannot listen on {host}:{port}: "
                                       f"{str(e).splitlines()[0][:120]}") from None
-        for topic, f in channels.forwarded_topics(ns, sim):
-            self._forward(topic, f)
-        self.scene_channel = SceneUpdateChannel(channels.resolve(ns, channels.SCENE_TOPIC),
-                                                context=self.ctx)
-        self.transforms_channel = FrameTransformsChannel(
-            channels.resolve(ns, channels.TRANSFORMS_TOPIC), context=self.ctx)
+        self.host, self.port = host, self.gate.port
+        self.scene = SceneView(node, self.ctx, self.namespace, self.latest, scene_rate)
+        self.forwarder = Forwarder(node, self.ctx, self.namespace, sim, self.latest,
+                                   self.time.now_ns, self.scene.set_model)
         node.create_subscription(Clock, "/clock", self._on_clock, VIEW)
-        node.create_subscription(ParameterEvent, "/parameter_events", self._on_parameter_event,
-                                 PARAMETER_EVENTS)
-        self.host, self.port = host, self.server.port
-        self.scene_rate = float(scene_rate)
-        tick = self.scene_rate if self.scene_rate > 0 else MIN_TICK
-        self._timer = node.create_timer(1.0 / max(tick, MIN_TICK), self._tick,
+        if replay_node:
+            self.replay = ReplayControl(self, channels.resolve(
+                self.namespace, channels.node_name(replay_node, "replay_node")))
+        tick = max(float(scene_rate), MIN_TICK)
+        self._timer = node.create_timer(1.0 / tick, self._tick,
                                         clock=RclClock(clock_type=ClockType.STEADY_TIME))
-        self._scene_period_ns = timebase.period_ns(self.scene_rate) if self.scene_rate > 0 else 0
-        self._next_scene = 0
         if not channels.is_loopback(host):
             self.log.warn(
                 f"listening on {host}:{self.port}, beyond this machine: anyone who can reach "
                 f"the port sees the run, sets {self.sim}'s parameters and calls its services")
 
-    # -- what the bridge serves ----------------------------------------------------------------
+    # -- the server ----------------------------------------------------------------------------
+
+    @property
+    def server(self) -> WebSocketServer:
+        """The SDK's server now serving (behind the gate)."""
+        assert self._server is not None
+        return self._server
+
+    def backend_port(self) -> int | None:
+        """The port of the SDK's server on 127.0.0.1 (the gate relays to it)."""
+        server = self._server
+        return server.port if server is not None else None
+
+    def serve(self, time_range: tuple[int, int] | None) -> None:
+        """(Re)start the SDK's server, with Foxglove's playback control for ``time_range``
+        (a replay's bag). Clients of the previous one are closed and reconnect (the
+        channels live in the context and are advertised again)."""
+        capabilities = [Capability.Parameters, Capability.Services, Capability.Time]
+        if time_range is not None:
+            capabilities.append(Capability.PlaybackControl)
+        with self._serving:
+            old, self._server = self._server, None
+            if old is not None:
+                old.stop()
+            try:
+                self._server = foxglove.start_server(
+                    name="crawler_foxglove", host="127.0.0.1", port=0,
+                    capabilities=capabilities, server_listener=self._listener,
+                    supported_encodings=["json"], services=self.services.foxglove_services(),
+                    playback_time_range=time_range, context=self.ctx)
+            except (RuntimeError, OSError, ValueError) as e:
+                raise ConfigError("port", f"cannot start the Foxglove server: "
+                                          f"{str(e).splitlines()[0][:120]}") from None
+        if self.replay is not None and time_range is not None:
+            self.replay.view.served = time_range
+            bag = self.replay.view.progress.bag if self.replay.view.progress else ""
+            self.log.info(f"a replay is playing {bag!r}: serving "
+                          "Foxglove's playback controls for its time range (clients "
+                          "reconnect)")
 
     @property
     def url(self) -> str:
         """The address to open in Foxglove (Open connection -> Foxglove WebSocket)."""
         return f"ws://{self.host}:{self.port}"
 
-    def app_url(self) -> str | None:
-        """A link that opens this server in the Foxglove web app."""
-        return self.server.app_url()
-
     def close(self) -> None:
-        """Stop the server and the timer (the subscriptions go with the node)."""
+        """Stop the timer, the gate and the server (the subscriptions go with the node)."""
         self._timer.cancel()
-        self.server.stop()
+        self.gate.close()
+        with self._serving:
+            if self._server is not None:
+                self._server.stop()
 
-    def on_subscribe(self, topic: str) -> None:
-        """A client subscribed: a latched topic's last message and the scene are sent again
-        (to every subscriber; the SDK has no per-client send), or the newcomer would wait
-        for the next change, which never comes while the simulator is paused."""
-        self.subscribed.set()
-        try:
-            self._last_scene = None
-            data = self._latest.get(topic)
-            channel = self.channels.get(topic)
-            if data is not None and channel is not None and topic in self._latched:
-                channel.log(data, log_time=self._now_ns())
-        except Exception as e:  # never out of an SDK callback
-            self.log.warn(f"on subscribe to {topic[:80]}: {type(e).__name__}: {e}")
-
-    def _forward(self, topic: str, f: channels.Forwarded) -> None:
-        try:
-            msg_type = message_class(f.type_name)
-            definition = message_definition(f.type_name)
-        except (ImportError, AttributeError, MessageDefinitionError):
-            self.log.info(f"not forwarding {topic}: {f.type_name} is not installed")
-            return
-        channel = Channel(topic, schema=Schema(name=f.type_name, encoding="ros2msg",
-                                               data=definition.encode()),
-                          message_encoding="cdr", context=self.ctx)
-        self.channels[topic] = channel
-        keep = topic in self.topics.values() or f.latched
-
-        def on_message(data: bytes) -> None:
-            if keep:
-                self._latest[topic] = data
-                if topic == self.topics["model"]:
-                    self._on_model(data)
-            if channel.has_sinks():
-                channel.log(data, log_time=self._now_ns())
-
-        if f.latched:
-            self._latched.add(topic)
-        self.node.create_subscription(msg_type, topic, on_message,
-                                      LATCHED if f.latched else VIEW, raw=True)
-
-    def _now_ns(self) -> int:
-        """Simulation time once /clock is heard (sim, lockstep, replays), else wall time."""
-        clock = self._clock_ns
-        return clock if clock is not None else time.time_ns()
-
-    def _on_clock(self, msg: Clock) -> None:
-        self._clock_ns = timebase.stamp_ns(msg.clock)
-
-    def _on_model(self, data: bytes) -> None:
-        try:
-            model = dialect.parse_model(deserialize_message(data, String).data)
-            self._scene.set_model(params_from_dict(dialect.model_params(model)))
-        except (dialect.DialectError, ModelError, ValueError, TypeError) as e:
-            self.log.warn(f"state/model not drawn: {str(e)[:160]}", throttle_duration_sec=5.0)
-            self._scene.set_model(None)
-        self._last_scene = None
-
-    def _tick(self) -> None:
-        """Time to the clients; the scene when due and new; the parameter prefetch."""
-        now = self._now_ns()
-        if self._clock_ns is not None or time.monotonic() > self._wall_time_after:
-            self.server.broadcast_time(now)  # not wall time first, then back to sim time
-        if not self._have_values.is_set():
-            self._prefetch()
-        if not self._scene_period_ns:
-            return
-        wall = time.monotonic_ns()
-        if wall < self._next_scene:
-            return
-        self._next_scene = wall + self._scene_period_ns
-        latest = tuple(self._latest.get(self.topics[k], b"")
-                       for k in ("legs", "segments", "regime"))
-        if not latest[0] or not (self.scene_channel.has_sinks()
-                                 or self.transforms_channel.has_sinks()):
-            return
-        key = (now, *latest)
-        if key == self._last_scene:
-            return  # paused: nothing new to draw
-        self._last_scene = key  # type: ignore[assignment]
-        try:
-            legs = deserialize_message(latest[0], JointState)
-            tension = deserialize_message(latest[1], JointState).effort if latest[1] else []
-            regime = deserialize_message(latest[2], String).data if latest[2] else ""
-        except Exception as e:  # bytes of another publisher on our topic: skip, say it
-            self.log.warn(f"state not drawn: {type(e).__name__}", throttle_duration_sec=5.0)
-            return
-        view = self._scene.view(timebase.stamp_ns(legs.header.stamp), legs.header.frame_id,
-                                list(legs.position), regime, list(tension))
-        if view is not None:
-            self.scene_channel.log(self._scene.scene(view), log_time=now)
-            self.transforms_channel.log(self._scene.follow(view), log_time=now)
-
-    # -- parameters ----------------------------------------------------------------------------
-
-    def _prefetch(self) -> None:
-        """Ask the simulator for its parameters once it is there (never blocks)."""
-        now = time.monotonic()
-        if now < self._fetching or not self.param_client.services_are_ready():
-            return
-        self._fetching = now + self.call_timeout  # an unanswered request is asked again
-        future = self.param_client.get_parameters(self.params.table.names())
-
-        def done(f: Future) -> None:
-            self._fetching = 0.0
-            try:
-                result = f.result()
-            except Exception:  # the simulator went away mid-call: try again next tick
-                return
-            if result is None:
-                return
-            with self._lock:
-                for name, value in zip(self.params.table.names(), result.values):
-                    self._values[name] = parameter_value_to_python(value)
-            self._have_values.set()
-
-        future.add_done_callback(done)
-
-    def _on_parameter_event(self, event: ParameterEvent) -> None:
-        if event.node != self.sim:
-            return
-        changed = []
-        with self._lock:
-            for p in (*event.new_parameters, *event.changed_parameters):
-                if p.name in self.params.table:
-                    self._values[p.name] = parameter_value_to_python(p.value)
-                    changed.append(p.name)
-        out = self._foxglove_values(changed)
-        if out:
-            self.server.publish_parameter_values(out)
-
-    def _foxglove_values(self, names: Sequence[str]) -> list[foxglove.Parameter]:
-        out = []
-        with self._lock:
-            values = dict(self._values)
-        for name in names:
-            if name not in values:
-                continue
-            try:
-                out.append(to_foxglove(self.params.name(name), self.params.table[name],
-                                       values[name]))
-            except (TypeError, ValueError):
-                continue  # a value of another type than the table's: not shown
-        return out
-
-    def get_parameters(self, names: Sequence[object]) -> list[foxglove.Parameter]:
-        """The current values of the named parameters (all for none), as the simulator has
-        them; empty while the simulator has not answered (say so to the client)."""
-        try:
-            wanted = self.params.wanted(names)
-        except ConfigError as e:
-            self._refuse(str(e))
-            return []
-        if not self._have_values.wait(self.call_timeout):
-            self._refuse(f"{self.sim}: its parameters are not available (is it running?)")
-            return []
-        return self._foxglove_values([p.name for p in wanted])
-
-    def set_parameters(self, parameters: Sequence[foxglove.Parameter]
-                       ) -> list[foxglove.Parameter]:
-        """Set parameters on the simulator; every rejection goes back with its reason. The
-        answer holds every named parameter at its value after the request."""
-        try:
-            return self._set_parameters(parameters)
-        except Exception as e:  # never out of an SDK callback
-            self._refuse(f"parameter request failed: {type(e).__name__}: {str(e)[:160]}")
-            return []
-
-    def _set_parameters(self, parameters: Sequence[foxglove.Parameter]
-                        ) -> list[foxglove.Parameter]:
-        if len(parameters) > MAX_REQUEST:
-            self._refuse(f"more than {MAX_REQUEST} parameters in one request")
-            return []
-        reasons: list[str] = []
-        accepted: list[tuple[str, object]] = []
-        for p in parameters:
-            try:
-                param, value = self.params.check(p.name, p.get_value())
-            except ConfigError as e:
-                reasons.append(str(e))
-                continue
-            accepted.append((param.name, value))
-        if accepted:
-            ros = [Parameter(name, _ROS_TYPE[self.params.table[name].kind], value)
-                   for name, value in accepted]
-            result = self._wait(self.param_client.set_parameters(ros))
-            if result is None:
-                reasons.append(f"{self.sim}: no answer within {self.call_timeout:g} s")
-            else:
-                for (name, value), r in zip(accepted, result.results):
-                    if r.successful:
-                        with self._lock:
-                            self._values[name] = value
-                    else:
-                        reasons.append(r.reason or f"parameter '{name}': refused by {self.sim}")
-        for reason in reasons[:MAX_REASONS]:
-            self._refuse(reason)
-        if len(reasons) > MAX_REASONS:
-            self._refuse(f"... and {len(reasons) - MAX_REASONS} more rejections")
-        named = [p for p in (self.params.param(q.name) for q in parameters) if p is not None]
-        return self._foxglove_values(list(dict.fromkeys(p.name for p in named)))
-
-    def _refuse(self, reason: str) -> None:
+    def refuse(self, reason: str) -> None:
         """One line to the log and to the clients (a Foxglove status message)."""
         self.log.warn(f"refused: {reason}")
         self.server.publish_status(reason, StatusLevel.Error)
 
-    def _wait(self, future: Future) -> Any:
-        """The future's result, or None after ``call_timeout`` (bounded; SDK threads only)."""
-        done = threading.Event()
-        future.add_done_callback(lambda _f: done.set())
-        if not (future.done() or done.wait(self.call_timeout)):
-            future.cancel()
-            return None
+    # -- ROS side ------------------------------------------------------------------------------
+
+    def _on_clock(self, msg: Clock) -> None:
+        self.time.heard(timebase.stamp_ns(msg.clock))
+
+    def _tick(self) -> None:
+        """Time to the clients; the scene when due and new; the parameter prefetch."""
+        now = self.time.now_ns()
+        if self.time.broadcastable():
+            self.server.broadcast_time(now)  # not wall time first, then back to sim time
+        self.params.prefetch()
+        self.scene.draw(now)
+
+    # -- the SDK's callbacks -------------------------------------------------------------------
+
+    def on_subscribe(self, topic: str) -> None:
+        """A client subscribed: a latched topic's last message and the scene are sent again,
+        or the newcomer would wait for the next change, which never comes while the
+        simulator is paused."""
+        self.subscribed.set()
         try:
-            return future.result()
-        except Exception:
-            return None
+            self.scene.pacer.invalidate()
+            self.forwarder.resend(topic)
+        except Exception as e:  # noqa: BLE001 - never out of an SDK callback
+            self.log.warn(f"on subscribe to {topic[:80]}: {type(e).__name__}: {e}")
 
-    # -- services ------------------------------------------------------------------------------
+    def get_parameters(self, names: Sequence[object]) -> list[foxglove.Parameter]:
+        """The simulator's parameters for a client (SDK thread)."""
+        return self.params.get(names)
 
-    def _service(self, name: str, kind: ServiceKind) -> Service:
-        def schema(title: str, body: dict[str, object]) -> MessageSchema:
-            return MessageSchema(encoding="json", schema=Schema(
-                name=title, encoding="jsonschema", data=json.dumps(body).encode()))
-
-        return Service(
-            name=f"{self.sim}/{name}",
-            schema=ServiceSchema(name=kind.type_name,
-                                 request=schema(f"{kind.type_name}_Request",
-                                                kind.request_schema),
-                                 response=schema(f"{kind.type_name}_Response",
-                                                 kind.response_schema)),
-            handler=lambda request: self.call_service(name, kind, request))
+    def set_parameters(self, parameters: Sequence[foxglove.Parameter]
+                       ) -> list[foxglove.Parameter]:
+        """Set the simulator's parameters for a client (SDK thread); never raises."""
+        try:
+            return self.params.set(parameters)
+        except Exception as e:  # noqa: BLE001 - never out of an SDK callback
+            self.refuse(f"parameter request failed: {type(e).__name__}: {str(e)[:160]}")
+            return []
 
     def call_service(self, name: str, kind: ServiceKind, request: ServiceRequest) -> bytes:
-        """Forward one Foxglove service call to the simulator (SDK thread). Raises
-        ServiceCallError: the SDK sends its one-line text to the client as the call's failure."""
-        try:
-            fields = parse_request(kind, request.encoding, bytes(request.payload))
-        except RequestError as e:
-            raise ServiceCallError(f"{self.sim}/{name}: {e}") from None
-        client = self.service_clients[name]
-        if not client.service_is_ready():
-            raise ServiceCallError(f"{self.sim}/{name}: not available (is the simulator running?)")
-        req = client.srv_type.Request()
-        for field, value in fields.items():
-            setattr(req, field, value)
-        res = self._wait(client.call_async(req))
-        if res is None:
-            raise ServiceCallError(f"{self.sim}/{name}: no answer within {self.call_timeout:g} s")
-        return response_payload(res.success, res.message)
-
-
-class ServiceCallError(Exception):
-    """A service call that failed; its text is what the Foxglove client sees."""
+        """Forward one Foxglove service call to the simulator (SDK thread)."""
+        return self.services.call(name, kind, request)
 
 
 class CrawlerFoxgloveNode(Node):
