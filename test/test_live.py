@@ -254,3 +254,185 @@ def test_sdk_log_lines_are_bounded() -> None:
     assert f.filter(r) and r.getMessage() == "(7 lines dropped) after"
     assert install() is install()  # once per process
     assert not logging.getLogger("foxglove").propagate
+
+
+def test_parameter_cache_and_set_requests() -> None:
+    from crawler_ros.live.params import MAX_REASONS, ParameterCache, bounded_reasons, check_set
+
+    now = [0.0]
+    m = ParameterMap("/crawler_sim")
+    cache = ParameterCache(m, retry_s=3.0, clock=lambda: now[0])
+    assert cache.should_ask() and not cache.should_ask()  # one prefetch at a time
+    now[0] = 3.5
+    assert cache.should_ask()  # unanswered: asked again after retry_s
+    cache.unanswered()
+    assert cache.should_ask()
+    cache.fill({"rate": 100.0, "publish_every": 2, "nope": 1})
+    assert cache.ready.is_set() and not cache.should_ask()
+    assert [p.get_value() for p in cache.foxglove(["rate", "publish_every", "nope"])] == \
+        [100.0, 2]
+    assert cache.update({"rate": 50.0, "x": 1}) == ["rate"]
+    assert cache.update({"rate": "fast"}) == ["rate"]
+    assert cache.foxglove(["rate"]) == []  # a value of another type: not shown
+    accepted, reasons = check_set(m, [("/crawler_sim.rate", 10), ("/crawler_sim.nope", 1),
+                                      ("/crawler_sim.rate", -1)])
+    assert accepted == [("rate", 10.0)] and len(reasons) == 2
+    assert "not a parameter of /crawler_sim" in reasons[0] and ">= 0.001" in reasons[1]
+    many = bounded_reasons([f"r{i}" for i in range(MAX_REASONS + 5)])
+    assert len(many) == MAX_REASONS + 1 and many[-1] == "... and 5 more rejections"
+
+
+def test_server_time_and_scene_pacing() -> None:
+    from crawler_ros.live.timing import ScenePacer, ServerTime
+
+    mono = [0.0]
+    t = ServerTime(grace_s=1.0, wall_ns=lambda: 42, monotonic=lambda: mono[0])
+    assert t.now_ns() == 42 and not t.broadcastable()  # wall time, not yet
+    mono[0] = 1.5
+    assert t.broadcastable()
+    s = 10**9
+    t.heard(50 * s)
+    assert t.now_ns() == 50 * s and t.clock_ns == 50 * s
+    t.seeked(20 * s)  # a replay jumped back
+    t.heard(50 * s + 10)  # a /clock from before the jump, late: ignored
+    t.heard(10 * s)
+    assert t.now_ns() == 20 * s
+    t.heard(20 * s + 10)  # the first from the jump on
+    t.heard(50 * s + 20)  # then in order
+    assert t.now_ns() == 50 * s + 20
+    t.seeked(90 * s)  # forward
+    t.heard(50 * s + 30)
+    assert t.now_ns() == 90 * s
+
+    ns = [0]
+    pacer = ScenePacer(10.0, monotonic_ns=lambda: ns[0])
+    assert pacer.enabled and pacer.due() and not pacer.due()
+    ns[0] = 100_000_000
+    assert pacer.due()
+    assert pacer.new((1, b"a")) and not pacer.new((1, b"a"))
+    pacer.invalidate()
+    assert pacer.new((1, b"a"))
+    off = ScenePacer(0.0)
+    assert not off.enabled and not off.due()
+
+
+def test_latest_keeps_what_the_view_needs_again() -> None:
+    from crawler_ros.live.forwarding import Latest
+
+    latest = Latest(["/state/legs"])
+    latest.keep("/state/model", latched=True)
+    assert not latest.offer("/state/events", b"e") and latest.get("/state/events") == b""
+    assert latest.offer("/state/legs", b"l") and latest.get("/state/legs") == b"l"
+    assert latest.for_newcomer("/state/legs") is None  # not latched
+    assert latest.for_newcomer("/state/model") is None  # nothing yet
+    latest.offer("/state/model", b"m")
+    assert latest.for_newcomer("/state/model") == b"m"
+
+
+def test_playback_plans_and_states() -> None:
+    from foxglove.websocket import PlaybackCommand, PlaybackStatus
+
+    from crawler_ros.bag.player import Progress
+    from crawler_ros.live.playback import PlaybackView, plan
+
+    s = 10**9
+    p = Progress(bag="b", state="paused", time_ns=5 * s, start_ns=1 * s, end_ns=9 * s,
+                 rate=1.0, played=3, generation=0, loop=False)
+    got = plan(PlaybackCommand.Play, 2.0, 20 * s, p)
+    assert (got.seek_ns, got.rate, got.play, got.refused) == (9 * s, 2.0, True, "")
+    same = plan(PlaybackCommand.Pause, 1.0, None, p)
+    assert (same.seek_ns, same.rate, same.play) == (None, None, False)
+    bad = plan(PlaybackCommand.Play, float("nan"), None, p)
+    assert bad.rate is None and "speed not taken" in bad.refused
+    view = PlaybackView()
+    assert view.state() is None and view.time_range is None
+    first = view.update(p)
+    assert first.restart and view.time_range == (1 * s, 9 * s)
+    view.served = view.time_range
+    moved = view.update(Progress(**{**p.__dict__, "generation": 1, "time_ns": 2 * s}))
+    assert moved.seeked and not moved.restart and not moved.state
+    other = view.update(Progress(**{**p.__dict__, "generation": 1, "end_ns": 8 * s}))
+    assert other.restart  # another bag: the server starts again with its range
+    state = view.state(did_seek=True, plan=got)
+    assert (state.status, state.current_time, state.playback_speed, state.did_seek) == \
+        (PlaybackStatus.Playing, 9 * s, 2.0, True)
+    ended = view.update(Progress(**{**p.__dict__, "state": "ended", "end_ns": 8 * s,
+                                    "generation": 1}))
+    assert ended.state and view.state().status == PlaybackStatus.Ended
+    assert view.state(plan=same).status == PlaybackStatus.Ended  # a pause does not un-end
+
+
+@pytest.mark.parametrize("offer, chosen, upstream", [
+    (["foxglove.websocket.v1"], "foxglove.websocket.v1", "foxglove.sdk.v1"),
+    (["foxglove.sdk.v1"], "foxglove.sdk.v1", "foxglove.sdk.v1"),
+    (["foxglove.websocket.v1", "foxglove.sdk.v1"], "foxglove.sdk.v1", "foxglove.sdk.v1"),
+    (["foxglove.sdk.v1", "foxglove.sdk.v1.1"], "foxglove.sdk.v1.1", "foxglove.sdk.v1.1"),
+    (["foxglove.sdk.v1.10", "foxglove.sdk.v2"], None, None), ([], None, None)])
+def test_gate_picks_the_newest_name_offered(offer: list[str], chosen: str | None,
+                                            upstream: str | None) -> None:
+    from websockets.datastructures import Headers
+
+    from crawler_ros.live import gate
+
+    assert gate.select(offer) == chosen
+    assert gate.select(list(reversed(offer))) == chosen  # the client's order does not matter
+    if chosen is not None:
+        assert gate.upstream(chosen) == upstream
+    headers = Headers()
+    for name in offer:
+        headers["Sec-WebSocket-Protocol"] = f" {name} ,"
+    assert gate.offered(headers) == offer
+
+
+def test_gate_relays_frames_unchanged_and_closes_both_ways() -> None:
+    """The front between a websockets client and a websockets echo server of the test's own
+    (no SDK, no ROS): text stays text, bytes stay bytes, a close carries its code across."""
+    import asyncio
+    import threading
+
+    from websockets.asyncio.server import serve
+    from websockets.exceptions import ConnectionClosed
+    from websockets.sync.client import connect
+
+    from crawler_ros.live.gate import Gate
+
+    seen: list[object] = []
+    ready = threading.Event()
+    loop = asyncio.new_event_loop()
+    box: dict[str, object] = {}
+
+    async def echo(ws: object) -> None:
+        seen.append(ws.subprotocol)  # type: ignore[attr-defined]
+        async for message in ws:  # type: ignore[attr-defined]
+            if message == "close please":
+                await ws.close(4001, "asked")  # type: ignore[attr-defined]
+                return
+            await ws.send(message)  # type: ignore[attr-defined]
+
+    async def run() -> None:
+        async with serve(echo, "127.0.0.1", 0, subprotocols=["foxglove.sdk.v1"]) as server:
+            box["port"] = server.sockets[0].getsockname()[1]
+            box["stop"] = stop = asyncio.Event()
+            ready.set()
+            await stop.wait()
+
+    thread = threading.Thread(target=lambda: loop.run_until_complete(run()), daemon=True)
+    thread.start()
+    assert ready.wait(10)
+    front = Gate("127.0.0.1", 0, lambda: box["port"])  # type: ignore[arg-type,return-value]
+    try:
+        with connect(f"ws://127.0.0.1:{front.port}", subprotocols=["foxglove.websocket.v1"],
+                     open_timeout=5) as ws:
+            assert ws.subprotocol == "foxglove.websocket.v1"
+            ws.send("text")
+            ws.send(b"\x01\x00bytes")
+            assert ws.recv(timeout=5) == "text" and ws.recv(timeout=5) == b"\x01\x00bytes"
+            ws.send("close please")
+            with pytest.raises(ConnectionClosed) as closed:
+                ws.recv(timeout=5)
+            assert closed.value.rcvd is not None and closed.value.rcvd.code == 4001
+        assert seen == ["foxglove.sdk.v1"]  # what the server behind was offered
+    finally:
+        front.close()
+        loop.call_soon_threadsafe(box["stop"].set)  # type: ignore[attr-defined]
+        thread.join(10)

@@ -16,6 +16,8 @@ from .. import timebase
 
 #: Seconds without /clock after which the clients get wall time.
 WALL_TIME_GRACE_S = 1.0
+#: After a replay's jump, the first /clock taken is within this much bag time of it (ns).
+SEEK_WINDOW_NS = 1_000_000_000
 
 
 class ServerTime:
@@ -28,17 +30,22 @@ class ServerTime:
         self._monotonic = monotonic
         self._wall_after = monotonic() + grace_s
         self._clock_ns: int | None = None
-        self._floor = 0
+        self._seek: int | None = None
 
     def heard(self, clock_ns: int) -> None:
-        """A ``/clock`` message (ignored if older than the last seek: one still in flight)."""
-        if clock_ns >= self._floor:
-            self._clock_ns = int(clock_ns)
+        """A ``/clock`` message. After a jump, the first one taken is one from the jump on
+        (within SEEK_WINDOW_NS of it): ``/clock`` and the replay's progress are two topics,
+        so a ``/clock`` from before the jump may arrive after it; those that follow the
+        first one taken come in order (one publisher, one reliable topic)."""
+        if self._seek is not None:
+            if not self._seek <= clock_ns <= self._seek + SEEK_WINDOW_NS:
+                return
+            self._seek = None
+        self._clock_ns = int(clock_ns)
 
     def seeked(self, clock_ns: int) -> None:
-        """A replay jumped to ``clock_ns`` (a seek, a new loop): the time is that now, and a
-        ``/clock`` from before the jump that arrives late does not take it back."""
-        self._floor = self._clock_ns = int(clock_ns)
+        """A replay jumped to ``clock_ns`` (a seek, a new loop): the time is that now."""
+        self._seek = self._clock_ns = int(clock_ns)
 
     @property
     def clock_ns(self) -> int | None:
