@@ -41,7 +41,7 @@ from foxglove.websocket import (
 )
 from rcl_interfaces.msg import ParameterEvent
 from rclpy.clock import Clock as RclClock
-from rclpy.clock import ClockType
+from rclpy.clock_type import ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
@@ -126,7 +126,8 @@ class _Listener(ServerListener):
 
     def on_playback_control_request(self, playback_control_request: PlaybackControlRequest
                                     ) -> PlaybackState | None:
-        return self.bridge.replay.request(playback_control_request)
+        replay = self.bridge.replay
+        return replay.request(playback_control_request) if replay is not None else None
 
 
 class Forwarder:
@@ -321,9 +322,10 @@ class SimServices:
 
     def foxglove_services(self) -> list[Service]:
         """The services as the server advertises them."""
-        return [foxglove_service(f"{self.sim}/{name}", kind,
-                                 lambda request, name=name, kind=kind: self.call(name, kind,
-                                                                                 request))
+        def handler(name: str, kind: ServiceKind) -> Callable[[ServiceRequest], bytes]:
+            return lambda request: self.call(name, kind, request)
+
+        return [foxglove_service(f"{self.sim}/{name}", kind, handler(name, kind))
                 for name, kind in SIM_SERVICES.items()]
 
     def call(self, name: str, kind: ServiceKind, request: ServiceRequest) -> bytes:
@@ -334,7 +336,8 @@ class SimServices:
         if not client.service_is_ready():
             raise ServiceCallError(f"{self.sim}/{name}: not available (is the simulator "
                                    "running?)")
-        req = client.srv_type.Request()
+        # rclpy types srv_type as a protocol without its Request class
+        req = client.srv_type.Request()  # type: ignore[attr-defined]
         for field, value in fields.items():
             setattr(req, field, value)
         res = wait_future(client.call_async(req), self.call_timeout)

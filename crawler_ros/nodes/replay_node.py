@@ -67,14 +67,16 @@ class ReplayNode(Node):
         except (OSError, ValueError) as e:
             raise ConfigError("bag", str(e)) from None
         remaps = {}
-        for r in p["remap"]:  # type: ignore[union-attr]
+        remap_list: list[str] = list(p["remap"])  # type: ignore[call-overload]
+        topic_list: list[str] = list(p["topics"])  # type: ignore[call-overload]
+        for r in remap_list:
             if not r:
                 continue
             if ":=" not in r:
                 raise ConfigError("remap", f"expected 'from:=to', got {r!r}")
             a, b = r.split(":=", 1)
             remaps[a] = b
-        wanted = [t for t in p["topics"] if t]  # type: ignore[union-attr]
+        wanted = [t for t in topic_list if t]
         self.publish_clock = bool(p["publish_clock"])
         unknown = sorted(set(wanted) - set(topics))
         if unknown:
