@@ -43,8 +43,10 @@ EXTRAS: dict[str, tuple[str, tuple[str, ...], tuple[str, ...]]] = {
     "sweep": ("dask, distributed and pyarrow",
               ("dask>=2026.8", "distributed>=2026.8", "pyarrow>=26"),
               ("dask", "distributed", "pyarrow")),
-    # pre-1.0: measured with 0.30.3
-    "live": ("the Foxglove SDK", ("foxglove-sdk>=0.30.3,<0.31",), ("foxglove",)),
+    # pre-1.0: measured with 0.30.3; websockets (the asyncio API of >= 14; measured with
+    # 17.4) is the bridge's front that takes clients of every generation (live/gate.py)
+    "live": ("the Foxglove SDK and websockets", ("foxglove-sdk>=0.30.3,<0.31", "websockets>=14"),
+             ("foxglove", "websockets")),
     # pre-1.0: measured with 0.41.0 (crawler_ros.view.server reads its log, serves its page)
     "view": ("rerun-sdk", ("rerun-sdk>=0.41,<0.42",), ("rerun",)),
 }

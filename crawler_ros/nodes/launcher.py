@@ -89,4 +89,8 @@ def foxglove() -> int:
     if importlib.util.find_spec("foxglove") is None:
         print(f"crawler_foxglove: needs the Foxglove SDK: {LIVE_HINT}", file=sys.stderr)
         return 2
+    if importlib.util.find_spec("websockets") is None:
+        print("crawler_foxglove: needs websockets: pip install 'crawler_ros[live]' "
+              "(websockets)", file=sys.stderr)
+        return 2
     return start("crawler_foxglove")
