@@ -102,7 +102,7 @@ def test_extras_and_entry_points() -> None:
               for x, reqs in kw["extras_require"].items()}  # type: ignore[union-attr]
     assert {"ros", "plot", "sweep", "live", "test"} <= set(extras)
     assert {"dask", "distributed", "pyarrow"} <= extras["sweep"]
-    assert extras["live"] == {"foxglove-sdk"}
+    assert extras["live"] == {"foxglove-sdk", "websockets"}  # websockets: the gate
     assert {"ros-jazzy-trajectory-msgs", "ros-jazzy-rcl-interfaces",
             "ros-jazzy-builtin-interfaces"} <= extras["ros"]
     # the test extra can run every test: the optional extras and the websocket client
