@@ -89,6 +89,9 @@ _ROS_TYPE = {Kind.DOUBLE: Parameter.Type.DOUBLE, Kind.INTEGER: Parameter.Type.IN
              Kind.STRING_ARRAY: Parameter.Type.STRING_ARRAY}
 #: Housekeeping (time, parameter prefetch) runs at least this often, in Hz.
 MIN_TICK = 5.0
+#: The server starts again for another bag's range at most this often (wall seconds): a peer
+#: publishing ranges on the replay's topic cannot keep it restarting.
+RESTART_MIN_S = 2.0
 
 __all__ = ["CrawlerFoxgloveNode", "LiveBridge", "ServiceCallError", "main"]
 
@@ -371,8 +374,8 @@ class ReplayControl:
         with self._heard:
             change = self.view.update(progress)
             self._heard.notify_all()
-        if change.restart:
-            self.bridge.serve(self.view.time_range)
+        if change.restart:  # another bag: started again (at most every RESTART_MIN_S)
+            self.bridge.serve_soon(self.view.time_range)
             return
         if change.seeked:  # the time jumped: the next messages are stamped from there
             self.bridge.time.seeked(progress.time_ns)
@@ -456,6 +459,8 @@ class LiveBridge:
         self.latest = Latest()
         self._server: WebSocketServer | None = None
         self._serving = threading.Lock()
+        self._served_at = 0.0
+        self._pending: tuple[tuple[int, int] | None] | None = None
         # what the SDK's callbacks use exists before the server starts; the subscriptions
         # (whose callbacks use the server) come after it
         self.params = SimParameters(node, self.sim, self.call_timeout, self.refuse,
@@ -506,6 +511,7 @@ class LiveBridge:
         capabilities = [Capability.Parameters, Capability.Services, Capability.Time]
         if time_range is not None:
             capabilities.append(Capability.PlaybackControl)
+        self._served_at = time.monotonic()
         with self._serving:
             old, self._server = self._server, None
             if old is not None:
@@ -525,6 +531,18 @@ class LiveBridge:
             self.log.info(f"a replay is playing {bag!r}: serving "
                           "Foxglove's playback controls for its time range (clients "
                           "reconnect)")
+
+    def serve_soon(self, time_range: tuple[int, int] | None) -> None:
+        """``serve(time_range)`` now, or from the timer once RESTART_MIN_S have passed since
+        the last start."""
+        self._pending = (time_range,)
+        if time.monotonic() - self._served_at >= RESTART_MIN_S:
+            self._serve_pending()
+
+    def _serve_pending(self) -> None:
+        pending, self._pending = self._pending, None
+        if pending is not None:
+            self.serve(pending[0])
 
     @property
     def url(self) -> str:
@@ -551,6 +569,8 @@ class LiveBridge:
 
     def _tick(self) -> None:
         """Time to the clients; the scene when due and new; the parameter prefetch."""
+        if self._pending is not None and time.monotonic() - self._served_at >= RESTART_MIN_S:
+            self._serve_pending()
         now = self.time.now_ns()
         if self.time.broadcastable():
             self.server.broadcast_time(now)  # not wall time first, then back to sim time
