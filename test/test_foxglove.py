@@ -733,7 +733,7 @@ def test_bridge_serves_a_replay_with_its_playback_bar(client, launch, tmp_path: 
                                     lambda m: progress.append(json.loads(m.data)), LATCHED)
     clocks = client.subscribe(Clock, "/clock")
     replay = launch("crawler_replay", "--ros-args", "-p", f"bag:={bag}", "-p", "hold:=true",
-                    "-p", "publish_clock:=true")
+                    "-p", "publish_clock:=true", "-p", "start_paused:=true")
     port = free_port()
     bridge = start_bridge(launch, f"port:={port}", "call_timeout:=2.0")
     fox = serving_playback(f"ws://127.0.0.1:{port}")
@@ -746,6 +746,13 @@ def test_bridge_serves_a_replay_with_its_playback_bar(client, launch, tmp_path: 
                                     for c in m["channels"]}.get("/state/legs"))
         fox.send({"op": "subscribe", "subscriptions": [{"id": 1, "channelId": channel["id"]}]})
         decode = ros_decoder(channel)
+
+        def state(request_id: str) -> dict[str, Any] | None:
+            return next((s for s in fox.states if s["id"] == request_id), None)
+
+        fox.playback(True, 1.0, None, "play")  # the replay started paused
+        assert fox.wait(lambda: state("play")), (fox.states, bridge.output)
+        assert state("play")["status"] == 0  # playing
         assert fox.wait(lambda: len(fox.data.get(1, [])) >= 10), bridge.output
         for _t, payload in list(fox.data[1]):
             d = decode(payload)
@@ -758,25 +765,22 @@ def test_bridge_serves_a_replay_with_its_playback_bar(client, launch, tmp_path: 
         failure = fox.wait(lambda: [m["message"] for m in fox.ops("serviceCallFailure")])
         assert failure and "not available" in failure[0]
 
-        def state(request_id: str) -> dict[str, Any] | None:
-            return next((s for s in fox.states if s["id"] == request_id), None)
-
-        fox.playback(False, 1.0, None, "pause")
-        assert fox.wait(lambda: state("pause")), (fox.states, bridge.output)
-        assert state("pause")["status"] == 1  # paused
-        assert wait_until(lambda: progress and progress[-1]["state"] == "paused", 10.0)
-
+        # a seek while pausing (whether or not the bag has ended meanwhile): paused there
         middle = start + (end - start) // 2
-        fox.playback(True, 2.0, middle, "seek")
+        fox.playback(False, 1.0, middle, "seek")
         got = fox.wait(lambda: state("seek"))
-        assert got and got["did_seek"] and got["time"] == middle and got["status"] == 0, got
-        assert got["speed"] == 2.0
-        assert wait_until(lambda: progress[-1]["rate"] == 2.0 and progress[-1]["state"]
-                          == "playing" and progress[-1]["generation"] >= 1, 10.0), progress[-1]
+        assert got and got["did_seek"] and got["time"] == middle and got["status"] == 1, got
+        assert wait_until(lambda: progress[-1]["state"] == "paused" and progress[-1][
+            "generation"] >= 1 and progress[-1]["time_ns"] == middle, 10.0), progress[-1]
         assert wait_until(lambda: middle in {ns_of(c.clock) for c in list(clocks)}, 10.0)
         with fox.lock:
             at = next(i for i, (kind, v) in enumerate(fox.events)
                       if kind == "state" and v["did_seek"])
+        fox.playback(True, 2.0, None, "fast")  # play on from there, twice as fast
+        got = fox.wait(lambda: state("fast"))
+        assert got and got["status"] == 0 and got["speed"] == 2.0, got
+        assert wait_until(lambda: progress[-1]["rate"] == 2.0
+                          and progress[-1]["played"] > 0, 10.0), progress[-1]
         n = len(fox.events)
         assert fox.wait(lambda: [v for kind, v in fox.events[n:] if kind == "data"])
         with fox.lock:

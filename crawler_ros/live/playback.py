@@ -3,8 +3,9 @@
 The replay says where it is on its latched ``~/progress`` (``bag.player.Progress``); the
 bridge serves Foxglove's ``playbackControl`` with that bag's time range, shows the replay's
 state as Foxglove's ``PlaybackState`` and turns the app's requests (play, pause, a speed, a
-seek) into the replay's controls: ``Plan`` says which, in the order they must reach it (the
-seek first: Foxglove sends "seek to the start, then play" to loop).
+seek) into the replay's controls: ``Plan`` says which; the bridge sends a pause before the seek
+(so the replay stands exactly at the seek time) and a resume after it, once the replay has
+confirmed the seek (Foxglove sends "seek to the start, then play" to loop).
 """
 
 from __future__ import annotations

@@ -404,21 +404,25 @@ class ReplayControl:
         p = plan(req.playback_command, req.playback_speed, req.seek_time, progress)
         if p.refused:
             self.bridge.refuse(p.refused)
-        timeout = self.bridge.call_timeout
+        if not p.play:  # pause first: a seek then leaves it standing exactly there
+            self._call(self.pause)
         if p.seek_ns is not None:
             self._publish(self.seek_pub, _time(p.seek_ns))
-            with self._heard:  # the seek first: a resume must not overtake it
+            with self._heard:  # a resume must not overtake the seek
                 self._heard.wait_for(lambda: self.view.progress is not None and
                                      self.view.progress.generation > progress.generation,
-                                     timeout)
+                                     self.bridge.call_timeout)
         if p.rate is not None:
             self._publish(self.rate_pub, Float64(data=p.rate))
-        client = self.resume if p.play else self.pause
+        if p.play:
+            self._call(self.resume)
+        return self.view.state(did_seek=p.seek_ns is not None, plan=p)
+
+    def _call(self, client: Any) -> None:
         if client.service_is_ready():
-            wait_future(client.call_async(Trigger.Request()), timeout)
+            wait_future(client.call_async(Trigger.Request()), self.bridge.call_timeout)
         else:
             self.bridge.refuse(f"{client.srv_name}: not available (is the replay running?)")
-        return self.view.state(did_seek=p.seek_ns is not None, plan=p)
 
     def _publish(self, pub: Any, msg: Any) -> None:
         deadline = time.monotonic() + self.bridge.call_timeout
