@@ -199,9 +199,10 @@ RECORDER = ParamTable(
 
 #: Wall seconds the player waits, at the end, for subscribers to acknowledge the tail.
 REPLAY_ACK_TIMEOUT_S = 10.0
-#: The replay plays once the graph has shown no new subscriber for this long (and every one
-#: it shows has matched): the subscribers already running get the head of the bag.
-REPLAY_DISCOVERY_QUIET_S = 0.5
+#: The replay plays once the graph shows another node and has not changed for this long (and
+#: every subscriber it shows has matched): the subscribers already running get the head of
+#: the bag.
+REPLAY_DISCOVERY_QUIET_S = 1.0
 
 REPLAY = ParamTable(
     node="crawler_replay",
@@ -223,7 +224,8 @@ REPLAY = ParamTable(
         Param("publish_clock", B, False, "publish /clock from the recorded log times (the "
               "recorded /clock, if any, is then not played)", read_only=True),
         Param("match_timeout", D, 5.0, "seconds to wait, at most, before playing, until every "
-              "subscriber the ROS graph shows on a played topic has matched (0 = do not wait)",
+              "subscriber the ROS graph shows on a played topic has matched (a replay alone "
+              "on its domain waits all of it; 0 = do not wait)",
               low=0.0, high=3600.0, read_only=True),
         Param("wait_for_subscribers", D, 0.0, "seconds to wait, at most, for a subscriber on "
               "every played topic before starting (for subscribers that start later)",
@@ -251,8 +253,9 @@ REPLAY = ParamTable(
           "package (ament index) whose definition matches the bag's schema; others are "
           "refused by name. Seek and set_rate are topics: no standard service type carries a "
           "time or a number (rosbag2_interfaces is not on PyPI). Before playing, the player "
-          f"waits until the graph has shown no new subscriber for {REPLAY_DISCOVERY_QUIET_S:g}"
-          " s and every one it shows has matched (at most match_timeout; it says so once). "
+          "waits until the graph shows another node, has not changed for "
+          f"{REPLAY_DISCOVERY_QUIET_S:g} s, and every subscriber it shows on a played topic "
+          "has matched (at most match_timeout; it says so once). "
           "Before exiting, it waits (at most "
           f"{REPLAY_ACK_TIMEOUT_S:g} s) until reliable subscribers have acknowledged the "
           "last messages. Exit status: 0 played to the end (or a loop stopped), 1 playing "

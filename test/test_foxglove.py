@@ -792,7 +792,7 @@ def test_bridge_serves_a_replay_with_its_playback_bar(client, launch, tmp_path: 
         fox.playback(True, 2.0, end - 10**8, "to the end")
         assert fox.wait(lambda: [s for s in fox.states if s["status"] == 3], 30.0), \
             (fox.states[-3:], progress[-1])  # ended, said by the bridge
-        assert progress[-1]["state"] == "ended"
+        assert wait_until(lambda: progress[-1]["state"] == "ended", 10.0), progress[-1]
     finally:
         fox.close()
     assert replay.alive()  # hold: at the end, seekable

@@ -224,34 +224,43 @@ class ReplayNode(Node):
         return [*self.pubs.values(), *([self.clock_pub] if self.clock_pub else [])]
 
     def _wait_for_matches(self) -> None:
-        """Until every subscriber the graph shows on a played topic has matched (and the
-        graph has shown no new one for REPLAY_DISCOVERY_QUIET_S), at most ``match_timeout``."""
+        """Until every subscriber the graph shows on a played topic has matched, once the
+        graph shows another node and has not changed (nodes, subscribers) for
+        REPLAY_DISCOVERY_QUIET_S; at most ``match_timeout``, said once."""
         if not self.match_s:
             return
-        deadline = time.monotonic() + self.match_s
-        seen: tuple[int, ...] | None = None
-        quiet_since = time.monotonic()
+        start = time.monotonic()
+        deadline = start + self.match_s
+        me = self.get_fully_qualified_name()
+        seen: object = None
+        quiet_since = start
         said = False
         missing: list[str] = []
+        others: list[str] = []
         while not self.stop.is_set():
+            now = time.monotonic()
+            others = sorted(n for n in self.get_fully_qualified_node_names() if n != me)
             pubs = self._all_pubs()
-            now_seen = tuple(self.count_subscribers(p.topic_name) for p in pubs)
-            if now_seen != seen:
-                seen, quiet_since = now_seen, time.monotonic()
+            counts = [self.count_subscribers(p.topic_name) for p in pubs]
+            if (others, counts) != seen:
+                seen, quiet_since = (others, counts), now
             missing = [f"{p.topic_name} ({p.get_subscription_count()} of {n})"
-                       for p, n in zip(pubs, now_seen) if p.get_subscription_count() < n]
-            if not missing and time.monotonic() - quiet_since >= REPLAY_DISCOVERY_QUIET_S:
+                       for p, n in zip(pubs, counts) if p.get_subscription_count() < n]
+            if others and not missing and now - quiet_since >= REPLAY_DISCOVERY_QUIET_S:
                 return
-            if missing and not said:
+            if not said and (missing or now - start >= REPLAY_DISCOVERY_QUIET_S):
                 said = True
-                self.get_logger().info(f"waiting up to {self.match_s:g} s for the subscribers "
-                                       f"already there to match: {', '.join(missing[:4])}")
-            if time.monotonic() >= deadline:
+                what = (f"the subscribers already there to match: {', '.join(missing[:4])}"
+                        if missing else "the ROS graph (no other node seen yet)")
+                self.get_logger().info(f"waiting up to {self.match_s:g} s for {what}")
+            if now >= deadline:
                 break
             self.stop.wait(0.01)
         if missing:
             self.get_logger().warn(f"playing although not every subscriber matched within "
                                    f"{self.match_s:g} s: {', '.join(missing[:4])}")
+        elif not others:
+            self.get_logger().info(f"no other node seen within {self.match_s:g} s: playing")
 
     def _wait_for_subscribers(self) -> None:
         """``wait_for_subscribers``: at most that long for one subscriber on every topic."""
