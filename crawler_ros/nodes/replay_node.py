@@ -175,7 +175,7 @@ class ReplayNode(Node):
         if self.clock_pub is not None:  # /clock follows at once, also while paused
             self.clock_pub.publish(Clock(clock=_time(at)))
         self.get_logger().info(f"seek to {timebase.seconds(at - self.player.start_ns):.3f} s "
-                               "into the bag")
+                               "into the bag", throttle_duration_sec=1.0)
         self._publish_progress()
 
     def _on_set_rate(self, msg: Float64) -> None:
@@ -186,7 +186,7 @@ class ReplayNode(Node):
         except PlayerError as e:
             self.get_logger().warn(f"set_rate refused: {e}", throttle_duration_sec=1.0)
             return
-        self.get_logger().info(f"rate {rate:g}")
+        self.get_logger().info(f"rate {rate:g}", throttle_duration_sec=1.0)
         self._publish_progress()
 
     def _idle_progress(self) -> None:
