@@ -43,8 +43,10 @@ EXTRAS: dict[str, tuple[str, tuple[str, ...], tuple[str, ...]]] = {
     "sweep": ("dask, distributed and pyarrow",
               ("dask>=2026.8", "distributed>=2026.8", "pyarrow>=26"),
               ("dask", "distributed", "pyarrow")),
-    # pre-1.0: measured with 0.30.3
-    "live": ("the Foxglove SDK", ("foxglove-sdk>=0.30.3,<0.31",), ("foxglove",)),
+    # pre-1.0: measured with 0.30.3; websockets (the asyncio API of >= 14; measured with
+    # 17.4) is the bridge's front that takes clients of every generation (live/gate.py)
+    "live": ("the Foxglove SDK and websockets", ("foxglove-sdk>=0.30.3,<0.31", "websockets>=14"),
+             ("foxglove", "websockets")),
     # crawler-ros build-interfaces: ament_cmake and the rosidl generators of the ROS wheels,
     # with the build dependencies those wheels use but do not declare (measured one by one in
     # a clean venv: without any of these, configuring an interface package fails)
