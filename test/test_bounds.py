@@ -11,6 +11,7 @@ import re
 import subprocess
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pytest
 
@@ -20,6 +21,9 @@ from crawler_ros.model.strategies import gait_steps
 from crawler_ros.parameters import ConfigError, Kind, Param, Unit
 from crawler_ros.sim.config import SimConfig
 from crawler_ros.tables import GAIT, SIM, TABLES
+
+if TYPE_CHECKING:
+    from ros_helpers import Client, NodeProcess
 
 BIN = Path(sys.executable).parent
 CONVERT = {Unit.SECONDS: timebase.to_ns, Unit.HERTZ: timebase.period_ns}
@@ -188,15 +192,20 @@ READY = {"crawler_recorder": "recording to ", "crawler_gait": "crawler_gait: bac
     ("crawler_sim", ["-p", "rate:=1000000.0", "-p", "clock_mode:=sim",
                      "-p", "real_time_factor:=1e-6", "-p", "lockstep_timeout:=3600.0"]),
 ])
-def test_the_largest_accepted_values_run(launch, tmp_path: Path, script: str,
+def test_the_largest_accepted_values_run(client, launch, tmp_path: Path, script: str,
                                          args: list[str]) -> None:
+    from diagnostic_msgs.msg import DiagnosticArray
     from ros_helpers import wait_until
+    from std_msgs.msg import Float64MultiArray
 
     if script == "crawler_recorder":
         args = [*args, "-p", f"output:={tmp_path / 'bag'}"]
+    # what the node publishes once it spins (a SIGINT before that is start-up's business)
+    heard = client.subscribe(Float64MultiArray, "actuation/eps_rate") if script == \
+        "crawler_gait" else client.subscribe(DiagnosticArray, "/diagnostics")
     node = launch(script, "--ros-args", *args)
-    ready = READY[script]  # the node's last start-up line: it spins from here on
-    assert wait_until(lambda: ready in node.output or not node.alive(), 60.0), node.output
+    assert wait_until(lambda: (READY[script] in node.output and len(heard) > 0)
+                      or not node.alive(), 60.0), node.output
     assert node.alive(), node.output
     assert node.stop() == 0, node.output
     assert "Traceback" not in node.output and "FATAL" not in node.output, node.output
@@ -214,10 +223,10 @@ def test_replay_from_the_largest_offset(launch, tmp_path: Path) -> None:
                 1_000_000_000 + k * 10_000_000)
     w.close()
     node = launch("crawler_replay", "--ros-args", "-p", f"bag:={tmp_path / 'run'}",
-                  "-p", "start_offset:=1e9")
+                  "-p", "start_offset:=1e9", "-p", "match_timeout:=0.0")
     assert wait_until(lambda: not node.alive(), 60.0), node.output
-    assert node.stop() == 0, node.output
-    assert "Traceback" not in node.output and "0 messages" in node.output, node.output
+    assert node.stop() == 0, node.output  # the offset is clamped into the bag: its end
+    assert "Traceback" not in node.output and "replay finished" in node.output, node.output
 
 
 # -- names that are none of the node's parameters ---------------------------------------------
@@ -239,6 +248,16 @@ def test_several_typos_are_one_line(env: dict[str, str]) -> None:
     line = one_fatal_line(run("crawler_sim", "--ros-args", "-p", "rat:=10", "-p",
                               "zzz_qqq:=1", "-p", "x" * 5000 + ":=1", env=env))
     assert "'rat'" in line and "'zzz_qqq'" in line and len(line) < 1000, line
+
+
+def spinning(client: Client, node: NodeProcess) -> bool:
+    """The simulator has started and spins (its /diagnostics came), or it has ended."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    heard = client.messages.get("/diagnostics")
+    if heard is None:
+        heard = client.subscribe(DiagnosticArray, "/diagnostics")
+    return not node.alive() or ("crawler_sim: N=" in node.output and len(heard) > 0)
 
 
 @pytest.mark.parametrize("section", ["crawler_sim", "/robot7/crawler_sim",
@@ -264,7 +283,8 @@ def test_a_nested_own_section_and_dotted_names(env: dict[str, str], tmp_path: Pa
     assert "parameter 'clock.mode'" in line and "'clock_mode'" in line, line
 
 
-def test_a_shared_section_may_hold_other_nodes_parameters(launch, tmp_path: Path) -> None:
+def test_a_shared_section_may_hold_other_nodes_parameters(client, launch,
+                                                         tmp_path: Path) -> None:
     """``/**`` gives the gait's parameters to the simulator too: not an error; a name that
     no crawler_ros node has is warned about, once, and the node runs."""
     from ros_helpers import wait_until
@@ -274,7 +294,7 @@ def test_a_shared_section_may_hold_other_nodes_parameters(launch, tmp_path: Path
                  "    use_sim_tme: true\n    rate: 40.0\n"
                  "crawler_gait:\n  ros__parameters:\n    amplitud: 3.0\n")
     node = launch("crawler_sim", "--ros-args", "--params-file", str(f))
-    assert wait_until(lambda: "crawler_sim: N=" in node.output or not node.alive(), 30.0)
+    assert wait_until(lambda: spinning(client, node), 30.0), node.output
     assert node.alive(), node.output
     assert node.stop() == 0
     warnings = [line for line in node.output.splitlines() if "ignoring" in line]
@@ -283,14 +303,14 @@ def test_a_shared_section_may_hold_other_nodes_parameters(launch, tmp_path: Path
     assert "gait" not in warnings[0] and "amplitud" not in node.output
 
 
-def test_a_section_for_another_node_is_not_this_nodes(launch, tmp_path: Path) -> None:
+def test_a_section_for_another_node_is_not_this_nodes(client, launch, tmp_path: Path) -> None:
     from ros_helpers import wait_until
 
     f = tmp_path / "params.yaml"
     f.write_text("/**/crawler_gait:\n  ros__parameters:\n    amplitud: 3.0\n"
                  "/robot9/crawler_sim:\n  ros__parameters:\n    rat: 3.0\n")
     node = launch("crawler_sim", "--ros-args", "--params-file", str(f), "-p", "rate:=40.0")
-    assert wait_until(lambda: "crawler_sim: N=" in node.output or not node.alive(), 30.0)
+    assert wait_until(lambda: spinning(client, node), 30.0), node.output
     assert node.alive(), node.output
     assert node.stop() == 0 and "FATAL" not in node.output and "ignoring" not in node.output
 
