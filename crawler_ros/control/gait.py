@@ -37,8 +37,9 @@ def known_segments(values: Values) -> int | None:
         return n
     if values["gait"] == "file":
         return len(load_schedule_file(_gait_file(values))[0].eps_rate)
-    if values["closed_loop"]:
-        return len(values["stiffness"])  # type: ignore[arg-type]  # a checked double array
+    stiffness = values["stiffness"]
+    if values["closed_loop"] and isinstance(stiffness, list):  # a checked double array
+        return len(stiffness)
     return None
 
 

@@ -32,6 +32,7 @@ from .stepper import EventRow, Stepper, TickResult, take_events
 __all__ = ["Engine", "EventRow", "RunState", "TickResult", "take_events"]
 
 T = TypeVar("T")
+R = TypeVar("R")
 #: A trajectory point as the driver hands it over: (time from start in ns, positions,
 #: velocities, accelerations).
 TrajectoryPoint = tuple[int, Sequence[float], Sequence[float], Sequence[float]]
@@ -136,15 +137,14 @@ class Engine:
         self.reject(reason)
         raise ModelError("command", cut(reason))
 
-    def _checked(self, check: Callable[[T], object], data: T) -> object:
+    def _checked(self, check: Callable[[T], R], data: T) -> R:
         try:
             return check(data)
         except ModelError as e:
             self.reject(str(e))
             raise ModelError(e.field, cut(e.reason)) from None
 
-    def _accept(self, drive: object, arrival: int | None) -> None:
-        assert isinstance(drive, (RateDrive, StepsDrive))
+    def _accept(self, drive: RateDrive | StepsDrive, arrival: int | None) -> None:
         if self.stepper.command(drive, self.node_now_ns(), arrival):
             self.pacer.answer()
 
