@@ -8,8 +8,6 @@ text takes the stamp of its tick), the slip events from the same bag's ``state/e
 
 from __future__ import annotations
 
-import errno
-import os
 import shutil
 import tempfile
 from dataclasses import dataclass, field
@@ -21,6 +19,7 @@ from .. import dialect
 from ..analysis import Run, find_namespace, load_run
 from ..bag import BagError, BagReader
 from ..model import CrawlerParams
+from ..outputs import OutputError, publish
 from .entities import RecordingLogger, blueprint
 
 APP_ID = "crawler_ros"
@@ -115,19 +114,9 @@ def write_rrd(recorded: Recorded, path: Path, rid: str, force: bool = False) -> 
     try:
         tmp = tmpdir / path.name
         save_rrd(recorded, tmp, rid)
-        if force:
-            os.replace(tmp, path)
-        else:
-            try:
-                os.link(tmp, path, follow_symlinks=False)
-            except FileExistsError:
-                raise BagError(f"{path} appeared meanwhile; not overwriting it") from None
-            except OSError as e:
-                if e.errno not in (errno.EPERM, errno.ENOTSUP, errno.EXDEV):
-                    raise
-                # no hard links here (e.g. vfat): claim the name exclusively, then rename
-                fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644)
-                os.close(fd)
-                os.replace(tmp, path)
+        try:
+            publish(tmp, path, force, "output")
+        except OutputError as e:
+            raise BagError(e.reason) from None
     finally:
         shutil.rmtree(tmpdir, ignore_errors=True)
