@@ -35,6 +35,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from ..processes import die_with_parent
+
 #: Set for Rerun, in this process (before the SDK is imported) and in its children.
 NO_TELEMETRY = {"RERUN_ANALYTICS": "0", "CI": "1", "TELEMETRY_ENABLED": "false"}
 #: Never passed on: it turns Rerun's analytics on whatever else says.
@@ -70,14 +72,9 @@ def quiet_sdk() -> None:
 
 def _die_with_parent() -> None:
     """In the child: be sent SIGTERM if this process dies without closing it (Linux)."""
-    if sys.platform.startswith("linux"):
-        import ctypes
-        import signal
+    import signal
 
-        try:
-            ctypes.CDLL(None).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
-        except (OSError, AttributeError):
-            pass
+    die_with_parent(signal.SIGTERM)
 
 
 def rerun_executable() -> Path:
