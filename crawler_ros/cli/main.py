@@ -219,9 +219,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ModuleNotFoundError as e:  # a sub-command module that imports an extra
         print(_missing_module(command, e), file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as e:  # Ctrl-C, or SIGTERM/SIGHUP inside signals.stop_signals
+        from .signals import exit_status, signal_name
+
+        print(f"{PROG}: interrupted ({signal_name(e)})", file=sys.stderr)
+        return exit_status(e)
     except Exception as e:  # a bug: still one line; the traceback on request
         if os.environ.get("CRAWLER_ROS_DEBUG"):
             raise
