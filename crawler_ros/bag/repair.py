@@ -21,6 +21,7 @@ Rules, in this order:
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 from mcap.records import Channel, Message, Schema
@@ -43,10 +44,19 @@ def _topic(channel: Channel, schemas: dict[int, Schema]) -> TopicRecord:
                        channel.metadata.get("topic_type_hash", ""))
 
 
-def _salvage(path: Path, out: Path, limits: Limits
+#: A message record's bytes besides its data (opcode, length, channel, sequence, two times).
+MESSAGE_OVERHEAD = 31
+#: Progress is reported every this many messages.
+PROGRESS_EVERY = 512
+Progress = Callable[[int], None]
+
+
+def _salvage(path: Path, out: Path, limits: Limits, on_bytes: Progress | None = None
              ) -> tuple[FileRecord, dict[str, TopicRecord], str]:
     """Copy every readable record of ``path`` into a complete, fsynced file ``out``; also
-    returns why reading stopped before the end ('' if it did not)."""
+    returns why reading stopped before the end ('' if it did not). ``on_bytes`` gets the
+    bytes of messages copied since its last call, every ``PROGRESS_EVERY`` messages."""
+    copied = 0
     record = FileRecord(out.name)
     stopped = ""
     topics: dict[str, TopicRecord] = {}
@@ -79,6 +89,10 @@ def _salvage(path: Path, out: Path, limits: Limits
                 writer.add_message(cid, rec.log_time, rec.data, rec.publish_time, rec.sequence)
                 record.add(rec.log_time)
                 topics[topic].count += 1
+                copied += MESSAGE_OVERHEAD + len(rec.data)
+                if on_bytes is not None and record.count % PROGRESS_EVERY == 0:
+                    on_bytes(copied)
+                    copied = 0
         info = BagInfo(topics, [record])
         writer.add_metadata("rosbag2", {"serialized_metadata": info.dump()})
         writer.finish()
@@ -118,11 +132,13 @@ def _metadata_ok(directory: Path, files: list[Path]) -> bool:
 
 
 def repair_bag(directory: str | Path, output: str | Path | None = None,
-               limits: Limits = DEFAULT_LIMITS) -> list[str]:
+               limits: Limits = DEFAULT_LIMITS,
+               on_progress: Callable[[int, int], None] | None = None) -> list[str]:
     """Repair the bag ``directory`` (in place, or into the new directory ``output``).
 
     Returns what was done, one line each. OSError (a full disk) or BagError leaves the bag
-    as it was; the same call can be made again.
+    as it was; the same call can be made again. ``on_progress(done, total)``: about the
+    bytes of the incomplete files read so far, and their size in all.
     """
     directory = Path(directory)
     if not directory.is_dir():
@@ -146,6 +162,14 @@ def repair_bag(directory: str | Path, output: str | Path | None = None,
         target.mkdir(parents=True)
     report: list[str] = []
     info = BagInfo(custom_data=custom)
+    sources = [broken[f] if broken[f].is_file() else f for f in incomplete]
+    total = sum(p.stat().st_size for p in sources if p.is_file())
+    done = [0]
+
+    def on_bytes(n: int) -> None:
+        done[0] += n
+        if on_progress is not None:
+            on_progress(min(done[0], total), total)
     for f in files:
         source = broken[f] if broken[f].is_file() and f in incomplete else f
         dest = target / f.name
@@ -153,7 +177,7 @@ def repair_bag(directory: str | Path, output: str | Path | None = None,
             tmp = dest.with_name(dest.name + ".repairing")
             tmp.unlink(missing_ok=True)  # a previous run's leftover: never the only copy
             try:
-                record, topics, stopped = _salvage(source, tmp, limits)
+                record, topics, stopped = _salvage(source, tmp, limits, on_bytes)
             except BaseException:
                 tmp.unlink(missing_ok=True)
                 raise

@@ -16,6 +16,7 @@ from pathlib import Path
 from ..analysis import Run, load_run, resimulate
 from ..bag import BagError, BagReader, repair_bag
 from ..timebase import seconds
+from .progress import Progress, add_option
 
 RESIM_TOLERANCE = 1e-9
 #: Characters that make a spreadsheet read a text cell as a formula (OWASP's list).
@@ -80,6 +81,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-a
     p.add_argument("run", type=Path, help="bag directory")
     p.add_argument("--output", type=Path, default=None, metavar="DIR",
                    help="write the repaired bag into this new directory instead")
+    add_option(p)
     p.set_defaults(func=repair)
 
 
@@ -175,6 +177,21 @@ def export(args: argparse.Namespace) -> int:
 
 def repair(args: argparse.Namespace) -> int:
     """Repair an interrupted bag (in place, originals kept; or into --output)."""
-    for line in repair_bag(args.run, args.output):
+    progress: list[Progress] = []
+
+    def on_progress(done: int, total: int) -> None:
+        if not progress:  # on a terminal for bags of 64 MB or more, unless --progress
+            progress.append(Progress(total, "repair", min_total=64 << 20, unit="bytes",
+                                     enabled=args.progress))
+        progress[0].update(done)
+
+    try:
+        lines = repair_bag(args.run, args.output, on_progress=on_progress)
+        if progress:
+            progress[0].update(progress[0].total)
+    finally:
+        if progress:
+            progress[0].close()
+    for line in lines:
         print(line)
     return 0

@@ -15,7 +15,7 @@ from typing import TextIO
 
 from ..model import Crawler, CrawlerState, ModelError, Scenario, load_scenario
 from ..model.events import write_event_items
-from .progress import Progress
+from .progress import Progress, add_option
 
 #: Constant-rate intervals a run may hold: about 3 to 4 minutes at the measured 5M/s.
 MAX_INTERVALS = 1_000_000_000
@@ -36,6 +36,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--force", action="store_true",
                    help="let --trace replace an existing file (never the schedule itself, "
                         "never through a symlink)")
+    add_option(p)
     p.set_defaults(func=run)
 
 
@@ -180,7 +181,7 @@ def run(args: argparse.Namespace) -> int:
     crawler = scenario.crawler(record_events=args.json)
     initial_legs = tuple(crawler.legs)
     trace = open_trace(args.trace, args.schedule, args.force) if args.trace else None
-    progress = Progress(total, "simulate")
+    progress = Progress(total, "simulate", unit="intervals", enabled=args.progress)
     spool = EventSpool(crawler) if args.json else None
 
     def on_progress(done: int) -> None:
@@ -193,6 +194,7 @@ def run(args: argparse.Namespace) -> int:
         writer = TraceWriter(trace, crawler) if trace is not None else None
         crawler.run(scenario.schedule, on_segment=writer.row if writer is not None else None,
                     on_progress=on_progress)
+        progress.update(total)
     except KeyboardInterrupt:  # the solver stops between steps: the state is consistent
         interrupted = True
     finally:
