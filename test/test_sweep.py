@@ -277,6 +277,9 @@ BAD = {
     "too many points": (BASE + "periods: 3\nvary:\n"
                         "  amplitude: {from: 1, to: 5, count: 100000}\n"
                         "  stiffness: {from: 1, to: 5, count: 100000}\n", "50000000 points"),
+    "too many chunks": (BASE + "periods: 3\nchunk_points: 1\nvary:\n"
+                        "  amplitude: {from: 1, to: 5, count: 100001}\n",
+                        "chunk_points: 1 makes 100001 chunks"),
     "alias bomb": ("a: &a [1, 1]\nb: &b [*a, *a]\n" + BASE
                    + "periods: 3\nvary: {amplitude: [1]}\n", "aliases"),
     "no vary": (BASE + "periods: 3\n", "missing 'vary'"),

@@ -45,6 +45,9 @@ CHUNK_SECONDS = 1.0
 POINT_SECONDS = 3e-6
 INTERVAL_SECONDS = 0.2e-6
 MAX_CHUNK_POINTS = 65536
+#: At most this many chunks: each is a file and a line of digests, checked on every resume
+#: (a default chunking is made coarser to fit; an explicit ``chunk_points`` is refused).
+MAX_CHUNKS = 100_000
 
 #: The varied parameters that split a chunk into solver batches (N, the period's shape).
 GROUP_KEYS = ("segments", "gait", "closed_loop")
@@ -504,9 +507,14 @@ def sweep_from_dict(data: object) -> Sweep:
     if chunk is None:
         phases = max(len(gait_phases(g, n)) for g, n in _gaits_and_segments(crawler, gait, axes))
         cost = POINT_SECONDS + periods * phases * INTERVAL_SECONDS
-        chunk = max(1, min(MAX_CHUNK_POINTS, int(CHUNK_SECONDS / cost), -(-total // 8)))
+        chunk = max(1, min(MAX_CHUNK_POINTS, int(CHUNK_SECONDS / cost), -(-total // 8)),
+                    -(-total // MAX_CHUNKS))
     else:
         chunk = _whole("chunk_points", chunk, 1, MAX_CHUNK_POINTS)
+        if -(-total // chunk) > MAX_CHUNKS:
+            raise SpecError("chunk_points", f"{chunk} makes {-(-total // chunk)} chunks of "
+                                            f"{total} points; at most {MAX_CHUNKS} (take "
+                                            f"{-(-total // MAX_CHUNKS)} or more)")
     canonical = json.dumps(_canonical(top), sort_keys=True, separators=(",", ":"))
     digest = hashlib.sha256(canonical.encode()).hexdigest()
     return Sweep(crawler, gait, periods, axes, random_count, seed, chunk, digest)

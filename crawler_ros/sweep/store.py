@@ -1,30 +1,43 @@
-"""The output directory of a sweep: SPEC copy, manifest, chunk files, merged results.
+"""The output directory of a sweep: SPEC copy, manifest, chunk files, digests, merged results.
 
 Layout of DIR::
 
     spec.yaml             the SPEC, byte for byte
     sweep.json            the manifest: SPEC digest, points, chunk size, columns
+    digests.sha256        the SHA-256 of every file this sweep wrote (``sha256sum -c`` reads it)
     chunks/part-NNNNN.parquet   one per finished chunk (temp file + rename: whole or absent)
     results.parquet       every point once, in point order (written at the end, same way)
     atlas.png             the motility maps
 
 A chunk file exists only whole, so a killed sweep loses at most the chunks in flight, and
 a resumed one computes exactly the chunks whose file is missing: nothing twice.
+
+Nothing in DIR is trusted because of its name: a chunk is used only if its bytes have the
+digest recorded when this sweep wrote it (the line is made durable before the file gets its
+name, so a kill never leaves a chunk without one), and its points and varied columns are
+the SPEC's own (checked against ``Sweep.value_columns``, column by column of the schema).
+``results.parquet`` counts as complete only once its bytes are read and match its digest.
+A file that fails is named in one line with what to do (delete it to recompute). The merge
+streams the chunks into one Parquet file, a row group at a time: its memory does not grow
+with the sweep (docs/atlas.md has the figures).
 """
 
 from __future__ import annotations
 
 import fcntl
-import json
+import hashlib
+import io
 import os
 import re
-from collections.abc import Mapping, Sequence
+import stat
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 
-from .. import __version__
+from .. import __version__, documents
+from ..documents import DocumentError, Policy
 from .compute import RESULT_COLUMNS
 from .spec import SpecError, Sweep
 
@@ -32,9 +45,22 @@ SPEC_NAME = "spec.yaml"
 MANIFEST = "sweep.json"
 RESULTS = "results.parquet"
 CHUNKS = "chunks"
+LEDGER = "digests.sha256"
 LOCK = ".lock"
 PART = re.compile(r"part-(\d{5,})\.parquet")
-FORMAT = 1
+#: A line of the digests: ``sha256sum``'s format, one file of DIR (a chunk or the results).
+LEDGER_LINE = re.compile(r"([0-9a-f]{64})  (chunks/part-\d{5,}\.parquet|results\.parquet)")
+LEDGER_LINE_BYTES = 100
+FORMAT = 2
+#: The manifest is small: a few hundred bytes.
+MANIFEST_DOCUMENT = Policy(MANIFEST, 1 << 16, 10_000, 8)
+#: A chunk is read whole to be checked; no chunk of a valid SPEC comes near this.
+MAX_CHUNK_BYTES = 1 << 30
+#: The merge writes row groups of at least this many rows (its memory: about this many rows
+#: plus one chunk, whatever the sweep's size).
+ROW_GROUP_ROWS = 1 << 18
+_READ = os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0)
+_NEW = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0)
 
 
 def schema(sweep: Sweep) -> Any:
@@ -50,29 +76,55 @@ def schema(sweep: Sweep) -> Any:
     return pa.schema(fields)
 
 
+def _arrays(sweep: Sweep, fields: Sequence[Any], columns: Mapping[str, Any]) -> list[Any]:
+    """``columns`` as Arrow arrays of the schema's ``fields``."""
+    import pyarrow as pa
+
+    kinds = sweep.column_types()
+    arrays = []
+    for f in fields:
+        col = columns[f.name]
+        if kinds.get(f.name) == "list":  # scalars mean "every segment/leg": one-element list
+            col = [list(v) if isinstance(v, tuple) else [v] for v in col]
+        arrays.append(pa.array(col, type=f.type))
+    return arrays
+
+
 def to_table(sweep: Sweep, columns: Mapping[str, Sequence[Any]]) -> Any:
     """A chunk's columns as an Arrow table of the sweep's schema."""
     import pyarrow as pa
 
     s = schema(sweep)
-    kinds = sweep.column_types()
-    arrays = []
-    for f in s:
-        col = columns[f.name]
-        if kinds.get(f.name) == "list":  # scalars mean "every segment/leg": one-element list
-            col = [list(v) if isinstance(v, tuple) else [v] for v in col]
-        arrays.append(pa.array(col, type=f.type))
-    return pa.Table.from_arrays(arrays, schema=s)
+    return pa.Table.from_arrays(_arrays(sweep, list(s), columns), schema=s)
 
 
-def _write_atomic(table: Any, path: Path) -> None:
-    import pyarrow.parquet as pq
+class _Hashing(io.RawIOBase):
+    """A write-only stream into ``sink`` that keeps the SHA-256 of what went through."""
 
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    pq.write_table(table, tmp, compression="zstd")
-    with open(tmp, "rb") as f:
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    def __init__(self, sink: BinaryIO) -> None:
+        self.sink = sink
+        self.sha256 = hashlib.sha256()
+        self.size = 0
+
+    def writable(self) -> bool:
+        return True
+
+    def write(self, data: Any) -> int:
+        view = memoryview(data).cast("B")
+        self.sha256.update(view)
+        self.size += len(view)
+        self.sink.write(view)
+        return len(view)
+
+    def tell(self) -> int:
+        return self.size
+
+    def flush(self) -> None:
+        self.sink.flush()
+
+
+def _one_line(e: BaseException) -> str:
+    return " ".join(str(e).split())[:300] or type(e).__name__
 
 
 class SweepDir:
@@ -82,7 +134,13 @@ class SweepDir:
         self.path = Path(path)
         self.sweep = sweep
         self._lock_fd: int | None = None
-        self._open(spec_text)
+        self._ledger_fd: int | None = None
+        self._digests: dict[str, str] = {}
+        try:
+            self._open(spec_text)
+        except BaseException:
+            self.close()
+            raise
 
     # -- set-up ------------------------------------------------------------------------------
 
@@ -99,10 +157,11 @@ class SweepDir:
         p.mkdir(parents=True, exist_ok=True)
         self._lock()
         manifest = p / MANIFEST
-        if manifest.exists():
+        if manifest.exists() or manifest.is_symlink():
             try:
-                old = json.loads(manifest.read_text(encoding="utf-8"))
-            except (OSError, ValueError):
+                old = documents.parse_json(documents.read_text(
+                    manifest, MANIFEST_DOCUMENT, follow_symlinks=False), MANIFEST_DOCUMENT)
+            except (OSError, DocumentError):
                 raise SpecError("--out", f"{manifest} is unreadable; not a sweep directory"
                                 ) from None
             if not isinstance(old, dict) or old.get("spec_sha256") != self.sweep.digest:
@@ -115,13 +174,22 @@ class SweepDir:
             if any(c.name != LOCK for c in p.iterdir()):
                 raise SpecError("--out", f"{p} is not empty and not a sweep directory")
             (p / CHUNKS).mkdir()
-            (p / SPEC_NAME).write_text(spec_text, encoding="utf-8")
-            tmp = p / f".{MANIFEST}.tmp"
-            tmp.write_text(json.dumps(self._manifest(), indent=1) + "\n", encoding="utf-8")
+            self._write_new(p / SPEC_NAME, spec_text.encode("utf-8"))
+            self._write_new(p / LEDGER, b"")
+            tmp = p / f".{MANIFEST}.tmp-{os.getpid()}"
+            self._write_new(tmp, (json_text(self._manifest())).encode("utf-8"))
             os.replace(tmp, manifest)  # last: a directory with a manifest is set up
-        (p / CHUNKS).mkdir(exist_ok=True)
-        for stale in (p / CHUNKS).glob(".part-*.tmp-*"):  # a killed writer's partial file
-            stale.unlink()
+        chunks = p / CHUNKS
+        if not chunks.exists():
+            chunks.mkdir()
+        if chunks.is_symlink() or not chunks.is_dir():
+            raise SpecError("--out", f"{chunks} is not a directory (a symbolic link?); not "
+                                     f"followed")
+        for stale in (*chunks.glob(".part-*.tmp-*"), *p.glob(f".{RESULTS}.tmp-*"),
+                      *p.glob(f".{LEDGER}.tmp-*"), *p.glob(f".{MANIFEST}.tmp-*")):
+            stale.unlink()  # a killed writer's partial file (unlink never follows a link)
+        self._digests = self._read_ledger()
+        self._rewrite_ledger()  # one line a file: what a resume appended twice goes
 
     def _lock(self) -> None:
         flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0)
@@ -138,9 +206,107 @@ class SweepDir:
 
     def close(self) -> None:
         """Release the lock."""
-        if self._lock_fd is not None:
-            os.close(self._lock_fd)
-            self._lock_fd = None
+        for name in ("_ledger_fd", "_lock_fd"):
+            fd = getattr(self, name)
+            if fd is not None:
+                os.close(fd)
+                setattr(self, name, None)
+
+    # -- files and digests -------------------------------------------------------------------
+
+    @staticmethod
+    def _write_new(path: Path, data: bytes) -> None:
+        """A new file (never an existing one, never through a symlink), synced."""
+        fd = os.open(path, _NEW, 0o644)
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+
+    def _read_ledger(self) -> dict[str, str]:
+        """The recorded digests, by file name relative to DIR (the last line of a name wins)."""
+        ledger = self.path / LEDGER
+        bound = (2 * self.sweep.chunks + 16) * LEDGER_LINE_BYTES
+        try:
+            text = documents.read_text(ledger, Policy(LEDGER, bound, 0, 0),
+                                       follow_symlinks=False)
+        except FileNotFoundError:
+            raise SpecError("--out", f"{ledger} is missing: the sweep cannot check its "
+                                     f"files; move {self.path} away and run again") from None
+        except (OSError, DocumentError) as e:
+            raise SpecError("--out", f"{ledger} is unreadable ({_one_line(e)}); move "
+                                     f"{self.path} away and run again") from None
+        digests = {}
+        lines = text.split("\n")
+        for i, line in enumerate(lines):
+            m = LEDGER_LINE.fullmatch(line)
+            if m:
+                digests[m.group(2)] = m.group(1)
+            elif line and i < len(lines) - 1:  # the last, unended, line: a torn append
+                raise SpecError("--out", f"{ledger} line {i + 1} is not 'SHA256  FILE'; the "
+                                         f"sweep cannot check its files; move {self.path} "
+                                         f"away and run again")
+        return digests
+
+    def _rewrite_ledger(self) -> None:
+        """The ledger as one line a file (temp file + rename), reopened for appending."""
+        tmp = self.path / f".{LEDGER}.tmp-{os.getpid()}"
+        self._write_new(tmp, "".join(f"{d}  {n}\n" for n, d in sorted(
+            self._digests.items())).encode())
+        os.replace(tmp, self.path / LEDGER)
+        if self._ledger_fd is not None:
+            os.close(self._ledger_fd)
+        self._ledger_fd = os.open(self.path / LEDGER, os.O_WRONLY | os.O_APPEND | os.O_NOFOLLOW
+                                  | getattr(os, "O_CLOEXEC", 0))
+
+    def _record(self, name: str, digest: str) -> None:
+        """Append ``name``'s digest, durably, before the file gets that name."""
+        assert self._ledger_fd is not None, "the directory is closed"
+        os.write(self._ledger_fd, f"{digest}  {name}\n".encode())
+        os.fsync(self._ledger_fd)
+        self._digests[name] = digest
+
+    def _name(self, path: Path) -> str:
+        return path.relative_to(self.path).as_posix()
+
+    def _open_checked(self, path: Path, what: str, max_bytes: int) -> int:
+        """An fd of ``path`` if it is a regular file (no symlink followed) of bounded size."""
+        try:
+            fd = os.open(path, _READ)
+        except OSError as e:
+            if path.is_symlink():
+                raise SpecError("--out", f"{path} is a symbolic link, not {what} this sweep "
+                                         f"wrote (not followed)") from None
+            raise SpecError("--out", f"{path}: cannot read: {e.strerror or e}") from None
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode) or st.st_size > max_bytes:
+            os.close(fd)
+            why = "too large" if stat.S_ISREG(st.st_mode) else "not a regular file"
+            raise SpecError("--out", f"{path} is not {what} this sweep wrote ({why})")
+        return fd
+
+    def _check_digest(self, path: Path, what: str, digest: str) -> None:
+        want = self._digests.get(self._name(path))
+        if want is None:
+            raise SpecError("--out", f"{path} is not {what} this sweep wrote (no digest of it "
+                                     f"in {LEDGER})")
+        if digest != want:
+            raise SpecError("--out", f"{path} differs from {what} this sweep wrote (SHA-256 "
+                                     f"mismatch: changed, or copied from another sweep)")
+
+    def _verified_bytes(self, path: Path, what: str) -> bytes:
+        """The whole file, read once, checked against its recorded digest."""
+        fd = self._open_checked(path, what, MAX_CHUNK_BYTES)
+        with os.fdopen(fd, "rb") as f:
+            data = f.read(MAX_CHUNK_BYTES + 1)
+        self._check_digest(path, what, hashlib.sha256(data).hexdigest())
+        return data
+
+    def _verify_streamed(self, path: Path, what: str) -> None:
+        """Check ``path`` against its digest, reading it in blocks (any size)."""
+        fd = self._open_checked(path, what, 1 << 62)
+        with os.fdopen(fd, "rb") as f:
+            self._check_digest(path, what, hashlib.file_digest(f, "sha256").hexdigest())
 
     # -- chunks ------------------------------------------------------------------------------
 
@@ -148,55 +314,160 @@ class SweepDir:
         """Where chunk ``chunk`` is stored."""
         return self.path / CHUNKS / f"part-{chunk:05d}.parquet"
 
-    def done_chunks(self) -> set[int]:
-        """Chunks whose file is there (checked: right row count)."""
-        import pyarrow.parquet as pq
+    def _fix(self, path: Path, chunk: int, reason: SpecError, others: int) -> SpecError:
+        more = f" (and {others} more bad chunk file{'s' * (others > 1)})" if others else ""
+        todo = "delete it" if path.exists() or path.is_symlink() else "run again"
+        return SpecError("--out", f"{reason.reason}{more}; {todo} to recompute chunk {chunk}")
 
-        done = set()
-        for f in (self.path / CHUNKS).iterdir():
+    def _chunk_files(self) -> Iterator[tuple[int, Path]]:
+        for f in sorted((self.path / CHUNKS).iterdir()):
             m = PART.fullmatch(f.name)
             if not m:
                 continue
             k = int(m.group(1))
-            if k >= self.sweep.chunks:
-                raise SpecError("--out", f"{f} is not a chunk of this sweep")
+            if k >= self.sweep.chunks or f != self.part_path(k):
+                raise SpecError("--out", f"{f} is not a chunk of this sweep; delete it")
+            yield k, f
+
+    def done_chunks(self) -> set[int]:
+        """Chunks whose file is there, each checked against the digest this sweep recorded
+        for it (a file that fails is named, with what to do, in one SpecError line)."""
+        done, bad = set(), []
+        for k, f in self._chunk_files():
             try:
-                rows = pq.read_metadata(f).num_rows
-            except Exception:  # noqa: BLE001 - any unreadable file is reported the same way
-                raise SpecError("--out", f"{f} is unreadable; remove it to recompute") from None
-            if rows != len(self.sweep.chunk_range(k)):
-                raise SpecError("--out", f"{f} has {rows} rows, expected "
-                                         f"{len(self.sweep.chunk_range(k))}")
+                self._verify_streamed(f, "the chunk")
+            except SpecError as e:
+                bad.append((k, f, e))
+                continue
             done.add(k)
+        if bad:
+            first, path, why = bad[0]
+            raise self._fix(path, first, why, len(bad) - 1)
         return done
 
     def write_chunk(self, chunk: int, columns: Mapping[str, Sequence[Any]]) -> None:
         """Store a finished chunk (whole or not at all); never over an existing one."""
+        import pyarrow.parquet as pq
+
         path = self.part_path(chunk)
-        if path.exists():
+        if path.exists() or path.is_symlink():
             raise SpecError("--out", f"{path} exists: chunk {chunk} computed twice")
-        _write_atomic(to_table(self.sweep, columns), path)
+        table = to_table(self.sweep, columns)
+        tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+        fd = os.open(tmp, _NEW, 0o644)
+        try:
+            with os.fdopen(fd, "wb") as f:
+                sink = _Hashing(f)
+                pq.write_table(table, sink, compression="zstd")
+                f.flush()
+                os.fsync(f.fileno())
+            self._record(self._name(path), sink.sha256.hexdigest())
+            os.replace(tmp, path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
+
+    def read_chunk(self, chunk: int) -> Any:
+        """Chunk ``chunk`` as an Arrow table, checked: its digest, its schema, its points and
+        its varied columns (the SPEC's own values, recomputed here)."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        path = self.part_path(chunk)
+        try:
+            data = self._verified_bytes(path, "the chunk")
+            try:
+                table = pq.read_table(pa.BufferReader(data))
+            except Exception as e:  # noqa: BLE001 - any unreadable file is reported the same way
+                raise SpecError("--out", f"{path} is not a readable chunk ({_one_line(e)})"
+                                ) from None
+            s = schema(self.sweep)
+            if not table.schema.equals(s, check_metadata=False):
+                raise SpecError("--out", f"{path} has other columns than this sweep's")
+            indices = self.sweep.chunk_range(chunk)
+            if table.num_rows != len(indices):
+                raise SpecError("--out", f"{path} has {table.num_rows} rows, expected "
+                                         f"{len(indices)}")
+            want = {"point": np.arange(indices.start, indices.stop, dtype=np.int64),
+                    **self.sweep.value_columns(indices)}
+            fields = [f for f in s if f.name in want]
+            for f, expected in zip(fields, _arrays(self.sweep, fields, want)):
+                if not table.column(f.name).combine_chunks().equals(expected):
+                    raise SpecError("--out", f"{path} holds other points than this SPEC's "
+                                             f"(column {f.name} differs)")
+        except SpecError as e:
+            raise self._fix(path, chunk, e, 0) from None
+        return table
+
+    # -- results -----------------------------------------------------------------------------
 
     @property
     def results(self) -> Path:
         """The merged results file."""
         return self.path / RESULTS
 
-    def merge(self) -> Any:
-        """Concatenate every chunk, in order, into results.parquet; drop the chunks after."""
+    def complete(self) -> bool:
+        """Whether ``results.parquet`` is there: read and checked against its digest (a file
+        that fails raises SpecError naming it). Chunks a killed merge left are removed."""
+        r = self.results
+        if not (r.exists() or r.is_symlink()):
+            return False
+        try:
+            self._verify_streamed(r, "the results file")
+        except SpecError as e:
+            raise SpecError("--out", f"{e.reason}; delete it and run again") from None
+        self._finish_merge()
+        return True
+
+    def merge(self) -> Path:
+        """Stream every chunk, in order and checked, into results.parquet; drop the chunks
+        after. Memory: a row group of about ROW_GROUP_ROWS rows and one chunk."""
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        missing = sorted(set(range(self.sweep.chunks)) - self.done_chunks())
-        if missing:
+        missing = [k for k in range(self.sweep.chunks) if not self.part_path(k).exists()]
+        if missing:  # each chunk is checked as it is read (read once: no swap in between)
             raise SpecError("--out", f"cannot merge: {len(missing)} chunks missing")
-        tables = [pq.read_table(self.part_path(k), schema=schema(self.sweep))
-                  for k in range(self.sweep.chunks)]
-        table = pa.concat_tables(tables).combine_chunks()
-        points = table.column("point").to_numpy()
-        if len(points) != self.sweep.total or not (points == np.arange(len(points))).all():
-            raise SpecError("--out", "the chunks do not hold every point exactly once")
-        _write_atomic(table, self.results)
-        for k in range(self.sweep.chunks):
-            self.part_path(k).unlink()
-        return table
+        tmp = self.path / f".{RESULTS}.tmp-{os.getpid()}"
+        fd = os.open(tmp, _NEW, 0o644)
+        try:
+            with os.fdopen(fd, "wb") as f:
+                sink = _Hashing(f)
+                writer = pq.ParquetWriter(sink, schema(self.sweep), compression="zstd")
+                try:  # closed before its file is, also on an error (the file is removed)
+                    pending: list[Any] = []
+                    rows = 0
+                    for k in range(self.sweep.chunks):
+                        pending.append(self.read_chunk(k))
+                        rows += pending[-1].num_rows
+                        if rows >= ROW_GROUP_ROWS or k == self.sweep.chunks - 1:
+                            writer.write_table(pa.concat_tables(pending), row_group_size=rows)
+                            pending, rows = [], 0
+                finally:
+                    writer.close()
+                f.flush()
+                os.fsync(f.fileno())
+            self._record(RESULTS, sink.sha256.hexdigest())
+            os.replace(tmp, self.results)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
+        self._finish_merge()
+        return self.results
+
+    def _finish_merge(self) -> None:
+        """Drop the merged chunks and their digests (once results.parquet is in place)."""
+        chunked = [n for n in self._digests if n.startswith(f"{CHUNKS}/")]
+        if not chunked:
+            return
+        for name in chunked:
+            (self.path / name).unlink(missing_ok=True)
+            del self._digests[name]
+        self._rewrite_ledger()
+
+
+def json_text(data: object) -> str:
+    """The manifest's text."""
+    import json
+
+    return json.dumps(data, indent=1) + "\n"
