@@ -4,90 +4,159 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Collection
 from pathlib import Path
 
-from .progress import Progress
+from .progress import Progress, add_option
+from .signals import exit_status, signal_name, stop_signals
+
+#: The most points the maps are drawn for: drawing reads the whole results table and makes
+#: arrays per point (measured: 2.1 GB peak, 39 s, for 5,000,000 points of the paper atlas's
+#: columns; linear in the points). Larger sweeps are refused up front unless --no-atlas.
+MAX_ATLAS_POINTS = 5_000_000
+ATLAS_BYTES_PER_POINT = 434
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Register the ``sweep`` sub-command."""
+    from ..sweep.execute import CONNECT_SECONDS
+
     p = sub.add_parser(
         "sweep", help="sweep parameters through the exact solver; results.parquet + atlas.png",
         description="Run every point of a SPEC (YAML: crawler, gait, periods, vary[, random])\n"
                     "to its periodic regime: locally on every core by default, or on a Dask\n"
-                    "cluster. The same SPEC and DIR resume an interrupted sweep.",
+                    "cluster. The same SPEC and DIR resume an interrupted sweep (Ctrl-C,\n"
+                    "SIGTERM, SIGHUP, a kill or a power cut: the chunks stored are kept).",
         epilog="examples:\n"
                "  crawler-ros sweep config/sweeps/paper.yaml --out runs/paper\n"
                "  crawler-ros sweep config/sweeps/paper.yaml --out runs/paper "
                "--column periods_to_periodic --atlas settling.png\n"
                "  crawler-ros sweep config/sweeps/paper.yaml --out runs/paper "
                "--scheduler tcp://127.0.0.1:8786\n\n"
-               "SPEC format and results columns: docs/atlas.md",
+               "SPEC format, results columns and running on a cluster: docs/atlas.md",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("spec", type=Path, help="sweep SPEC (YAML)")
     p.add_argument("--out", type=Path, required=True, metavar="DIR",
                    help="output directory (new, or the one of an interrupted run of this SPEC)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="local worker processes (default: every core)")
+                   help="local worker processes (default and most: one per core this process "
+                        "may use, fewer if memory is short)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run on a Dask distributed cluster, e.g. tcp://127.0.0.1:8786")
+                   help="run on a Dask distributed cluster, e.g. tcp://127.0.0.1:8786 "
+                        "(tls:// with Dask's TLS settings)")
+    p.add_argument("--connect-timeout", type=float, default=CONNECT_SECONDS, metavar="SECONDS",
+                   help="how long connecting to --scheduler may take in all (default: "
+                        f"{CONNECT_SECONDS:g})")
     p.add_argument("--column", default="displacement_per_period", metavar="NAME",
                    help="the result column atlas.png maps (default: displacement_per_period)")
     p.add_argument("--atlas", type=Path, default=None, metavar="FIG.png",
-                   help="where to draw the maps (default: DIR/atlas.png)")
+                   help="where to draw the maps, by the name given, whose suffix picks the "
+                        "format (.png, .pdf, .svg, ...; default: DIR/atlas.png)")
     p.add_argument("--no-atlas", action="store_true", help="do not draw the maps")
+    p.add_argument("--force", action="store_true",
+                   help="let the maps replace an existing file (never through a symlink)")
+    add_option(p)
     p.set_defaults(func=run)
+
+
+def figure_formats() -> Collection[str]:
+    """The suffixes matplotlib writes (SpecError in one line without matplotlib)."""
+    try:
+        from matplotlib.backend_bases import FigureCanvasBase
+    except ImportError:
+        from ..sweep import SpecError
+
+        raise SpecError("--atlas", "needs matplotlib: pip install 'crawler_ros[plot]' "
+                                   "(or --no-atlas)") from None
+    return set(FigureCanvasBase.get_supported_filetypes())
 
 
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``crawler-ros sweep``."""
+    from ..outputs import check_new, new_output
     from ..sweep import SpecError, SweepDir, load_sweep, run_sweep
     from ..sweep.compute import RESULT_COLUMNS
-    from ..sweep.execute import connect
+    from ..sweep.execute import check_workers, connect, connect_seconds
 
     try:
         import pyarrow  # noqa: F401
     except ImportError:
         raise SpecError("sweep", "needs pyarrow: pip install 'crawler_ros[sweep]'") from None
-    if args.workers is not None and args.workers < 1:
-        raise SpecError("--workers", f"must be >= 1, got {args.workers}")
     if args.scheduler is not None and args.workers is not None:
         raise SpecError("--workers", "the cluster's workers do the work with --scheduler")
+    if args.workers is not None:
+        check_workers(args.workers)
+    connect_seconds(args.connect_timeout)
     sweep, text = load_sweep(args.spec)
     if args.column not in ("displacement_per_stroke", *RESULT_COLUMNS):
         raise SpecError("--column", f"unknown column {args.column!r}")
-    client = connect(args.scheduler) if args.scheduler else None  # before DIR is touched
+    if not args.no_atlas and sweep.total > MAX_ATLAS_POINTS:
+        need = sweep.total * ATLAS_BYTES_PER_POINT / 2**30
+        raise SpecError("--atlas", f"the maps of {sweep.total:,} points would take about "
+                                   f"{need:.0f} GB of memory; they are drawn for at most "
+                                   f"{MAX_ATLAS_POINTS:,}: pass --no-atlas (the results are "
+                                   f"all there), or map a coarser SPEC")
+    formats = () if args.no_atlas else figure_formats()
+    if args.atlas is not None and not args.no_atlas:  # refused before any work is done
+        check_new(args.atlas, args.force, "--atlas", formats)
+    # before DIR is touched
+    client = connect(args.scheduler, args.connect_timeout) if args.scheduler else None
     try:
         out = SweepDir(args.out, sweep, text)
     except BaseException:
         if client is not None:
             client.close()
         raise
+    atlas = args.atlas or out.path / "atlas.png"
+    count = [0]
+    doing = "computing"
     try:
-        if out.results.exists():
-            print(f"sweep: {out.results} is complete ({sweep.total} points)", file=sys.stderr)
-        else:
-            done = sum(len(sweep.chunk_range(k)) for k in out.done_chunks())
-            if done:
-                print(f"sweep: resuming, {done} of {sweep.total} points already done",
-                      file=sys.stderr)
-            progress = Progress(sweep.total, "sweep", min_total=1)
-            count = [done]
-
-            def on_chunk(points: int) -> None:
-                count[0] += points
-                progress.update(count[0])
-
-            try:
-                run_sweep(out, args.workers, client, on_chunk)
-            finally:
-                progress.close()
-            out.merge()
-        atlas = args.atlas or out.path / "atlas.png"
         if not args.no_atlas:
-            from ..sweep.atlas import draw_atlas
+            check_new(atlas, args.force, "--atlas", formats)
+        with stop_signals():
+            progress = None
+            try:
+                if out.complete():
+                    count[0] = sweep.total
+                    print(f"sweep: {out.results} is complete ({sweep.total} points)",
+                          file=sys.stderr)
+                else:
+                    stored = out.done_chunks()
+                    count[0] = sum(len(sweep.chunk_range(k)) for k in stored)
+                    if count[0]:
+                        print(f"sweep: resuming, {count[0]} of {sweep.total} points already "
+                              f"done", file=sys.stderr)
+                    progress = Progress(sweep.total, "sweep", min_total=1, unit="points",
+                                        enabled=args.progress, start=count[0])
+                    progress.update(count[0])
 
-            draw_atlas(sweep, out.results, atlas, args.column)
+                    def on_chunk(points: int) -> None:
+                        count[0] += points
+                        assert progress is not None
+                        progress.update(count[0])
+
+                    run_sweep(out, args.workers, client, on_chunk, stored=stored)
+                    progress.close()
+                    progress = None
+                    doing = "merging"
+                    out.merge()
+                if not args.no_atlas:
+                    doing = "drawing"
+                    from ..sweep.atlas import draw_atlas
+
+                    with new_output(atlas, args.force, "--atlas", formats) as tmp:
+                        draw_atlas(sweep, out.results, tmp, args.column)
+            except KeyboardInterrupt as e:  # Ctrl-C, SIGTERM, SIGHUP: say how to go on
+                if progress is not None:
+                    progress.close()
+                if doing == "drawing":
+                    then = f"the results are complete; the maps were not drawn ({atlas})"
+                else:
+                    then = (f"{count[0]:,} of {sweep.total:,} points are stored in {out.path}"
+                            + (" (not yet merged)" if doing == "merging" else ""))
+                print(f"crawler-ros: sweep interrupted ({signal_name(e)}) while {doing}: "
+                      f"{then}; run the same command again to resume", file=sys.stderr)
+                return exit_status(e)
     finally:
         out.close()
         if client is not None:
