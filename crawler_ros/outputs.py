@@ -1,10 +1,10 @@
-"""Output files: written whole under a temporary name, then given the name asked for.
+"""Files the commands write (figures, recordings, atlases), written one way: never over an
+existing file without ``force``, never through a symlink, never half-made.
 
-The rules every output follows: the name is the one given (a format's suffix is never
-added), an existing file is replaced only with ``force``, a symbolic link at the name is
-never followed (nor replaced), and the file appears whole or not at all: it is written in a
-private temporary directory beside the target and then linked to its name (which fails if
-something appeared there meanwhile) or, with ``force``, renamed over it.
+The content is written into a private temporary directory beside the target, then put in
+place in one step: a new name is hard-linked (so a file that appeared meanwhile is never
+replaced), ``force`` renames over the old one (a symlink there is replaced itself, never
+followed). No ROS import.
 """
 
 from __future__ import annotations
@@ -13,79 +13,52 @@ import errno
 import os
 import shutil
 import tempfile
-from collections.abc import Collection, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 
 class OutputError(ValueError):
-    """An output that cannot be written where asked; ``field`` names the option."""
-
-    def __init__(self, field: str, reason: str) -> None:
-        super().__init__(f"{field}: {reason}")
-        self.field = field
-        self.reason = reason
-
-    def __reduce__(self) -> tuple[type, tuple[str, str]]:
-        return (type(self), (self.field, self.reason))
+    """An output that cannot be written as asked (one line)."""
 
 
-def check_new(path: Path, force: bool, field: str,
-              suffixes: Collection[str] | None = None) -> None:
-    """Refuse ``path`` up front: a symbolic link, a directory, a suffix not among
-    ``suffixes`` (lower case, no dot), a missing parent directory, or (without ``force``)
-    an existing file."""
-    shown = str(path)[:300]
-    if path.is_symlink():
-        raise OutputError(field, f"{shown} is a symbolic link; not followed")
-    if path.is_dir():
-        raise OutputError(field, f"{shown} is a directory; not replacing it")
-    if suffixes is not None and path.suffix.lower().lstrip(".") not in suffixes:
-        raise OutputError(field, f"{shown}: the name must end in one of "
-                                 f"{', '.join('.' + s for s in sorted(suffixes))} (it is used "
-                                 f"as given; nothing is added)")
-    parent = path.parent
-    if not parent.is_dir():
-        raise OutputError(field, f"{str(parent)[:300]} is not a directory")
-    if path.exists() and not force:
-        raise OutputError(field, f"{shown} exists; pass --force to replace it")
+def check(path: Path, suffixes: Sequence[str], force: bool = False, what: str = "file") -> None:
+    """Refuse ``path`` up front: a suffix other than ``suffixes`` (the name is used as given,
+    never completed), a directory, a parent that is not a directory, or an existing file
+    without ``force``."""
+    shown = str(path)[:200]
+    if path.suffix.lower() not in suffixes:
+        raise OutputError(f"{shown}: a {what} is written to a name ending in "
+                          f"{' or '.join(suffixes)} (the suffix picks the format)")
+    if path.is_dir() and not path.is_symlink():
+        raise OutputError(f"{shown} is a directory; not replacing it")
+    if not (path.parent if str(path.parent) else Path(".")).is_dir():
+        raise OutputError(f"{shown}: {str(path.parent)[:200]} is not a directory")
+    if (path.exists() or path.is_symlink()) and not force:
+        raise OutputError(f"{shown} exists; nothing is ever overwritten (--force replaces it)")
 
 
-def publish(tmp: Path, path: Path, force: bool, field: str) -> None:
-    """Give the finished file ``tmp`` the name ``path`` (same file system): linked, never
-    over what appeared meanwhile, or with ``force`` renamed over it (a symbolic link there
-    is replaced itself, never written through; ``check_new`` refuses one up front)."""
-    if force:
-        os.replace(tmp, path)
-        return
-    try:
-        os.link(tmp, path, follow_symlinks=False)
-    except FileExistsError:
-        raise OutputError(field, f"{str(path)[:300]} appeared meanwhile; not overwriting "
-                                 f"it") from None
-    except OSError as e:
-        if e.errno not in (errno.EPERM, errno.ENOTSUP, errno.EXDEV):
-            raise
-        # no hard links here (e.g. vfat): claim the name exclusively, then rename
-        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644)
-        os.close(fd)
-        os.replace(tmp, path)
-
-
-@contextmanager
-def new_output(path: Path, force: bool, field: str,
-               suffixes: Collection[str] | None = None) -> Iterator[Path]:
-    """A temporary path (same name, in a private directory beside ``path``) to write the
-    output to; on leaving the block without an error it is published as ``path``."""
-    check_new(path, force, field, suffixes)
+def write_new(path: Path, write: Callable[[Path], None], force: bool = False) -> None:
+    """``write(tmp)`` into a temporary file beside ``path``, then put it in place (see the
+    module docstring). OutputError if ``path`` appeared meanwhile (without ``force``)."""
     parent = path.parent if str(path.parent) else Path(".")
     tmpdir = Path(tempfile.mkdtemp(prefix=f".{path.name[:100]}.", dir=parent))  # 0700, ours
     try:
         tmp = tmpdir / path.name
-        yield tmp
-        if path.is_symlink():  # planted while the output was being made
-            raise OutputError(field, f"{str(path)[:300]} became a symbolic link; not "
-                                     f"followed")
-        publish(tmp, path, force, field)
+        write(tmp)
+        if force:
+            os.replace(tmp, path)
+            return
+        try:
+            os.link(tmp, path, follow_symlinks=False)
+        except FileExistsError:
+            raise OutputError(f"{str(path)[:200]} appeared meanwhile; not overwriting it"
+                              ) from None
+        except OSError as e:
+            if e.errno not in (errno.EPERM, errno.ENOTSUP, errno.EXDEV):
+                raise
+            # no hard links here (e.g. vfat): claim the name exclusively, then rename
+            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644)
+            os.close(fd)
+            os.replace(tmp, path)
     finally:
         shutil.rmtree(tmpdir, ignore_errors=True)

@@ -43,14 +43,29 @@ EXTRAS: dict[str, tuple[str, tuple[str, ...], tuple[str, ...]]] = {
     "sweep": ("dask, distributed and pyarrow",
               ("dask>=2026.8", "distributed>=2026.8", "pyarrow>=26"),
               ("dask", "distributed", "pyarrow")),
-    # pre-1.0: measured with 0.30.3
-    "live": ("the Foxglove SDK", ("foxglove-sdk>=0.30.3,<0.31",), ("foxglove",)),
+    # pre-1.0: measured with 0.30.3; websockets (the asyncio API of >= 14; measured with
+    # 17.4) is the bridge's front that takes clients of every generation (live/gate.py)
+    "live": ("the Foxglove SDK and websockets", ("foxglove-sdk>=0.30.3,<0.31", "websockets>=14"),
+             ("foxglove", "websockets")),
+    # crawler-ros build-interfaces: ament_cmake and the rosidl generators of the ROS wheels,
+    # with the build dependencies those wheels use but do not declare (measured one by one in
+    # a clean venv: without any of these, configuring an interface package fails)
+    "interfaces": ("the ROS 2 build tools", tuple(ros_wheel(p) for p in (
+        "ament_cmake", "ament_cmake_ros", "ament_cmake_include_directories",
+        "ament_cmake_gmock", "ament_cmake_gtest", "ament_cmake_pytest", "ament_package",
+        "python_cmake_module", "fastrtps_cmake_module", "rosidl_cmake", "rosidl_adapter",
+        "rosidl_generator_type_description", "rosidl_generator_c",
+        "rosidl_typesupport_fastrtps_c", "rosidl_typesupport_introspection_c",
+        "rosidl_typesupport_c", "rosidl_generator_py")) + ("catkin_pkg",),
+        ("ament_package", "rosidl_adapter", "catkin_pkg")),
     # pre-1.0: measured with 0.41.0 (crawler_ros.view.server reads its log, serves its page)
     "view": ("rerun-sdk", ("rerun-sdk>=0.41,<0.42",), ("rerun",)),
 }
 
-#: The test extra: every extra but ros (the Makefile installs that one beside it), and the
-#: test tools.
+#: Extras the test extra leaves out: the Makefile installs them beside it (and a plain
+#: ``pip install '.[test]'`` stays free of the ROS wheels).
+NOT_IN_TEST = ("ros", "interfaces")
+#: The test extra: every other extra, and the test tools.
 TEST: tuple[str, ...] = (
     "websockets",
     "protobuf",  # the live view's scene, decoded in the tests

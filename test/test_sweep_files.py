@@ -331,7 +331,7 @@ def test_atlas_never_overwrites_without_force(done: Path, tmp_path: Path,
     capsys.readouterr()
     assert sweep(tmp_path, "out", "--atlas", str(fig)) == 2
     err = one_line(capsys)
-    assert f"--atlas: {fig} exists; pass --force to replace it" in err
+    assert f"--atlas: {fig} exists; nothing is ever overwritten (--force replaces it)" in err
     assert fig.read_bytes() == b"my figure"
     assert sweep(tmp_path, "out", "--atlas", str(fig), "--force") == 0
     assert fig.read_bytes().startswith(b"\x89PNG")
@@ -340,7 +340,7 @@ def test_atlas_never_overwrites_without_force(done: Path, tmp_path: Path,
     assert sweep(tmp_path, "out") == 0 and (done / "atlas.png").exists()
     capsys.readouterr()
     assert sweep(tmp_path, "out") == 2
-    assert "atlas.png exists; pass --force" in one_line(capsys)
+    assert "atlas.png exists; nothing is ever overwritten" in one_line(capsys)
     assert not [p for p in tmp_path.rglob(".*") if p.name != ".lock"]  # no temporary left
 
 
@@ -356,31 +356,42 @@ def test_atlas_refused_before_any_point_is_computed(tmp_path: Path,
 @pytest.mark.parametrize("force", [False, True])
 def test_atlas_never_follows_a_symlink(force: bool, done: Path, tmp_path: Path,
                                        capsys: pytest.CaptureFixture[str]) -> None:
+    """A planted DIR/atlas.png symlink: refused; with --force the link itself is replaced
+    (as every output of the package does); its target is never written."""
     target = tmp_path / "precious.txt"
     target.write_text("not yours")
     (done / "atlas.png").symlink_to(target)
     capsys.readouterr()
-    assert sweep(tmp_path, "out", *(["--force"] if force else [])) == 2
-    assert f"{done / 'atlas.png'} is a symbolic link; not followed" in one_line(capsys)
-    assert target.read_text() == "not yours" and (done / "atlas.png").is_symlink()
+    assert sweep(tmp_path, "out", *(["--force"] if force else [])) == (0 if force else 2)
+    if not force:
+        assert f"{done / 'atlas.png'} exists; nothing is ever overwritten" in one_line(capsys)
+        assert (done / "atlas.png").is_symlink()
+    else:
+        assert not (done / "atlas.png").is_symlink()
+        assert (done / "atlas.png").read_bytes().startswith(b"\x89PNG")
+    assert target.read_text() == "not yours"
 
 
 @pytest.mark.parametrize("name,reason", [
-    ("figure", "the name must end in one of"),  # was: figure.png written, figure printed
-    ("figure.parquet", "the name must end in one of"),
-    ("a_dir", "is a directory; not replacing it"),
-    ("missing/figure.png", "is not a directory"),
+    ("figure", "a figure is written to a name ending in .png or .pdf or .svg"),  # was:
+    ("a_dir", "a figure is written to a name ending in"),  # figure.png written, figure printed
+    ("figure.parquet", "a figure is written to a name ending in"),
+    ("a_dir.png", "is a directory; not replacing it"),
+    ("missing/figure.png", "missing is not a directory"),
 ])
 def test_atlas_name_is_used_as_given_or_refused(name: str, reason: str, done: Path,
                                                 tmp_path: Path,
                                                 capsys: pytest.CaptureFixture[str]) -> None:
     (tmp_path / "a_dir").mkdir()
+    (tmp_path / "a_dir.png").mkdir()
     fig = tmp_path / name
     capsys.readouterr()
     assert sweep(tmp_path, "out", "--atlas", str(fig), "--force") == 2
     err = one_line(capsys)
     assert reason in err and "--atlas" in err
     assert not list(tmp_path.glob("figure*")) and not list((tmp_path / "a_dir").iterdir())
+    assert not list((tmp_path / "a_dir.png").iterdir())
+    assert not (tmp_path / "a_dir.png.png").exists()
 
 
 @pytest.mark.parametrize("suffix,magic", [(".pdf", b"%PDF"), (".svg", b"<?xml"),

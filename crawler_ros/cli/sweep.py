@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Collection
 from pathlib import Path
 
 from .progress import Progress, add_option
@@ -51,29 +50,37 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="the result column atlas.png maps (default: displacement_per_period)")
     p.add_argument("--atlas", type=Path, default=None, metavar="FIG.png",
                    help="where to draw the maps, by the name given, whose suffix picks the "
-                        "format (.png, .pdf, .svg, ...; default: DIR/atlas.png)")
+                        "format (.png, .pdf or .svg; default: DIR/atlas.png)")
     p.add_argument("--no-atlas", action="store_true", help="do not draw the maps")
     p.add_argument("--force", action="store_true",
-                   help="let the maps replace an existing file (never through a symlink)")
+                   help="let the maps replace an existing file (a symlink there is replaced "
+                        "itself, never followed)")
     add_option(p)
     p.set_defaults(func=run)
 
 
-def figure_formats() -> Collection[str]:
-    """The suffixes matplotlib writes (SpecError in one line without matplotlib)."""
-    try:
-        from matplotlib.backend_bases import FigureCanvasBase
-    except ImportError:
-        from ..sweep import SpecError
+def check_atlas(path: Path, force: bool) -> None:
+    """Refuse the maps' file up front (before any point is computed), in one line: a name
+    without a figure suffix (used as given, never completed), a directory, a missing
+    directory, an existing file without ``force``; or no matplotlib."""
+    import importlib.util
 
+    from .. import outputs
+    from ..sweep import SpecError
+    from .plot import FORMATS
+
+    if importlib.util.find_spec("matplotlib") is None:
         raise SpecError("--atlas", "needs matplotlib: pip install 'crawler_ros[plot]' "
-                                   "(or --no-atlas)") from None
-    return set(FigureCanvasBase.get_supported_filetypes())
+                                   "(or --no-atlas)")
+    try:
+        outputs.check(path, FORMATS, force, "figure")
+    except outputs.OutputError as e:
+        raise SpecError("--atlas", str(e)) from None
 
 
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``crawler-ros sweep``."""
-    from ..outputs import check_new, new_output
+    from .. import outputs
     from ..sweep import SpecError, SweepDir, load_sweep, run_sweep
     from ..sweep.compute import RESULT_COLUMNS
     from ..sweep.execute import check_workers, connect, connect_seconds
@@ -96,9 +103,8 @@ def run(args: argparse.Namespace) -> int:
                                    f"{need:.0f} GB of memory; they are drawn for at most "
                                    f"{MAX_ATLAS_POINTS:,}: pass --no-atlas (the results are "
                                    f"all there), or map a coarser SPEC")
-    formats = () if args.no_atlas else figure_formats()
     if args.atlas is not None and not args.no_atlas:  # refused before any work is done
-        check_new(args.atlas, args.force, "--atlas", formats)
+        check_atlas(args.atlas, args.force)
     # before DIR is touched
     client = connect(args.scheduler, args.connect_timeout) if args.scheduler else None
     try:
@@ -112,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
     doing = "computing"
     try:
         if not args.no_atlas:
-            check_new(atlas, args.force, "--atlas", formats)
+            check_atlas(atlas, args.force)
         with stop_signals():
             progress = None
             try:
@@ -144,8 +150,11 @@ def run(args: argparse.Namespace) -> int:
                     doing = "drawing"
                     from ..sweep.atlas import draw_atlas
 
-                    with new_output(atlas, args.force, "--atlas", formats) as tmp:
-                        draw_atlas(sweep, out.results, tmp, args.column)
+                    try:
+                        outputs.write_new(atlas, lambda tmp: draw_atlas(
+                            sweep, out.results, tmp, args.column), args.force)
+                    except outputs.OutputError as e:
+                        raise SpecError("--atlas", str(e)) from None
             except KeyboardInterrupt as e:  # Ctrl-C, SIGTERM, SIGHUP: say how to go on
                 if progress is not None:
                     progress.close()

@@ -8,18 +8,15 @@ text takes the stamp of its tick), the slip events from the same bag's ``state/e
 
 from __future__ import annotations
 
-import shutil
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import rerun as rr
 
-from .. import dialect
+from .. import dialect, outputs
 from ..analysis import Run, find_namespace, load_run
 from ..bag import BagError, BagReader
 from ..model import CrawlerParams
-from ..outputs import OutputError, publish
 from .entities import RecordingLogger, blueprint
 
 APP_ID = "crawler_ros"
@@ -95,28 +92,12 @@ def save_rrd(recorded: Recorded, path: Path, rid: str) -> None:
 
 
 def check_output(path: Path, force: bool) -> None:
-    """Refuse ``path`` up front if it exists (without ``force``) or is a directory."""
-    if path.suffix != ".rrd":
-        raise BagError(f"{path}: a Rerun recording is written to a name ending in .rrd")
-    if path.is_dir() and not path.is_symlink():
-        raise BagError(f"{path} is a directory; not replacing it")
-    if (path.exists() or path.is_symlink()) and not force:
-        raise BagError(f"{path} exists; nothing is ever overwritten (--force replaces it)")
+    """Refuse ``path`` up front if it is not an ``.rrd`` name, a directory, or exists
+    (without ``force``)."""
+    outputs.check(path, (".rrd",), force, "Rerun recording")
 
 
 def write_rrd(recorded: Recorded, path: Path, rid: str, force: bool = False) -> None:
-    """``save_rrd`` into a private temporary directory beside ``path``, then one rename:
-    a new name is linked (never replacing what appeared meanwhile), ``force`` renames over
-    it (a symlink there is replaced itself, never followed)."""
+    """``save_rrd`` put in place the way every output is (``crawler_ros.outputs``)."""
     check_output(path, force)
-    parent = path.parent if str(path.parent) else Path(".")
-    tmpdir = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=parent))  # mode 0700, ours
-    try:
-        tmp = tmpdir / path.name
-        save_rrd(recorded, tmp, rid)
-        try:
-            publish(tmp, path, force, "output")
-        except OutputError as e:
-            raise BagError(e.reason) from None
-    finally:
-        shutil.rmtree(tmpdir, ignore_errors=True)
+    outputs.write_new(path, lambda tmp: save_rrd(recorded, tmp, rid), force)
