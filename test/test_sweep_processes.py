@@ -113,9 +113,18 @@ def _start_long(tmp_path: Path) -> tuple[subprocess.Popen, list, list[str], Path
     return proc, children, cmd, out
 
 
+def _running(p: psutil.Process) -> bool:
+    """Alive and not a zombie (an orphan's new parent may be slow to reap it)."""
+    try:
+        return p.is_running() and p.status() != psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return False
+
+
 def _gone(children: list) -> list:
-    """The processes among ``children`` still alive after a bounded wait."""
-    _gone_, alive = psutil.wait_procs(children, timeout=30)
+    """The processes among ``children`` still running after a bounded wait."""
+    wait_until(lambda: not any(_running(p) for p in children), 30, 0.05)
+    alive = [p for p in children if _running(p)]
     for p in alive:  # never leave them behind, whatever the assertion says
         p.kill()
     return alive
