@@ -188,6 +188,19 @@ def test_a_chunk_of_another_number_or_name_is_refused(
     assert "part-000001.parquet is not a chunk of this sweep; delete it" in one_line(capsys)
 
 
+def test_a_chunks_directory_that_is_a_symlink_is_not_followed(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = sweep_dir(tmp_path, "out", SPEC, range(2))
+    other = sweep_dir(tmp_path, "foreign", OTHER, range(4))
+    shutil.rmtree(out / "chunks")
+    (out / "chunks").symlink_to(other / "chunks")
+    before = sorted(p.name for p in (other / "chunks").iterdir())
+    assert sweep(tmp_path, "out", "--no-atlas") == 2
+    assert f"{out / 'chunks'} is not a directory (a symbolic link?); not followed" in \
+        one_line(capsys)
+    assert sorted(p.name for p in (other / "chunks").iterdir()) == before
+
+
 @pytest.mark.parametrize("ledger", ["missing", "garbled", "a symlink"])
 def test_an_unreadable_ledger_is_one_line(ledger: str, tmp_path: Path,
                                           capsys: pytest.CaptureFixture[str]) -> None:

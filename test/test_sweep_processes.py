@@ -222,11 +222,15 @@ def test_each_way_of_ending_with_the_parent_works_alone(mode: str) -> None:
 # -- Dask: a bounded connection --------------------------------------------------------------
 
 
+HELD: dict[int, list[socket.socket]] = {}  # silent_port's accepted connections, by port
+
+
 @pytest.fixture
 def silent_port() -> Iterator[int]:
     """A loopback TCP server that accepts every connection and never sends a byte."""
     server = socket.create_server(("127.0.0.1", 0))
     held: list[socket.socket] = []
+    HELD[server.getsockname()[1]] = held
     stop = threading.Event()
 
     def serve() -> None:
@@ -306,6 +310,25 @@ def test_a_port_that_does_not_speak_dask_ends_in_one_line(
     assert r.returncode == 2 and r.stderr.strip().splitlines() == [r.stderr.strip()], r.stderr
     assert reason.format(port=port) in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "out").exists()  # refused before DIR is touched
+
+
+def test_sigterm_while_connecting_is_one_line(silent_port: int, tmp_path: Path) -> None:
+    """Stopped before any point is computed (here, waiting on a silent scheduler): main's
+    one line, 143, nothing written."""
+    pytest.importorskip("distributed")
+    proc = subprocess.Popen(command(write(tmp_path, SMALL), tmp_path / "out", "--scheduler",
+                                    f"tcp://127.0.0.1:{silent_port}", "--connect-timeout",
+                                    "120"), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        assert wait_until(lambda: HELD[silent_port] or proc.poll() is not None, 120, 0.01)
+        proc.send_signal(signal.SIGTERM)
+        _o, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+        proc.wait(30)
+    assert proc.returncode == 143 and err == "crawler-ros: interrupted (SIGTERM)\n", err
+    assert not (tmp_path / "out").exists()
 
 
 def test_nothing_listening_is_said_at_once(tmp_path: Path) -> None:

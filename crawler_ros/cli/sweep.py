@@ -79,7 +79,13 @@ def check_atlas(path: Path, force: bool) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Entry point of ``crawler-ros sweep``."""
+    """Entry point of ``crawler-ros sweep``: SIGTERM and SIGHUP act as Ctrl-C throughout
+    (before the points are computed, main's one line; while, the sweep's own)."""
+    with stop_signals():
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     from .. import outputs
     from ..sweep import SpecError, SweepDir, load_sweep, run_sweep
     from ..sweep.compute import RESULT_COLUMNS
@@ -119,53 +125,52 @@ def run(args: argparse.Namespace) -> int:
     try:
         if not args.no_atlas:
             check_atlas(atlas, args.force)
-        with stop_signals():
-            progress = None
-            try:
-                if out.complete():
-                    count[0] = sweep.total
-                    print(f"sweep: {out.results} is complete ({sweep.total} points)",
-                          file=sys.stderr)
-                else:
-                    stored = out.done_chunks()
-                    count[0] = sum(len(sweep.chunk_range(k)) for k in stored)
-                    if count[0]:
-                        print(f"sweep: resuming, {count[0]} of {sweep.total} points already "
-                              f"done", file=sys.stderr)
-                    progress = Progress(sweep.total, "sweep", min_total=1, unit="points",
-                                        enabled=args.progress, start=count[0])
+        progress = None
+        try:
+            if out.complete():
+                count[0] = sweep.total
+                print(f"sweep: {out.results} is complete ({sweep.total} points)",
+                      file=sys.stderr)
+            else:
+                stored = out.done_chunks()
+                count[0] = sum(len(sweep.chunk_range(k)) for k in stored)
+                if count[0]:
+                    print(f"sweep: resuming, {count[0]} of {sweep.total} points already "
+                          f"done", file=sys.stderr)
+                progress = Progress(sweep.total, "sweep", min_total=1, unit="points",
+                                    enabled=args.progress, start=count[0])
+                progress.update(count[0])
+
+                def on_chunk(points: int) -> None:
+                    count[0] += points
+                    assert progress is not None
                     progress.update(count[0])
 
-                    def on_chunk(points: int) -> None:
-                        count[0] += points
-                        assert progress is not None
-                        progress.update(count[0])
+                run_sweep(out, args.workers, client, on_chunk, stored=stored)
+                progress.close()
+                progress = None
+                doing = "merging"
+                out.merge()
+            if not args.no_atlas:
+                doing = "drawing"
+                from ..sweep.atlas import draw_atlas
 
-                    run_sweep(out, args.workers, client, on_chunk, stored=stored)
-                    progress.close()
-                    progress = None
-                    doing = "merging"
-                    out.merge()
-                if not args.no_atlas:
-                    doing = "drawing"
-                    from ..sweep.atlas import draw_atlas
-
-                    try:
-                        outputs.write_new(atlas, lambda tmp: draw_atlas(
-                            sweep, out.results, tmp, args.column), args.force)
-                    except outputs.OutputError as e:
-                        raise SpecError("--atlas", str(e)) from None
-            except KeyboardInterrupt as e:  # Ctrl-C, SIGTERM, SIGHUP: say how to go on
-                if progress is not None:
-                    progress.close()
-                if doing == "drawing":
-                    then = f"the results are complete; the maps were not drawn ({atlas})"
-                else:
-                    then = (f"{count[0]:,} of {sweep.total:,} points are stored in {out.path}"
-                            + (" (not yet merged)" if doing == "merging" else ""))
-                print(f"crawler-ros: sweep interrupted ({signal_name(e)}) while {doing}: "
-                      f"{then}; run the same command again to resume", file=sys.stderr)
-                return exit_status(e)
+                try:
+                    outputs.write_new(atlas, lambda tmp: draw_atlas(
+                        sweep, out.results, tmp, args.column), args.force)
+                except outputs.OutputError as e:
+                    raise SpecError("--atlas", str(e)) from None
+        except KeyboardInterrupt as e:  # Ctrl-C, SIGTERM, SIGHUP: say how to go on
+            if progress is not None:
+                progress.close()
+            if doing == "drawing":
+                then = f"the results are complete; the maps were not drawn ({atlas})"
+            else:
+                then = (f"{count[0]:,} of {sweep.total:,} points are stored in {out.path}"
+                        + (" (not yet merged)" if doing == "merging" else ""))
+            print(f"crawler-ros: sweep interrupted ({signal_name(e)}) while {doing}: "
+                  f"{then}; run the same command again to resume", file=sys.stderr)
+            return exit_status(e)
     finally:
         out.close()
         if client is not None:
