@@ -13,9 +13,11 @@ A chunk file exists only whole, so a killed sweep loses at most the chunks in fl
 a resumed one computes exactly the chunks whose file is missing: nothing twice.
 
 Nothing in DIR is trusted because of its name: a chunk is used only if its bytes have the
-digest recorded when this sweep wrote it (the line is made durable before the file gets its
+digest recorded when this sweep wrote it (the line is written before the file gets its
 name, so a kill never leaves a chunk without one), and its points and varied columns are
 the SPEC's own (checked against ``Sweep.value_columns``, column by column of the schema).
+Chunks and their lines are not synced (a killed process loses nothing written; a chunk or a
+line that an OS crash kept from the disk is named on resume); the results are.
 ``results.parquet`` counts as complete only once its bytes are read and match its digest.
 A file that fails is named in one line with what to do (delete it to recompute). The merge
 streams the chunks into one Parquet file, a row group at a time: its memory does not grow
@@ -259,11 +261,13 @@ class SweepDir:
         self._ledger_fd = os.open(self.path / LEDGER, os.O_WRONLY | os.O_APPEND | os.O_NOFOLLOW
                                   | getattr(os, "O_CLOEXEC", 0))
 
-    def _record(self, name: str, digest: str) -> None:
-        """Append ``name``'s digest, durably, before the file gets that name."""
+    def _record(self, name: str, digest: str, durable: bool = False) -> None:
+        """Append ``name``'s digest before the file gets that name (a killed process never
+        leaves a file without its line); ``durable`` also syncs it (for the results)."""
         assert self._ledger_fd is not None, "the directory is closed"
         os.write(self._ledger_fd, f"{digest}  {name}\n".encode())
-        os.fsync(self._ledger_fd)
+        if durable:
+            os.fsync(self._ledger_fd)
         self._digests[name] = digest
 
     def _name(self, path: Path) -> str:
@@ -292,7 +296,8 @@ class SweepDir:
                                      f"in {LEDGER})")
         if digest != want:
             raise SpecError("--out", f"{path} differs from {what} this sweep wrote (SHA-256 "
-                                     f"mismatch: changed, or copied from another sweep)")
+                                     f"mismatch: changed, copied from another sweep, or cut "
+                                     f"short by a crash of the system)")
 
     def _verified_bytes(self, path: Path, what: str) -> bytes:
         """The whole file, read once, checked against its recorded digest."""
@@ -359,8 +364,9 @@ class SweepDir:
             with os.fdopen(fd, "wb") as f:
                 sink = _Hashing(f)
                 pq.write_table(table, sink, compression="zstd")
-                f.flush()
-                os.fsync(f.fileno())
+            # not synced: a kill loses nothing written; after an OS crash, a chunk or its
+            # line that did not reach the disk is named on resume (an fsync per chunk was
+            # most of a small sweep's time)
             self._record(self._name(path), sink.sha256.hexdigest())
             os.replace(tmp, path)
         except BaseException:
@@ -447,8 +453,9 @@ class SweepDir:
                     writer.close()
                 f.flush()
                 os.fsync(f.fileno())
-            self._record(RESULTS, sink.sha256.hexdigest())
+            self._record(RESULTS, sink.sha256.hexdigest(), durable=True)
             os.replace(tmp, self.results)
+            _sync_directory(self.path)  # the rename itself, before the chunks go
         except BaseException:
             tmp.unlink(missing_ok=True)
             raise
@@ -464,6 +471,14 @@ class SweepDir:
             (self.path / name).unlink(missing_ok=True)
             del self._digests[name]
         self._rewrite_ledger()
+
+
+def _sync_directory(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def json_text(data: object) -> str:
