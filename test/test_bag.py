@@ -289,6 +289,20 @@ def test_repair_salvages_every_readable_message(tmp_path: Path, qos_text: str | 
     assert again.returncode == 0 and "nothing to repair" in again.stdout
 
 
+def test_repair_progress_line_when_asked(tmp_path: Path) -> None:
+    """``--progress`` without a terminal: a line with the bytes read, at the end all of them
+    (the torn file's size, as the source read); by default none."""
+    bag = _killed_bag(tmp_path, count=5000)
+    size = (bag / "run_0.mcap").stat().st_size
+    out = cli("repair", str(bag), "--progress")
+    assert out.returncode == 0, out.stderr
+    last = out.stderr.strip().splitlines()[-1]
+    assert last.startswith("repair [") and "100.0%" in last and "bytes" in last, out.stderr
+    assert f"/{size / 1e3:.3g}k bytes" in last or f"/{size / 1e3:.0f}k bytes" in last, last
+    quiet = cli("repair", str(_killed_bag(tmp_path, "again")))
+    assert quiet.returncode == 0 and "repair [" not in quiet.stderr
+
+
 def test_repair_never_changes_a_complete_bag(tmp_path: Path) -> None:
     bag = tmp_path / "run"
     string_bag(bag, 50)
