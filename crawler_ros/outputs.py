@@ -23,13 +23,16 @@ class OutputError(ValueError):
 
 def check(path: Path, suffixes: Sequence[str], force: bool = False, what: str = "file") -> None:
     """Refuse ``path`` up front: a suffix other than ``suffixes`` (the name is used as given,
-    never completed), a directory, or an existing file without ``force``."""
+    never completed), a directory, a parent that is not a directory, or an existing file
+    without ``force``."""
     shown = str(path)[:200]
     if path.suffix.lower() not in suffixes:
         raise OutputError(f"{shown}: a {what} is written to a name ending in "
                           f"{' or '.join(suffixes)} (the suffix picks the format)")
     if path.is_dir() and not path.is_symlink():
         raise OutputError(f"{shown} is a directory; not replacing it")
+    if not (path.parent if str(path.parent) else Path(".")).is_dir():
+        raise OutputError(f"{shown}: {str(path.parent)[:200]} is not a directory")
     if (path.exists() or path.is_symlink()) and not force:
         raise OutputError(f"{shown} exists; nothing is ever overwritten (--force replaces it)")
 
