@@ -23,6 +23,21 @@ LEGS, SEGMENTS, CENTROID = "state/legs", "state/segments", "state/centroid"
 REGIME, EVENTS, MODEL = "state/regime", "state/events", "state/model"
 MARKERS, EPS_RATE = "markers", "actuation/eps_rate"
 EPS_TARGET, JOINT_TRAJECTORY = "actuation/eps", "actuation/joint_trajectory"
+#: topic_based_ros2_control's contract (sensor_msgs/JointState both ways, joints segment_i)
+JOINT_COMMANDS, JOINT_STATES = "joint_commands", "joint_states"
+#: The robot for RViz / Foxglove (latched URDF, as robot_state_publisher serves it) and its
+#: transforms (one per leg).
+ROBOT_DESCRIPTION, TF = "robot_description", "/tf"
+#: What changed a run besides the commands (service calls, action goals) and the exact
+#: constant-rate pieces of ticks whose rate changed inside them: for info and resim.
+CALLS, PIECES = "state/calls", "state/pieces"
+#: The simulator's services and actions (node-private, snake case as Gazebo's).
+GET_SIMULATOR_FEATURES, GET_SIMULATION_STATE = ("~/get_simulator_features",
+                                                "~/get_simulation_state")
+SET_SIMULATION_STATE, RESET_SIMULATION = "~/set_simulation_state", "~/reset_simulation"
+STEP_SIMULATION, SIMULATE_STEPS = "~/step_simulation", "~/simulate_steps"
+FOLLOW_JOINT_TRAJECTORY = "~/follow_joint_trajectory"
+RESET, PAUSE, STEP = "~/reset", "~/pause", "~/step"
 
 #: Longest ``state/*`` text a reader accepts (a model of 10k segments fits easily).
 MAX_TEXT = 1 << 20
@@ -41,6 +56,18 @@ def leg_names(segments: int) -> list[str]:
 def segment_names(segments: int) -> list[str]:
     """``segment_1 .. segment_N`` (also the joint names of trajectory commands)."""
     return [f"segment_{i + 1}" for i in range(segments)]
+
+
+def frame_prefix(namespace: str) -> str:
+    """The prefix of a crawler's frame names: '' in the root namespace, ``robot1/`` in
+    /robot1 (frames are global on /tf, as robot_state_publisher's frame_prefix makes them)."""
+    ns = namespace.strip("/")
+    return f"{ns}/" if ns else ""
+
+
+def leg_frames(segments: int, prefix: str = "") -> list[str]:
+    """The frame of each leg on /tf (and its link in robot_description)."""
+    return [prefix + name for name in leg_names(segments)]
 
 
 # -- state/model -----------------------------------------------------------------------------
@@ -74,6 +101,7 @@ class EventRecord:
     before: str = ""
     after: str = ""
     reset: bool = False
+    scope: str = ""  # a reset's: "state" (the crawler), "time" (the clock to 0) or "all"
 
 
 def event_text(stamp_ns_: int, leg: int, before: str, after: str) -> str:
@@ -82,9 +110,13 @@ def event_text(stamp_ns_: int, leg: int, before: str, after: str) -> str:
                        "from": before, "to": after})
 
 
-def reset_text(stamp_ns_: int) -> str:
-    """The event a reset publishes."""
-    return json.dumps({"reset": True, "stamp": seconds(stamp_ns_), "stamp_ns": stamp_ns_})
+RESET_SCOPES = ("state", "time", "all")
+
+
+def reset_text(stamp_ns_: int, scope: str = "state") -> str:
+    """The event a reset publishes (``stamp_ns``: the time after it; 0 when it reset time)."""
+    return json.dumps({"reset": True, "scope": scope, "stamp": seconds(stamp_ns_),
+                       "stamp_ns": stamp_ns_})
 
 
 def parse_event(text: str) -> EventRecord:
@@ -100,12 +132,80 @@ def parse_event(text: str) -> EventRecord:
             raise DialectError(f"{EVENTS}: no valid stamp")
         ns = to_ns(stamp)
     if data.get("reset") is True:
-        return EventRecord(ns, reset=True)
+        scope = data.get("scope", "state")
+        if scope not in RESET_SCOPES:
+            raise DialectError(f"{EVENTS}: reset scope must be one of {', '.join(RESET_SCOPES)}")
+        return EventRecord(ns, reset=True, scope=scope)
     leg, before, after = data.get("leg"), data.get("from"), data.get("to")
     if isinstance(leg, bool) or not isinstance(leg, int) or leg < 1 \
             or before not in SLIP_CHARS or after not in SLIP_CHARS:
         raise DialectError(f"{EVENTS}: expected leg (>= 1), from and to (one of +-0)")
     return EventRecord(ns, leg, before, after)
+
+
+# -- state/calls and state/pieces ------------------------------------------------------------
+
+@dataclass(frozen=True)
+class CallRecord:
+    """One ``state/calls`` message: a service call or an action goal that changed the run
+    (or was refused), with the node time it took effect at."""
+
+    stamp_ns: int
+    call: str  # the interface, e.g. "reset_simulation", "follow_joint_trajectory"
+    request: dict[str, object]
+    result: dict[str, object]
+
+
+def call_text(stamp_ns_: int, call: str, request: Mapping[str, object],
+              result: Mapping[str, object]) -> str:
+    """A ``state/calls`` text (strict JSON; ``result`` has the code and its text)."""
+    return json.dumps({"stamp_ns": stamp_ns_, "stamp": seconds(stamp_ns_), "call": call,
+                       "request": dict(request), "result": dict(result)}, allow_nan=False)
+
+
+def parse_call(text: str) -> CallRecord:
+    """A ``state/calls`` text -> CallRecord; DialectError if it is not one."""
+    data = _json(text, CALLS)
+    if not isinstance(data, dict):
+        raise DialectError(f"{CALLS}: expected a JSON object")
+    ns, call = data.get("stamp_ns"), data.get("call")
+    req, res = data.get("request", {}), data.get("result", {})
+    if isinstance(ns, bool) or not isinstance(ns, int) or not isinstance(call, str) \
+            or not isinstance(req, dict) or not isinstance(res, dict):
+        raise DialectError(f"{CALLS}: expected stamp_ns, call, request and result")
+    return CallRecord(ns, call[:200], req, res)
+
+
+def pieces_text(stamp_ns_: int, epoch: int, pieces: Sequence[tuple[Sequence[float], float]]
+                ) -> str:
+    """``state/pieces``: the constant-rate pieces (rates, seconds) of the tick that ended at
+    ``stamp_ns`` in time base ``epoch`` (time resets so far). Floats round-trip exactly."""
+    return json.dumps({"stamp_ns": stamp_ns_, "epoch": epoch,
+                       "pieces": [[list(r), d] for r, d in pieces]}, allow_nan=False)
+
+
+def parse_pieces(text: str, width: int | None = None
+                 ) -> tuple[int, int, list[tuple[list[float], float]]]:
+    """A ``state/pieces`` text -> (stamp_ns, epoch, pieces); DialectError if malformed."""
+    data = _json(text, PIECES)
+    if not isinstance(data, dict):
+        raise DialectError(f"{PIECES}: expected a JSON object")
+    ns, epoch, raw = data.get("stamp_ns"), data.get("epoch", 0), data.get("pieces")
+    if isinstance(ns, bool) or not isinstance(ns, int) or isinstance(epoch, bool) \
+            or not isinstance(epoch, int) or not isinstance(raw, list) or not raw:
+        raise DialectError(f"{PIECES}: expected stamp_ns, epoch and a list of pieces")
+    out = []
+    for piece in raw:
+        if not (isinstance(piece, list) and len(piece) == 2 and isinstance(piece[0], list)):
+            raise DialectError(f"{PIECES}: a piece is [rates, seconds]")
+        rates, dur = piece
+        numbers = [*rates, dur]
+        if any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x)
+               for x in numbers) or dur < 0 or (width is not None and len(rates) != width):
+            raise DialectError(f"{PIECES}: a piece needs {width or 'N'} finite rates and a "
+                               "duration >= 0")
+        out.append(([float(r) for r in rates], float(dur)))
+    return ns, epoch, out
 
 
 # -- state/regime ----------------------------------------------------------------------------

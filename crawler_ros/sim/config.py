@@ -8,10 +8,12 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 
+from ..dialect import segment_names
 from ..model import CrawlerParams, ModelError, initial_state
 from ..parameters import ConfigError
 from ..tables import SIM
 from ..timebase import period_ns
+from .notices import cut
 
 #: Largest serialised command a subscription accepts beyond 8 bytes per value (header,
 #: layout, joint names): checked on the raw bytes before anything is deserialised.
@@ -113,6 +115,8 @@ class SimConfig:
         for an array (COMMAND_SLACK_BYTES), TRAJECTORY_BYTES for a trajectory."""
         if kind == "JointTrajectory":
             return max(TRAJECTORY_BYTES, COMMAND_SLACK_BYTES + 64 * self.segments)
+        if kind == "JointState":  # names and three arrays
+            return COMMAND_SLACK_BYTES + 64 * self.segments
         return COMMAND_SLACK_BYTES + 8 * self.segments
 
     def check_rate(self, data: Sequence[float]) -> tuple[float, ...]:
@@ -127,6 +131,51 @@ class SimConfig:
     def check_target(self, data: Sequence[float]) -> tuple[float, ...]:
         """Validate an ``actuation/eps`` target; ModelError with the reason."""
         return self._numbers("eps", data)
+
+    def check_joint_command(self, names: Sequence[str], positions: Sequence[float],
+                            velocities: Sequence[float], efforts: Sequence[float],
+                            eps: Sequence[float]
+                            ) -> tuple[tuple[float, ...] | None, tuple[float, ...]]:
+        """Validate a ``joint_commands`` JointState: (targets, None-rate) when it has
+        positions (joints not named keep their eps; velocities, if given, are checked and
+        not used: eps moves at eps_rate_limit), else (None, rates) from velocities (joints not
+        named at 0). Effort is no command here. ModelError with the reason."""
+        n = self.segments
+        index = {name: i for i, name in enumerate(segment_names(n))}
+        if not names:
+            raise ModelError("joint_commands.name", "empty")
+        for name in names:
+            if name not in index:
+                raise ModelError("joint_commands.name", f"unknown joint {cut(name, 40)!r} "
+                                                        f"(expected segment_1..segment_{n})")
+        if len(set(names)) != len(names):
+            raise ModelError("joint_commands.name", "a joint is named twice")
+        if efforts:
+            raise ModelError("joint_commands.effort", "effort is not a command here "
+                                                      "(position, or velocity alone)")
+        if not positions and not velocities:
+            raise ModelError("joint_commands", "neither positions nor velocities")
+        for label, values in (("position", positions), ("velocity", velocities)):
+            if values and len(values) != len(names):
+                raise ModelError(f"joint_commands.{label}", f"expected {len(names)} values "
+                                                            f"(one per name), got {len(values)}")
+            for name, x in zip(names, values):
+                if not math.isfinite(x):
+                    raise ModelError(f"joint_commands.{label}", f"{name}: must be finite, "
+                                                                f"got {x!r}")
+        for name, v in zip(names, velocities):
+            if abs(v) > self.max_eps_rate:
+                raise ModelError("joint_commands.velocity", f"{name}: |{v:g}| exceeds "
+                                                            f"max_eps_rate {self.max_eps_rate:g}")
+        if positions:
+            goal = list(eps)
+            for name, x in zip(names, positions):
+                goal[index[name]] = float(x)
+            return tuple(goal), ()
+        rate = [0.0] * n
+        for name, v in zip(names, velocities):
+            rate[index[name]] = float(v)
+        return None, tuple(rate)
 
     def _numbers(self, what: str, data: Sequence[float]) -> tuple[float, ...]:
         n = self.segments

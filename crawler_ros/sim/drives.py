@@ -34,6 +34,10 @@ class RateDrive:
         """The whole tick at the rate."""
         return [(self.rate, seconds(end_ns - start_ns))]
 
+    def rate_at(self, ns: int) -> tuple[float, ...]:
+        """The rate applied from node time ``ns`` on."""
+        return self.rate
+
 
 @dataclass(frozen=True)
 class StepsDrive:
@@ -42,6 +46,8 @@ class StepsDrive:
     start_ns: int
     steps: tuple[Step, ...]
     kind: str
+    #: the interpolation's knots (seconds after start_ns, all N positions): trajectories only
+    knots: tuple[tuple[float, tuple[float, ...]], ...] = ()
     ends: tuple[float, ...] = field(init=False, repr=False)  # seconds after start_ns
 
     def __post_init__(self) -> None:
@@ -62,6 +68,14 @@ class StepsDrive:
         if end > t:
             out.append(((0.0,) * len(eps), end - t))
         return out
+
+    def rate_at(self, ns: int) -> tuple[float, ...]:
+        """The rate applied from node time ``ns`` on (right-continuous: at the end of a step,
+        the next one's; after the last, zero)."""
+        k = bisect.bisect_right(self.ends, seconds(ns - self.start_ns))
+        if k < len(self.steps):
+            return self.steps[k].eps_rate
+        return (0.0,) * (len(self.steps[0].eps_rate) if self.steps else 0)
 
 
 def target(eps: Sequence[float], goal: Sequence[float], limit: float,
@@ -136,7 +150,8 @@ def trajectory(names: Sequence[str], points: Sequence[tuple[int, Sequence[float]
         if any(not _close(x, 0.0) for x in acc):
             raise ModelError(f"points[{k}].accelerations",
                              "must be 0 (the interpolation is linear)")
-    return StepsDrive(now_ns, tuple(steps), "trajectory")
+    kept = tuple((t, tuple(p)) for t, p in (knots[i] for i in keep))
+    return StepsDrive(now_ns, tuple(steps), "trajectory", kept)
 
 
 def _close(a: float, b: float) -> bool:

@@ -35,6 +35,7 @@ class Action(Enum):
     TICK = 2
     LATE_TICK = 3  # lockstep: no answer within lockstep_timeout, tick with the last command
     ASK_AGAIN = 4  # lockstep: /clock again at the same time, for a controller that is back
+    STEP = 5  # paused: one of the ticks a step request asked for
 
 
 class Pacer:
@@ -52,6 +53,8 @@ class Pacer:
         self.next_due = now
         self.controller = not self.lockstep
         self.answered = False  # lockstep: the controller answered the last /clock
+        self.awaiting = False  # lockstep: a /clock went out and is not answered yet
+        self.steps_left = 0  # paused: ticks a step request still asks for
         self.asked_mono = 0  # lockstep: when the last /clock went out
         self.lockstep_timeouts = 0
         self._last_timeout_note = 0
@@ -78,6 +81,8 @@ class Pacer:
             self.state = RunState.RUNNING
             self.notices.say("info", "a controller is back: lockstep goes on")
             return Action.ASK_AGAIN
+        if self.state is RunState.PAUSED:
+            return self._step_due(sim_ns) if self.steps_left else Action.NONE
         if self.state is not RunState.RUNNING:
             return Action.NONE
         now = self.clock.now_ns()
@@ -98,9 +103,28 @@ class Pacer:
             return Action.LATE_TICK
         return Action.TICK if now >= self.next_due else Action.NONE
 
+    def _step_due(self, sim_ns: int) -> Action:
+        """Paused with steps to make: at once, as fast as possible; in lockstep each step
+        waits, as a running tick does, for the controller's answer to the last /clock (or
+        lockstep_timeout); without a controller there is no one to wait for."""
+        if not (self.lockstep and self.controller and self.awaiting):
+            return Action.STEP
+        if self.clock.now_ns() - self.asked_mono < to_ns(self.config.lockstep_timeout):
+            return Action.NONE
+        self.lockstep_timeouts += 1
+        self.notices.say("warn", f"lockstep: no command within {self.config.lockstep_timeout:g}"
+                                 f" s of clock t={seconds(sim_ns):.9g} while stepping; going on "
+                                 "with the last command")
+        return Action.STEP
+
     def wait_s(self) -> float:
         """Seconds until ``due`` has something to do (inf: only a call can change that)."""
         now = self.clock.now_ns()
+        if self.state is RunState.PAUSED and self.steps_left:
+            if not (self.lockstep and self.controller and self.awaiting):
+                return 0.0
+            return max(0.0, seconds(self.asked_mono + to_ns(self.config.lockstep_timeout)
+                                    - now))
         if self.state in (RunState.PAUSED, RunState.HOLDING):
             return float("inf")
         if self.state is RunState.WAITING:
@@ -134,12 +158,14 @@ class Pacer:
         """Lockstep: /clock went out; the next tick waits for the controller's answer."""
         if self.lockstep:
             self.answered = False
+            self.awaiting = True
             self.asked_mono = self.clock.now_ns()
 
     def answer(self) -> None:
         """Lockstep: the controller answered (any accepted command)."""
         if self.lockstep:
             self.answered = True
+            self.awaiting = False
             self.notices.rearm("waiting")
 
     def set_controller(self, present: bool) -> None:

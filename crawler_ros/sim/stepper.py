@@ -46,6 +46,13 @@ class TickResult:
     publish_markers: bool = False
     clock_ns: int | None = None  # publish /clock at this time
     reset: bool = False
+    reset_scope: str = ""  # what a reset reset: "state", "time" or "all"
+    #: the tick's constant-rate pieces when there were several (a target reached, a knot):
+    #: (rate, seconds) each, as the solver took them; published for an exact re-simulation
+    pieces: list[tuple[tuple[float, ...], float]] | None = None
+    epoch: int = 0  # time resets so far (stamps start again at 0 after each)
+    stepped: tuple[str, int, int] | None = None  # a step request: (owner, done, total)
+    feedback: object = None  # a FollowJointTrajectory goal's goals.Feedback of this tick
 
 
 def take_events(crawler: Crawler, base_ns: int, t0: float) -> list[EventRow]:
@@ -71,7 +78,9 @@ class Stepper:
         self.crawler = Crawler(config.params, config.initial_eps, config.initial_legs)
         self._events = self.crawler.events  # a live view: per tick, only its length is read
         self.drive: Drive = RateDrive(self.zero())
+        self.source = ""  # the topic (or interface) whose command is in force
         self.stamp_ns = 0  # the node-clock time of the last tick
+        self.epoch = 0  # time resets so far
         self.last_command_ns: int | None = None
         self.last_arrival: int | None = None  # arrival stamp of the command in force
         self.watchdog_tripped = False
@@ -88,7 +97,7 @@ class Stepper:
 
     # -- commands ---------------------------------------------------------------------------
 
-    def command(self, drive: Drive, now_ns: int, arrival: int | None) -> bool:
+    def command(self, drive: Drive, now_ns: int, arrival: int | None, source: str = "") -> bool:
         """Take ``drive`` unless a command that arrived later is already in force.
 
         ``arrival``: when the command reached this process (the middleware's reception
@@ -103,6 +112,7 @@ class Stepper:
             self.last_arrival = arrival
         self.accepted += 1
         self.drive = drive
+        self.source = source
         self.last_command_ns = now_ns
         if self.watchdog_tripped:
             self.watchdog_tripped = False
@@ -149,6 +159,7 @@ class Stepper:
                 crawler.advance(piece_rate, duration)
             if len(pieces) == 1:
                 rate = pieces[0][0]
+                pieces = []
             elif dt > 0:  # the mean rate over the tick
                 rate = tuple((b - a) / dt for a, b in zip(eps0, crawler.eps))
             else:
@@ -164,6 +175,9 @@ class Stepper:
             res = self.state(end, legs, velocity, rate, mono_now)
         else:  # nothing of the state goes out: no copies
             res = TickResult(end, [], [], rate, [], [], None, publish_state=False)
+        if type(drive) is not RateDrive and pieces and res.publish_state:
+            res.pieces = pieces
+            res.epoch = self.epoch
         if self._events:
             res.events = take_events(crawler, start, t0)
             self.events_total += len(res.events)
@@ -178,10 +192,13 @@ class Stepper:
         self.stamp_ns = end
         return self.snapshot(end, self.zero(), mono_now, force=True)
 
-    def reset(self, mono_now: int) -> TickResult:
-        """Back to the initial state (time goes on); rates zero."""
-        self.crawler.reset()
+    def reset(self, mono_now: int, state: bool = True) -> TickResult:
+        """Rates zero and, with ``state``, back to the initial state (eps and legs exactly);
+        the time is the caller's business. The state at this stamp, to publish."""
+        if state:
+            self.crawler.reset()
         self.drive = RateDrive(self.zero())
+        self.source = "reset"
         res = self.snapshot(self.stamp_ns, self.zero(), mono_now, force=True)
         res.reset = True
         return res
