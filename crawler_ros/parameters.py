@@ -178,7 +178,7 @@ class Interface:
 
     name: str
     type_name: str
-    role: str  # "sub", "pub", "service"
+    role: str  # "sub", "pub", "service", "action"
     description: str
 
 
@@ -228,7 +228,7 @@ class ParamTable:
             lines.append(f"  {p.name} ({p.type_name}, default {_default_text(p)}{limits})")
             lines.append(f"      {p.description}")
         for role, title in (("sub", "subscribes to"), ("pub", "publishes"),
-                            ("service", "services")):
+                            ("service", "services"), ("action", "actions")):
             items = [i for i in self.interfaces if i.role == role]
             if items:
                 lines += ["", f"{title}:"]
@@ -249,7 +249,8 @@ class ParamTable:
 
     def markdown_section(self) -> str:
         """The node's whole reference as Markdown: summary, parameters, interfaces, notes."""
-        roles = {"sub": "subscribes", "pub": "publishes", "service": "service"}
+        roles = {"sub": "subscribes", "pub": "publishes", "service": "service",
+                 "action": "action"}
         parts = [f"## `{self.node}`", "", self.summary, "", "Parameters "
                  f"(`{self.node} --ros-args -p NAME:=VALUE`, or `--params-file FILE`):", "",
                  self.markdown().rstrip()]

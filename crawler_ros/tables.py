@@ -63,6 +63,9 @@ SIM = ParamTable(
               "lockstep the handshake begins at the resume", read_only=True),
         Param("marker_rate", D, 20.0, "markers are published at most this often, in wall Hz "
               "(0 = every published tick)", low=0.0, high=1000.0),
+        Param("ros2_control", B, False, "robot_description carries the <ros2_control> block "
+              "(topic_based_ros2_control/TopicBasedSystem on joint_commands / joint_states) "
+              "for a controller_manager"),
     ),
     interfaces=(
         Interface("actuation/eps_rate", "std_msgs/msg/Float64MultiArray", "sub",
@@ -74,6 +77,10 @@ SIM = ParamTable(
                   "joints segment_1..segment_N (a subset keeps the others), positions = eps, "
                   "time_from_start after header.stamp (0 = now); followed piecewise-linearly, "
                   "a new one replaces the rest of the old"),
+        Interface("joint_commands", "sensor_msgs/msg/JointState", "sub",
+                  "topic_based_ros2_control's commands: names segment_i, positions = eps "
+                  "targets approached at eps_rate_limit (velocities then checked, not used); "
+                  "without positions, velocities = rates (as actuation/eps_rate); no effort"),
         Interface("state/legs", "sensor_msgs/msg/JointState", "pub",
                   "leg_1..leg_N+1: position, mean velocity over the tick, friction force"),
         Interface("state/segments", "sensor_msgs/msg/JointState", "pub",
@@ -86,6 +93,22 @@ SIM = ParamTable(
                   "one JSON object per slip event, with its exact time"),
         Interface("state/model", "std_msgs/msg/String", "pub",
                   "latched JSON of the parameters a recording needs to be re-simulated"),
+        Interface("state/calls", "std_msgs/msg/String", "pub",
+                  "one JSON object per service call or action goal that changed the run (or "
+                  "was refused): what, when (node time), the request and the result"),
+        Interface("state/pieces", "std_msgs/msg/String", "pub",
+                  "JSON of a published tick whose rate changed inside it (a target reached, "
+                  "a trajectory knot): its exact constant-rate pieces, for resim"),
+        Interface("joint_states", "sensor_msgs/msg/JointState", "pub",
+                  "every published tick, as state/segments: segment_i, position eps_i, "
+                  "velocity epsdot_i, effort T_i (topic_based_ros2_control reads it)"),
+        Interface("robot_description", "std_msgs/msg/String", "pub",
+                  "latched URDF from the parameters: links leg_1..leg_N+1 (sphere and segment "
+                  "halves), joints segment_i (prismatic, position eps_i); again on a change of "
+                  "rest_length, frame_id, max_eps_rate or ros2_control"),
+        Interface("/tf", "tf2_msgs/msg/TFMessage", "pub",
+                  "every published tick: leg_1..leg_N+1 (prefixed robot1/ in /robot1) as "
+                  "children of frame_id at x = the leg's position, stamped as the state"),
         Interface("markers", "visualization_msgs/msg/MarkerArray", "pub",
                   "body, legs coloured by regime, the stasis polygon (N = 2)"),
         Interface("~/rejected", "std_msgs/msg/String", "pub",
@@ -97,18 +120,46 @@ SIM = ParamTable(
         Interface("~/instance", "std_msgs/msg/String", "pub",
                   "latched: when this node started and its host:pid (a namesake that started "
                   "later refuses to run)"),
-        Interface("~/reset", "std_srvs/srv/Trigger", "service", "back to the initial state"),
-        Interface("~/pause", "std_srvs/srv/SetBool", "service", "pause (true) / resume (false)"),
-        Interface("~/step", "std_srvs/srv/Trigger", "service", "one tick while paused"),
+        Interface("~/get_simulator_features", "simulation_interfaces/srv/"
+                  "GetSimulatorFeatures", "service", "what is implemented (reset, its scopes, "
+                  "state getting/setting/pause, stepping single/multiple/action)"),
+        Interface("~/get_simulation_state", "simulation_interfaces/srv/GetSimulationState",
+                  "service", "PLAYING, PAUSED or STOPPED (paused and reset)"),
+        Interface("~/set_simulation_state", "simulation_interfaces/srv/SetSimulationState",
+                  "service", "play, pause, stop (pause and reset all), quit (the node ends, "
+                  "exit 0)"),
+        Interface("~/reset_simulation", "simulation_interfaces/srv/ResetSimulation", "service",
+                  "scope TIME (clock to 0; sim and lockstep), STATE (eps and legs to the initial "
+                  "state), DEFAULT/ALL"),
+        Interface("~/step_simulation", "simulation_interfaces/srv/StepSimulation", "service",
+                  "while paused: exactly `steps` ticks, answered when done"),
+        Interface("~/simulate_steps", "simulation_interfaces/action/SimulateSteps", "action",
+                  "while paused: `steps` ticks, feedback after each; cancel stops at a tick"),
+        Interface("~/follow_joint_trajectory", "control_msgs/action/FollowJointTrajectory",
+                  "action", "the joint trajectory controller's action on segment_1..N: error "
+                  "codes, tolerances, feedback every tick, preemption, cancel holds eps"),
+        Interface("~/reset", "std_srvs/srv/Trigger", "service",
+                  "back to the initial state, time goes on (= ResetSimulation STATE)"),
+        Interface("~/pause", "std_srvs/srv/SetBool", "service",
+                  "pause (true) / resume (false) (= SetSimulationState PAUSED / PLAYING)"),
+        Interface("~/step", "std_srvs/srv/Trigger", "service",
+                  "one tick while paused (= StepSimulation 1)"),
     ),
-    notes="Commands: the latest valid command on any of the three actuation topics wins; "
+    notes="Commands: the latest valid command to arrive on any command topic (actuation/*, "
+          "joint_commands) or\nFollowJointTrajectory goal wins; "
           "a command larger than the\nlimit is refused before it is deserialised. Lockstep: "
           "the simulator starts as soon as a controller is\nthere (a /clock subscriber and a "
           "publisher on a command topic), publishes /clock after each tick and\nticks again "
           "when the controller answers on any command topic (or after lockstep_timeout with "
           "the last\ncommand). Without a controller, time holds and the node says so once; it "
           "goes on when one appears.\nuse_sim_time is refused in wall mode. Two simulators of "
-          "the same name and namespace: the newcomer\nrefuses to start (exit 2).",
+          "the same name and namespace: the newcomer\nrefuses to start (exit 2). The services "
+          "and actions are served by the node <name>_interfaces beside\nit (so that a call that "
+          "waits for ticks never holds up the ticks); the standard ones need the\ninterface "
+          "packages simulation_interfaces, control_msgs and tf2_msgs (pip path: crawler-ros "
+          "build-interfaces).\nFrames: frame_id, then leg_1..leg_N+1 (with the namespace as "
+          "prefix: robot1/leg_1); no robot_state_publisher\nis needed (nor wanted: friction, not "
+          "the joints, places the legs).",
 )
 
 GAIT_NAMES = ("backward", "forward", "both_ways", "both_ways_reverse", "sawtooth", "lean",
@@ -150,8 +201,10 @@ GAIT = ParamTable(
 
 #: Recorded by default; relative names resolve in the recorder's namespace.
 DEFAULT_TOPICS = ["state/legs", "state/segments", "state/centroid", "state/regime",
-                  "state/events", "state/model", "markers", "actuation/eps_rate", "gait/phase",
-                  "crawler_sim/rejected", "/clock", "/diagnostics"]
+                  "state/events", "state/model", "state/calls", "state/pieces", "markers",
+                  "actuation/eps_rate", "actuation/eps", "actuation/joint_trajectory",
+                  "joint_commands", "robot_description", "gait/phase", "crawler_sim/rejected",
+                  "/clock", "/diagnostics"]
 
 RECORDER = ParamTable(
     node="crawler_recorder",

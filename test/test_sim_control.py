@@ -266,7 +266,9 @@ def test_goal_followed_exactly_with_feedback_every_tick() -> None:
         t = k * 0.05
         assert tick.eps == pytest.approx(interpolation(t, knots), abs=1e-12)
         if tick.feedback is not None:
-            fbs.append(tick.feedback)
+            gid, fb = tick.feedback
+            assert gid == "g1"
+            fbs.append(fb)
     assert len(fbs) == 8  # every tick until the goal ends, at t = 0.4
     assert fbs[0].stamp_ns == 50 * MS and fbs[0].time_from_start_ns == 50 * MS
     assert max(abs(x) for fb in fbs for x in fb.error[0]) <= 1e-12

@@ -34,6 +34,8 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: /clock in the sim modes: reliable, so that no tick of the lock-step handshake is lost.
 CLOCK = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+#: /tf, as tf2's TransformBroadcaster offers it (reliable, volatile, 100 deep).
+TF = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
 _NAMES = {
     "history": {HistoryPolicy.KEEP_LAST: "keep_last", HistoryPolicy.KEEP_ALL: "keep_all"},

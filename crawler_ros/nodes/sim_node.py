@@ -1,10 +1,11 @@
 """``crawler_sim``: the exact crawler simulator as a ROS 2 node.
 
 The simulation (clock modes, pacing, the lock-step handshake, watchdog, pause / step /
-reset, commands, parameters) is ``crawler_ros.sim.Engine``; this node only moves messages
-between DDS and the engine. Who calls the engine: in ``wall`` and ``sim`` a worker thread
-(waiting in bounded slices, woken by every command and service), in ``lockstep`` the executor
-(the tick runs in the command callback that answers the clock). One lock serialises calls.
+reset, commands, goals, parameters) is ``crawler_ros.sim.Engine``; this node only moves
+messages between DDS and the engine. Who calls the engine: in ``wall`` and ``sim`` a worker
+thread (waiting in bounded slices, woken by every command and service), in ``lockstep`` the
+executor (the tick runs in the command callback that answers the clock); the services and
+actions run on a node of their own (``sim_services``). One lock serialises calls.
 """
 
 from __future__ import annotations
@@ -16,8 +17,8 @@ from rclpy.clock import Clock as RclClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import dialect, timebase
@@ -26,6 +27,7 @@ from ..sim import Engine, RunState, SimConfig, SystemClock, TickResult
 from ..tables import SIM
 from . import qos
 from .runner import NameGuard, declare, run_node, watch
+from .sim_services import ENABLE, STANDARD, SimServices, missing_interfaces
 from .state_messages import StatePublisher
 
 #: A lock-step tick due within this many seconds is waited for in the callback; longer
@@ -33,6 +35,8 @@ from .state_messages import StatePublisher
 INLINE_WAIT = 0.02
 #: Longest uninterrupted wait of the worker thread (a rate change, a signal: within this).
 SLICE = 0.05
+#: Lockstep: ticks due at once (steps without a controller) made in one callback, at most.
+BURST = 256
 
 
 class CrawlerSimNode(Node):
@@ -60,10 +64,16 @@ class CrawlerSimNode(Node):
                  lambda m, at: self.engine.command_rate(m.data, at)),
                 (Float64MultiArray, dialect.EPS_TARGET,
                  lambda m, at: self.engine.command_target(m.data, at)),
-                (JointTrajectory, dialect.JOINT_TRAJECTORY, self._trajectory))]
-        self.create_service(Trigger, "~/reset", self._on_reset)
-        self.create_service(SetBool, "~/pause", self._on_pause)
-        self.create_service(Trigger, "~/step", self._on_step)
+                (JointTrajectory, dialect.JOINT_TRAJECTORY, self._trajectory),
+                (JointState, dialect.JOINT_COMMANDS,
+                 lambda m, at: self.engine.command_joints(m.name, m.position, m.velocity,
+                                                          m.effort, at)))]
+        missing = missing_interfaces()
+        if missing:  # said once, in one line
+            self.get_logger().warn(
+                f"standard interfaces not installed ({', '.join(missing)}: no "
+                f"{', '.join(STANDARD[m] for m in missing)}); to enable them, {ENABLE}")
+        self.calls = SimServices(self, missing)
         watch(self, SIM, self._validate, self._apply)
         steady = RclClock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
@@ -129,13 +139,6 @@ class CrawlerSimNode(Node):
         self.engine.command_trajectory(list(msg.joint_names), points,
                                        timebase.stamp_ns(msg.header.stamp), arrival)
 
-    def _on_reset(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        with self.lock:
-            self._publish(self.engine.reset())
-        res.success, res.message = True, "back to the initial state"
-        self.get_logger().info("reset to the initial state")
-        return res
-
     def set_paused(self, paused: bool) -> None:
         """Pause or resume (the ``~/pause`` service)."""
         with self.lock:
@@ -146,18 +149,10 @@ class CrawlerSimNode(Node):
             if self.engine.lockstep:
                 self._lockstep_go()
 
-    def _on_pause(self, req: SetBool.Request, res: SetBool.Response) -> SetBool.Response:
-        self.set_paused(bool(req.data))
-        res.success, res.message = True, "paused" if req.data else "running"
-        return res
-
-    def _on_step(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        with self.lock:
-            ok, message, tick = self.engine.step()
-            if tick is not None:
-                self._publish(tick)
-        res.success, res.message = ok, message
-        return res
+    def quit(self) -> None:
+        """SetSimulationState QUITTING: end as on a signal (exit 0, everything published)."""
+        self.exit_code = 0
+        self.done.set()
 
     # -- who calls the engine ---------------------------------------------------------------
 
@@ -209,13 +204,23 @@ class CrawlerSimNode(Node):
         wait = engine.wait_s()
         if 0.0 < wait <= INLINE_WAIT and engine.answered:
             self.lock.wait(wait)  # releases the lock while it waits
-        tick = engine.poll()
-        if tick is not None:
+        for _ in range(BURST):  # steps with nobody to wait for come one after the other
+            tick = engine.poll()
+            if tick is None:
+                break
             self._publish(tick)
+            if tick.stepped is None or engine.wait_s() > 0.0:
+                break
         self._log_notices()
 
     def _publish(self, tick: TickResult) -> None:
         self.out.publish(tick)
+        if tick.feedback is not None:
+            self.calls.goal_feedback(*tick.feedback)  # type: ignore[misc]
+        if tick.stepped is not None:
+            self.calls.step_feedback(*tick.stepped)
+        if tick.feedback is not None or tick.stepped is not None:
+            self.lock.notify_all()  # a call waiting for a goal or steps looks again
         self._log_notices()
 
     def _log_notices(self) -> None:
@@ -241,6 +246,7 @@ class CrawlerSimNode(Node):
             self.lock.notify_all()
         if self._worker is not None:
             self._worker.join(timeout=5.0)
+        self.calls.close()
         e = self.engine
         published = ", ".join(f"{t}={n}" for t, n in self.out.count.items())
         print(f"[crawler_sim] {e.ticks} ticks, published {published}, "

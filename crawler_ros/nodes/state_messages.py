@@ -1,7 +1,9 @@
-"""An engine tick -> standard ROS messages (JointState, PointStamped, String, MarkerArray).
+"""An engine tick -> standard ROS messages (JointState, PointStamped, String, MarkerArray,
+TFMessage).
 
-Texts and names come from the dialect (``crawler_ros.dialect``); this module only fills
-messages.
+Texts and names come from the dialect (``crawler_ros.dialect``), the robot model from
+``crawler_ros.robot``; this module only fills messages. ``tf2_msgs`` is one of the standard
+interface packages PyPI does not have: without it there is no /tf (the node says so).
 """
 
 from __future__ import annotations
@@ -17,10 +19,16 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA, String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from .. import dialect, timebase
+from .. import dialect, robot, timebase
 from ..model import CrawlerParams, Regime, Slip, StasisDomain, friction_forces
 from ..sim import SimConfig, TickResult
 from . import qos
+
+try:
+    from geometry_msgs.msg import TransformStamped
+    from tf2_msgs.msg import TFMessage
+except ImportError:  # not built yet (crawler-ros build-interfaces): no /tf
+    TFMessage = None
 
 
 def stamp_of(ns: int) -> Time:
@@ -38,7 +46,7 @@ def regime_text(regime: Regime) -> str:
 class StateMessages:
     """Reusable messages for the simulator's state topics (filled in place every tick)."""
 
-    def __init__(self, segments: int, frame_id: str) -> None:
+    def __init__(self, segments: int, frame_id: str, prefix: str = "") -> None:
         # one stamp shared by the three headers, set in place: no Time made per tick
         self.stamp = Time()
         self.legs = JointState()
@@ -53,6 +61,14 @@ class StateMessages:
         self.centroid.header.frame_id = frame_id
         self.centroid.header.stamp = self.stamp
         self.regime = String()
+        self.tf = None
+        if TFMessage is not None:  # one transform per leg, filled in place
+            self.tf = TFMessage(transforms=[TransformStamped(child_frame_id=child)
+                                            for child in dialect.leg_frames(segments, prefix)])
+            for t in self.tf.transforms:
+                t.header.frame_id = frame_id
+                t.header.stamp = self.stamp
+                t.transform.rotation.w = 1.0
 
     def fill(self, tick: TickResult) -> Time:
         """Write one tick's state; returns its stamp (shared, overwritten by the next fill:
@@ -69,6 +85,9 @@ class StateMessages:
         seg.effort = tick.tension
         self.centroid.point.x = sum(tick.legs) / len(tick.legs)
         self.regime.data = regime_text(tick.regime)
+        if self.tf is not None:
+            for t, x in zip(self.tf.transforms, tick.legs):
+                t.transform.translation.x = x
         return stamp
 
 
@@ -158,6 +177,15 @@ class StatePublisher:
         self.clock = node.create_publisher(Clock, "/clock", qos.CLOCK) if clock else None
         self._clock_msg = Clock()  # reused: /clock goes out every tick in sim and lockstep
         self.rejected = node.create_publisher(String, "~/rejected", qos.REJECTIONS)
+        self.joint_states = node.create_publisher(JointState, dialect.JOINT_STATES, qos.STATE)
+        self.calls = node.create_publisher(String, dialect.CALLS, qos.STATE)
+        self.pieces = node.create_publisher(String, dialect.PIECES, qos.STATE)
+        self.description = node.create_publisher(String, dialect.ROBOT_DESCRIPTION,
+                                                 qos.LATCHED)
+        self.tf = node.create_publisher(TFMessage, dialect.TF, qos.TF) \
+            if TFMessage is not None else None
+        self.prefix = dialect.frame_prefix(node.get_namespace())
+        self.urdf = ""
         self.diagnostics = node.create_publisher(DiagnosticArray, "/diagnostics", qos.EVENTUAL)
         self.node = node
         # per topic: a shutdown can interrupt a tick between two of its publishes
@@ -165,8 +193,16 @@ class StatePublisher:
 
     def configure(self, cfg: SimConfig) -> None:
         """New parameters: messages for them, and ``state/model`` (latched) says them."""
-        self.messages = StateMessages(cfg.segments, cfg.frame_id)
+        self.messages = StateMessages(cfg.segments, cfg.frame_id, self.prefix)
         self.marker_builder = MarkerBuilder(cfg.params, cfg.frame_id)
+        control = None
+        if cfg.ros2_control:
+            control = (self.node.resolve_topic_name(dialect.JOINT_COMMANDS),
+                       self.node.resolve_topic_name(dialect.JOINT_STATES))
+        text = robot.urdf(cfg.params, cfg.frame_id, self.prefix, cfg.max_eps_rate, control)
+        if text != self.urdf:  # robot_state_publisher's way: latched, again on a change
+            self.urdf = text
+            self.description.publish(String(data=text))
         p = cfg.params
         self.model.publish(String(data=dialect.model_text({
             "stiffness": p.stiffness, "rest_length": p.rest_length,
@@ -188,17 +224,29 @@ class StatePublisher:
             count["centroid"] += 1
             self.regime.publish(m.regime)
             count["regime"] += 1
+            self.joint_states.publish(m.segments)
+            if self.tf is not None:
+                self.tf.publish(m.tf)
+            if tick.pieces is not None:
+                self.pieces.publish(String(data=dialect.pieces_text(
+                    tick.stamp_ns, tick.epoch, tick.pieces)))
             if tick.publish_markers:
                 self.markers.publish(self.marker_builder.build(tick, stamp))
         for e in tick.events:
             self.events.publish(String(data=dialect.event_text(e.stamp_ns, e.leg, e.before,
                                                                 e.after)))
         if tick.reset:
-            self.events.publish(String(data=dialect.reset_text(tick.stamp_ns)))
+            self.events.publish(String(data=dialect.reset_text(
+                tick.stamp_ns, tick.reset_scope or "state")))
         if tick.clock_ns is not None and self.clock is not None:
             t = self._clock_msg.clock
             t.sec, t.nanosec = timebase.split_ns(tick.clock_ns)
             self.clock.publish(self._clock_msg)
+
+    def call(self, stamp_ns: int, name: str, request: dict[str, object],
+             result: dict[str, object]) -> None:
+        """``state/calls``: a service call or action goal that changed the run."""
+        self.calls.publish(String(data=dialect.call_text(stamp_ns, name, request, result)))
 
     def reject(self, reason: str) -> None:
         """``~/rejected``: why a command was refused."""

@@ -40,6 +40,7 @@ class SimConfig:
     publish_every: int
     marker_rate: float
     start_paused: bool
+    ros2_control: bool = False
 
     @classmethod
     def from_values(cls, values: Mapping[str, object]) -> SimConfig:
@@ -84,7 +85,7 @@ class SimConfig:
             lockstep_timeout=float(v["lockstep_timeout"]),  # type: ignore[arg-type]
             frame_id=str(v["frame_id"]), publish_every=int(v["publish_every"]),  # type: ignore
             marker_rate=float(v["marker_rate"]),  # type: ignore[arg-type]
-            start_paused=bool(v["start_paused"]))
+            start_paused=bool(v["start_paused"]), ros2_control=bool(v["ros2_control"]))
 
     @property
     def segments(self) -> int:

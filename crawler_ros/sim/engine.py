@@ -460,7 +460,7 @@ class Engine:
         assert goal is not None
         feedback, outcome = goal.check(res.stamp_ns, st.crawler.eps, st.drive.rate_at(
             res.stamp_ns))
-        res.feedback = feedback
+        res.feedback = (goal.goal_id, feedback)
         if outcome is None:
             return
         self._end_goal(outcome)

@@ -33,6 +33,8 @@ PATH_TOLERANCE_VIOLATED, GOAL_TOLERANCE_VIOLATED = -4, -5
 STOPPED_VELOCITY_TOLERANCE = 0.01
 #: A tolerance of -1 erases the default (no limit); 0 keeps it (JointTolerance.msg).
 ERASE = -1.0
+#: Most points a goal may have (a bound before anything is built from it).
+MAX_POINTS = 100_000
 
 #: A point as the node reads it: (time_from_start ns, positions, velocities, accelerations,
 #: effort).
@@ -140,6 +142,8 @@ class TrajectoryGoal:
             raise GoalError(INVALID_JOINTS, "a joint is named twice")
         if not req.points:
             raise GoalError(INVALID_GOAL, "empty trajectory: no points")
+        if len(req.points) > MAX_POINTS:
+            raise GoalError(INVALID_GOAL, f"{len(req.points)} points: at most {MAX_POINTS}")
         ends = req.stamp_ns + req.points[-1][0]
         if req.stamp_ns != 0 and ends < now_ns:
             raise GoalError(OLD_HEADER_TIMESTAMP,

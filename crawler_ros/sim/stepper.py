@@ -52,7 +52,7 @@ class TickResult:
     pieces: list[tuple[tuple[float, ...], float]] | None = None
     epoch: int = 0  # time resets so far (stamps start again at 0 after each)
     stepped: tuple[str, int, int] | None = None  # a step request: (owner, done, total)
-    feedback: object = None  # a FollowJointTrajectory goal's goals.Feedback of this tick
+    feedback: object = None  # (goal id, goals.Feedback) of a FollowJointTrajectory goal
 
 
 def take_events(crawler: Crawler, base_ns: int, t0: float) -> list[EventRow]:
