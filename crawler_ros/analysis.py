@@ -3,9 +3,10 @@
 One time base everywhere: the simulation's. Legs and segments carry it in their header
 stamps, events in their own stamps; a ``state/regime`` text has no stamp, so each takes the
 stamp of the ``state/legs`` message of the same tick (the simulator publishes both in one
-tick: the legs message received closest to it). Every state text is read with the topic
-dialect (``crawler_ros.dialect``); a message that does not follow it is a one-line
-``DialectError``.
+tick: the legs message received closest to it). A time reset (ResetSimulation TIME) starts
+the stamps again at 0: each row has an epoch, the time resets before it, and (epoch, stamp)
+names a tick. Every state text is read with the topic dialect (``crawler_ros.dialect``); a
+message that does not follow it is a one-line ``DialectError``.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 import bisect
 import math
 import re
+from collections import defaultdict, deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -24,8 +26,11 @@ from .model.params import DEFAULTS
 Row = tuple[int, list[float], list[float], list[float]]
 
 _KINDS = {dialect.LEGS: "legs", dialect.SEGMENTS: "segments", dialect.REGIME: "regime",
-          dialect.EVENTS: "events", dialect.MODEL: "model"}
+          dialect.EVENTS: "events", dialect.MODEL: "model", dialect.CALLS: "calls",
+          dialect.PIECES: "pieces"}
 _STATE = re.compile(r"^(.*)/(state/(?:legs|segments|regime|events|model))$")
+#: Most constant-rate pieces kept from a recording (a bound before anything is kept).
+MAX_PIECES = 1_000_000
 
 
 @dataclass
@@ -39,6 +44,10 @@ class Run:
     segments: list[Row] = field(default_factory=list)
     regime: list[tuple[int, str]] = field(default_factory=list)  # (stamp, code)
     resets: list[int] = field(default_factory=list)  # stamps of resets
+    reset_keys: set[tuple[int, int]] = field(default_factory=set)  # (epoch, stamp) of resets
+    #: (epoch, stamp) -> the exact pieces of a tick whose rate changed inside it
+    pieces: dict[tuple[int, int], list[tuple[list[float], float]]] = field(default_factory=dict)
+    calls: list[dialect.CallRecord] = field(default_factory=list)
     model: dict[str, object] | None = None
     namespace: str = ""
 
@@ -125,6 +134,14 @@ def load_run(path: str | Path, prefix: str | None = None) -> Run:
             event = dialect.parse_event(msg.data)  # type: ignore[attr-defined]
             if event.reset:
                 run.resets.append(event.stamp_ns)
+                run.reset_keys.add((event.epoch, event.stamp_ns))
+        elif kind == "pieces":
+            stamp, epoch, pieces = dialect.parse_pieces(msg.data)  # type: ignore[attr-defined]
+            if len(run.pieces) >= MAX_PIECES:
+                raise dialect.DialectError(f"{bm.topic}: more than {MAX_PIECES} messages")
+            run.pieces[(epoch, stamp)] = pieces
+        elif kind == "calls":
+            run.calls.append(dialect.parse_call(msg.data))  # type: ignore[attr-defined]
         elif kind == "model" and run.model is None:
             run.model = dialect.parse_model(msg.data)  # type: ignore[attr-defined]
     if run.model is not None:
@@ -136,6 +153,33 @@ def load_run(path: str | Path, prefix: str | None = None) -> Run:
                                    f"{len(bad)} legs, state/legs has {legs_width}")
     run.regime = _stamp_regimes(regime_log, legs_log)
     return run
+
+
+def load_calls(reader: BagReader, limit: int = 10_000) -> list[tuple[str, dialect.CallRecord]]:
+    """The service calls and action goals recorded on every ``<ns>/state/calls``, in recorded
+    order, as (namespace, record); at most ``limit``. DialectError on a malformed one."""
+    topics = [t for t in reader.topics() if t.endswith("/" + dialect.CALLS)]
+    out: list[tuple[str, dialect.CallRecord]] = []
+    for bm, msg in reader.decoded(topics):
+        if len(out) >= limit:
+            break
+        ns = bm.topic[: -len(dialect.CALLS) - 1]
+        out.append((ns, dialect.parse_call(msg.data)))  # type: ignore[attr-defined]
+    return out
+
+
+def call_summary(record: dialect.CallRecord) -> str:
+    """One line for a call: its time, the interface, the request and what came of it."""
+    req = ", ".join(f"{k}={v}" for k, v in record.request.items() if k != "goal")
+    res = record.result
+    status = res.get("status", "")
+    text = f"t={timebase.seconds(record.stamp_ns):.9g} s  {record.call}"
+    if req:
+        text += f" {req}"
+    text += f" -> {status} {res.get('code', '')}"
+    if res.get("message"):
+        text += f" ({res['message']})"
+    return text
 
 
 def _stamp_regimes(regimes: list[tuple[int, str]], legs: list[tuple[int, int]]
@@ -175,40 +219,60 @@ class Resim:
     dissipated: float  # energy dissipated by friction, re-simulated
 
 
+def epochs(rows: list[Row]) -> list[int]:
+    """The time base of each row in recorded order: the stamps dropped before it (each time
+    reset starts them again at 0)."""
+    out, epoch, prev = [], 0, None
+    for row in rows:
+        if prev is not None and row[0] < prev:
+            epoch += 1
+        prev = row[0]
+        out.append(epoch)
+    return out
+
+
 def resimulate(run: Run) -> Resim:
     """Replay the recorded applied rates and tick stamps through the solver; compare.
 
-    Starts from the first ``state/segments`` message that has a ``state/legs`` twin (same
-    stamp), and re-starts after every reset. Raises ValueError if there is nothing to compare.
+    Goes through ``state/segments`` in recorded order, each with its ``state/legs`` twin
+    (same epoch and stamp, in order); a tick whose rate changed inside it is replayed from its
+    exact pieces (``state/pieces``). Starts from the first pair, and again (from the recorded
+    state) after every reset and where time did not advance. Raises ValueError if there is
+    nothing to compare.
     """
-    legs_at = {s: pos for s, pos, _v, _e in run.legs}
+    legs_q: dict[tuple[int, int], deque[list[float]]] = defaultdict(deque)
+    for epoch, (s, pos, _v, _e) in zip(epochs(run.legs), run.legs):
+        legs_q[(epoch, s)].append(pos)
     params = run.params
     crawler: Crawler | None = None
-    prev = 0
+    prev = (0, 0)
     compared, dev_x, dev_t = 0, 0.0, 0.0
     events, dissipated = 0, 0.0
-    resets = sorted(run.resets)
-    for stamp, eps, rate, tension in sorted(run.segments, key=lambda r: r[0]):
-        if stamp not in legs_at:
+    for epoch, (stamp, eps, rate, tension) in zip(epochs(run.segments), run.segments):
+        key = (epoch, stamp)
+        if not legs_q.get(key):
             continue
-        if len(eps) != params.segments or len(legs_at[stamp]) != params.segments + 1:
+        legs = legs_q[key].popleft()
+        if len(eps) != params.segments or len(legs) != params.segments + 1:
             raise dialect.DialectError(
-                f"the recorded states have {len(eps)} segments and {len(legs_at[stamp])} "
+                f"the recorded states have {len(eps)} segments and {len(legs)} "
                 f"legs; state/model says {params.segments} segments")
-        if resets and stamp >= resets[0]:
-            while resets and stamp >= resets[0]:
-                resets.pop(0)
-            crawler = None
-        if crawler is None or stamp <= prev:
+        if crawler is None or key in run.reset_keys or key <= prev:
             if crawler is not None:
                 events += crawler.event_count
                 dissipated += crawler.dissipated
-            crawler = Crawler(params, eps, legs_at[stamp], record_events=False)
-            prev = stamp
+            crawler = Crawler(params, eps, legs, record_events=False)
+            prev = key
             continue
-        crawler.advance(rate, timebase.seconds(stamp - prev))
-        prev = stamp
-        dev_x = _worst(dev_x, crawler.legs, legs_at[stamp])
+        pieces = run.pieces.get(key)
+        if pieces is not None and abs(sum(d for _r, d in pieces)
+                                      - timebase.seconds(stamp - prev[1])) < 1e-9:
+            for piece_rate, duration in pieces:
+                crawler.advance(piece_rate, duration)
+        else:
+            crawler.advance(rate, timebase.seconds(stamp - prev[1]))
+        prev = key
+        dev_x = _worst(dev_x, crawler.legs, legs)
         dev_t = _worst(dev_t, crawler.tension, tension)
         compared += 1
     if not compared or crawler is None:

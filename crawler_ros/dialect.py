@@ -102,6 +102,7 @@ class EventRecord:
     after: str = ""
     reset: bool = False
     scope: str = ""  # a reset's: "state" (the crawler), "time" (the clock to 0) or "all"
+    epoch: int = 0  # a reset's time base: time resets so far, this one included
 
 
 def event_text(stamp_ns_: int, leg: int, before: str, after: str) -> str:
@@ -113,10 +114,11 @@ def event_text(stamp_ns_: int, leg: int, before: str, after: str) -> str:
 RESET_SCOPES = ("state", "time", "all")
 
 
-def reset_text(stamp_ns_: int, scope: str = "state") -> str:
-    """The event a reset publishes (``stamp_ns``: the time after it; 0 when it reset time)."""
-    return json.dumps({"reset": True, "scope": scope, "stamp": seconds(stamp_ns_),
-                       "stamp_ns": stamp_ns_})
+def reset_text(stamp_ns_: int, scope: str = "state", epoch: int = 0) -> str:
+    """The event a reset publishes (``stamp_ns``: the time after it, 0 when it reset time;
+    ``epoch``: the time base, see ``pieces_text``)."""
+    return json.dumps({"reset": True, "scope": scope, "epoch": epoch,
+                       "stamp": seconds(stamp_ns_), "stamp_ns": stamp_ns_})
 
 
 def parse_event(text: str) -> EventRecord:
@@ -132,10 +134,11 @@ def parse_event(text: str) -> EventRecord:
             raise DialectError(f"{EVENTS}: no valid stamp")
         ns = to_ns(stamp)
     if data.get("reset") is True:
-        scope = data.get("scope", "state")
-        if scope not in RESET_SCOPES:
-            raise DialectError(f"{EVENTS}: reset scope must be one of {', '.join(RESET_SCOPES)}")
-        return EventRecord(ns, reset=True, scope=scope)
+        scope, epoch = data.get("scope", "state"), data.get("epoch", 0)
+        if scope not in RESET_SCOPES or isinstance(epoch, bool) or not isinstance(epoch, int):
+            raise DialectError(f"{EVENTS}: a reset has a scope (one of "
+                               f"{', '.join(RESET_SCOPES)}) and an integer epoch")
+        return EventRecord(ns, reset=True, scope=scope, epoch=epoch)
     leg, before, after = data.get("leg"), data.get("from"), data.get("to")
     if isinstance(leg, bool) or not isinstance(leg, int) or leg < 1 \
             or before not in SLIP_CHARS or after not in SLIP_CHARS:

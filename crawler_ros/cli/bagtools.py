@@ -13,11 +13,13 @@ import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
-from ..analysis import Run, load_run, resimulate
+from ..analysis import Run, call_summary, load_calls, load_run, resimulate
 from ..bag import BagError, BagReader, repair_bag
 from ..timebase import seconds
 
 RESIM_TOLERANCE = 1e-9
+#: Calls listed by ``info`` (the count says how many there are).
+CALLS_SHOWN = 50
 #: Characters that make a spreadsheet read a text cell as a formula (OWASP's list).
 FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
 
@@ -32,7 +34,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-a
         "info", help="topics, types, counts, duration, compression of a run",
         formatter_class=RAW,
         description="Print what a recorded run holds: files, duration, message count,\n"
-                    "compression, and every topic with its count and type. A recording that\n"
+                    "compression, every topic with its count and type, and the service calls\n"
+                    "and action goals that changed the run (state/calls). A recording that\n"
                     "was interrupted is reported as such, with the command that completes it.",
         epilog="examples:\n  crawler-ros info runs/demo_20261214-101500\n"
                "  crawler-ros info runs/demo_20261214-101500/demo_20261214-101500_0.mcap")
@@ -42,7 +45,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-a
         "resim", help="re-simulate a run from its recorded rates; compare",
         formatter_class=RAW,
         description="Re-simulate a recorded run with the exact solver from its recorded eps\n"
-                    "rates and stamps, and compare with the recorded legs and tensions.\n"
+                    "rates and stamps (and, where a tick's rate changed inside it, its exact\n"
+                    "pieces: state/pieces), across resets and time resets, and compare with\n"
+                    "the recorded legs and tensions.\n"
                     f"Exit 0 when the largest deviation is within {RESIM_TOLERANCE:g}, "
                     "1 above it, 2 if the run cannot be read.",
         epilog="examples:\n  crawler-ros resim runs/demo_20261214-101500\n"
@@ -97,6 +102,14 @@ def info(args: argparse.Namespace) -> int:
     print("topics:")
     for name, t in sorted(topics.items()):
         print(f"  {printable(name):<{width}}  {t.count:>8}  {printable(t.type)}")
+    calls = load_calls(reader, limit=CALLS_SHOWN + 1)
+    if calls:
+        total = sum(t.count for n, t in topics.items() if n.endswith("/state/calls"))
+        print(f"calls:        {total} (service calls and action goals, state/calls)")
+        for ns, record in calls[:CALLS_SHOWN]:
+            print(f"  {printable(ns or '/')}  {printable(call_summary(record))}")
+        if total > CALLS_SHOWN:
+            print(f"  ... {total - CALLS_SHOWN} more")
     return 0
 
 

@@ -237,7 +237,7 @@ class StatePublisher:
                                                                 e.after)))
         if tick.reset:
             self.events.publish(String(data=dialect.reset_text(
-                tick.stamp_ns, tick.reset_scope or "state")))
+                tick.stamp_ns, tick.reset_scope or "state", tick.epoch)))
         if tick.clock_ns is not None and self.clock is not None:
             t = self._clock_msg.clock
             t.sec, t.nanosec = timebase.split_ns(tick.clock_ns)
