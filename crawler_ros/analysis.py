@@ -44,7 +44,8 @@ class Run:
     segments: list[Row] = field(default_factory=list)
     regime: list[tuple[int, str]] = field(default_factory=list)  # (stamp, code)
     resets: list[int] = field(default_factory=list)  # stamps of resets
-    reset_keys: set[tuple[int, int]] = field(default_factory=set)  # (epoch, stamp) of resets
+    #: (epoch, stamp) -> scope ("state", "time", "all") of each reset
+    reset_keys: dict[tuple[int, int], str] = field(default_factory=dict)
     #: (epoch, stamp) -> the exact pieces of a tick whose rate changed inside it
     pieces: dict[tuple[int, int], list[tuple[list[float], float]]] = field(default_factory=dict)
     calls: list[dialect.CallRecord] = field(default_factory=list)
@@ -134,7 +135,7 @@ def load_run(path: str | Path, prefix: str | None = None) -> Run:
             event = dialect.parse_event(msg.data)  # type: ignore[attr-defined]
             if event.reset:
                 run.resets.append(event.stamp_ns)
-                run.reset_keys.add((event.epoch, event.stamp_ns))
+                run.reset_keys[(event.epoch, event.stamp_ns)] = event.scope
         elif kind == "pieces":
             stamp, epoch, pieces = dialect.parse_pieces(msg.data)  # type: ignore[attr-defined]
             if len(run.pieces) >= MAX_PIECES:
@@ -219,6 +220,18 @@ class Resim:
     dissipated: float  # energy dissipated by friction, re-simulated
 
 
+def seeded(params: CrawlerParams, eps: list[float], legs: list[float],
+           tension: list[float]) -> Crawler:
+    """A crawler in a recorded state. The simulator's tension is its own state, evolved
+    tick by tick; recomputed from legs and eps it can differ in the last bit, so the recorded
+    one is taken as it is (it lies in K: it was published from a valid state)."""
+    crawler = Crawler(params, eps, legs, record_events=False)
+    if list(tension) != crawler.tension:
+        # the solver's own setter (the one reconfigure uses); no public one takes a tension
+        crawler._solver.set_tension(tension, crawler.domain.active(tension))  # noqa: SLF001
+    return crawler
+
+
 def epochs(rows: list[Row]) -> list[int]:
     """The time base of each row in recorded order: the stamps dropped before it (each time
     reset starts them again at 0)."""
@@ -257,11 +270,16 @@ def resimulate(run: Run) -> Resim:
             raise dialect.DialectError(
                 f"the recorded states have {len(eps)} segments and {len(legs)} "
                 f"legs; state/model says {params.segments} segments")
+        if crawler is not None and run.reset_keys.get(key) == "time" and key[0] > prev[0]:
+            prev = key  # time alone was reset: the same crawler goes on from 0
+            dev_x = _worst(dev_x, crawler.legs, legs)
+            compared += 1
+            continue
         if crawler is None or key in run.reset_keys or key <= prev:
             if crawler is not None:
                 events += crawler.event_count
                 dissipated += crawler.dissipated
-            crawler = Crawler(params, eps, legs, record_events=False)
+            crawler = seeded(params, eps, legs, tension)
             prev = key
             continue
         pieces = run.pieces.get(key)

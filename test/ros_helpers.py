@@ -149,6 +149,36 @@ class Client:
             raise TimeoutError(f"service {name} did not answer")
         return future.result()
 
+    def send_goal(self, action_type: type, name: str, goal: Any,
+                  feedback: list[Any] | None = None, timeout: float = 10.0) -> Any:
+        """Send an action goal, waiting (bounded) for the server and the goal's acceptance;
+        returns the client goal handle. ``feedback`` collects the feedback messages."""
+        from rclpy.action import ActionClient
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+        clients = self.__dict__.setdefault("action_clients", {})
+        if name not in clients:  # deep enough for feedback after every one of many steps
+            clients[name] = ActionClient(self.node, action_type, name,
+                                         feedback_sub_qos_profile=QoSProfile(
+                                             depth=10_000,
+                                             reliability=ReliabilityPolicy.RELIABLE))
+        client = clients[name]
+        if not client.wait_for_server(timeout_sec=timeout):
+            raise TimeoutError(f"action {name} did not appear")
+        box = feedback if feedback is not None else []
+        future = client.send_goal_async(
+            goal, feedback_callback=lambda m: box.append(m.feedback))
+        if not wait_until(future.done, timeout):
+            raise TimeoutError(f"action {name}: the goal was not answered")
+        return future.result()
+
+    def result(self, handle: Any, timeout: float = 30.0) -> Any:
+        """The result of a goal (``.status``, ``.result``), waiting for it (bounded)."""
+        future = handle.get_result_async()
+        if not wait_until(future.done, timeout):
+            raise TimeoutError("the goal's result did not come")
+        return future.result()
+
     def set_parameters(self, node_name: str, params: dict[str, Any],
                        timeout: float = 10.0) -> list[Any]:
         """Set parameters of another node through its parameter service, one call each."""

@@ -36,6 +36,9 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 CLOCK = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 #: /tf, as tf2's TransformBroadcaster offers it (reliable, volatile, 100 deep).
 TF = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+#: Action feedback: one message per tick, so as deep as the state topics (rclpy's default
+#: of 10 drops feedback when steps come faster than a client reads them).
+FEEDBACK = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 _NAMES = {
     "history": {HistoryPolicy.KEEP_LAST: "keep_last", HistoryPolicy.KEEP_ALL: "keep_all"},

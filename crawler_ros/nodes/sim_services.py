@@ -28,6 +28,7 @@ from .. import dialect, timebase
 from ..sim import control
 from ..sim.control import Outcome
 from ..sim.goals import INVALID_GOAL, SUCCESSFUL, Feedback, GoalRequest
+from . import qos
 
 if TYPE_CHECKING:
     from .sim_node import CrawlerSimNode
@@ -178,7 +179,8 @@ class SimServices:
         self.steps_server = ActionServer(
             self.node, SimulateSteps, self._name(dialect.SIMULATE_STEPS), self._simulate_steps,
             goal_callback=lambda _goal: GoalResponse.ACCEPT,
-            cancel_callback=self._cancel_steps, callback_group=self.group)
+            cancel_callback=self._cancel_steps, callback_group=self.group,
+            feedback_pub_qos_profile=qos.FEEDBACK)
 
     def _on_features(self, _req: Any, res: Any) -> Any:
         cfg = self.sim.engine.config
@@ -288,7 +290,8 @@ class SimServices:
         self.fjt_server = ActionServer(
             self.node, FollowJointTrajectory, self._name(dialect.FOLLOW_JOINT_TRAJECTORY),
             self._follow, goal_callback=lambda _goal: GoalResponse.ACCEPT,
-            cancel_callback=self._cancel_goal, callback_group=self.group)
+            cancel_callback=self._cancel_goal, callback_group=self.group,
+            feedback_pub_qos_profile=qos.FEEDBACK)
 
     @staticmethod
     def goal_request(goal: Any) -> GoalRequest:

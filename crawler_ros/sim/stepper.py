@@ -155,15 +155,16 @@ class Stepper:
         else:
             eps0 = list(crawler.eps)
             pieces = drive.pieces(start, end, eps0)
-            for piece_rate, duration in pieces:
-                crawler.advance(piece_rate, duration)
-            if len(pieces) == 1:
-                rate = pieces[0][0]
+            if len(pieces) <= 1:  # the tick's own dt, as resim takes it from the stamps
+                rate = pieces[0][0] if pieces else self.zero()
+                crawler.advance(rate, dt)
                 pieces = []
-            elif dt > 0:  # the mean rate over the tick
-                rate = tuple((b - a) / dt for a, b in zip(eps0, crawler.eps))
             else:
-                rate = self.zero()
+                for piece_rate, duration in pieces:
+                    crawler.advance(piece_rate, duration)
+                # the mean rate over the tick (state/pieces has the exact ones)
+                rate = tuple((b - a) / dt for a, b in zip(eps0, crawler.eps)) if dt > 0 \
+                    else self.zero()
         self.ticks += 1
         if not crawler.unique_now:
             self.nonunique_ticks += 1
