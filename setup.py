@@ -54,6 +54,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
         (f"share/{PACKAGE}/config/sweeps", sorted(glob("config/sweeps/*.yaml"))),
+        (f"share/{PACKAGE}/config/ros2_control", sorted(glob("config/ros2_control/*"))),
         (f"share/{PACKAGE}/launch", sorted(glob("launch/*.launch.xml"))),
     ],
     install_requires=list(REQ.RUNTIME.values()),

@@ -19,3 +19,4 @@
     frame_id: world
     publish_every: 1               # publish the state every k-th tick
     marker_rate: 20.0              # Hz (wall) at most; 0 = with every published state
+    ros2_control: false            # robot_description with the <ros2_control> block (topic_based_ros2_control)

@@ -62,4 +62,6 @@ TEST: tuple[str, ...] = (
     "rosbags",
     "pymcap-cli",
     "playwright",  # drives the system's Chromium in test_view (never downloads a browser)
+    "urdf-parser-py",  # robot_description, read by ROS's own URDF parser
+    "xacro",  # config/ros2_control/*.xacro, expanded as a ROS install would
 )
