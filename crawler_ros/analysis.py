@@ -20,7 +20,7 @@ from pathlib import Path
 
 from . import dialect, timebase
 from .bag import BagError, BagReader
-from .model import Crawler, CrawlerParams, params_from_dict
+from .model import Crawler, CrawlerParams, ModelError, Scenario, friction_forces, params_from_dict
 from .model.params import DEFAULTS
 
 Row = tuple[int, list[float], list[float], list[float]]
@@ -181,6 +181,37 @@ def call_summary(record: dialect.CallRecord) -> str:
     if res.get("message"):
         text += f" ({res['message']})"
     return text
+
+
+#: Stretches of constant motion a schedule may have to be plotted (the plot's vertices).
+MAX_PLOT_STRETCHES = 2_000_000
+
+
+def run_of_scenario(scenario: Scenario, limit: int = MAX_PLOT_STRETCHES) -> Run:
+    """A schedule file's run as a ``Run``, from the solver: one row at the start and after
+    every stretch of constant motion (the motion is linear in between, so these vertices are
+    the whole exact trajectory). ModelError if it has more than ``limit`` stretches."""
+    crawler = scenario.crawler(record_events=False)
+    run = Run(model={**scenario.params.as_dict()})
+    count = 0
+
+    def add(_t0: float, c: Crawler) -> None:
+        nonlocal count
+        count += 1
+        if count > limit:
+            raise ModelError("schedule", f"more than {limit:,} stretches of constant motion "
+                                         "to plot; plot a shorter schedule")
+        stamp = timebase.to_ns(c.time)
+        tension = c.tension
+        run.legs.append((stamp, c.legs, list(c.velocity), list(friction_forces(tension))))
+        run.segments.append((stamp, c.eps, list(c.eps_rate), tension))
+        run.regime.append((stamp, c.regime.code))
+
+    add(0.0, crawler)
+    count = 0
+    run.regime[0] = (0, "0" * scenario.params.legs)  # nothing slid before the start
+    crawler.run(scenario.schedule, on_segment=add)
+    return run
 
 
 def _stamp_regimes(regimes: list[tuple[int, str]], legs: list[tuple[int, int]]

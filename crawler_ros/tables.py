@@ -145,21 +145,20 @@ SIM = ParamTable(
         Interface("~/step", "std_srvs/srv/Trigger", "service",
                   "one tick while paused (= StepSimulation 1)"),
     ),
-    notes="Commands: the latest valid command to arrive on any command topic (actuation/*, "
-          "joint_commands) or\nFollowJointTrajectory goal wins; "
-          "a command larger than the\nlimit is refused before it is deserialised. Lockstep: "
-          "the simulator starts as soon as a controller is\nthere (a /clock subscriber and a "
-          "publisher on a command topic), publishes /clock after each tick and\nticks again "
-          "when the controller answers on any command topic (or after lockstep_timeout with "
-          "the last\ncommand). Without a controller, time holds and the node says so once; it "
-          "goes on when one appears.\nuse_sim_time is refused in wall mode. Two simulators of "
-          "the same name and namespace: the newcomer\nrefuses to start (exit 2). The services "
-          "and actions are served by the node <name>_interfaces beside\nit (so that a call that "
-          "waits for ticks never holds up the ticks); the standard ones need the\ninterface "
-          "packages simulation_interfaces, control_msgs and tf2_msgs (pip path: crawler-ros "
-          "build-interfaces).\nFrames: frame_id, then leg_1..leg_N+1 (with the namespace as "
-          "prefix: robot1/leg_1); no robot_state_publisher\nis needed (nor wanted: friction, not "
-          "the joints, places the legs).",
+    notes=("Commands: the latest valid command to arrive on any command topic (actuation/*,\n"
+           "joint_commands) or FollowJointTrajectory goal wins; a command larger than the limit\n"
+           "is refused before it is deserialised. Lockstep: the simulator starts as soon as a\n"
+           "controller is there (one node subscribed to /clock and publishing on a command\n"
+           "topic), publishes /clock after each tick and ticks again when the controller answers\n"
+           "on any command topic (or after lockstep_timeout with the last command). Without a\n"
+           "controller, time holds and the node says so once; it goes on when one appears.\n"
+           "use_sim_time is refused in wall mode. Two simulators of the same name and namespace:\n"
+           "the newcomer refuses to start (exit 2). The services and actions are served by the\n"
+           "node <name>_interfaces beside it (a call that waits for ticks never holds up the\n"
+           "ticks); the standard ones need simulation_interfaces, control_msgs and tf2_msgs\n"
+           "(pip path: crawler-ros build-interfaces). Frames: frame_id, then leg_1..leg_N+1\n"
+           "(prefixed with the namespace: robot1/leg_1); no robot_state_publisher is needed (nor\n"
+           "wanted: friction, not the joints, places the legs)."),
 )
 
 GAIT_NAMES = ("backward", "forward", "both_ways", "both_ways_reverse", "sawtooth", "lean",

@@ -66,6 +66,10 @@ def package_xml() -> ET.Element:
     return ET.parse(ROOT / "package.xml").getroot()
 
 
+#: Interface packages crawler-ros build-interfaces makes (PyPI has none of them).
+BUILT_INTERFACES = frozenset(("simulation_interfaces", "control_msgs", "tf2_msgs"))
+
+
 def test_every_import_is_a_declared_dependency() -> None:
     kw = setup_kwargs()
     runtime = {requirement_name(r) for r in kw["install_requires"]}  # type: ignore[union-attr]
@@ -80,6 +84,10 @@ def test_every_import_is_a_declared_dependency() -> None:
             continue
         names = {re.sub(r"[-_.]+", "-", d).lower() for d in dists.get(module, [])}
         where = ", ".join(sorted(files))
+        if module in BUILT_INTERFACES:  # PyPI has none: build-interfaces, or a ROS install
+            if module not in xml_deps:
+                problems.append(f"{module} (in {where}): no <exec_depend> in package.xml")
+            continue
         if not names:
             problems.append(f"{module} (in {where}) is not installed in the test venv")
         elif any(n.startswith("ros-") for n in names):  # a ROS 2 package
@@ -136,6 +144,21 @@ def test_one_version_one_python_one_license() -> None:
     assert maintainer is not None and maintainer.text == "crawler_ros maintainers"
     assert not re.search(r"@example\.(org|com)$", maintainer.get("email", ""))
     assert kw["maintainer_email"] == maintainer.get("email")
+
+
+def test_citation_file_names_this_version_and_the_paper() -> None:
+    import yaml
+
+    cff = yaml.safe_load((ROOT / "CITATION.cff").read_text())
+    assert cff["cff-version"] == "1.2.0" and cff["message"] and cff["title"]
+    assert cff["version"] == setup_kwargs()["version"]
+    assert cff["license"] == setup_kwargs()["license"]
+    assert cff["authors"] and all("name" in a or "family-names" in a for a in cff["authors"])
+    paper = cff["references"][0]
+    assert (paper["journal"], paper["year"], paper["doi"]) == (
+        "Meccanica", 2017, "10.1007/s11012-016-0408-0")
+    for doc in ("README.md", "docs/model.md"):  # where readers look first
+        assert paper["doi"] in (ROOT / doc).read_text()
 
 
 def test_share_holds_config_and_launch() -> None:

@@ -24,7 +24,7 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from std_srvs.srv import SetBool, Trigger
 
-from .. import dialect, timebase
+from .. import dialect, interfaces, timebase
 from ..sim import control
 from ..sim.control import Outcome
 from ..sim.goals import INVALID_GOAL, SUCCESSFUL, Feedback, GoalRequest
@@ -33,11 +33,12 @@ from . import qos
 if TYPE_CHECKING:
     from .sim_node import CrawlerSimNode
 
-#: The interface packages PyPI does not have, and what they bring.
+#: What each of the interface packages PyPI does not have brings here.
 STANDARD = {"simulation_interfaces": "simulation control", "control_msgs":
             "FollowJointTrajectory", "tf2_msgs": "/tf"}
-ENABLE = ("run `crawler-ros build-interfaces` (pip path; then AMENT_PREFIX_PATH=$VIRTUAL_ENV), "
-          "or install ros-jazzy-simulation-interfaces ros-jazzy-control-msgs ros-jazzy-tf2-msgs")
+assert set(STANDARD) == set(interfaces.PACKAGES)
+ENABLE = (f"run `{interfaces.ENABLE}` (pip path; then AMENT_PREFIX_PATH=$VIRTUAL_ENV), or "
+          "install ros-jazzy-simulation-interfaces ros-jazzy-control-msgs ros-jazzy-tf2-msgs")
 #: Longest wait of a call in one go (shutdown and cancels are seen within this).
 SLICE = 0.1
 #: Threads for calls that wait (steps, goals) beside quick ones.
@@ -45,9 +46,9 @@ THREADS = 8
 
 
 def missing_interfaces() -> list[str]:
-    """The standard interface packages that cannot be imported."""
-    out = []
-    for package in STANDARD:
+    """The standard interface packages that are not there, or cannot be imported."""
+    out = interfaces.missing()
+    for package in (p for p in interfaces.PACKAGES if p not in out):
         try:
             importlib.import_module(f"{package}.msg")
         except ImportError:
