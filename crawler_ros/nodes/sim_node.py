@@ -70,7 +70,7 @@ class CrawlerSimNode(Node):
                                                           m.effort, at)))]
         missing = missing_interfaces()
         if missing:  # said once, in one line
-            self.get_logger().warn(
+            self.get_logger().warn(  # type: ignore[no-untyped-call]  # rclpy: unannotated
                 f"standard interfaces not installed ({', '.join(missing)}: no "
                 f"{', '.join(STANDARD[m] for m in missing)}); to enable them, {ENABLE}")
         self.calls = SimServices(self, missing)

@@ -18,7 +18,7 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
-from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.action.server import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
@@ -141,7 +141,8 @@ class SimServices:
             self._publish_all([self.sim.engine.reset(control.STATE_ONLY)])
             self._record("reset", {}, Outcome(control.OK))
         res.success, res.message = True, "back to the initial state"
-        self.sim.get_logger().info("reset to the initial state")
+        self.sim.get_logger().info(  # type: ignore[no-untyped-call]  # rclpy: unannotated
+            "reset to the initial state")
         return res
 
     def _on_pause(self, req: SetBool.Request, res: SetBool.Response) -> SetBool.Response:
@@ -177,7 +178,7 @@ class SimServices:
         self._srv(SetSimulationState, dialect.SET_SIMULATION_STATE, self._on_set_state)
         self._srv(ResetSimulation, dialect.RESET_SIMULATION, self._on_reset_simulation)
         self._srv(StepSimulation, dialect.STEP_SIMULATION, self._on_step_simulation)
-        self.steps_server = ActionServer(
+        self.steps_server = ActionServer(  # type: ignore[no-untyped-call]  # rclpy: unannotated
             self.node, SimulateSteps, self._name(dialect.SIMULATE_STEPS), self._simulate_steps,
             goal_callback=lambda _goal: GoalResponse.ACCEPT,
             cancel_callback=self._cancel_steps, callback_group=self.group,
@@ -207,7 +208,8 @@ class SimServices:
             quitting = outcome.ok and sim.engine.quitting
         res.result.result, res.result.error_message = outcome
         if quitting:
-            sim.get_logger().info("SetSimulationState QUITTING: the simulator ends")
+            sim.get_logger().info(  # type: ignore[no-untyped-call]  # rclpy: unannotated
+                "SetSimulationState QUITTING: the simulator ends")
             # the answer goes out first; then the node ends as on a signal (exit 0)
             threading.Timer(0.5, sim.quit).start()
         return res
@@ -288,7 +290,7 @@ class SimServices:
         from control_msgs.action import FollowJointTrajectory
 
         self.cm = FollowJointTrajectory
-        self.fjt_server = ActionServer(
+        self.fjt_server = ActionServer(  # type: ignore[no-untyped-call]  # rclpy: unannotated
             self.node, FollowJointTrajectory, self._name(dialect.FOLLOW_JOINT_TRAJECTORY),
             self._follow, goal_callback=lambda _goal: GoalResponse.ACCEPT,
             cancel_callback=self._cancel_goal, callback_group=self.group,
@@ -386,4 +388,4 @@ class SimServices:
             self.sim.lock.notify_all()
         self.executor.shutdown(timeout_sec=2.0)
         self.thread.join(timeout=5.0)
-        self.node.destroy_node()
+        self.node.destroy_node()  # type: ignore[no-untyped-call]  # rclpy: unannotated
