@@ -264,13 +264,19 @@ def test_reset_scopes(client, launch, mode: str) -> None:
     if mode == "sim":
         assert wait_until(lambda: pub.get_subscription_count() > 0, 10.0)
         pub.publish(Float64MultiArray(data=[0.0, -4.0]))
+    def steps(k: int) -> int:
+        """k steps, and every state message of them received; the count of legs messages."""
+        before = len(legs)
+        assert step(client, k).result == Result.RESULT_OK
+        assert wait_until(lambda: len(legs) == before + k and len(segs) == before + k, 10.0)
+        return before + k
+
     for _ in range(20):  # until the command is in force (bounded)
-        assert step(client, 5).result == Result.RESULT_OK
-        if wait_until(lambda: bool(segs) and list(segs[-1].velocity) == [0.0, -4.0], 2.0):
+        steps(5)
+        if list(segs[-1].velocity) == [0.0, -4.0]:
             break
-    assert step(client, 20).result == Result.RESULT_OK
-    n = len(legs)
-    assert wait_until(lambda: len(legs) == n and list(legs[-1].position) != initial.legs, 10.0)
+    n = steps(20)
+    assert list(legs[-1].position) != initial.legs
     stamp, moved = ns_of(legs[-1]), list(legs[-1].position)
     assert reset(client, ResetSimulation.Request.SCOPE_STATE).result == Result.RESULT_OK
     assert wait_until(lambda: len(legs) == n + 1 and len(segs) >= n + 1, 10.0)
@@ -379,13 +385,18 @@ def test_follow_joint_trajectory_tolerances_preemption_and_cancel(client, launch
     pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
     assert wait_until(lambda: pub.get_subscription_count() > 0, 10.0)
 
+    def steps(k: int) -> int:
+        """k steps, and every state message of them received; the count."""
+        before = len(segs)
+        assert step(client, k).result == Result.RESULT_OK
+        assert wait_until(lambda: len(segs) == before + k, 10.0)
+        return before + k
+
     def take_over() -> None:
         """A rate command on actuation/eps_rate, stepping until it is in force (bounded)."""
         pub.publish(Float64MultiArray(data=[0.0, 0.0]))
         for _ in range(20):
-            before = len(segs)
-            assert step(client, 1).result == Result.RESULT_OK
-            assert wait_until(lambda b=before: len(segs) == b + 1, 5.0)
+            steps(1)
             if list(segs[-1].velocity) == [0.0, 0.0]:
                 return
         raise AssertionError("the rate command never took over")
@@ -394,9 +405,9 @@ def test_follow_joint_trajectory_tolerances_preemption_and_cancel(client, launch
     goal = trajectory_goal(["segment_1", "segment_2"], [(1.0, [0.5, 0.5])])
     goal.path_tolerance = [JointTolerance(name="segment_1", position=0.02)]
     handle = client.send_goal(FollowJointTrajectory, FJT, goal)
-    assert step(client, 3).result == Result.RESULT_OK
+    steps(3)
     take_over()
-    assert step(client, 10).result == Result.RESULT_OK
+    steps(10)
     done = client.result(handle)
     assert done.status == GoalStatus.STATUS_ABORTED
     assert done.result.error_code == R.PATH_TOLERANCE_VIOLATED
@@ -407,29 +418,26 @@ def test_follow_joint_trajectory_tolerances_preemption_and_cancel(client, launch
     goal.goal_time_tolerance = Duration(sec=0, nanosec=100_000_000)
     handle = client.send_goal(FollowJointTrajectory, FJT, goal)
     take_over()
-    assert step(client, 20).result == Result.RESULT_OK
+    steps(20)
     done = client.result(handle)
     assert done.result.error_code == R.GOAL_TOLERANCE_VIOLATED, done.result.error_string
     assert "goal_time_tolerance 0.1 s" in done.result.error_string
     # preemption, then cancel: eps holds
     first = client.send_goal(FollowJointTrajectory, FJT,
                              trajectory_goal(["segment_1"], [(2.0, [0.6])]))
-    assert step(client, 2).result == Result.RESULT_OK
+    steps(2)
     second = client.send_goal(FollowJointTrajectory, FJT,
                               trajectory_goal(["segment_2"], [(2.0, [-0.6])]))
     old = client.result(first)
     assert old.status == GoalStatus.STATUS_ABORTED
     assert old.result.error_code == R.INVALID_GOAL and "preempted" in old.result.error_string
-    assert step(client, 2).result == Result.RESULT_OK
+    n = steps(2)
+    held = list(segs[-1].position)
     second.cancel_goal_async()
     canceled = client.result(second)
     assert canceled.status == GoalStatus.STATUS_CANCELED
-    n = len(segs)
-    assert wait_until(lambda: len(segs) == n, 5.0)
-    held = list(segs[-1].position)
-    assert step(client, 5).result == Result.RESULT_OK
-    assert wait_until(lambda: len(segs) == n + 5, 10.0)
-    assert all(list(m.position) == held for m in list(segs)[n:])
+    steps(5)
+    assert held != [0.0, 0.0] and all(list(m.position) == held for m in list(segs)[n:])
 
 
 # -- topic_based_ros2_control, robot_description, /tf ------------------------------------------

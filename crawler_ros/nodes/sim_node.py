@@ -37,6 +37,8 @@ INLINE_WAIT = 0.02
 SLICE = 0.05
 #: Lockstep: ticks due at once (steps without a controller) made in one callback, at most.
 BURST = 256
+#: The node name rmw gives an endpoint before its participant is discovered.
+UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
 
 
 class CrawlerSimNode(Node):
@@ -185,8 +187,11 @@ class CrawlerSimNode(Node):
             return False
         if not starting:
             return True
+        # an endpoint whose participant is not discovered yet has no node name: unknown is
+        # no one (two unknowns are not one node)
         listeners = {(i.node_name, i.node_namespace)
-                     for i in self.get_subscriptions_info_by_topic("/clock")}
+                     for i in self.get_subscriptions_info_by_topic("/clock")
+                     if i.node_name != UNKNOWN_NODE}
         return any((i.node_name, i.node_namespace) in listeners
                    for s in self.commands for i in self.get_publishers_info_by_topic(
                        s.topic_name))
