@@ -36,6 +36,7 @@ from .stepper import EventRow, Stepper, TickResult, take_events
 __all__ = ["Engine", "EventRow", "RunState", "TickResult", "take_events"]
 
 T = TypeVar("T")
+R = TypeVar("R")
 #: A trajectory point as the driver hands it over: (time from start in ns, positions,
 #: velocities, accelerations).
 TrajectoryPoint = tuple[int, Sequence[float], Sequence[float], Sequence[float]]
@@ -166,18 +167,17 @@ class Engine:
         self.reject(reason)
         raise ModelError("command", cut(reason))
 
-    def _checked(self, check: Callable[[T], object], data: T) -> object:
+    def _checked(self, check: Callable[[T], R], data: T) -> R:
         try:
             return check(data)
         except ModelError as e:
             self.reject(str(e))
             raise ModelError(e.field, cut(e.reason)) from None
 
-    def _accept(self, drive: object, arrival: int | None, source: str,
+    def _accept(self, drive: RateDrive | StepsDrive, arrival: int | None, source: str,
                 answer: bool = True) -> bool:
         """Put ``drive`` in force (unless a later arrival is); a topic command is also the
         lock-step controller's answer (``answer``), a goal, a cancel or a hold are not."""
-        assert isinstance(drive, (RateDrive, StepsDrive))
         if not self.stepper.command(drive, self.node_now_ns(), arrival, source):
             return False
         if answer:
