@@ -3,11 +3,13 @@
 One time base everywhere: the simulation's. Legs and segments carry it in their header
 stamps, events in their own stamps; a ``state/regime`` text has no stamp, so each takes the
 stamp of the ``state/legs`` message of the same tick (the simulator publishes both in one
-tick: the legs message received closest to it). Every state text is read with the topic
-dialect (``crawler_ros.dialect``); a message that does not follow it is a one-line
-``DialectError``. A bag is anyone's: a crawler topic of another type than the simulator
-publishes (a String on ``state/legs``), or a message without the fields of its type (a forged
-schema), is one line too, never the AttributeError of a missing field.
+tick: the legs message received closest to it). A time reset (ResetSimulation TIME) starts
+the stamps again at 0: each row has an epoch, the time resets before it, and (epoch, stamp)
+names a tick. Every state text is read with the topic dialect (``crawler_ros.dialect``); a
+message that does not follow it is a one-line ``DialectError``. A bag is anyone's: a crawler
+topic of another type than the simulator publishes (a String on ``state/legs``), or a message
+without the fields of its type (a forged schema), is one line too, never the AttributeError
+of a missing field.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from __future__ import annotations
 import bisect
 import math
 import re
+from collections import defaultdict, deque
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,10 +31,14 @@ from .tables import SIM
 Row = tuple[int, list[float], list[float], list[float]]
 
 _KINDS = {dialect.LEGS: "legs", dialect.SEGMENTS: "segments", dialect.REGIME: "regime",
-          dialect.EVENTS: "events", dialect.MODEL: "model", dialect.PIECES: "pieces"}
-_STATE = re.compile(r"^(.*)/(state/(?:legs|segments|regime|events|model|pieces))$")
-#: The type of each state topic read here: the one the simulator publishes (its table).
+          dialect.EVENTS: "events", dialect.MODEL: "model", dialect.CALLS: "calls",
+          dialect.PIECES: "pieces"}
+_STATE = re.compile(r"^(.*)/(state/(?:legs|segments|regime|events|model))$")
+#: Most constant-rate pieces kept from a recording (a bound before anything is kept).
+MAX_PIECES = 1_000_000
+#: The type of each crawler topic read here: the one the simulator publishes (its table).
 TYPES = {i.name: i.type_name for i in SIM.interfaces if i.name in _KINDS}
+_TYPED = re.compile(r"^(.*)/(" + "|".join(re.escape(t) for t in TYPES) + r")$")
 
 
 @dataclass
@@ -45,9 +52,12 @@ class Run:
     segments: list[Row] = field(default_factory=list)
     regime: list[tuple[int, str]] = field(default_factory=list)  # (stamp, code)
     resets: list[int] = field(default_factory=list)  # stamps of resets
+    #: (epoch, stamp) -> scope ("state", "time", "all") of each reset
+    reset_keys: dict[tuple[int, int], str] = field(default_factory=dict)
+    #: (epoch, stamp) -> the exact pieces of a tick whose rate changed inside it
+    pieces: dict[tuple[int, int], list[tuple[list[float], float]]] = field(default_factory=dict)
+    calls: list[dialect.CallRecord] = field(default_factory=list)
     events: list[dialect.EventRecord] = field(default_factory=list)  # slips and resets
-    #: end stamp -> the pieces of a tick whose rate changed inside it (state/pieces)
-    pieces: dict[int, dialect.PiecesRecord] = field(default_factory=dict)
     model: dict[str, object] | None = None
     namespace: str = ""
 
@@ -67,19 +77,19 @@ class Run:
 
 
 def wrong_types(reader: BagReader) -> list[str]:
-    """The crawler state topics of the bag (any namespace) whose type is not the one the
-    simulator publishes, each as ``"topic is TYPE, not EXPECTED"`` (bounded, printable)."""
+    """The crawler topics of the bag (any namespace) whose type is not the one the simulator
+    publishes, each as ``"topic is TYPE, not EXPECTED"`` (bounded, printable)."""
     return [f"{_shown(topic)} is {_shown(found or 'of no type')}, not {expected}"
             for topic, found, expected in _mistyped(reader, reader.topics())]
 
 
 def _mistyped(reader: BagReader, topics: Iterable[str]) -> list[tuple[str, str, str]]:
-    """(topic, its type, the expected type) of the crawler state topics among ``topics``
-    whose type is not the simulator's."""
+    """(topic, its type, the expected type) of the crawler topics among ``topics`` whose
+    type is not the simulator's."""
     infos = reader.topics()
     out = []
     for topic in sorted(topics):
-        m = _STATE.match(topic)
+        m = _TYPED.match(topic)
         if m and infos[topic].type != TYPES[m.group(2)]:
             out.append((topic, infos[topic].type, TYPES[m.group(2)]))
     return out
@@ -203,11 +213,16 @@ def load_run(path: str | Path, prefix: str | None = None) -> Run:
             run.events.append(event)
             if event.reset:
                 run.resets.append(event.stamp_ns)
+                run.reset_keys[(event.epoch, event.stamp_ns)] = event.scope
+        elif kind == "pieces":
+            stamp, epoch, pieces = dialect.parse_pieces(_text(msg, bm.topic))
+            if len(run.pieces) >= MAX_PIECES:
+                raise dialect.DialectError(f"{bm.topic}: more than {MAX_PIECES} messages")
+            run.pieces[(epoch, stamp)] = pieces
+        elif kind == "calls":
+            run.calls.append(dialect.parse_call(_text(msg, bm.topic)))
         elif kind == "model" and run.model is None:
             run.model = dialect.parse_model(_text(msg, bm.topic))
-        elif kind == "pieces":
-            record = dialect.parse_pieces(_text(msg, bm.topic))
-            run.pieces[record.end_ns] = record
     if run.model is not None:
         n = run.params.segments  # a junk model is refused here, in one line
         if "segments" in width and width["segments"] != n:
@@ -223,6 +238,35 @@ def load_run(path: str | Path, prefix: str | None = None) -> Run:
                                    f"{len(bad)} legs, state/legs has {legs_width}")
     run.regime = _stamp_regimes(regime_log, legs_log)
     return run
+
+
+def load_calls(reader: BagReader, limit: int = 10_000) -> list[tuple[str, dialect.CallRecord]]:
+    """The service calls and action goals recorded on every ``<ns>/state/calls``, in recorded
+    order, as (namespace, record); at most ``limit``. DialectError on a malformed one."""
+    infos = reader.topics()  # one of another type is left out (wrong_types says so)
+    topics = [t for t in infos if t.endswith("/" + dialect.CALLS)
+              and infos[t].type == TYPES[dialect.CALLS]]
+    out: list[tuple[str, dialect.CallRecord]] = []
+    for bm, msg in reader.decoded(topics):
+        if len(out) >= limit:
+            break
+        ns = bm.topic[: -len(dialect.CALLS) - 1]
+        out.append((ns, dialect.parse_call(_text(msg, bm.topic))))
+    return out
+
+
+def call_summary(record: dialect.CallRecord) -> str:
+    """One line for a call: its time, the interface, the request and what came of it."""
+    req = ", ".join(f"{k}={v}" for k, v in record.request.items() if k != "goal")
+    res = record.result
+    status = res.get("status", "")
+    text = f"t={timebase.seconds(record.stamp_ns):.9g} s  {record.call}"
+    if req:
+        text += f" {req}"
+    text += f" -> {status} {res.get('code', '')}"
+    if res.get("message"):
+        text += f" ({res['message']})"
+    return text
 
 
 #: Stretches of constant motion a schedule may have to be plotted (the plot's vertices).
@@ -293,48 +337,77 @@ class Resim:
     dissipated: float  # energy dissipated by friction, re-simulated
 
 
+def seeded(params: CrawlerParams, eps: list[float], legs: list[float],
+           tension: list[float]) -> Crawler:
+    """A crawler in a recorded state. The simulator's tension is its own state, evolved
+    tick by tick; recomputed from legs and eps it can differ in the last bit, so the recorded
+    one is taken as it is (it lies in K: it was published from a valid state)."""
+    crawler = Crawler(params, eps, legs, record_events=False)
+    if list(tension) != crawler.tension:
+        # the solver's own setter (the one reconfigure uses); no public one takes a tension
+        crawler._solver.set_tension(tension, crawler.domain.active(tension))  # noqa: SLF001
+    return crawler
+
+
+def epochs(rows: list[Row]) -> list[int]:
+    """The time base of each row in recorded order: the stamps dropped before it (each time
+    reset starts them again at 0)."""
+    out, epoch, prev = [], 0, None
+    for row in rows:
+        if prev is not None and row[0] < prev:
+            epoch += 1
+        prev = row[0]
+        out.append(epoch)
+    return out
+
+
 def resimulate(run: Run) -> Resim:
     """Replay the recorded applied rates and tick stamps through the solver; compare.
 
-    Starts from the first ``state/segments`` message that has a ``state/legs`` twin (same
-    stamp), and re-starts after every reset. A tick whose rate changed inside it (a target
-    reached, a trajectory knot: its state has the mean rate) follows its ``state/pieces``,
-    as the simulator did. Raises ValueError if there is nothing to compare.
+    Goes through ``state/segments`` in recorded order, each with its ``state/legs`` twin
+    (same epoch and stamp, in order); a tick whose rate changed inside it is replayed from its
+    exact pieces (``state/pieces``). Starts from the first pair, and again (from the recorded
+    state) after every reset and where time did not advance. Raises ValueError if there is
+    nothing to compare.
     """
-    legs_at = {s: pos for s, pos, _v, _e in run.legs}
+    legs_q: dict[tuple[int, int], deque[list[float]]] = defaultdict(deque)
+    for epoch, (s, pos, _v, _e) in zip(epochs(run.legs), run.legs):
+        legs_q[(epoch, s)].append(pos)
     params = run.params
     crawler: Crawler | None = None
-    prev = 0
+    prev = (0, 0)
     compared, dev_x, dev_t = 0, 0.0, 0.0
     events, dissipated = 0, 0.0
-    resets = sorted(run.resets)
-    for stamp, eps, rate, tension in sorted(run.segments, key=lambda r: r[0]):
-        if stamp not in legs_at:
+    for epoch, (stamp, eps, rate, tension) in zip(epochs(run.segments), run.segments):
+        key = (epoch, stamp)
+        if not legs_q.get(key):
             continue
-        if len(eps) != params.segments or len(legs_at[stamp]) != params.segments + 1:
+        legs = legs_q[key].popleft()
+        if len(eps) != params.segments or len(legs) != params.segments + 1:
             raise dialect.DialectError(
-                f"the recorded states have {len(eps)} segments and {len(legs_at[stamp])} "
+                f"the recorded states have {len(eps)} segments and {len(legs)} "
                 f"legs; state/model says {params.segments} segments")
-        if resets and stamp >= resets[0]:
-            while resets and stamp >= resets[0]:
-                resets.pop(0)
-            crawler = None
-        if crawler is None or stamp <= prev:
+        if crawler is not None and run.reset_keys.get(key) == "time" and key[0] > prev[0]:
+            prev = key  # time alone was reset: the same crawler goes on from 0
+            dev_x = _worst(dev_x, crawler.legs, legs)
+            compared += 1
+            continue
+        if crawler is None or key in run.reset_keys or key <= prev:
             if crawler is not None:
                 events += crawler.event_count
                 dissipated += crawler.dissipated
-            crawler = Crawler(params, eps, legs_at[stamp], record_events=False)
-            prev = stamp
+            crawler = seeded(params, eps, legs, tension)
+            prev = key
             continue
-        inside = run.pieces.get(stamp)
-        if inside is not None and inside.start_ns == prev and \
-                all(len(r) == len(rate) for r, _d in inside.pieces):
-            for piece_rate, duration in inside.pieces:
+        pieces = run.pieces.get(key)
+        if pieces is not None and abs(sum(d for _r, d in pieces)
+                                      - timebase.seconds(stamp - prev[1])) < 1e-9:
+            for piece_rate, duration in pieces:
                 crawler.advance(piece_rate, duration)
         else:
-            crawler.advance(rate, timebase.seconds(stamp - prev))
-        prev = stamp
-        dev_x = _worst(dev_x, crawler.legs, legs_at[stamp])
+            crawler.advance(rate, timebase.seconds(stamp - prev[1]))
+        prev = key
+        dev_x = _worst(dev_x, crawler.legs, legs)
         dev_t = _worst(dev_t, crawler.tension, tension)
         compared += 1
     if not compared or crawler is None:

@@ -22,9 +22,23 @@ from .timebase import MAX_NS, seconds, to_ns
 #: Topic names, relative to the crawler's namespace.
 LEGS, SEGMENTS, CENTROID = "state/legs", "state/segments", "state/centroid"
 REGIME, EVENTS, MODEL = "state/regime", "state/events", "state/model"
-PIECES = "state/pieces"
 MARKERS, EPS_RATE = "markers", "actuation/eps_rate"
 EPS_TARGET, JOINT_TRAJECTORY = "actuation/eps", "actuation/joint_trajectory"
+#: topic_based_ros2_control's contract (sensor_msgs/JointState both ways, joints segment_i)
+JOINT_COMMANDS, JOINT_STATES = "joint_commands", "joint_states"
+#: The robot for RViz / Foxglove (latched URDF, as robot_state_publisher serves it) and its
+#: transforms (one per leg).
+ROBOT_DESCRIPTION, TF = "robot_description", "/tf"
+#: What changed a run besides the commands (service calls, action goals) and the exact
+#: constant-rate pieces of ticks whose rate changed inside them: for info and resim.
+CALLS, PIECES = "state/calls", "state/pieces"
+#: The simulator's services and actions (node-private, snake case as Gazebo's).
+GET_SIMULATOR_FEATURES, GET_SIMULATION_STATE = ("~/get_simulator_features",
+                                                "~/get_simulation_state")
+SET_SIMULATION_STATE, RESET_SIMULATION = "~/set_simulation_state", "~/reset_simulation"
+STEP_SIMULATION, SIMULATE_STEPS = "~/step_simulation", "~/simulate_steps"
+FOLLOW_JOINT_TRAJECTORY = "~/follow_joint_trajectory"
+RESET, PAUSE, STEP = "~/reset", "~/pause", "~/step"
 
 #: Longest ``state/*`` text a reader accepts (a model of 10k segments fits easily).
 MAX_TEXT = 1 << 20
@@ -48,6 +62,18 @@ def leg_names(segments: int) -> list[str]:
 def segment_names(segments: int) -> list[str]:
     """``segment_1 .. segment_N`` (also the joint names of trajectory commands)."""
     return [f"segment_{i + 1}" for i in range(segments)]
+
+
+def frame_prefix(namespace: str) -> str:
+    """The prefix of a crawler's frame names: '' in the root namespace, ``robot1/`` in
+    /robot1 (frames are global on /tf, as robot_state_publisher's frame_prefix makes them)."""
+    ns = namespace.strip("/")
+    return f"{ns}/" if ns else ""
+
+
+def leg_frames(segments: int, prefix: str = "") -> list[str]:
+    """The frame of each leg on /tf (and its link in robot_description)."""
+    return [prefix + name for name in leg_names(segments)]
 
 
 # -- state/model -----------------------------------------------------------------------------
@@ -81,6 +107,8 @@ class EventRecord:
     before: str = ""
     after: str = ""
     reset: bool = False
+    scope: str = ""  # a reset's: "state" (the crawler), "time" (the clock to 0) or "all"
+    epoch: int = 0  # a reset's time base: time resets so far, this one included
 
 
 def event_text(stamp_ns_: int, leg: int, before: str, after: str) -> str:
@@ -89,9 +117,14 @@ def event_text(stamp_ns_: int, leg: int, before: str, after: str) -> str:
                        "from": before, "to": after})
 
 
-def reset_text(stamp_ns_: int) -> str:
-    """The event a reset publishes."""
-    return json.dumps({"reset": True, "stamp": seconds(stamp_ns_), "stamp_ns": stamp_ns_})
+RESET_SCOPES = ("state", "time", "all")
+
+
+def reset_text(stamp_ns_: int, scope: str = "state", epoch: int = 0) -> str:
+    """The event a reset publishes (``stamp_ns``: the time after it, 0 when it reset time;
+    ``epoch``: the time base, see ``pieces_text``)."""
+    return json.dumps({"reset": True, "scope": scope, "epoch": epoch,
+                       "stamp": seconds(stamp_ns_), "stamp_ns": stamp_ns_})
 
 
 def parse_event(text: str) -> EventRecord:
@@ -109,7 +142,11 @@ def parse_event(text: str) -> EventRecord:
     if not 0 <= ns <= MAX_NS:  # a time of int64 nanoseconds, as every stamp
         raise DialectError(f"{EVENTS}: stamp_ns {cut(str(ns), 40)} is not a time")
     if data.get("reset") is True:
-        return EventRecord(ns, reset=True)
+        scope, epoch = data.get("scope", "state"), data.get("epoch", 0)
+        if scope not in RESET_SCOPES or isinstance(epoch, bool) or not isinstance(epoch, int):
+            raise DialectError(f"{EVENTS}: a reset has a scope (one of "
+                               f"{', '.join(RESET_SCOPES)}) and an integer epoch")
+        return EventRecord(ns, reset=True, scope=scope, epoch=epoch)
     leg, before, after = data.get("leg"), data.get("from"), data.get("to")
     if isinstance(leg, bool) or not isinstance(leg, int) or leg < 1 \
             or leg > MAX_LEGS or before not in SLIP_CHARS or after not in SLIP_CHARS:
@@ -117,56 +154,73 @@ def parse_event(text: str) -> EventRecord:
     return EventRecord(ns, leg, before, after)
 
 
-# -- state/pieces ----------------------------------------------------------------------------
+# -- state/calls and state/pieces ------------------------------------------------------------
 
 @dataclass(frozen=True)
-class PiecesRecord:
-    """One ``state/pieces`` message: the tick from ``start_ns`` to ``end_ns`` was driven by
-    these constant-rate pieces ``(rate, seconds)``, in order (a target reached, a trajectory
-    knot inside the tick); the tick's state says only their mean rate."""
+class CallRecord:
+    """One ``state/calls`` message: a service call or an action goal that changed the run
+    (or was refused), with the node time it took effect at."""
 
-    start_ns: int
-    end_ns: int
-    pieces: tuple[tuple[tuple[float, ...], float], ...]
-
-
-def pieces_text(start_ns: int, end_ns: int,
-                pieces: Sequence[tuple[Sequence[float], float]]) -> str:
-    """``state/pieces``: strict JSON, floats as ``repr`` (they read back bit for bit)."""
-    return json.dumps({"start_ns": start_ns, "stamp_ns": end_ns,
-                       "pieces": [[duration, list(rate)] for rate, duration in pieces]},
-                      allow_nan=False)
+    stamp_ns: int
+    call: str  # the interface, e.g. "reset_simulation", "follow_joint_trajectory"
+    request: dict[str, object]
+    result: dict[str, object]
 
 
-def parse_pieces(text: str) -> PiecesRecord:
-    """A pieces text -> PiecesRecord; DialectError if it is not one."""
+def call_text(stamp_ns_: int, call: str, request: Mapping[str, object],
+              result: Mapping[str, object]) -> str:
+    """A ``state/calls`` text (strict JSON; ``result`` has the code and its text)."""
+    return json.dumps({"stamp_ns": stamp_ns_, "stamp": seconds(stamp_ns_), "call": call,
+                       "request": dict(request), "result": dict(result)}, allow_nan=False)
+
+
+def parse_call(text: str) -> CallRecord:
+    """A ``state/calls`` text -> CallRecord; DialectError if it is not one."""
+    data = _json(text, CALLS)
+    if not isinstance(data, dict):
+        raise DialectError(f"{CALLS}: expected a JSON object")
+    ns, call = data.get("stamp_ns"), data.get("call")
+    req, res = data.get("request", {}), data.get("result", {})
+    if isinstance(ns, bool) or not isinstance(ns, int) or not isinstance(call, str) \
+            or not isinstance(req, dict) or not isinstance(res, dict):
+        raise DialectError(f"{CALLS}: expected stamp_ns, call, request and result")
+    if not 0 <= ns <= MAX_NS:  # a time of int64 nanoseconds, as every stamp
+        raise DialectError(f"{CALLS}: stamp_ns {cut(str(ns), 40)} is not a time")
+    return CallRecord(ns, call[:200], req, res)
+
+
+def pieces_text(stamp_ns_: int, epoch: int, pieces: Sequence[tuple[Sequence[float], float]]
+                ) -> str:
+    """``state/pieces``: the constant-rate pieces (rates, seconds) of the tick that ended at
+    ``stamp_ns`` in time base ``epoch`` (time resets so far). Floats round-trip exactly."""
+    return json.dumps({"stamp_ns": stamp_ns_, "epoch": epoch,
+                       "pieces": [[list(r), d] for r, d in pieces]}, allow_nan=False)
+
+
+def parse_pieces(text: str, width: int | None = None
+                 ) -> tuple[int, int, list[tuple[list[float], float]]]:
+    """A ``state/pieces`` text -> (stamp_ns, epoch, pieces); DialectError if malformed."""
     data = _json(text, PIECES)
     if not isinstance(data, dict):
         raise DialectError(f"{PIECES}: expected a JSON object")
-    start, end, items = data.get("start_ns"), data.get("stamp_ns"), data.get("pieces")
-    if not all(isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= MAX_NS
-               for v in (start, end)) or start > end:  # type: ignore[operator]
-        raise DialectError(f"{PIECES}: expected start_ns <= stamp_ns, times in nanoseconds")
-    if not isinstance(items, list) or not items:
-        raise DialectError(f"{PIECES}: expected a list of pieces")
+    ns, epoch, raw = data.get("stamp_ns"), data.get("epoch", 0), data.get("pieces")
+    if isinstance(ns, bool) or not isinstance(ns, int) or isinstance(epoch, bool) \
+            or not isinstance(epoch, int) or not isinstance(raw, list) or not raw:
+        raise DialectError(f"{PIECES}: expected stamp_ns, epoch and a list of pieces")
+    if not (0 <= ns <= MAX_NS and 0 <= epoch <= MAX_NS):
+        raise DialectError(f"{PIECES}: stamp_ns and epoch are int64 counts")
     out = []
-    for item in items:
-        if not (isinstance(item, list) and len(item) == 2 and _finite(item[0])
-                and item[0] >= 0 and isinstance(item[1], list)
-                and all(_finite(x) for x in item[1])):
-            raise DialectError(f"{PIECES}: expected pieces [seconds, [rates]] of finite "
-                               "numbers")
-        out.append((tuple(float(x) for x in item[1]), float(item[0])))
-    if len({len(r) for r, _d in out}) != 1:
-        raise DialectError(f"{PIECES}: pieces of different lengths")
-    return PiecesRecord(start, end, tuple(out))  # type: ignore[arg-type]
-
-
-def _finite(x: object) -> bool:
-    if isinstance(x, bool):
-        return False
-    return (isinstance(x, float) and math.isfinite(x)) or (isinstance(x, int)
-                                                           and abs(x) <= MAX_NS)
+    for piece in raw:
+        if not (isinstance(piece, list) and len(piece) == 2 and isinstance(piece[0], list)):
+            raise DialectError(f"{PIECES}: a piece is [rates, seconds]")
+        rates, dur = piece
+        numbers = [*rates, dur]
+        if not all(_finite(x) for x in numbers) or dur < 0 or \
+                (width is not None and len(rates) != width):
+            raise DialectError(f"{PIECES}: a piece needs {width or 'N'} finite rates and a "
+                               "duration >= 0")
+        out.append(([float(r) for r in rates], float(dur)))
+    return ns, epoch, out
 
 
 # -- state/regime ----------------------------------------------------------------------------
@@ -211,6 +265,15 @@ def parse_regime(text: str) -> RegimeRecord:
         if p.startswith("faces="):
             faces = tuple(f for f in p[len("faces="):].split(",") if f)
     return RegimeRecord(parts[0], faces, "nonunique" not in parts[1:])
+
+
+def _finite(x: object) -> bool:
+    """A finite JSON number (an integer of 400 digits is not: no float holds it)."""
+    if isinstance(x, bool):
+        return False
+    if isinstance(x, int):
+        return abs(x) <= MAX_NS
+    return isinstance(x, float) and math.isfinite(x)
 
 
 def _json(text: object, topic: str) -> object:
