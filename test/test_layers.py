@@ -20,14 +20,15 @@ FLOORS = {
         "oneline"),
     1: ("model",),
     2: ("tables", "parameters", "dialect"),
-    3: ("sim", "control", "bag", "live", "view", "sweep", "analysis", "apidoc", "interfaces"),
+    3: ("sim", "control", "bag", "live", "view", "sweep", "analysis", "apidoc", "interfaces",
+        "robot"),
     4: ("nodes",),
     5: ("cli",),
 }
 ROS = ("rclpy", "rosidl_runtime_py", "rcl_interfaces", "builtin_interfaces", "std_msgs",
        "std_srvs", "sensor_msgs", "geometry_msgs", "trajectory_msgs", "visualization_msgs",
        "rosgraph_msgs", "diagnostic_msgs", "simulation_interfaces", "control_msgs", "tf2_msgs",
-       "action_msgs", "service_msgs")
+       "rosbag2_interfaces", "action_msgs", "service_msgs")
 
 
 def floor_of(module: str) -> int:
@@ -36,7 +37,10 @@ def floor_of(module: str) -> int:
     room = parts[1] if len(parts) > 1 else "timebase"
     if room.startswith("__"):  # crawler_ros.__version__ and the like: the package itself
         return 0
-    return next(f for f, rooms in FLOORS.items() if room in rooms)
+    floor = next((f for f, rooms in FLOORS.items() if room in rooms), None)
+    assert floor is not None, f"crawler_ros.{room} has no floor: add it to FLOORS here and to " \
+                              "docs/architecture.md"
+    return floor
 
 
 def imports(path: Path) -> list[tuple[str, int]]:
