@@ -19,7 +19,8 @@ FLOORS = {
     0: ("timebase", "documents", "outputs", "processes", "ros_env", "requirements"),
     1: ("model",),
     2: ("tables", "parameters", "dialect"),
-    3: ("sim", "control", "bag", "live", "view", "sweep", "analysis", "apidoc", "interfaces"),
+    3: ("sim", "control", "bag", "live", "view", "sweep", "analysis", "apidoc", "interfaces",
+        "robot"),
     4: ("nodes",),
     5: ("cli",),
 }
@@ -35,7 +36,10 @@ def floor_of(module: str) -> int:
     room = parts[1] if len(parts) > 1 else "timebase"
     if room.startswith("__"):  # crawler_ros.__version__ and the like: the package itself
         return 0
-    return next(f for f, rooms in FLOORS.items() if room in rooms)
+    floor = next((f for f, rooms in FLOORS.items() if room in rooms), None)
+    assert floor is not None, f"crawler_ros.{room} has no floor: add it to FLOORS here and to " \
+                              "docs/architecture.md"
+    return floor
 
 
 def imports(path: Path) -> list[tuple[str, int]]:
