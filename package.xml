@@ -22,11 +22,13 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
-  <!-- the standard interfaces (simulation control, FollowJointTrajectory, /tf): a ROS install
-       has them from its distribution; the pip path builds them (crawler-ros build-interfaces) -->
+  <!-- the standard interfaces (simulation control, FollowJointTrajectory, /tf, the replay's
+       player services): a ROS install has them from its distribution; the pip path builds
+       them (crawler-ros build-interfaces) -->
   <exec_depend>simulation_interfaces</exec_depend>
   <exec_depend>control_msgs</exec_depend>
   <exec_depend>tf2_msgs</exec_depend>
+  <exec_depend>rosbag2_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- plots (crawler-ros plot, demo) -->

@@ -33,7 +33,10 @@ CRAWLER_ROS = Path(sys.executable).with_name("crawler-ros")
 #: branch (0.36.4) -- with the ROS wheels' tools, no cmake: rosidl_adapter.convert_to_idl
 #: (.msg/.srv/.action -> .idl), then rosidl_generator_type_description.generate_type_hash with
 #: the dependencies' include paths at $VIRTUAL_ENV/share/<package>; the value is the first
-#: entry of type_hashes in each type's .json. They reproduce the recorded values above.
+#: entry of type_hashes in each type's .json. They reproduce the recorded values above. The
+#: rosbag2_interfaces services were computed the same way (2026-12-17) from rosbag2's jazzy
+#: branch (0.26.5; these files are unchanged since 0.17 and the same on master), a method
+#: that also reproduces the wheels' own std_srvs/srv/Trigger, SetBool and Empty hashes.
 UPSTREAM = {
     "simulation_interfaces/srv/GetSimulatorFeatures":
         "RIHS01_abb9439c8cf196722a469fb6c68b44b484f198c2a1356ac38849a29c2a20a794",
@@ -62,6 +65,24 @@ UPSTREAM = {
         "RIHS01_c254f9cece0f3b733017b6990fd46d1326e25242d6b8844398c97d9a88e7d648",
     "control_msgs/msg/JointComponentTolerance":
         "RIHS01_739ea7566931944d33830fa10f1bf5e7a7fbdc3172bce7a7eaac642bd6e3ffa4",
+    "rosbag2_interfaces/srv/Burst":
+        "RIHS01_3cba361b055bbec262593fcb727aeb9fb6d096f70b50e6cd9b548b63296f2380",
+    "rosbag2_interfaces/srv/GetRate":
+        "RIHS01_c4f24894657b45b0cca8c720ce039924cfa1a5b8baa7d1ffd94881812d8700eb",
+    "rosbag2_interfaces/srv/IsPaused":
+        "RIHS01_c4d007c4a9ca1a76729d96b81c20db85b88b454eee371c0d8afe3aa31b899a40",
+    "rosbag2_interfaces/srv/Pause":
+        "RIHS01_b101e6aaf344c37f1405f5a1f484fee1c7d2acc61c6f04aeb636e9ab3f51a497",
+    "rosbag2_interfaces/srv/PlayNext":
+        "RIHS01_2b397d59555ce383e6af4b4e43142934ad4b208bd7da01409d472f1fa481d45b",
+    "rosbag2_interfaces/srv/Resume":
+        "RIHS01_fb4a116a8bdfc09c4c9f48df3b295d1f546053b4bb145bcbd4c92e7eef9896b8",
+    "rosbag2_interfaces/srv/Seek":
+        "RIHS01_6e9b6b38c44f111e36e43903da565fb2775ab0f0e69c02169a5fb0f130b23eb4",
+    "rosbag2_interfaces/srv/SetRate":
+        "RIHS01_571e1d5335cc99a8e4132c46e4ea9bf873e85c39f23d375146cb7d249d939629",
+    "rosbag2_interfaces/srv/TogglePaused":
+        "RIHS01_c4382ba5856616caf3fb7b3ecffd0eb244015814861263ccc8241b2f6c9463ae",
 }
 #: The types of the DDS topics an action's feedback travels on (computed as above).
 FEEDBACK = {
@@ -131,10 +152,12 @@ FRESH = r"""
 import rclpy
 from rclpy.action import ActionServer
 from rclpy.serialization import deserialize_message, serialize_message
-from builtin_interfaces.msg import Duration
+from builtin_interfaces.msg import Duration, Time
 from control_msgs.action import FollowJointTrajectory
 from control_msgs.msg import JointComponentTolerance, JointTolerance
 from geometry_msgs.msg import TransformStamped
+from rosbag2_interfaces.srv import (Burst, GetRate, IsPaused, Pause, PlayNext, Resume, Seek,
+                                    SetRate, TogglePaused)
 from simulation_interfaces.action import SimulateSteps
 from simulation_interfaces.msg import SimulationState, SimulatorFeatures
 from simulation_interfaces.srv import (GetSimulationState, GetSimulatorFeatures,
@@ -154,7 +177,10 @@ tf = TFMessage(transforms=[TransformStamped(child_frame_id="leg_1")])
 feat = SimulatorFeatures(features=[SimulatorFeatures.STEP_SIMULATION_ACTION],
                          spawn_formats=["urdf"], custom_info="x")
 for msg in (goal, tf, feat, SimulationState(state=SimulationState.STATE_PAUSED),
-            StepSimulation.Request(steps=7), SimulateSteps.Feedback(remaining_steps=3)):
+            StepSimulation.Request(steps=7), SimulateSteps.Feedback(remaining_steps=3),
+            Seek.Request(time=Time(sec=12, nanosec=5)), SetRate.Request(rate=0.25),
+            Burst.Request(num_messages=2**64 - 1), GetRate.Response(rate=2.0),
+            IsPaused.Response(paused=True), PlayNext.Response(success=True)):
     assert deserialize_message(serialize_message(msg), type(msg)) == msg, msg
 assert StepSimulation.Request().steps == 1
 assert SetSimulationState.Response.INCORRECT_TRANSITION == 103
@@ -164,7 +190,8 @@ rclpy.init()
 node = rclpy.create_node("fresh")
 node.create_publisher(TFMessage, "/tf", 10)
 for srv in (GetSimulatorFeatures, GetSimulationState, SetSimulationState, ResetSimulation,
-            StepSimulation):
+            StepSimulation, Pause, Resume, TogglePaused, IsPaused, PlayNext, Burst, Seek,
+            SetRate, GetRate):
     node.create_service(srv, srv.__name__, lambda req, res: res)
 ActionServer(node, FollowJointTrajectory, "fjt", lambda gh: FollowJointTrajectory.Result())
 ActionServer(node, SimulateSteps, "steps", lambda gh: SimulateSteps.Result())
