@@ -203,6 +203,8 @@ REPLAY_ACK_TIMEOUT_S = 10.0
 #: every subscriber it shows has matched): the subscribers already running get the head of
 #: the bag.
 REPLAY_DISCOVERY_QUIET_S = 1.0
+#: A play_next or burst gives up once no message has gone out for this long while it waits.
+REPLAY_STEP_TIMEOUT_S = 5.0
 
 REPLAY = ParamTable(
     node="crawler_replay",
@@ -238,21 +240,38 @@ REPLAY = ParamTable(
                   "(playing, paused, ended), time_ns, start_ns, end_ns, rate, played, "
                   "generation (+1 per seek or loop), loop; on every change and 10 Hz while "
                   "playing"),
-        Interface("~/pause", "std_srvs/srv/Trigger", "service", "pause playing"),
-        Interface("~/resume", "std_srvs/srv/Trigger", "service", "resume playing"),
-        Interface("~/toggle_paused", "std_srvs/srv/Trigger", "service", "pause or resume"),
-        Interface("~/play_next", "std_srvs/srv/Trigger", "service", "while paused: publish "
-                  "the next message now (fails when not paused)"),
-        Interface("~/seek", "builtin_interfaces/msg/Time", "sub", "go to this time of the "
-                  "bag (absolute, as the log times; clamped into the bag); /clock follows"),
-        Interface("~/set_rate", "std_msgs/msg/Float64", "sub", "a new speed factor "
-                  "(1e-6..1e6)"),
+        Interface("~/pause", "rosbag2_interfaces/srv/Pause", "service", "pause where it "
+                  "stands"),
+        Interface("~/resume", "rosbag2_interfaces/srv/Resume", "service", "play on from where "
+                  "it stands (no jump, no racing to catch up)"),
+        Interface("~/toggle_paused", "rosbag2_interfaces/srv/TogglePaused", "service",
+                  "pause or resume"),
+        Interface("~/is_paused", "rosbag2_interfaces/srv/IsPaused", "service", "paused (false "
+                  "while playing and at the end)"),
+        Interface("~/play_next", "rosbag2_interfaces/srv/PlayNext", "service", "while paused: "
+                  "publish the next message now and answer once it is out; false when not "
+                  "paused or at the end"),
+        Interface("~/burst", "rosbag2_interfaces/srv/Burst", "service", "while paused: the "
+                  "next num_messages at once (0 = to the end of the bag); actually_burst says "
+                  "how many"),
+        Interface("~/seek", "rosbag2_interfaces/srv/Seek", "service", "go to this time of the "
+                  "bag (absolute, as the log times): the next message is the first at or "
+                  "after it, /clock follows; false outside the bag (nothing changes)"),
+        Interface("~/set_rate", "rosbag2_interfaces/srv/SetRate", "service", "a new speed "
+                  "factor from now on; false unless 1e-6..1e6 (the rate stays)"),
+        Interface("~/get_rate", "rosbag2_interfaces/srv/GetRate", "service", "the speed "
+                  "factor"),
     ),
     notes="Every recorded topic is published under its recorded name (or its remap). A "
           "topic is played only if its type is a message of an installed ROS interface "
           "package (ament index) whose definition matches the bag's schema; others are "
-          "refused by name. Seek and set_rate are topics: no standard service type carries a "
-          "time or a number (rosbag2_interfaces is not on PyPI). Before playing, the player "
+          "refused by name. The controls are rosbag2's player services, named as under "
+          "/rosbag2_player. Without rosbag2_interfaces (built by crawler-ros "
+          "build-interfaces on the pip path) only ~/pause and ~/resume (std_srvs/srv/Trigger) "
+          "and the topics ~/seek (builtin_interfaces/msg/Time) and ~/set_rate "
+          "(std_msgs/msg/Float64) are served, said once. play_next and burst answer once "
+          "their messages are out (after the head wait, if it is still on; giving up after "
+          f"{REPLAY_STEP_TIMEOUT_S:g} s without one). Before playing, the player "
           "waits until the graph shows another node, has not changed for "
           f"{REPLAY_DISCOVERY_QUIET_S:g} s, and every subscriber it shows on a played topic "
           "has matched (at most match_timeout; it says so once). "
@@ -297,12 +316,9 @@ FOXGLOVE = ParamTable(
                   "called for Foxglove clients (JSON requests)"),
         Interface("<replay_node>/progress", "std_msgs/msg/String", "sub", "a replay's state: "
                   "Foxglove's playbackControl with the bag's time range"),
-        Interface("<replay_node>/pause, resume", "std_srvs/srv/Trigger", "service",
-                  "called for Foxglove's play and pause"),
-        Interface("<replay_node>/seek", "builtin_interfaces/msg/Time", "pub",
-                  "Foxglove's seeks"),
-        Interface("<replay_node>/set_rate", "std_msgs/msg/Float64", "pub",
-                  "Foxglove's playback speed"),
+        Interface("<replay_node>/pause, resume, seek, set_rate", "rosbag2_interfaces/srv",
+                  "service", "called for Foxglove's play, pause, seek and speed (without "
+                  "rosbag2_interfaces: the replay's fallback, Trigger services and topics)"),
     ),
     notes="Foxglove channels: every forwarded topic under its full ROS name, live/scene "
           "(foxglove.SceneUpdate) and\nlive/transforms (the frame 'crawler' at the centroid). "

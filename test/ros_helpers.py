@@ -23,7 +23,8 @@ from typing import Any
 
 from crawler_ros.ros_env import Domain
 
-__all__ = ["BIN", "Client", "Domain", "NodeProcess", "ros_env", "wait_until"]
+__all__ = ["BIN", "Client", "Domain", "NodeProcess", "hide_package", "require_built", "ros_env",
+           "wait_until"]
 
 BIN = Path(sys.executable).parent
 
@@ -75,6 +76,39 @@ class NodeProcess:
                 self.proc.wait(5)
         self._log.close()
         return self.proc.returncode
+
+
+def require_built(*packages: str) -> None:
+    """The interface packages ``crawler-ros build-interfaces`` makes are importable; else
+    fail under make test (CRAWLER_ROS_REQUIRE_INTERFACES=1), skip elsewhere, with the line
+    that builds them."""
+    import importlib
+
+    import pytest
+
+    from crawler_ros.interfaces import ENABLE, missing
+
+    absent = missing(packages)
+    for package in (p for p in packages if p not in absent):
+        try:
+            importlib.import_module(f"{package}.srv")
+        except ImportError:
+            absent.append(package)
+    if absent:
+        hint = f"{', '.join(absent)} not installed: run {ENABLE} (make does it)"
+        if os.environ.get("CRAWLER_ROS_REQUIRE_INTERFACES"):
+            pytest.fail(hint, pytrace=False)
+        pytest.skip(hint)
+
+
+def hide_package(package: str, where: Path, monkeypatch: Any) -> None:
+    """The ROS processes the test starts from now on cannot import ``package`` (an install
+    without it): a package of that name that raises ImportError, first on PYTHONPATH."""
+    shadow = where / "hidden" / package
+    shadow.mkdir(parents=True)
+    (shadow / "__init__.py").write_text(
+        f'raise ImportError("hidden by the test: an install without {package}")\n')
+    monkeypatch.setenv("PYTHONPATH", str(shadow.parent))
 
 
 def wait_until(predicate: Callable[[], bool], timeout: float, interval: float = 0.01) -> bool:

@@ -27,7 +27,7 @@ pytest.importorskip("websockets")
 
 from mcap.records import Schema  # noqa: E402
 from mcap_ros2.decoder import DecoderFactory  # noqa: E402
-from ros_helpers import BIN, wait_until  # noqa: E402
+from ros_helpers import BIN, hide_package, require_built, wait_until  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String  # noqa: E402
@@ -707,17 +707,24 @@ def bag_range(bag: Path) -> tuple[int, int]:
     return min(starts), max(ends)
 
 
-def test_bridge_serves_a_replay_with_its_playback_bar(client, launch, tmp_path: Path) -> None:
+@pytest.mark.parametrize("controls", ["rosbag2", "fallback"])
+def test_bridge_serves_a_replay_with_its_playback_bar(client, launch, tmp_path: Path,
+                                                      monkeypatch, controls: str) -> None:
     """A bag played by crawler_replay, seen through the bridge: the recorded states, exactly;
     no simulator behind it (the bridge says so); Foxglove's playback bar over the bag's time
     range: pause, seek and play at another speed (the first messages after the seek are
-    stamped from the seek time, /clock follows), the end."""
+    stamped from the seek time, /clock follows), the end. Through rosbag2's player services,
+    and through the fallback of an install without rosbag2_interfaces (replay and bridge)."""
     import subprocess
 
     from mcap_ros2.reader import read_ros2_messages
 
     from crawler_ros.nodes.qos import LATCHED
 
+    if controls == "rosbag2":
+        require_built("rosbag2_interfaces")
+    else:
+        hide_package("rosbag2_interfaces", tmp_path, monkeypatch)
     bag = tmp_path / "bag"
     run = subprocess.run([str(BIN / "crawler-ros"), "demo", "--periods", "1", "--output",
                           str(bag)], capture_output=True, text=True, timeout=120)
@@ -793,6 +800,22 @@ def test_bridge_serves_a_replay_with_its_playback_bar(client, launch, tmp_path: 
         assert fox.wait(lambda: [s for s in fox.states if s["status"] == 3], 30.0), \
             (fox.states[-3:], progress[-1])  # ended, said by the bridge
         assert wait_until(lambda: progress[-1]["state"] == "ended", 10.0), progress[-1]
+        # the bridge drove the replay through the controls its install has
+        calls = dict(client.node.get_client_names_and_types_by_node("crawler_foxglove", "/"))
+        topics = dict(client.node.get_publisher_names_and_types_by_node("crawler_foxglove",
+                                                                        "/"))
+        if controls == "rosbag2":
+            assert calls["/crawler_replay/seek"] == ["rosbag2_interfaces/srv/Seek"]
+            assert calls["/crawler_replay/set_rate"] == ["rosbag2_interfaces/srv/SetRate"]
+            assert calls["/crawler_replay/pause"] == ["rosbag2_interfaces/srv/Pause"]
+            assert "/crawler_replay/seek" not in topics
+            assert "not installed" not in bridge.output + replay.output
+        else:
+            assert calls["/crawler_replay/pause"] == ["std_srvs/srv/Trigger"]
+            assert topics["/crawler_replay/seek"] == ["builtin_interfaces/msg/Time"]
+            assert topics["/crawler_replay/set_rate"] == ["std_msgs/msg/Float64"]
+            for node in (bridge, replay):
+                assert node.output.count("rosbag2_interfaces not installed") == 1, node.output
     finally:
         fox.close()
     assert replay.alive()  # hold: at the end, seekable

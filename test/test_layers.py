@@ -26,7 +26,7 @@ FLOORS = {
 ROS = ("rclpy", "rosidl_runtime_py", "rcl_interfaces", "builtin_interfaces", "std_msgs",
        "std_srvs", "sensor_msgs", "geometry_msgs", "trajectory_msgs", "visualization_msgs",
        "rosgraph_msgs", "diagnostic_msgs", "simulation_interfaces", "control_msgs", "tf2_msgs",
-       "action_msgs", "service_msgs")
+       "rosbag2_interfaces", "action_msgs", "service_msgs")
 
 
 def floor_of(module: str) -> int:

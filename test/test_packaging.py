@@ -18,6 +18,8 @@ from pathlib import Path
 
 import pytest
 
+from crawler_ros.interfaces import PACKAGES
+
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "crawler_ros"
 
@@ -66,6 +68,10 @@ def package_xml() -> ET.Element:
     return ET.parse(ROOT / "package.xml").getroot()
 
 
+#: Interface packages crawler-ros build-interfaces makes (PyPI has none of them).
+BUILT_INTERFACES = frozenset(PACKAGES)
+
+
 def test_every_import_is_a_declared_dependency() -> None:
     kw = setup_kwargs()
     runtime = {requirement_name(r) for r in kw["install_requires"]}  # type: ignore[union-attr]
@@ -80,6 +86,10 @@ def test_every_import_is_a_declared_dependency() -> None:
             continue
         names = {re.sub(r"[-_.]+", "-", d).lower() for d in dists.get(module, [])}
         where = ", ".join(sorted(files))
+        if module in BUILT_INTERFACES:  # PyPI has none: build-interfaces, or a ROS install
+            if module not in xml_deps:
+                problems.append(f"{module} (in {where}): no <exec_depend> in package.xml")
+            continue
         if not names:
             problems.append(f"{module} (in {where}) is not installed in the test venv")
         elif any(n.startswith("ros-") for n in names):  # a ROS 2 package

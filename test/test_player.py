@@ -8,7 +8,15 @@ import math
 
 import pytest
 
-from crawler_ros.bag.player import ENDED, PAUSED, PLAYING, Player, PlayerError, Progress
+from crawler_ros.bag.player import (
+    ALL_MESSAGES,
+    ENDED,
+    PAUSED,
+    PLAYING,
+    Player,
+    PlayerError,
+    Progress,
+)
 
 S = 1_000_000_000  # one second in ns
 
@@ -99,6 +107,34 @@ def test_play_next_publishes_one_message_while_paused() -> None:
     clock.t += 1.0
     p.resume()
     assert p.due_in(15 * S) == pytest.approx(1.0)  # on from the stepped message
+
+
+def test_burst_lets_out_that_many_messages_then_stands() -> None:
+    p, clock = player()
+    p.pause()
+    for bad in (0, -1, True, 1.5):
+        assert not p.play_next(bad)  # type: ignore[arg-type]
+    assert not p.stepping
+    assert p.play_next(3)
+    for k in range(3):
+        assert p.stepping and p.due_in(11 * S + k) == 0.0
+        p.published(11 * S + k)
+    assert not p.stepping and p.due_in(12 * S) == math.inf and p.paused
+    assert p.bag_time_ns() == 11 * S + 2 and p.played == 3
+    assert p.play_next(ALL_MESSAGES) and p.stepping
+    p.cancel_steps()
+    assert not p.stepping and p.due_in(12 * S) == math.inf
+    assert p.play_next(ALL_MESSAGES)
+    assert not p.at_end() and not p.stepping and p.state == ENDED and not p.paused  # the end
+    r, _ = player()
+    r.pause()
+    assert r.play_next(5) and r.seek(15 * S) == 15 * S and not r.stepping  # a seek ends it
+
+
+def test_contains_is_the_bag_with_both_ends() -> None:
+    p, _ = player()
+    assert p.contains(10 * S) and p.contains(20 * S) and p.contains(15 * S)
+    assert not p.contains(10 * S - 1) and not p.contains(20 * S + 1) and not p.contains(-1)
 
 
 def test_the_end_loops_or_ends() -> None:

@@ -1,5 +1,6 @@
 """A bag's player without ROS: where it is in the bag, when the next message is due, and the
-controls rosbag2 users know (pause, resume, seek, rate, play next). No I/O, no threads.
+controls rosbag2 users know (pause, resume, seek, rate, play next, burst). No I/O, no
+threads.
 
 The timeline is anchored: at wall time ``wall0`` the player stood at bag time ``anchor_ns``;
 while playing, bag time runs at ``rate`` times wall time from there, and a message is due
@@ -31,6 +32,8 @@ MIN_RATE, MAX_RATE = 1e-6, 1e6
 MAX_PROGRESS = 4096
 #: Largest time accepted in a progress message or a seek (int64 nanoseconds).
 MAX_NS = 2**63 - 1
+#: A burst of "every message" (rosbag2's num_messages 0): more than any bag holds.
+ALL_MESSAGES = 2**63 - 1
 
 
 class PlayerError(ValueError):
@@ -127,7 +130,7 @@ class Player:
         self.generation = 0
         self.played = 0
         self.last_ns: int | None = None  # log time of the last message published
-        self._step = False
+        self._steps = 0  # messages play_next / burst still let out while paused
 
     # -- time ------------------------------------------------------------------------------
 
@@ -145,7 +148,7 @@ class Player:
     def due_in(self, log_time_ns: int) -> float:
         """Wall seconds until a message at ``log_time_ns`` is due (<= 0: now; inf while
         paused or ended, unless a step was granted)."""
-        if self._step:
+        if self._steps:
             return 0.0
         if self.state != PLAYING:
             return math.inf
@@ -156,8 +159,8 @@ class Player:
         """The reader published the message at ``log_time_ns`` (it was due)."""
         self.played += 1
         self.last_ns = log_time_ns
-        if self._step:  # play_next: one message, the player stays paused there
-            self._step = False
+        if self._steps:  # play_next / burst: the player stays paused there
+            self._steps -= 1
             self.anchor_ns = max(self.anchor_ns, log_time_ns)
 
     # -- controls (each re-anchors) --------------------------------------------------------
@@ -180,7 +183,7 @@ class Player:
             return False
         self.wall0 = self._now()
         self.state = PLAYING
-        self._step = False
+        self._steps = 0
         return True
 
     def toggle(self) -> str:
@@ -196,6 +199,10 @@ class Player:
         self.rate = checked
         return checked
 
+    def contains(self, time_ns: int) -> bool:
+        """``time_ns`` lies in the bag (first to last log time, both included)."""
+        return self.start_ns <= time_ns <= self.end_ns
+
     def seek(self, time_ns: int) -> int:
         """Stand at bag time ``time_ns`` (clamped into the bag); the next message played is
         the first at or after it. An ended player is paused there. The time stood at."""
@@ -205,24 +212,30 @@ class Player:
         self.anchor_ns = self.read_from_ns = target
         self.wall0 = self._now()
         self.generation += 1
-        self._step = False
+        self._steps = 0
         if self.state == ENDED:
             self.state = PAUSED
         return target
 
-    def play_next(self) -> bool:
-        """Publish the next message now while paused; False if not paused (rosbag2's rule)."""
-        if self.state != PAUSED:
+    def play_next(self, count: int = 1) -> bool:
+        """Publish the next ``count`` messages now while paused (ALL_MESSAGES: to the end of
+        the pass), staying paused; False if not paused (rosbag2's rule) or ``count`` < 1."""
+        if self.state != PAUSED or isinstance(count, bool) or not isinstance(count, int) \
+                or count < 1:
             return False
-        self._step = True
+        self._steps = min(count, ALL_MESSAGES)
         return True
+
+    def cancel_steps(self) -> None:
+        """Let out no more of what play_next granted (the messages not yet published)."""
+        self._steps = 0
 
     # -- the end of a pass -----------------------------------------------------------------
 
     def at_end(self) -> bool:
         """The reader has no more messages: loop (True: read again from the first position)
         or end (False)."""
-        self._step = False
+        self._steps = 0
         if self.loop:
             self.anchor_ns = self.read_from_ns = self.first_ns
             self.wall0 = self._now()
@@ -234,8 +247,13 @@ class Player:
 
     @property
     def stepping(self) -> bool:
-        """A play_next is pending."""
-        return self._step
+        """A play_next (or burst) has messages still to publish."""
+        return self._steps > 0
+
+    @property
+    def paused(self) -> bool:
+        """Paused (rosbag2's is_paused): not playing, and not at the end."""
+        return self.state == PAUSED
 
     def progress(self) -> Progress:
         """The state as ``~/progress`` says it."""

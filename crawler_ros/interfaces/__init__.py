@@ -1,10 +1,11 @@
 """Standard ROS 2 interface packages that PyPI does not have, for the pip path.
 
 A ROS install has ``simulation_interfaces``, ``control_msgs``, ``tf2_msgs`` and
-``rosbag2_interfaces`` from its distribution (package.xml depends on them). On the pip path ``crawler-ros build-interfaces``
-builds the part of them crawler_ros uses from definitions written here (``definitions/``: the
-upstream names and fields, so the upstream type hashes) with the rosidl generators of the ROS
-wheels, and installs them into the active virtual environment (``build``).
+``rosbag2_interfaces`` from its distribution (package.xml depends on them). On the pip path
+``crawler-ros build-interfaces`` builds the part of them crawler_ros uses from definitions
+written here (``definitions/``: the upstream names and fields, so the upstream type hashes)
+with the rosidl generators of the ROS wheels, and installs them into the active virtual
+environment (``build``).
 
 No ROS import here: ``missing()`` only looks for the packages.
 """

@@ -79,6 +79,7 @@ from ..live.timing import ScenePacer, ServerTime
 from ..model import ModelError, params_from_dict
 from ..parameters import ConfigError, Kind
 from ..tables import FOXGLOVE
+from . import player_controls
 from .message_types import message_class, service_class
 from .qos import COMMANDS, LATCHED, PARAMETER_EVENTS, VIEW
 from .runner import declare, run_node
@@ -352,17 +353,28 @@ class SimServices:
 
 class ReplayControl:
     """The replay behind the bridge (``<replay_node>/progress``): its time range for the
-    server, its state for the clients, their playback requests turned into its controls."""
+    server, its state for the clients, their playback requests turned into its controls:
+    rosbag2's player services, or where this install lacks rosbag2_interfaces the replay's
+    fallback (``player_controls``, the same rule as the replay's)."""
 
     def __init__(self, bridge: LiveBridge, replay: str) -> None:
         node = bridge.node
         self.bridge, self.replay, self.log = bridge, replay, node.get_logger()
         self.view = PlaybackView()
         self._heard = threading.Condition()
-        self.pause = node.create_client(Trigger, f"{replay}/pause")
-        self.resume = node.create_client(Trigger, f"{replay}/resume")
-        self.seek_pub = node.create_publisher(Time, f"{replay}/seek", COMMANDS)
-        self.rate_pub = node.create_publisher(Float64, f"{replay}/set_rate", COMMANDS)
+        self.srv = player_controls.rosbag2_services()
+        if self.srv is not None:
+            self.pause = node.create_client(self.srv.Pause, f"{replay}/pause")
+            self.resume = node.create_client(self.srv.Resume, f"{replay}/resume")
+            self.seek = node.create_client(self.srv.Seek, f"{replay}/seek")
+            self.set_rate = node.create_client(self.srv.SetRate, f"{replay}/set_rate")
+        else:
+            self.log.warn(f"{player_controls.PACKAGE} not installed: the replay's seek and "
+                          f"speed go to its fallback topics; {player_controls.ENABLE}")
+            self.pause = node.create_client(Trigger, f"{replay}/pause")
+            self.resume = node.create_client(Trigger, f"{replay}/resume")
+            self.seek_pub = node.create_publisher(Time, f"{replay}/seek", COMMANDS)
+            self.rate_pub = node.create_publisher(Float64, f"{replay}/set_rate", COMMANDS)
         node.create_subscription(String, f"{replay}/progress", self._on_progress, LATCHED)
 
     def _on_progress(self, msg: String) -> None:
@@ -406,23 +418,43 @@ class ReplayControl:
             self.bridge.refuse(p.refused)
         if not p.play:  # pause first: a seek then leaves it standing exactly there
             self._call(self.pause)
-        if p.seek_ns is not None:
-            self._publish(self.seek_pub, _time(p.seek_ns))
-            with self._heard:  # a resume must not overtake the seek
+        if p.seek_ns is not None and self._seek(p.seek_ns):
+            # the bridge's time jumps when it hears the seek: before anything plays from there
+            with self._heard:
                 self._heard.wait_for(lambda: self.view.progress is not None and
                                      self.view.progress.generation > progress.generation,
                                      self.bridge.call_timeout)
         if p.rate is not None:
-            self._publish(self.rate_pub, Float64(data=p.rate))
+            if self.srv is not None:
+                self._call(self.set_rate, self.srv.SetRate.Request(rate=p.rate), "success")
+            else:
+                self._publish(self.rate_pub, Float64(data=p.rate))
         if p.play:
             self._call(self.resume)
         return self.view.state(did_seek=p.seek_ns is not None, plan=p)
 
-    def _call(self, client: Any) -> None:
-        if client.service_is_ready():
-            wait_future(client.call_async(Trigger.Request()), self.bridge.call_timeout)
-        else:
+    def _seek(self, ns: int) -> bool:
+        if self.srv is not None:
+            return self._call(self.seek, self.srv.Seek.Request(time=_time(ns)), "success")
+        self._publish(self.seek_pub, _time(ns))
+        return True
+
+    def _call(self, client: Any, request: Any = None, answer: str = "") -> bool:
+        """Call one of the replay's services (bounded); False, said to the client, if it is
+        not there, does not answer, or answers ``answer`` false."""
+        if not client.service_is_ready():
             self.bridge.refuse(f"{client.srv_name}: not available (is the replay running?)")
+            return False
+        res = wait_future(client.call_async(client.srv_type.Request() if request is None
+                                            else request), self.bridge.call_timeout)
+        if res is None:
+            self.bridge.refuse(f"{client.srv_name}: no answer within "
+                               f"{self.bridge.call_timeout:g} s")
+            return False
+        if answer and not getattr(res, answer):
+            self.bridge.refuse(f"{client.srv_name}: refused by the replay")
+            return False
+        return True
 
     def _publish(self, pub: Any, msg: Any) -> None:
         deadline = time.monotonic() + self.bridge.call_timeout

@@ -8,9 +8,11 @@ what is imported).
 
 Where the player is and when a message is due is ``bag.player.Player`` (ROS-free); this node
 moves messages: it reads the bag in a thread of its own, publishes what is due, and turns
-the controls (services ``~/pause``, ``~/resume``, ``~/toggle_paused``, ``~/play_next``;
-topics ``~/seek``, ``~/set_rate``) into the player's calls. ``~/progress`` (latched, and
-again every second while it stands still) says where it is. Before playing it waits
+the controls into the player's calls: rosbag2's player services with rosbag2_interfaces'
+types (``~/pause``, ``~/resume``, ``~/toggle_paused``, ``~/is_paused``, ``~/play_next``,
+``~/burst``, ``~/seek``, ``~/set_rate``, ``~/get_rate``), or where that package is missing
+the fallback of ``player_controls`` (said once). ``~/progress`` (latched, and again every
+second while it stands still) says where it is. Before playing it waits
 (bounded, said once) until the subscribers the graph shows have matched, so that no
 subscriber already running loses the head of the bag; before it exits, until every reliable
 subscriber has acknowledged the tail. Exit status: 0 played to the end, 1 playing failed,
@@ -36,9 +38,10 @@ from std_srvs.srv import Trigger
 
 from .. import timebase
 from ..bag import BagReader, MessageDefinitionError, QosError, parse_offered_qos
-from ..bag.player import ENDED, PAUSED, Player, PlayerError
+from ..bag.player import ALL_MESSAGES, ENDED, PAUSED, Player, PlayerError
 from ..parameters import ConfigError
-from ..tables import REPLAY, REPLAY_ACK_TIMEOUT_S, REPLAY_DISCOVERY_QUIET_S
+from ..tables import REPLAY, REPLAY_ACK_TIMEOUT_S, REPLAY_DISCOVERY_QUIET_S, REPLAY_STEP_TIMEOUT_S
+from . import player_controls
 from .message_types import message_class
 from .qos import CLOCK, COMMANDS, LATCHED, from_bag
 from .runner import declare, ros_duration, run_node
@@ -119,16 +122,15 @@ class ReplayNode(Node):
         self.failed: str | None = None
         self.signalled: int | None = None
         self._progress_at = 0.0
+        #: the reader has started its timeline (the head waits are over)
+        self.reading = False
         self.progress_pub = self.create_publisher(String, "~/progress", LATCHED)
-        self.create_service(Trigger, "~/pause", self._control(self.player.pause, "paused",
-                                                              "not playing"))
-        self.create_service(Trigger, "~/resume", self._control(self.player.resume, "playing",
-                                                               "not paused"))
-        self.create_service(Trigger, "~/toggle_paused", self._toggle)
-        self.create_service(Trigger, "~/play_next", self._control(
-            self.player.play_next, "playing the next message", "not paused (pause first)"))
-        self.create_subscription(Time, "~/seek", self._on_seek, COMMANDS)
-        self.create_subscription(Float64, "~/set_rate", self._on_set_rate, COMMANDS)
+        srv = player_controls.rosbag2_services()
+        if srv is not None:
+            self._serve_rosbag2(srv)
+        else:
+            self.get_logger().warn(player_controls.FALLBACK_LINE)
+            self._serve_fallback()
         self._publish_progress()
         self.thread = threading.Thread(target=self._play, daemon=True)
         self.thread.start()
@@ -147,47 +149,133 @@ class ReplayNode(Node):
 
     # -- controls (executor thread) --------------------------------------------------------
 
-    def _control(self, action: Any, done: str, refused: str) -> Any:
-        def serve(_q: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+    def _serve_rosbag2(self, srv: Any) -> None:
+        """rosbag2's player services, with its types and answers."""
+        def service(name: str, serve: Any) -> None:
+            kind = getattr(srv, player_controls.SERVICES[name])
+
+            def call(req: Any, res: Any) -> Any:
+                serve(req, res)
+                self._publish_progress()
+                return res
+            self.create_service(kind, f"~/{name}", call)
+
+        def is_paused(_q: Any, res: Any) -> None:
             with self.cond:
-                res.success = bool(action())
-                self.cond.notify_all()
-            res.message = done if res.success else refused
-            self._publish_progress()
-            return res
-        return serve
+                res.paused = self.player.paused
 
-    def _toggle(self, _q: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        with self.cond:
-            before = self.player.state
-            state = self.player.toggle()
-            self.cond.notify_all()
-        res.success = state != before
-        res.message = state if res.success else f"not toggled: {state}"
-        self._publish_progress()
-        return res
+        def get_rate(_q: Any, res: Any) -> None:
+            with self.cond:
+                res.rate = self.player.rate
 
-    def _on_seek(self, msg: Time) -> None:
-        ns = timebase.stamp_ns(msg)
+        def play_next(_q: Any, res: Any) -> None:
+            res.success = self._step(1) == 1
+
+        def burst(q: Any, res: Any) -> None:
+            res.actually_burst = self._step(int(q.num_messages) or ALL_MESSAGES)
+
+        def seek(q: Any, res: Any) -> None:
+            res.success = self._seek(timebase.stamp_ns(q.time))
+
+        def set_rate(q: Any, res: Any) -> None:
+            res.success = self._set_rate(q.rate)
+
+        service("pause", lambda _q, _r: self._apply(self.player.pause))
+        service("resume", lambda _q, _r: self._apply(self.player.resume))
+        service("toggle_paused", lambda _q, _r: self._apply(self.player.toggle))
+        for name, serve in (("is_paused", is_paused), ("play_next", play_next),
+                            ("burst", burst), ("seek", seek), ("set_rate", set_rate),
+                            ("get_rate", get_rate)):
+            service(name, serve)
+
+    def _serve_fallback(self) -> None:
+        """Without rosbag2_interfaces: what a playback bar needs, with standard types."""
+        def trigger(action: Any, done: str, refused: str) -> Any:
+            def serve(_q: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+                res.success = bool(self._apply(action))
+                res.message = done if res.success else refused
+                self._publish_progress()
+                return res
+            return serve
+
+        self.create_service(Trigger, "~/pause", trigger(self.player.pause, "paused",
+                                                        "not playing"))
+        self.create_service(Trigger, "~/resume", trigger(self.player.resume, "playing",
+                                                         "not paused"))
+        def seek(msg: Time) -> None:
+            self._seek(timebase.stamp_ns(msg))
+
+        def set_rate(msg: Float64) -> None:
+            self._set_rate(msg.data)
+
+        self.create_subscription(Time, "~/seek", seek, COMMANDS)
+        self.create_subscription(Float64, "~/set_rate", set_rate, COMMANDS)
+
+    def _apply(self, action: Any) -> Any:
         with self.cond:
-            at = self.player.seek(ns)
+            done = action()
             self.cond.notify_all()
-        if self.clock_pub is not None:  # /clock follows at once, also while paused
+        return done
+
+    def _seek(self, ns: int) -> bool:
+        """Stand at log time ``ns`` if it lies in the bag (else refused, nothing changes);
+        /clock follows at once, also while paused."""
+        with self.cond:
+            inside = self.player.contains(ns)
+            at = self.player.seek(ns) if inside else 0
+            self.cond.notify_all()
+        start = self.player.start_ns
+        if not inside:
+            self.get_logger().warn(
+                f"seek refused: {timebase.seconds(ns - start):.3f} s is outside the bag "
+                f"(0..{timebase.seconds(self.player.end_ns - start):.3f} s)",
+                throttle_duration_sec=1.0)
+            return False
+        if self.clock_pub is not None:
             self.clock_pub.publish(Clock(clock=_time(at)))
-        self.get_logger().info(f"seek to {timebase.seconds(at - self.player.start_ns):.3f} s "
-                               "into the bag", throttle_duration_sec=1.0)
+        self.get_logger().info(f"seek to {timebase.seconds(at - start):.3f} s into the bag",
+                               throttle_duration_sec=1.0)
         self._publish_progress()
+        return True
 
-    def _on_set_rate(self, msg: Float64) -> None:
+    def _set_rate(self, rate: float) -> bool:
         try:
             with self.cond:
-                rate = self.player.set_rate(msg.data)
+                rate = self.player.set_rate(rate)
                 self.cond.notify_all()
         except PlayerError as e:
             self.get_logger().warn(f"set_rate refused: {e}", throttle_duration_sec=1.0)
-            return
+            return False
         self.get_logger().info(f"rate {rate:g}", throttle_duration_sec=1.0)
         self._publish_progress()
+        return True
+
+    def _step(self, count: int) -> int:
+        """play_next / burst: let ``count`` messages out while paused and answer once they
+        are published; how many were. A step waits for the head waits to end (bounded by
+        their parameters) and gives up after REPLAY_STEP_TIMEOUT_S without a message; the
+        end of the bag, a seek or a resume ends it early."""
+        with self.cond:
+            before = self.player.played
+            if not self.player.play_next(count):
+                if not self.player.paused:
+                    self.get_logger().warn("play_next / burst refused: not paused",
+                                           throttle_duration_sec=1.0)
+                return 0
+            self.cond.notify_all()
+            heads = time.monotonic() + self.match_s + self.wait_s
+            last, since = before, time.monotonic()
+            while self.player.stepping and not self.stop.is_set() and self.context.ok():
+                now = time.monotonic()
+                if self.player.played != last or not self.reading:
+                    last, since = self.player.played, now
+                    if not self.reading and now >= heads + REPLAY_STEP_TIMEOUT_S:
+                        break
+                elif now - since >= REPLAY_STEP_TIMEOUT_S:
+                    break
+                self.cond.wait(0.05)
+            self.player.cancel_steps()
+            return self.player.played - before
 
     def _idle_progress(self) -> None:
         if time.monotonic() - self._progress_at >= PROGRESS_IDLE_S:
@@ -274,6 +362,8 @@ class ReplayNode(Node):
         """Publish every message when it is due, reading again after a seek or a loop."""
         with self.cond:
             self.player.start()  # the timeline starts now, after the waits
+            self.reading = True
+            self.cond.notify_all()
         while not self.stop.is_set():
             with self.cond:
                 generation, start = self.player.generation, self.player.read_from_ns
@@ -282,8 +372,10 @@ class ReplayNode(Node):
             with self.cond:
                 if self.player.generation != generation:
                     continue  # a seek at the very end
-                if self.player.at_end():
-                    continue  # loop
+                looped = self.player.at_end()
+                self.cond.notify_all()  # a burst to the end of the pass is over
+                if looped:
+                    continue
             self._publish_progress()
             if not self.hold:
                 return
@@ -312,7 +404,9 @@ class ReplayNode(Node):
                     self.clock_pub.publish(Clock(clock=_time(m.log_time_ns)))
                 self.pubs[m.topic].publish(m.data)
                 self.player.published(m.log_time_ns)
-                stepped = self.player.state == PAUSED
+                stepped = self.player.state == PAUSED and not self.player.stepping
+                if self.player.state == PAUSED:
+                    self.cond.notify_all()  # a play_next or burst waits for this
             if stepped or time.monotonic() - self._progress_at >= PROGRESS_PERIOD_S:
                 self._publish_progress()
         return not self.stop.is_set()
