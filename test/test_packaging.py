@@ -18,6 +18,8 @@ from pathlib import Path
 
 import pytest
 
+from crawler_ros.interfaces import PACKAGES
+
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "crawler_ros"
 
@@ -67,7 +69,7 @@ def package_xml() -> ET.Element:
 
 
 #: Interface packages crawler-ros build-interfaces makes (PyPI has none of them).
-BUILT_INTERFACES = frozenset(("simulation_interfaces", "control_msgs", "tf2_msgs"))
+BUILT_INTERFACES = frozenset(PACKAGES)
 
 
 def test_every_import_is_a_declared_dependency() -> None:

@@ -36,7 +36,7 @@ if TYPE_CHECKING:
 #: What each of the interface packages PyPI does not have brings here.
 STANDARD = {"simulation_interfaces": "simulation control", "control_msgs":
             "FollowJointTrajectory", "tf2_msgs": "/tf"}
-assert set(STANDARD) == set(interfaces.PACKAGES)
+assert set(STANDARD) <= set(interfaces.PACKAGES)
 ENABLE = (f"run `{interfaces.ENABLE}` (pip path; then AMENT_PREFIX_PATH=$VIRTUAL_ENV), or "
           "install ros-jazzy-simulation-interfaces ros-jazzy-control-msgs ros-jazzy-tf2-msgs")
 #: Longest wait of a call in one go (shutdown and cancels are seen within this).
@@ -47,8 +47,8 @@ THREADS = 8
 
 def missing_interfaces() -> list[str]:
     """The standard interface packages that are not there, or cannot be imported."""
-    out = interfaces.missing()
-    for package in (p for p in interfaces.PACKAGES if p not in out):
+    out = interfaces.missing(STANDARD)
+    for package in (p for p in STANDARD if p not in out):
         try:
             importlib.import_module(f"{package}.msg")
         except ImportError:
