@@ -107,6 +107,10 @@ def test_lockstep_waits_for_a_node_that_listens_and_commands(domain: int, launch
         got: list[int] = []
 
         def answer(msg: Clock) -> None:
+            # as crawler_gait does: the first answer waits (bounded) until its publisher has
+            # matched the simulator, else DDS drops it on a machine slow to discover
+            if not got:
+                wait_until(lambda: answers.get_subscription_count() > 0, 30.0)
             got.append(stamp_ns(msg.clock))
             answers.publish(Float64MultiArray(data=[0.1, 0.0]))
 

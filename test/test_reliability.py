@@ -105,6 +105,9 @@ k = 0
 while k < count and time.monotonic() < stop:  # bounded in count and in time
     pub.publish(Float64MultiArray(data=bad[k % 5] if k % 3 == 2 else [0.001 * (k % 7), -0.5]))
     k += 1
+# every message delivered (or 20 s) before the publisher goes: a loaded machine lags behind
+from rclpy.duration import Duration
+pub.wait_for_all_acked(Duration(seconds=20))
 print(f"sent {k}", flush=True)
 node.destroy_node()
 rclpy.shutdown()
