@@ -21,19 +21,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .oneline import cut, line
+from .oneline import FieldError
 
 
-class DocumentError(ValueError):
+class DocumentError(FieldError):
     """A document that cannot be read; ``field`` names what it is, ``reason`` why."""
-
-    def __init__(self, field: str, reason: str) -> None:
-        self.field = cut(field)
-        self.reason = line(reason)
-        super().__init__(f"{self.field}: {self.reason}")
-
-    def __reduce__(self) -> tuple[type, tuple[str, str]]:
-        return (type(self), (self.field, self.reason))
 
 
 @dataclass(frozen=True)

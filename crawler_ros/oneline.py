@@ -26,6 +26,25 @@ def cut(text: str, limit: int = MAX_QUOTE) -> str:
     return f"{text[:keep]}... ({len(text) - keep} more characters)"
 
 
+class FieldError(ValueError):
+    """An input that is not acceptable, in one line: what (``field``) and why (``reason``),
+    both bounded. Survives pickling as itself (raised in a process pool or a Dask worker, it
+    reaches the caller whole, not as a broken pool). The base of ModelError, ConfigError and
+    DocumentError; ``format`` is how each says it."""
+
+    def __init__(self, field: str, reason: str) -> None:
+        self.field = cut(field)
+        self.reason = line(reason)
+        super().__init__(self.format())
+
+    def format(self) -> str:
+        """The one line (``field: reason``)."""
+        return f"{self.field}: {self.reason}"
+
+    def __reduce__(self) -> tuple[type, tuple[str, str]]:
+        return (type(self), (self.field, self.reason))
+
+
 def _escape(char: str) -> str:
     return char.encode("unicode_escape").decode("ascii")
 

@@ -16,23 +16,24 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 
 from . import timebase
-from .oneline import cut, line
+from .oneline import FieldError
 
 #: Longest array a parameter may hold, and longest string: bounds before anything is built.
 MAX_ARRAY = 10_000
 MAX_STRING = 4096
 
 
-class ConfigError(ValueError):
+class ConfigError(FieldError):
     """A parameter value that is not acceptable; ``str()`` is one line naming it."""
 
-    def __init__(self, name: str, reason: str) -> None:
-        self.name = cut(name)
-        self.reason = line(reason)
-        super().__init__(f"parameter '{self.name}': {self.reason}")
+    def format(self) -> str:
+        """``parameter 'name': reason``."""
+        return f"parameter '{self.field}': {self.reason}"
 
-    def __reduce__(self) -> tuple[type, tuple[str, str]]:
-        return (type(self), (self.name, self.reason))
+    @property
+    def name(self) -> str:
+        """The parameter's name."""
+        return self.field
 
 
 class Kind(StrEnum):

@@ -7,26 +7,15 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Union
 
-from ..oneline import cut, line
+from ..oneline import FieldError, cut
 
 Number = Union[int, float]
 FrictionSpec = Union[Number, Sequence[Number]]
 
 
-class ModelError(ValueError):
-    """An invalid model input; the message names the field and the reason.
-
-    Both are cut to a bounded line (``oneline``): a value quoted whole could be 900 kB."""
-
-    def __init__(self, field: str, reason: str) -> None:
-        self.field = cut(field)
-        self.reason = line(reason)
-        super().__init__(f"{self.field}: {self.reason}")
-
-    def __reduce__(self) -> tuple[type, tuple[str, str]]:
-        # round-trips through pickle: raised in a process pool or a Dask worker, it must
-        # reach the caller as itself, not as a broken pool
-        return (type(self), (self.field, self.reason))
+class ModelError(FieldError):
+    """An invalid model input; the message names the field and the reason (both cut to a
+    bounded line: a value quoted whole could be 900 kB)."""
 
 
 def finite_number(field: str, value: object) -> float:
