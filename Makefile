@@ -16,7 +16,10 @@ else \
 fi
 endef
 
-$(STAMP): setup.py setup.cfg package.xml crawler_ros/model/_kernel.c
+# the compiled solver: its binding and the plain-C sources (setup.py lists the same files)
+KERNEL := $(wildcard crawler_ros/model/_kernel*.[ch] crawler_ros/model/csrc/*.[ch])
+
+$(STAMP): setup.py setup.cfg package.xml $(KERNEL)
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "need Python >= 3.11, found " + sys.version.split()[0])'
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV) || { \
 	  $(call apt,python3-venv,$(PYTHON) -m venv failed: python3-venv is missing) && \

@@ -28,6 +28,11 @@ ROS = [
     "ros-jazzy-trajectory-msgs",
 ]
 PLOT = ["matplotlib"]
+#: The compiled solver: a thin CPython binding (model/_kernel*.c) over the plain-C solver in
+#: model/csrc/ (no Python.h there).
+KERNEL = [f"{PACKAGE}/model/_kernel.c", f"{PACKAGE}/model/_kernel_batch.c",
+          *sorted(glob(f"{PACKAGE}/model/csrc/*.c"))]
+KERNEL_HEADERS = [f"{PACKAGE}/model/_kernel.h", *sorted(glob(f"{PACKAGE}/model/csrc/*.h"))]
 SWEEP = ["dask>=2026.8", "distributed>=2026.8", "pyarrow>=26"]
 LIVE = ["foxglove-sdk>=0.30.3,<0.31"]  # pre-1.0: measured with 0.30.3
 
@@ -49,7 +54,7 @@ setup(
         "Topic :: Scientific/Engineering :: Physics",
     ],
     packages=find_packages(exclude=["test", "test.*", "bench"]),
-    package_data={PACKAGE: ["py.typed"]},
+    package_data={PACKAGE: ["py.typed", "model/_kernel.pyi"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
@@ -83,8 +88,9 @@ setup(
     # the compiled solver; optional so that a machine without a C compiler still installs the
     # bag tools (simulating then says in one line what to install)
     ext_modules=[Extension(
-        f"{PACKAGE}.model._kernel", [f"{PACKAGE}/model/_kernel.c"],
-        extra_compile_args=["-O2", "-ffp-contract=off"], optional=True)],
+        f"{PACKAGE}.model._kernel", KERNEL,
+        depends=KERNEL_HEADERS, extra_compile_args=["-O2", "-ffp-contract=off"],
+        optional=True)],
     zip_safe=False,
     entry_points={
         "console_scripts": [

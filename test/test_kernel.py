@@ -1,16 +1,20 @@
 """The package's solver (the compiled kernel) against the independent oracle in test/oracle.
 
-Both implement the same exact algorithm, so they must agree on every discrete decision
-(events, faces, uniqueness) and, to round-off, on every number; in practice they agree bit
-for bit. Random histories go through both, including crawlers built to sit on vertices and
-degenerate ratios, where ties and position snaps decide.
+Both implement the same exact algorithm with the same floating-point operations in the same
+order (the kernel is built with -ffp-contract=off: no fused multiply-adds), so they agree bit
+for bit on every number and every discrete decision (events, faces, uniqueness): asserted
+with ``==``, no tolerance. Random histories go through both, including crawlers built to sit
+on vertices and degenerate ratios, where ties and position snaps decide.
 """
 
 from __future__ import annotations
 
+import ast
+import re
 import subprocess
 import sys
 from array import array
+from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
@@ -30,25 +34,21 @@ def test_the_kernel_was_built() -> None:
 
 
 def assert_same(a: OracleCrawler, b: Crawler) -> None:
-    """Everything observable agrees: discrete state exactly, numbers to 1e-12."""
-    span = 1.0 + max(map(abs, a.legs)) + max(map(abs, a.eps))
-    force = a.params.force_scale
-    assert b.legs == pytest.approx(a.legs, rel=0, abs=1e-12 * span)
-    assert b.eps == pytest.approx(a.eps, rel=0, abs=1e-12 * span)
-    assert b.tension == pytest.approx(a.tension, rel=0, abs=1e-12 * force)
-    assert b.velocity == pytest.approx(a.velocity, rel=0, abs=1e-12 * (1.0 + max(
-        map(abs, a.velocity))))
-    assert b.time == pytest.approx(a.time, rel=1e-12, abs=1e-12)
-    energy = 1.0 + abs(a.work) + a.dissipated
-    assert b.work == pytest.approx(a.work, rel=0, abs=1e-12 * energy)
-    assert b.dissipated == pytest.approx(a.dissipated, rel=0, abs=1e-12 * energy)
+    """Everything observable agrees, bit for bit."""
+    assert b.legs == a.legs
+    assert b.eps == a.eps
+    assert b.tension == a.tension
+    assert b.velocity == a.velocity
+    assert b.time == a.time
+    assert b.work == a.work
+    assert b.dissipated == a.dissipated
     assert (b.active, b.slip, b.unique, b.unique_now) == (a.active, a.slip, a.unique,
                                                           a.unique_now)
     assert b.eps_rate == a.eps_rate
     assert b.event_count == a.event_count == len(a.events)
     assert [(e.leg, e.before, e.after) for e in b.events] == \
         [(e.leg, e.before, e.after) for e in a.events]
-    assert [e.time for e in b.events] == pytest.approx([e.time for e in a.events], abs=1e-12)
+    assert [e.time for e in b.events] == [e.time for e in a.events]
 
 
 def both(params: CrawlerParams, steps: list[Step]) -> tuple[OracleCrawler, Crawler]:
@@ -174,10 +174,8 @@ def test_projections_agree(run: tuple) -> None:
     for active, rate in seen[:20]:
         p, q = oracle.project(active, rate), ours.project(active, rate)
         assert (q.active, q.unique) == (p.active, p.unique)
-        assert q.udot == pytest.approx(p.udot, rel=1e-12, abs=1e-12)
-        assert q.tdot == pytest.approx(p.tdot, rel=1e-12, abs=1e-12)
-        assert q.rates == pytest.approx(p.rates, rel=1e-12, abs=1e-12)
-        assert q.dissipation == pytest.approx(p.dissipation, rel=1e-12, abs=1e-12)
+        assert (q.udot, q.tdot, q.rates, q.dissipation) == (p.udot, p.tdot, p.rates,
+                                                             p.dissipation)
 
 
 def test_kernel_rejects_foreign_input_without_crashing() -> None:
@@ -227,3 +225,32 @@ def test_a_callback_cannot_change_the_state_under_the_solver() -> None:
     seen: list[float] = []
     crawler.advance((-1.0,), 5.0, on_segment=lambda _t, c: seen.append(c.time))  # reads: fine
     assert seen and crawler.time == seen[-1]
+
+
+def test_the_solver_is_plain_c_apart_from_its_binding() -> None:
+    """csrc/ never sees CPython; the binding is the only file that does (and its batch)."""
+    model = Path(kernel.__file__).parent
+    sources = sorted((model / "csrc").glob("*.[ch]"))
+    include = re.compile(r'#\s*include\s*[<"]Python\.h[>"]')
+    assert sources and not [p.name for p in sources if include.search(p.read_text())]
+    assert include.search((model / "_kernel.h").read_text())
+
+
+def test_the_stub_names_what_the_binding_has() -> None:
+    """_kernel.pyi (shipped as package data) declares the binding's functions and the
+    Solver's methods and attributes, no more, no fewer."""
+    compiled = kernel.require()
+    stub = ast.parse((Path(kernel.__file__).parent / "_kernel.pyi").read_text())
+    top = {n.name for n in stub.body if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
+    assert top == {n for n in dir(compiled) if not n.startswith("_")}
+    solver = next(n for n in stub.body if isinstance(n, ast.ClassDef) and n.name == "Solver")
+    declared = {n.name for n in solver.body if isinstance(n, ast.FunctionDef)} - {"__init__"}
+    assert declared == {n for n in dir(compiled.Solver) if not n.startswith("_")}
+
+
+def test_the_batch_takes_keywords_and_refuses_anything_else() -> None:
+    batch = kernel.require().periodic_batch
+    with pytest.raises(TypeError):
+        batch([[1.0]])
+    with pytest.raises(TypeError, match="every argument"):
+        batch(spring=[[1.0]])

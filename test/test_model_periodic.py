@@ -16,12 +16,16 @@ from crawler_ros.model.periodic import (
     COLUMNS,
     DOMAIN_TOL,
     PeriodicResult,
+    result_of,
     run_periodic,
     run_periodic_batch,
     run_periodic_many,
 )
 from crawler_ros.model.polytope import StasisDomain
+from crawler_ros.model.schedule import stroke
 from crawler_ros.model.strategies import gait_steps
+
+EXACT = False  # the iteration, as before the exact orbits
 
 HEXAGON = [(1.0, 1.0, 1.0, 1.5), (2.5, 0.7, 1.0, 1.2), (0.8, 1.3, 0.5, 0.9)]
 
@@ -140,7 +144,8 @@ def reference_periodic(params: CrawlerParams, period: list[Step], max_periods: i
                        eps0: list[float] | None = None,
                        legs0: list[float] | None = None) -> tuple[object, ...]:
     """The single-point path as it was before the batch: the stasis domain, the initial
-    tension and its faces in Python, then ``Solver.periodic``; the stroke summed here."""
+    tension and its faces in Python, then ``Solver.periodic``; the stroke from
+    ``schedule.stroke``."""
     domain = StasisDomain(params)
     eps = tuple(eps0) if eps0 is not None else (0.0,) * params.segments
     legs = tuple(legs0) if legs0 is not None else params.reference_positions
@@ -151,24 +156,25 @@ def reference_periodic(params: CrawlerParams, period: list[Step], max_periods: i
     solver.reset(eps, legs, tension, domain.active(tension))
     durations = array("d", [s.duration for s in period])
     rates = array("d", [r for s in period for r in s.eps_rate])
-    runs, at, d, events, dissipated = solver.periodic(durations, rates, max_periods, 1e-12)
-    stroke = sum(abs(r) * s.duration for s in period for r in s.eps_rate)
-    return (d.hex(), at is not None, -1 if at is None else at, events, dissipated.hex(),
-            stroke.hex(), solver.unique, runs)
+    out = solver.periodic(durations, rates, max_periods, 1e-12, EXACT)
+    out["stroke_per_period"] = sum(stroke(period, params.segments))
+    assert out["unique"] == solver.unique
+    return row_of(out)
+
+
+def row_of(values: dict[str, object]) -> tuple[object, ...]:
+    """One result row, floats as hex (bit for bit, NaN included), in COLUMNS order."""
+    return tuple(float(values[c]).hex() if COLUMNS[c].kind == "float" else
+                 int(values[c]) if COLUMNS[c].kind == "int" else bool(values[c])
+                 for c in COLUMNS)
 
 
 def batch_rows(cols: dict[str, np.ndarray]) -> list[tuple[object, ...]]:
-    return [(float(d).hex(), bool(p), int(a), int(e), float(x).hex(), float(s).hex(), bool(u),
-             int(r)) for d, p, a, e, x, s, u, r in zip(*(cols[c] for c in COLUMNS))]
+    return [row_of({c: cols[c][i] for c in COLUMNS}) for i in range(len(cols["periodic"]))]
 
 
 def _result_of(cols: dict[str, np.ndarray], j: int) -> PeriodicResult:
-    at = int(cols["periods_to_periodic"][j])
-    return PeriodicResult(float(cols["displacement_per_period"][j]), bool(cols["periodic"][j]),
-                          None if at < 0 else at, int(cols["events_per_period"][j]),
-                          float(cols["dissipated_per_period"][j]),
-                          float(cols["stroke_per_period"][j]), bool(cols["unique"][j]),
-                          int(cols["periods_run"][j]))
+    return result_of({c: cols[c][j] for c in COLUMNS})
 
 
 def random_points(rng: np.random.Generator, count: int, n: int) -> list[tuple[object, ...]]:

@@ -2,7 +2,7 @@
 
 Read top to bottom: parameters -> stasis domain (polytope) -> projection (LCP on the active
 faces) -> event-driven evolution -> regime, events and energy. The algorithm (projection and
-evolution) exists once, in the compiled solver ``_kernel.c`` (see ``kernel``); the Python
+evolution) exists once, in the compiled solver ``csrc/`` (see ``kernel``); the Python
 modules hold the concepts around it and bind it (``evolution.Crawler``).
 """
 

@@ -1,6 +1,6 @@
 """Per-leg slip states, the regime of the crawler, and slip events.
 
-The solver records events in ``record_slip()`` of ``_kernel.c``, as columns; ``EventLog``
+The solver records events in ``cr_record_slip()`` of ``csrc/events.c``, as columns; ``EventLog``
 turns them into ``Event`` tuples only when asked.
 """
 

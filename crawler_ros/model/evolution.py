@@ -2,11 +2,11 @@
 
 Within one constant-rate interval the projected tension rate is constant until the tension
 reaches a new face of K, so the motion is piecewise linear with finitely many events. The
-integrator walks from face to face: project (``project()`` in ``_kernel.c``, see
-``projection``), find the first face the tension ray meets (exact division, no time step),
-advance, repeat (``advance()`` in ``_kernel.c``). ``Crawler`` is the binding: it validates
-inputs, owns the parameters and the stasis domain, and keeps its state in one compiled
-``Solver`` made once per crawler (and per ``reconfigure``).
+integrator walks from face to face: project (``cr_project()`` in ``csrc/projection.c``,
+see ``projection``), find the first face the tension ray meets (exact division, no time
+step), advance, repeat (``cr_advance()`` in ``csrc/evolution.c``). ``Crawler`` is the
+binding: it validates inputs, owns the parameters and the stasis domain, and keeps its state
+in one compiled ``Solver`` made once per crawler (and per ``reconfigure``).
 """
 
 from __future__ import annotations

@@ -1,4 +1,8 @@
-"""The compiled solver (``_kernel.c``): the one implementation of projection and evolution.
+"""The compiled solver: the one implementation of projection and evolution.
+
+The algorithm is plain C in ``csrc/`` (``solver.h`` maps it: polytope, projection, evolution,
+events, schedules, periodic runs); ``_kernel.c`` is its CPython binding, typed in
+``_kernel.pyi``.
 
 Building it needs a C compiler and the Python headers at install time. Without them the
 package still imports (parameters, schedules, the stasis domain all work), and the first

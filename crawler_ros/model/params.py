@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Union
+from typing import Any, Union
 
 Number = Union[int, float]
 FrictionSpec = Union[Number, Sequence[Number]]
@@ -79,6 +79,18 @@ def _friction(field: str, value: FrictionSpec, legs: int) -> tuple[float, ...]:
     return out
 
 
+def spring_constant(stiffness: Any, rest_length: Any) -> Any:
+    """a_i = k_i / L_i, the diagonal of A: of one segment, or of numpy columns alike."""
+    return stiffness / rest_length
+
+
+def segment_tension(spring: Any, rest_length: Any, length: Any, eps: Any) -> Any:
+    """T_i = a_i ((u_{i+1} - u_i) - L_i - L_i eps_i), ``length`` = u_{i+1} - u_i the segment's
+    length: of one segment, or of numpy columns alike (the same operations in the same order,
+    so both give the same bits)."""
+    return spring * (length - rest_length - rest_length * eps)
+
+
 #: Magnitudes past this are refused: the solver's sums and products must stay finite.
 LARGEST = 1e150
 
@@ -149,7 +161,8 @@ class CrawlerParams:
     @property
     def spring(self) -> tuple[float, ...]:
         """The diagonal of A = diag(k_i / L_i)."""
-        return tuple(k / length for k, length in zip(self.stiffness, self.rest_length))
+        return tuple(spring_constant(k, length)
+                     for k, length in zip(self.stiffness, self.rest_length))
 
     @property
     def reference_positions(self) -> tuple[float, ...]:
@@ -166,10 +179,8 @@ class CrawlerParams:
 
     def tension(self, legs: Sequence[float], eps: Sequence[float]) -> tuple[float, ...]:
         """T_i = (k_i / L_i) (z_i - L_i eps_i) from absolute leg positions and distortions."""
-        return tuple(
-            a * ((legs[i + 1] - legs[i]) - length - length * e)
-            for i, (a, length, e) in enumerate(zip(self.spring, self.rest_length, eps))
-        )
+        return tuple(segment_tension(a, length, legs[i + 1] - legs[i], e)
+                     for i, (a, length, e) in enumerate(zip(self.spring, self.rest_length, eps)))
 
     def stored_energy(self, tension: Sequence[float]) -> float:
         """E = sum_i L_i T_i^2 / (2 k_i)."""

@@ -1,63 +1,102 @@
-"""Periodic runs: a gait's period played until the motion repeats, for parameter sweeps.
+"""Periodic runs: a gait's limit cycle, solved exactly, for one crawler or many.
 
-Over one period the motion is a piecewise-affine map of the state (eps, legs up to a
-translation). The compiled solver plays whole periods (``run_periods`` in ``_kernel.c``)
-until the state after period p equals the state after period p - 1 up to a common
-translation of the legs, or ``max_periods`` is reached, and measures the last period.
+Over one period the motion is a piecewise-affine map of the state (docs/model.md, "Exact limit
+cycles"): with eps back where it started, the tension T (N numbers; the shape up to a
+translation follows from it) goes to ``A T + b``, one affine map per combinatorial type of
+the period (the sequence of active sets). The compiled solver (``csrc/periodic.c``) plays
+periods until two in a row have the same type, propagates the tangent through that period to
+get A exactly, solves ``(I - A) T* = b`` and verifies the orbit by playing one period from T*
+(back to T* to a few ulps, else Newton steps). What is reported is **the orbit's own**
+period: its displacement, dissipation and events; ``contraction`` is the spectral radius of A
+(how fast nearby starts settle onto it: 0 for gaits that repeat after finitely many periods,
+1/2 for the halving settlers), ``orbit_exact`` says the orbit was solved and verified.
 
-**The periodicity test** (unchanged by the batch). Shapes ``z_i = u_{i+1} - u_i`` are compared
-relative to the body length, tensions relative to the largest friction bound, ``eps`` as they
-are; each pair must agree to ``PERIODIC_TOL`` relative to ``max(1, |a|, |b|)`` of the scaled
-values. It is a test on the *state*, not on the displacement. A state that repeats exactly
-(most gaits, after 1-3 periods) gives exactly the periodic orbit's displacement. A gait that
-settles geometrically (docs/model.md, "Once periodic": the period map contracts the state
-difference by a ratio rho < 1 each period) is declared periodic at the first period whose
-state differs from the previous one by at most ``PERIODIC_TOL`` (scaled); it is then within
-about ``PERIODIC_TOL * rho / (1 - rho)`` of the periodic orbit, and the displacement reported (that
-of the last period) is the orbit's plus a leftover of the same order times the body length:
-about 1e-12 for the halving settlers (rho = 1/2), where the orbit's own displacement is 0.
-The test cannot see rho: a map contracting very slowly (rho near 1) would be declared
-periodic while its displacement still drifts by more than that. Readers that need an exact
-zero treat ``|displacement| <= 1e-9 L`` as no motion (the atlas does).
+Where 1 is an eigenvalue of A (a family of periodic orbits, e.g. a gait too small to move
+any leg), no type repeats within ``max_periods``, or the verification fails, the solver goes
+on iterating as before, flagged (``orbit_exact`` false): periodic once the state after a
+period equals the state before to ``PERIODIC_TOL`` (shapes relative to the body length,
+tensions to the largest friction bound, eps to 1); the last period is then reported.
+``periods_to_periodic`` counts the periods played before the orbit's piece was entered (the
+first period of the last run of one type, minus one); ``periods_run`` every period played,
+the verification's included. ``exact=False`` runs only the iteration, with its own
+``periods_to_periodic`` (the first p whose state equals the one after p - 1): the previous
+behaviour, kept as the baseline of ``bench/sweep.py``.
 
 ``run_periodic_batch`` runs M crawlers of one N in one C call (parameters as columns,
-validated here with numpy); ``run_periodic`` and ``run_periodic_many`` are thin wrappers.
+validated here with numpy, which also computes what the solver needs: springs, initial
+tensions, tolerances); ``run_periodic`` and ``run_periodic_many`` are thin wrappers.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from . import kernel
 from .evolution import MAX_EVENTS_PER_LEG, SNAP, TIE
-from .params import LARGEST, CrawlerParams, ModelError, finite_vector
-from .polytope import DOMAIN_TOL, StasisDomain
-from .schedule import Step
+from .params import (
+    LARGEST,
+    CrawlerParams,
+    ModelError,
+    finite_vector,
+    segment_tension,
+    spring_constant,
+)
+from .polytope import DOMAIN_TOL, StasisDomain, breaks_bound, friction_force_columns
+from .schedule import Repeat, Schedule, Step
 
 if TYPE_CHECKING:  # numpy is imported by the functions that run, as elsewhere in the
     import numpy as np  # model: `import crawler_ros.model` stays light for nodes and the CLI
 
-#: The state after two consecutive periods agrees to this (relative) tolerance: periodic.
+#: The iteration's test: the state after two consecutive periods agrees to this (relative).
 PERIODIC_TOL = 1e-12
 
-#: The result columns of ``run_periodic_batch`` (``periods_to_periodic`` is -1 for never).
-COLUMNS = ("displacement_per_period", "periodic", "periods_to_periodic", "events_per_period",
-           "dissipated_per_period", "stroke_per_period", "unique", "periods_run")
+
+class Column(NamedTuple):
+    """A result column: its Arrow type (``float``, ``int``, ``bool``) and what it means."""
+
+    kind: str
+    meaning: str
+
+
+#: The result columns of a periodic run, in order: the one home of their names and types
+#: (``PeriodicResult``, ``run_periodic_batch``, the sweep's results.parquet, the docs).
+COLUMNS: dict[str, Column] = {
+    "displacement_per_period": Column("float", "mean leg displacement over one period of "
+                                               "the orbit"),
+    "periodic": Column("bool", "a periodic orbit was found within the periods allowed"),
+    "periods_to_periodic": Column("int", "periods played before the orbit's piece was "
+                                         "entered (-1, or null, when not periodic)"),
+    "events_per_period": Column("int", "slip events (a leg starting, stopping or reversing) "
+                                       "per period of the orbit"),
+    "dissipated_per_period": Column("float", "energy dissipated by friction per period of "
+                                             "the orbit"),
+    "stroke_per_period": Column("float", "total variation of eps over the period, summed "
+                                         "over segments"),
+    "contraction": Column("float", "spectral radius of the period map's A: how fast nearby "
+                                   "starts settle onto the orbit (NaN when not periodic)"),
+    "orbit_exact": Column("bool", "the orbit was solved as the isolated fixed point of the "
+                                  "period map and verified (false: found by iteration)"),
+    "unique": Column("bool", "no stretch of the run had a non-unique leg motion"),
+    "periods_run": Column("int", "periods played, the verification's included"),
+}
 
 
 @dataclass(frozen=True)
 class PeriodicResult:
-    """What one period does, once the motion is periodic (else: over the last period run)."""
+    """One period of the limit cycle (else: the last period run); fields as ``COLUMNS``."""
 
-    displacement_per_period: float  # mean over legs
+    displacement_per_period: float
     periodic: bool
-    periods_to_periodic: int | None  # first p: state after p == state after p - 1
+    periods_to_periodic: int | None  # None when not periodic
     events_per_period: int
     dissipated_per_period: float
-    stroke_per_period: float  # total variation of eps over a period, summed over segments
-    unique: bool  # no stretch of the whole run had a non-unique leg motion
+    stroke_per_period: float
+    contraction: float | None  # None when not periodic
+    orbit_exact: bool
+    unique: bool
     periods_run: int
 
 
@@ -91,7 +130,7 @@ def _bad_rows(k: np.ndarray, length: np.ndarray, fp: np.ndarray, fm: np.ndarray)
 
     small = 1.0 / LARGEST
     with np.errstate(all="ignore"):
-        a = k / length
+        a = spring_constant(k, length)
         ok = (np.isfinite(k) & np.isfinite(length) & (k > 0) & (length > 0)
               & (k <= LARGEST) & (length <= LARGEST) & (a >= small) & (a <= LARGEST)).all(1)
         ok &= ((fp >= small) & (fp <= LARGEST) & (fm >= small) & (fm <= LARGEST)).all(1)
@@ -109,15 +148,17 @@ def _refuse_row(i: int, k: np.ndarray, length: np.ndarray, fp: np.ndarray,
 
 def run_periodic_batch(stiffness: Any, rest_length: Any, friction_forward: Any,
                        friction_backward: Any, durations: Any, rates: Any, max_periods: int,
-                       eps0: Any = None, legs0: Any = None) -> dict[str, np.ndarray]:
-    """Run M crawlers of N segments, each until periodic or ``max_periods``, in one C call.
+                       eps0: Any = None, legs0: Any = None, *,
+                       exact: bool = False) -> dict[str, np.ndarray]:
+    """Run M crawlers of N segments, each to its limit cycle or ``max_periods``, in one C call.
 
     ``stiffness``, ``rest_length``: [M, N]; ``friction_forward``, ``friction_backward``:
     [M, N + 1]; the period: ``durations`` [P] and ``rates`` [P, N] shared by every point, or
     [M, P] and [M, P, N] per point; ``eps0`` [M, N] and ``legs0`` [M, N + 1] the initial
     states (zeros and the reference positions by default; the tension must lie in K). The
     parameters obey ``CrawlerParams``'s rules. Returns the numpy columns ``COLUMNS`` of M
-    rows, bit-identical to ``run_periodic`` point by point. Raises ModelError on bad input.
+    rows, bit-identical to ``run_periodic`` point by point; ``exact=False`` only iterates
+    (module docstring). Raises ModelError on bad input.
     """
     import numpy as np
 
@@ -159,33 +200,72 @@ def run_periodic_batch(stiffness: Any, rest_length: Any, friction_forward: Any,
             if not np.isfinite(a).all():
                 raise ModelError(field, "must be finite")
         starts.append(a)
-    return _solve(k, length, fp, fm, d, r, max_periods, starts[0], starts[1])
+    return _solve(k, length, fp, fm, d, r, max_periods, starts[0], starts[1], exact)
+
+
+def stroke_columns(durations: np.ndarray, rates: np.ndarray) -> Any:
+    """``sum(schedule.stroke(period, N))`` of each point's period, in the same order (per
+    segment over the steps, then over the segments): [P], [P, N] -> scalar, or [M, P],
+    [M, P, N] -> [M]."""
+    terms = abs(rates) * durations[..., None]
+    per_segment: Any = 0.0
+    for s in range(terms.shape[-2]):
+        per_segment = per_segment + terms[..., s, :]
+    total: Any = 0.0
+    for i in range(terms.shape[-1]):
+        total = total + per_segment[..., i]
+    return total
+
+
+def _start(k: np.ndarray, length: np.ndarray, fp: np.ndarray, fm: np.ndarray,
+           eps0: np.ndarray | None, legs0: np.ndarray | None) -> dict[str, np.ndarray]:
+    """What the solver needs of each point, by the package's own formulas on columns: the
+    springs, the initial state (zeros and the reference positions by default) and its
+    tension, the snap and domain tolerances (relative to each point's largest friction)."""
+    import numpy as np
+
+    m, n = k.shape
+    spring = spring_constant(k, length)
+    eps = np.zeros((m, n)) if eps0 is None else eps0
+    if legs0 is None:  # CrawlerParams.reference_positions: X_1 = 0, X_{j+1} = X_j + L_j
+        legs = np.zeros((m, n + 1))
+        for i in range(n):
+            legs[:, i + 1] = legs[:, i] + length[:, i]
+    else:
+        legs = legs0
+    force = np.maximum(fp.max(axis=1), fm.max(axis=1))  # CrawlerParams.force_scale
+    return {"spring": spring, "eps0": eps, "legs0": legs,
+            "tension0": segment_tension(spring, length, legs[:, 1:] - legs[:, :-1], eps),
+            "snap_tol": SNAP * force, "domain_tol": DOMAIN_TOL * force}
 
 
 def _solve(k: np.ndarray, length: np.ndarray, fp: np.ndarray, fm: np.ndarray, d: np.ndarray,
            r: np.ndarray, max_periods: int, eps0: np.ndarray | None,
-           legs0: np.ndarray | None) -> dict[str, np.ndarray]:
+           legs0: np.ndarray | None, exact: bool = False) -> dict[str, np.ndarray]:
     """The C call on validated float64 columns (C-contiguous, shapes checked)."""
     import numpy as np
 
-    m, steps = len(k), d.shape[-1]
+    m = len(k)
     _check_finite(k, length, d, r, max_periods)
-    out_f = np.zeros((3, m))
-    out_i = np.zeros((5, m), dtype=np.int64)
-    if m:
-        solver = kernel.require().Solver(k[0] / length[0], k[0], length[0], fp[0], fm[0],
-                                         SNAP, TIE, MAX_EVENTS_PER_LEG)
-        solver.periodic_batch(k, length, fp, fm, d, r, steps, d.ndim == 2, max_periods,
-                              PERIODIC_TOL, SNAP, DOMAIN_TOL, TIE, MAX_EVENTS_PER_LEG,
-                              eps0, legs0, out_f, out_i)
-        outside = np.flatnonzero(out_i[4])
-        if outside.size:
-            _refuse_start(int(outside[0]), m, k, length, fp, fm, [eps0, legs0])
-    at = out_i[1]
-    return {"displacement_per_period": out_f[0], "periodic": at >= 0,
-            "periods_to_periodic": at, "events_per_period": out_i[2],
-            "dissipated_per_period": out_f[1], "stroke_per_period": out_f[2],
-            "unique": out_i[3].astype(bool), "periods_run": out_i[0]}
+    start = _start(k, length, fp, fm, eps0, legs0)
+    outside = breaks_bound(friction_force_columns(start["tension0"]), -fp, fm,
+                           start["domain_tol"][:, None]).any(axis=1)
+    if outside.any():
+        _refuse_start(int(np.flatnonzero(outside)[0]), m, k, length, fp, fm, [eps0, legs0])
+    stroke = stroke_columns(d, r)
+    if not m:
+        cols = {name: np.zeros(0, dtype=_DTYPES[c.kind]) for name, c in COLUMNS.items()}
+        return cols
+    out = kernel.require().periodic_batch(
+        stiffness=k, rest_length=length, friction_forward=fp, friction_backward=fm,
+        durations=d, rates=r, max_periods=max_periods, tol=PERIODIC_TOL, tie=TIE,
+        max_contacts_per_leg=MAX_EVENTS_PER_LEG, exact=exact, **start)
+    cols = {name: np.asarray(view) for name, view in out.items()}
+    cols["stroke_per_period"] = np.broadcast_to(stroke, (m,)).copy()
+    return {name: cols[name] for name in COLUMNS}
+
+
+_DTYPES = {"float": "float64", "int": "int64", "bool": "bool"}
 
 
 def _check_finite(k: np.ndarray, length: np.ndarray, d: np.ndarray, r: np.ndarray,
@@ -199,9 +279,9 @@ def _check_finite(k: np.ndarray, length: np.ndarray, d: np.ndarray, r: np.ndarra
     if not len(k):
         return
     # the whole batch at once first: the usual case, a few reductions
-    rate, period = float(np.abs(r).max()), float(d.sum(axis=-1).max()) * max_periods
-    if (rate * max(float(k.max()), 1.0) <= big and period <= big
-            and rate * period * k.shape[1] * max(float(length.max()), 1.0) <= big):
+    rate, longest = float(np.abs(r).max()), float(d.sum(axis=-1).max()) * max_periods
+    if (rate * max(float(k.max()), 1.0) <= big and longest <= big
+            and rate * longest * k.shape[1] * max(float(length.max()), 1.0) <= big):
         return
     per_point = d.ndim == 2
     rmax = np.abs(r).max(axis=(-2, -1))
@@ -213,7 +293,6 @@ def _check_finite(k: np.ndarray, length: np.ndarray, d: np.ndarray, r: np.ndarra
     if not rows.size:
         return
     from .scenario import check_finite
-    from .schedule import Repeat, Schedule
 
     for i in rows.tolist():
         j = i if per_point else 0
@@ -254,40 +333,96 @@ def _columns(period: Sequence[Step], segments: int) -> tuple[np.ndarray, np.ndar
                                                                            segments))
 
 
+def result_of(row: dict[str, Any]) -> PeriodicResult:
+    """A PeriodicResult from one row of ``COLUMNS`` (numpy or Python scalars)."""
+    at = int(row["periods_to_periodic"])
+    convert = {"float": float, "int": int, "bool": bool}
+    values = {name: convert[c.kind](row[name]) for name, c in COLUMNS.items()}
+    values["periods_to_periodic"] = at if at >= 0 else None
+    if math.isnan(values["contraction"]):
+        values["contraction"] = None
+    return PeriodicResult(**values)
+
+
 def _result(cols: dict[str, np.ndarray], i: int) -> PeriodicResult:
-    at = int(cols["periods_to_periodic"][i])
-    return PeriodicResult(float(cols["displacement_per_period"][i]), at >= 0,
-                          at if at >= 0 else None, int(cols["events_per_period"][i]),
-                          float(cols["dissipated_per_period"][i]),
-                          float(cols["stroke_per_period"][i]), bool(cols["unique"][i]),
-                          int(cols["periods_run"][i]))
+    return result_of({name: cols[name][i] for name in COLUMNS})
 
 
-def _params_columns(group: Sequence[CrawlerParams]) -> tuple[np.ndarray, ...]:
+def _params_columns(group: Sequence[CrawlerParams]
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     import numpy as np
 
-    return tuple(np.array([getattr(p, f) for p in group]) for f in
-                 ("stiffness", "rest_length", "friction_forward", "friction_backward"))
+    k, length, fp, fm = (np.array([getattr(p, f) for p in group]) for f in
+                         ("stiffness", "rest_length", "friction_forward", "friction_backward"))
+    return k, length, fp, fm
 
 
-def run_periodic(params: CrawlerParams, period: Sequence[Step], max_periods: int,
-                 eps0: Sequence[float] | None = None,
-                 legs0: Sequence[float] | None = None) -> PeriodicResult:
-    """Play ``period`` until the motion is periodic or ``max_periods`` periods have run.
+def repeated_body(schedule: Schedule) -> tuple[Schedule, list[Step], int]:
+    """A schedule's periodic part: the steps before its last top-level ``repeat`` (played once
+    to reach the start), that repeat's body as one period, and its count. The items after it
+    come after the periodic regime and are not part of it."""
+    last = max((i for i, item in enumerate(schedule.items) if isinstance(item, Repeat)),
+               default=None)
+    if last is None:
+        raise ModelError("schedule", "has no repeat: no repeated body to find the limit "
+                                     "cycle of")
+    body = schedule.items[last]
+    assert isinstance(body, Repeat)
+    steps = list(Schedule(schedule.segments, body.body).steps())
+    if not steps:
+        raise ModelError("schedule", "the repeated body is empty")
+    return Schedule(schedule.segments, schedule.items[:last]), steps, body.count
 
-    ``eps0``/``legs0`` set the initial state (zeros and the reference positions by default);
-    its tension must lie in the stasis domain. Raises ModelError on bad input.
+
+def run_periodic(params: CrawlerParams, period: Sequence[Step] | Schedule,
+                 max_periods: int | None = None, eps0: Sequence[float] | None = None,
+                 legs0: Sequence[float] | None = None, *, exact: bool = False
+                 ) -> PeriodicResult:
+    """The limit cycle of ``period`` played from the initial state (``max_periods`` at most).
+
+    ``period`` is one period's steps, or a ``Schedule`` (as ``gait_schedule`` returns): its
+    last top-level repeat is the period, the steps before it are played once first
+    (``repeated_body``), and ``max_periods`` defaults to that repeat's count. ``eps0``/
+    ``legs0`` set the initial state (zeros and the reference positions by default); its
+    tension must lie in the stasis domain. Raises ModelError on bad input.
     """
     import numpy as np
 
-    max_periods = _whole_periods(max_periods)
     n = params.segments
+    prefix: Schedule | None = None
+    if isinstance(period, Schedule):
+        if period.segments != n:
+            raise ModelError("schedule", f"made for {period.segments} segments, the crawler "
+                                         f"has {n}")
+        prefix, period, count = repeated_body(period)
+        if max_periods is None:
+            max_periods = max(count, 1)
+    max_periods = _whole_periods(max_periods)
     durations, rates = _columns(period, n)  # Steps are validated: finite, durations >= 0
     e = None if eps0 is None else np.array([finite_vector("eps0", eps0, n)])
     legs = None if legs0 is None else np.array([finite_vector("legs0", legs0, n + 1)])
+    if prefix is not None and prefix.items:
+        return _after_prefix(params, prefix, durations, rates, max_periods, e, legs, exact)
     # CrawlerParams are validated: straight to the C call
-    return _result(_solve(*_params_columns([params]), durations, rates, max_periods, e, legs),
-                   0)
+    return _result(_solve(*_params_columns([params]), durations, rates, max_periods, e, legs,
+                          exact), 0)
+
+
+def _after_prefix(params: CrawlerParams, prefix: Schedule, durations: np.ndarray,
+                  rates: np.ndarray, max_periods: int, eps0: np.ndarray | None,
+                  legs0: np.ndarray | None, exact: bool) -> PeriodicResult:
+    """``prefix`` played once from the initial state, then the periodic run from there."""
+    from .evolution import Crawler
+
+    k, length, _, _ = _params_columns([params])
+    _check_finite(k, length, durations, rates, max_periods)
+    crawler = Crawler(params, None if eps0 is None else eps0[0].tolist(),
+                      None if legs0 is None else legs0[0].tolist(), record_events=False)
+    crawler.run(prefix)
+    solver = crawler._solver  # the same solver goes on from the prefix's end
+    out = solver.periodic(durations, rates, max_periods, PERIODIC_TOL, exact)
+    out["stroke_per_period"] = float(stroke_columns(durations, rates))
+    return result_of(out)
 
 
 def run_periodic_many(items: Sequence[tuple[CrawlerParams, Sequence[Step]]],
@@ -310,3 +445,4 @@ def run_periodic_many(items: Sequence[tuple[CrawlerParams, Sequence[Step]]],
         for j, i in enumerate(rows):
             out[i] = _result(cols, j)
     return out  # type: ignore[return-value]
+

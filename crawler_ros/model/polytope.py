@@ -3,8 +3,8 @@
 Leg j carries the friction force F_j = T_{j-1} - T_j (T_0 = T_{N+1} = 0). K is
 ``-F+_j <= F_j <= F-_j`` for every leg. On the *forward* face of leg j (F_j = -F+_j) the
 leg may slide forward; on its *backward* face (F_j = F-_j) it may slide backward.
-The solver (``_kernel.c``) holds the same bounds per leg (``Model.lower``/``upper``) and puts
-a leg on a face it reaches in ``snap()``.
+The solver (``csrc/polytope.c``) holds the same bounds per leg (``cr_model.lower``/``upper``)
+and puts a leg on a face it reaches in ``cr_snap()``.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import Any
 
 from .params import CrawlerParams, ModelError
 
@@ -46,6 +47,20 @@ def friction_forces(tension: Sequence[float]) -> tuple[float, ...]:
     """F_j = T_{j-1} - T_j for the N+1 legs."""
     padded = (0.0, *tension, 0.0)
     return tuple(padded[j] - padded[j + 1] for j in range(len(tension) + 1))
+
+
+def breaks_bound(force: Any, lower: Any, upper: Any, tol: Any) -> Any:
+    """True where a friction force lies outside ``[lower - tol, upper + tol]``: the rule of
+    ``StasisDomain.check``, for one leg or numpy columns alike."""
+    return (force < lower - tol) | (force > upper + tol)
+
+
+def friction_force_columns(tension: Any) -> Any:
+    """``friction_forces`` of every row of a [M, N] numpy array: [M, N + 1]."""
+    import numpy as np
+
+    padded = np.pad(tension, ((0, 0), (1, 1)))
+    return padded[:, :-1] - padded[:, 1:]
 
 
 class StasisDomain:
@@ -102,7 +117,7 @@ class StasisDomain:
     def check(self, tension: Sequence[float], field: str = "initial") -> None:
         """Raise ModelError naming the first leg whose friction bound ``tension`` breaks."""
         for j, (f, lo, hi) in enumerate(zip(friction_forces(tension), self.lower, self.upper)):
-            if f < lo - self.tol or f > hi + self.tol:
+            if breaks_bound(f, lo, hi, self.tol):
                 raise ModelError(
                     field,
                     f"tension {tuple(tension)} is outside the stasis domain: friction "

@@ -14,8 +14,9 @@ finds it. When every leg is on a bound, ``udot`` is only fixed up to a common tr
 ``c``; the rule picks, among the admissible ``c``, the one of least ``sum udot_j^2`` (no more
 sliding than the tensions force), and flags the motion as not unique.
 
-The algorithm is ``project()`` in ``_kernel.c`` (with ``velocities()``, ``rates_of()`` and
-``violation()``); this module exposes one projection for inspection.
+The algorithm is ``cr_project()`` in ``csrc/projection.c`` (Murty's pivoting, the exhaustive
+search and the least-squares rule, each a function there); this module exposes one
+projection for inspection.
 """
 
 from __future__ import annotations

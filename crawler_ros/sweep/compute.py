@@ -83,8 +83,8 @@ def compute_chunk(sweep: Sweep, chunk: int) -> dict[str, Any]:
         solved = run_periodic_batch(group.stiffness, group.rest_length,
                                     group.friction_forward, group.friction_backward,
                                     group.durations, group.rates, sweep.periods)
-        for name, col in solved.items():
-            out[name][group.rows] = col
+        for name in out:
+            out[name][group.rows] = solved[name]
     d, diss = out["displacement_per_period"], out["dissipated_per_period"]
     with np.errstate(divide="ignore", invalid="ignore"):
         cost = np.where(d != 0.0, diss / np.abs(d), np.where(diss > 0.0, math.inf, math.nan))

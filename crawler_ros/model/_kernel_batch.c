@@ -1,0 +1,218 @@
+/*
+ * The binding of the periodic batch: M crawlers of one N, each run until periodic, keyword
+ * arguments in, named arrays out. Python (periodic.py) computes every point's springs,
+ * initial state and tolerances; this file only moves columns in and out of the solver.
+ */
+#include "_kernel.h"
+
+#include <string.h>
+
+/* The inputs, by keyword; shapes in points M, segments N, legs N + 1, steps P. */
+enum { B_SPRING, B_STIFFNESS, B_LENGTH, B_FP, B_FM, B_SNAP, B_DOMAIN, B_EPS, B_LEGS,
+       B_TENSION, B_DURATIONS, B_RATES, B_ARRAYS };
+static const char *batch_names[B_ARRAYS] = {
+    "spring", "stiffness", "rest_length", "friction_forward", "friction_backward", "snap_tol",
+    "domain_tol", "eps0", "legs0", "tension0", "durations", "rates"};
+
+/* The outputs (the names of periodic.COLUMNS): 'd' float64, 'q' int64, '?' bool. */
+enum { O_DISPLACEMENT, O_PERIODIC, O_TO_PERIODIC, O_EVENTS, O_DISSIPATED, O_CONTRACTION,
+       O_EXACT, O_UNIQUE, O_RUN, O_ARRAYS };
+static const struct {
+    const char *name;
+    char format;
+} batch_out[O_ARRAYS] = {{"displacement_per_period", 'd'}, {"periodic", '?'},
+                         {"periods_to_periodic", 'q'},     {"events_per_period", 'q'},
+                         {"dissipated_per_period", 'd'},   {"contraction", 'd'},
+                         {"orbit_exact", '?'},             {"unique", '?'},
+                         {"periods_run", 'q'}};
+
+typedef struct {
+    Py_buffer in[B_ARRAYS];
+    const double *v[B_ARRAYS];
+    PyObject *bytes[O_ARRAYS];
+    char *col[O_ARRAYS];
+    Py_ssize_t m, n, steps;
+    int per_point;
+} batch;
+
+typedef struct {
+    long long max_periods;
+    double tol, tie;
+    long per_leg;
+    int exact;
+} settings;
+
+static void release(batch *b)
+{
+    for (int i = 0; i < B_ARRAYS; i++)
+        if (b->in[i].obj != NULL)
+            PyBuffer_Release(&b->in[i]);
+    for (int i = 0; i < O_ARRAYS; i++)
+        Py_CLEAR(b->bytes[i]);
+}
+
+/* durations [P] and rates [P, N] for every point, or [M, P] and [M, P, N] per point. */
+static int period_inputs(batch *b, PyObject *const *objs)
+{
+    Py_buffer *d = &b->in[B_DURATIONS];
+    if (kernel_get_buffer(objs[B_DURATIONS], d, -1, 'd', "durations", 0, NULL) < 0)
+        return -1;
+    b->per_point = d->ndim == 2;
+    b->steps = d->ndim >= 1 ? d->shape[d->ndim - 1] : 0;
+    if ((d->ndim != 1 && d->ndim != 2) || (b->per_point && d->shape[0] != b->m) ||
+        b->steps < 1) {
+        PyErr_SetString(PyExc_ValueError, "durations: expected [P] or [M, P], P >= 1");
+        return -1;
+    }
+    Py_ssize_t rates[3] = {b->m, b->steps, b->n};
+    return kernel_get_buffer(objs[B_RATES], &b->in[B_RATES], -1, 'd', "rates",
+                             b->per_point ? 3 : 2, b->per_point ? rates : rates + 1);
+}
+
+/* Every input as a float64 array of its shape (the spring's gives M and N); the outputs. */
+static int inputs(batch *b, PyObject *const *objs)
+{
+    Py_ssize_t any[2] = {-1, -1};
+    if (kernel_get_buffer(objs[B_SPRING], &b->in[B_SPRING], -1, 'd', "spring", 2, any) < 0)
+        return -1;
+    b->m = b->in[B_SPRING].shape[0];
+    b->n = b->in[B_SPRING].shape[1];
+    if (b->n < 1) {
+        PyErr_SetString(PyExc_ValueError, "spring: need at least one segment");
+        return -1;
+    }
+    Py_ssize_t mn[2] = {b->m, b->n}, mn1[2] = {b->m, b->n + 1}, mm[1] = {b->m};
+    const Py_ssize_t *shape[B_DURATIONS] = {mn, mn, mn, mn1, mn1, mm, mm, mn, mn1, mn};
+    const int ndim[B_DURATIONS] = {2, 2, 2, 2, 2, 1, 1, 2, 2, 2};
+    for (int i = 1; i < B_DURATIONS; i++)
+        if (kernel_get_buffer(objs[i], &b->in[i], -1, 'd', batch_names[i], ndim[i],
+                              shape[i]) < 0)
+            return -1;
+    if (period_inputs(b, objs) < 0)
+        return -1;
+    for (int i = 0; i < B_ARRAYS; i++)
+        b->v[i] = b->in[i].buf;
+    for (int k = 0; k < O_ARRAYS; k++) {
+        Py_ssize_t size = b->m * (batch_out[k].format == '?' ? 1 : 8);
+        if ((b->bytes[k] = PyByteArray_FromStringAndSize(NULL, size)) == NULL)
+            return -1;
+        b->col[k] = PyByteArray_AS_STRING(b->bytes[k]);
+    }
+    return 0;
+}
+
+/* Point i's model and state into the solver, from the batch's columns. */
+static void load_point(cr_solver *sv, const batch *b, Py_ssize_t i, const settings *set)
+{
+    cr_model *m = &sv->model;
+    cr_state *st = &sv->state;
+    size_t n = (size_t)b->n, n1 = n + 1, dn = sizeof(double) * n, dn1 = sizeof(double) * n1;
+    memcpy(m->a, b->v[B_SPRING] + i * n, dn);
+    memcpy(m->k, b->v[B_STIFFNESS] + i * n, dn);
+    memcpy(m->len, b->v[B_LENGTH] + i * n, dn);
+    memcpy(m->fp, b->v[B_FP] + i * n1, dn1);
+    memcpy(m->fm, b->v[B_FM] + i * n1, dn1);
+    cr_derive_model(m, b->v[B_SNAP][i], set->tie, set->per_leg);
+    memcpy(st->eps, b->v[B_EPS] + i * n, dn);
+    memcpy(st->legs, b->v[B_LEGS] + i * n1, dn1);
+    memcpy(st->tension, b->v[B_TENSION] + i * n, dn);
+    memset(st->active, 0, sizeof(int) * n1);
+    cr_mark_faces(m, st->active, st->tension, b->v[B_DOMAIN][i]);
+    cr_fresh_start(sv);
+}
+
+static void store_row(batch *b, Py_ssize_t i, const cr_periodic_out *o, int unique)
+{
+    char **col = b->col;
+    ((double *)col[O_DISPLACEMENT])[i] = o->displacement;
+    col[O_PERIODIC][i] = (char)o->periodic;
+    ((int64_t *)col[O_TO_PERIODIC])[i] = o->periods_to_periodic;
+    ((int64_t *)col[O_EVENTS])[i] = o->events;
+    ((double *)col[O_DISSIPATED])[i] = o->dissipated;
+    ((double *)col[O_CONTRACTION])[i] = o->contraction;
+    col[O_EXACT][i] = (char)o->orbit_exact;
+    col[O_UNIQUE][i] = (char)unique;
+    ((int64_t *)col[O_RUN])[i] = o->periods_run;
+}
+
+/* Every point through one solver (its model and state loaded per point). */
+static cr_status run(batch *b, const settings *set)
+{
+    cr_status rc = cr_check_durations(b->v[B_DURATIONS], (size_t)(b->in[B_DURATIONS].len / 8));
+    if (rc != CR_OK || b->m == 0)
+        return rc;
+    cr_solver sv;
+    if ((rc = cr_solver_new(&sv, (int)b->n)) != CR_OK)
+        return rc;
+    sv.record = 0;
+    for (Py_ssize_t i = 0; rc == CR_OK && i < b->m; i++) {
+        size_t at = b->per_point ? (size_t)i * (size_t)b->steps : 0;
+        cr_period period = {b->v[B_DURATIONS] + at, b->v[B_RATES] + at * (size_t)b->n,
+                            (size_t)b->steps, set->max_periods, set->tol, set->exact};
+        cr_periodic_out o;
+        load_point(&sv, b, i, set);
+        if ((rc = cr_run_periods(&sv, &period, &o)) == CR_OK)
+            store_row(b, i, &o, sv.state.unique);
+        if (i % 256 == 255 && PyErr_CheckSignals() < 0)
+            rc = CR_STOPPED;
+    }
+    if (rc != CR_OK)
+        kernel_raise_status(rc, &sv.model);
+    cr_solver_free(&sv);
+    return rc;
+}
+
+/* Name -> memoryview of M items for every output; NULL on error. */
+static PyObject *outputs(batch *b)
+{
+    PyObject *out = PyDict_New();
+    for (int k = 0; out != NULL && k < O_ARRAYS; k++) {
+        PyObject *view = PyMemoryView_FromObject(b->bytes[k]);
+        PyObject *cast = view ? PyObject_CallMethod(view, "cast", "C", batch_out[k].format)
+                              : NULL;
+        Py_XDECREF(view);
+        if (cast == NULL || PyDict_SetItemString(out, batch_out[k].name, cast) < 0)
+            Py_CLEAR(out);
+        Py_XDECREF(cast);
+    }
+    return out;
+}
+
+PyObject *kernel_periodic_batch(PyObject *module, PyObject *args, PyObject *kwds)
+{
+    (void)module;
+    static char *names[] = {"spring", "stiffness", "rest_length", "friction_forward",
+                            "friction_backward", "snap_tol", "domain_tol", "eps0", "legs0",
+                            "tension0", "durations", "rates", "max_periods", "tol", "tie",
+                            "max_contacts_per_leg", "exact", NULL};
+    PyObject *objs[B_ARRAYS] = {NULL};
+    settings set = {0, 0.0, 0.0, 0, 0};
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "|$OOOOOOOOOOOOLddlp", names, &objs[0],
+                                     &objs[1], &objs[2], &objs[3], &objs[4], &objs[5],
+                                     &objs[6], &objs[7], &objs[8], &objs[9], &objs[10],
+                                     &objs[11], &set.max_periods, &set.tol, &set.tie,
+                                     &set.per_leg, &set.exact))
+        return NULL;
+    Py_ssize_t every = (Py_ssize_t)(sizeof(names) / sizeof(*names)) - 1;
+    if (kwds == NULL || PyDict_GET_SIZE(kwds) != every) {
+        PyErr_SetString(PyExc_TypeError, "periodic_batch: every argument, by keyword");
+        return NULL;
+    }
+    if (set.max_periods < 1 || set.per_leg < 1 || set.per_leg > 1000) {
+        PyErr_SetString(PyExc_ValueError,
+                        "periodic_batch: max_periods >= 1, 1 to 1000 contacts per leg");
+        return NULL;
+    }
+    batch b;
+    memset(&b, 0, sizeof(b));
+    PyObject *result = NULL;
+    if (inputs(&b, objs) == 0) {
+        cr_status rc = run(&b, &set);
+        if (rc == CR_OK)
+            result = outputs(&b);
+        else if (!PyErr_Occurred())
+            kernel_raise_status(rc, NULL);
+    }
+    release(&b);
+    return result;
+}
