@@ -9,53 +9,50 @@ prefixes are long enough to hold corners of K inside steps (where a time-stepper
 order), as a whole history does.
 Then the default paths users take, each against a baseline measured in the same run:
 intervals/s with and without recorded events (and their ratio, goal <= 2x); a Schedule with
-``repeat`` against the same steps as a flat list; the previous kernel (rebuilt from git
-``OLD_KERNEL_COMMIT``: a 13-tuple model and 15 arguments per call, one Event object per
-event) on the same intervals; ``crawler-ros simulate --json`` of 1M events, seconds; a YAML
-schedule of 1e5 flat steps, seconds, against PyYAML's pure-Python safe loader on a fifth of
-it; ``run_periodic`` per sweep point.
-Everything is single-threaded; run it with ``python bench/solver.py`` (``--quick`` for a
-shorter run, ``--paths`` for the default paths only).
+``repeat`` against the same steps as a flat list; ``crawler-ros simulate --json`` of 1M
+events, seconds; a YAML schedule of 1e5 flat steps, seconds, against PyYAML's pure-Python
+safe loader on a fifth of it; ``run_periodic`` per sweep point.
+
+``--against DIR`` measures the kernel's paths (``kernel_paths``: the public API both trees
+have) in this tree and in another source tree of the package with its extension built in
+place (e.g. ``git worktree add /tmp/old COMMIT`` then ``python setup.py build_ext --inplace``
+there), each in its own process, interleaved round by round so that the machine's load hits
+both alike, and prints the medians and their ratio.
+
+Everything is single-threaded; run it from the repository root with ``python -m
+bench.solver`` (``--quick`` for a shorter run, ``--paths`` for the default paths only).
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib.util
+import inspect
+import json
 import os
 import random
+import statistics
 import subprocess
 import sys
-import sysconfig
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # one core, for both sides
 os.environ.setdefault("OMP_NUM_THREADS", "1")
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from oracle import OracleCrawler  # noqa: E402
-from reference import IncrementalStepper  # noqa: E402
+import numpy as np  # noqa: E402
 
-from crawler_ros.model import (  # noqa: E402
-    Bound,
-    Crawler,
-    CrawlerParams,
-    Event,
-    Slip,
-    StasisDomain,
-    Step,
-    gait_schedule,
-)
-from crawler_ros.model.evolution import MAX_EVENTS_PER_LEG, SNAP, TIE  # noqa: E402
-from crawler_ros.model.periodic import run_periodic  # noqa: E402
+from crawler_ros.model import Crawler, CrawlerParams, Step, gait_schedule  # noqa: E402
+from crawler_ros.model.periodic import run_periodic, run_periodic_batch  # noqa: E402
 from crawler_ros.model.strategies import gait_steps  # noqa: E402
 
+from .testing import load  # noqa: E402
+
+OracleCrawler = load("oracle").OracleCrawler
+IncrementalStepper = load("reference").IncrementalStepper
+
 ROOT = Path(__file__).resolve().parents[1]
-#: The last commit with the previous kernel (two copies of the algorithm, a tuple per call).
-OLD_KERNEL_COMMIT = "6ebd964"
 
 ACCURACY = 1e-6
 STEP_LADDER = (1.0, 0.5, 0.25, 0.1, 0.05, 0.02, 0.01, 0.005, 0.002, 0.001)
@@ -124,47 +121,6 @@ def best_of(fn, repeats: int = 3) -> float:  # type: ignore[no-untyped-def]
     return best
 
 
-def old_kernel(tmp: Path):  # type: ignore[no-untyped-def]
-    """The previous compiled kernel, built from git into ``tmp``; None if that fails."""
-    src = tmp / "_kernel.c"
-    try:
-        src.write_bytes(subprocess.run(
-            ["git", "show", f"{OLD_KERNEL_COMMIT}:crawler_ros/model/_kernel.c"], cwd=ROOT,
-            capture_output=True, check=True, timeout=60).stdout)
-        so = tmp / ("_kernel" + sysconfig.get_config_var("EXT_SUFFIX"))
-        subprocess.run(["gcc", "-O2", "-ffp-contract=off", "-shared", "-fPIC",
-                        f"-I{sysconfig.get_paths()['include']}", str(src), "-o", str(so)],
-                       check=True, capture_output=True, timeout=120)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    spec = importlib.util.spec_from_file_location("_kernel", so)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def run_old(kernel, params: CrawlerParams, steps: list[Step], events: bool,  # type: ignore[no-untyped-def]
-            batch: int = 4096) -> int:
-    """Play ``steps`` as the previous Crawler did: batches of 4096 (``advance``: 1), the
-    whole state crossing into C and back each call."""
-    domain = StasisDomain(params)
-    model = (params.spring, params.stiffness, params.rest_length, params.friction_forward,
-             params.friction_backward, domain.lower, domain.upper, SNAP * params.force_scale,
-             TIE, MAX_EVENTS_PER_LEG * params.legs + 2,
-             (Bound.BACKWARD, Bound.NONE, Bound.FORWARD),
-             (Slip.BACKWARD, Slip.STILL, Slip.FORWARD), Event)
-    eps, legs = [0.0] * params.segments, list(params.reference_positions)
-    tension = list(params.tension(legs, eps))
-    state = (0.0, 0.0, 0.0, 0, True, True, domain.active(tension),
-             (Slip.STILL,) * params.legs, (0.0,) * params.legs)
-    log: list[Event] | None = [] if events else None
-    for i in range(0, len(steps), batch):
-        out = kernel.run(model, eps, legs, tension, *state, steps[i:i + batch], log)
-        state = out[1:]
-    return int(state[3])
-
-
 def default_paths(quick: bool) -> None:
     """The default paths, each beside its baseline of the same run."""
     two = CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5)
@@ -197,29 +153,14 @@ def default_paths(quick: bool) -> None:
 
     tick_new = best_of(per_tick, 5) / len(ticks)
     call_new = best_of(per_call, 5) / len(ticks)
-    tick_old = None
-    with tempfile.TemporaryDirectory() as tmp:
-        old = old_kernel(Path(tmp))
-        if old is not None:
-            rows += [(f"previous kernel ({OLD_KERNEL_COMMIT}), no events",
-                      rate(lambda: run_old(old, two, steps, False))),
-                     (f"previous kernel ({OLD_KERNEL_COMMIT}), Event objects",
-                      rate(lambda: run_old(old, two, steps, True)))]
-            tick_old = best_of(lambda: run_old(old, two, ticks, True, batch=1), 5) / len(ticks)
     print(f"\ndefault paths, N=2 backward gait, {count:,} intervals (best of 7)")
     for name, r in rows:
         print(f"  {name:<50}{r:>14,.0f} int/s")
     print(f"  events cost (list):      {rows[0][1] / rows[1][1]:.2f}x   (goal <= 2x)")
     print(f"  events cost (Schedule):  {rows[2][1] / rows[3][1]:.2f}x")
     print(f"  repeat vs flat list:     {rows[2][1] / rows[0][1]:.2f}x the speed")
-    if old is not None:
-        print(f"  vs previous kernel:      {rows[0][1] / rows[4][1]:.2f}x without events, "
-              f"{rows[1][1] / rows[5][1]:.2f}x with")
     print(f"  one 1 ms tick (the node's path): Crawler.advance {tick_new * 1e6:.2f} us, of "
-          f"which the solver call {call_new * 1e6:.2f} us"
-          + ("" if tick_old is None else
-             f"; the previous kernel's call (kernel.run of one step, the state crossing "
-             f"both ways) {tick_old * 1e6:.2f} us ({tick_old / call_new:.1f}x the new call)"))
+          f"which the solver call {call_new * 1e6:.2f} us")
 
     with tempfile.TemporaryDirectory() as tmp:
         exe = Path(sys.executable).with_name("crawler-ros")
@@ -261,11 +202,109 @@ def default_paths(quick: bool) -> None:
           f"{per_point / points * 1e6:.0f} us per point")
 
 
+def _atlas_batch(count: int) -> tuple[Any, ...]:
+    """The columns of ``count`` points of the paper atlas's backward/forward gaits (F- across
+    the hexagon and the triangle, amplitudes from below to far above the thresholds)."""
+    rng = np.random.default_rng(7)
+    fm = rng.uniform(1.02, 3.0, count)
+    amp = rng.uniform(0.25, 10.0, count)
+    phases = np.array([(0.0, -1.0), (1.0, 0.0), (-1.0, 1.0)])  # the backward gait
+    ones = np.ones((count, 2))
+    return (ones, ones, np.ones((count, 3)), np.repeat(fm[:, None], 3, axis=1),
+            np.ones((count, 3)), amp[:, None, None] * phases[None])
+
+
+def kernel_paths(quick: bool) -> dict[str, float]:
+    """The kernel's paths through the public API of any tree of the package: intervals/s of
+    ``Crawler.run`` (list, Schedule; events or not), microseconds per 1 ms tick of
+    ``Crawler.advance``, per ``run_periodic`` point and per ``run_periodic_batch`` point
+    (the iteration, as every tree has it; and the exact orbit where the tree has it)."""
+    two = CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5)
+    periods = 10_000 if quick else 50_000
+    steps = gait_steps("backward", 8.0, 1.0) * periods
+    schedule = gait_schedule("backward", 8.0, 1.0, periods)
+    out: dict[str, float] = {}
+    for name, what, events in (("run(list), no events", steps, False),
+                               ("run(list), events", steps, True),
+                               ("run(Schedule), no events", schedule, False),
+                               ("run(Schedule), events", schedule, True)):
+        out[name] = len(steps) / best_of(
+            lambda what=what, events=events: Crawler(two, record_events=events).run(what), 5)
+    ticks = [Step(1e-3, s.eps_rate) for s in steps[: len(steps) // 5]]
+
+    def per_tick() -> None:
+        crawler = Crawler(two)
+        for s in ticks:
+            crawler.advance(s.eps_rate, s.duration)
+
+    out["advance, us per 1 ms tick"] = best_of(per_tick, 5) / len(ticks) * 1e6
+    period = gait_steps("backward", 8.0, 1.0)
+    exact = "exact" in inspect.signature(run_periodic).parameters
+    modes = {"iteration": {"exact": False} if exact else {}}
+    if exact:
+        modes["exact orbit"] = {"exact": True}
+    points = 300
+    columns = _atlas_batch(2_000 if quick else 10_000)
+    for mode, kw in modes.items():
+        out[f"run_periodic, us per point ({mode})"] = best_of(
+            lambda kw=kw: [run_periodic(two, period, 50, **kw) for _ in range(points)], 3
+        ) / points * 1e6
+        out[f"run_periodic_batch, us per point ({mode})"] = best_of(
+            lambda kw=kw: run_periodic_batch(*columns, 60, **kw), 3) / len(columns[0]) * 1e6
+    return out
+
+
+def _worker(tree: Path | None, quick: bool) -> dict[str, float]:
+    """``kernel_paths`` in a process of its own, importing the package from ``tree`` (None:
+    this one): ``-P`` keeps the working directory off sys.path, PYTHONPATH names the tree."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(str(p) for p in (tree, ROOT) if p is not None)
+    argv = [sys.executable, "-P", "-m", "bench.solver", "--worker"] + (["--quick"] * quick)
+    done = subprocess.run(argv, env=env, capture_output=True, text=True, check=True,
+                          timeout=1200)
+    data = json.loads(done.stdout)
+    want = (tree or ROOT).resolve()
+    assert Path(data.pop("package")).resolve().is_relative_to(want), "wrong tree imported"
+    return data
+
+
+def compare(other: Path, rounds: int, quick: bool) -> None:
+    """This tree against ``other``, interleaved: the medians of ``rounds`` runs each."""
+    ours: dict[str, list[float]] = {}
+    theirs: dict[str, list[float]] = {}
+    for _ in range(rounds):  # bounded; interleaved so that load hits both alike
+        for store, tree in ((theirs, other), (ours, None)):
+            for k, v in _worker(tree, quick).items():
+                store.setdefault(k, []).append(v)
+    print(f"kernel paths, this tree against {other} (median of {rounds} interleaved rounds; "
+          f"ratio > 1: this tree is faster)")
+    print(f"  {'path':<48}{'this tree':>14}{'other':>14}{'ratio':>8}")
+    for name, values in ours.items():
+        a = statistics.median(values)
+        b = statistics.median(theirs[name]) if name in theirs else None
+        faster = b is None or "us per" not in name  # rates: higher is better; times: lower
+        ratio = "" if b is None else f"{(a / b if faster else b / a):>8.2f}"
+        other_text = "-" if b is None else f"{b:,.2f}"
+        print(f"  {name:<48}{a:>14,.2f}{other_text:>14}{ratio}")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a tenth of the intervals")
     parser.add_argument("--paths", action="store_true", help="only the default paths")
+    parser.add_argument("--against", type=Path, metavar="DIR",
+                        help="another source tree (extension built in place) to compare")
+    parser.add_argument("--rounds", type=int, default=3, choices=range(1, 11))
+    parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.worker:  # one side of --against: JSON on stdout
+        import crawler_ros
+
+        print(json.dumps({"package": crawler_ros.__file__, **kernel_paths(args.quick)}))
+        return 0
+    if args.against:
+        compare(args.against.resolve(), args.rounds, args.quick)
+        return 0
     if args.paths:
         default_paths(args.quick)
         return 0

@@ -45,7 +45,7 @@ from .params import (
     spring_constant,
 )
 from .polytope import DOMAIN_TOL, StasisDomain, breaks_bound, friction_force_columns
-from .schedule import Repeat, Schedule, Step
+from .schedule import Repeat, Schedule, Step, stroke
 
 if TYPE_CHECKING:  # numpy is imported by the functions that run, as elsewhere in the
     import numpy as np  # model: `import crawler_ros.model` stays light for nodes and the CLI
@@ -149,7 +149,7 @@ def _refuse_row(i: int, k: np.ndarray, length: np.ndarray, fp: np.ndarray,
 def run_periodic_batch(stiffness: Any, rest_length: Any, friction_forward: Any,
                        friction_backward: Any, durations: Any, rates: Any, max_periods: int,
                        eps0: Any = None, legs0: Any = None, *,
-                       exact: bool = False) -> dict[str, np.ndarray]:
+                       exact: bool = True) -> dict[str, np.ndarray]:
     """Run M crawlers of N segments, each to its limit cycle or ``max_periods``, in one C call.
 
     ``stiffness``, ``rest_length``: [M, N]; ``friction_forward``, ``friction_backward``:
@@ -207,6 +207,10 @@ def stroke_columns(durations: np.ndarray, rates: np.ndarray) -> Any:
     """``sum(schedule.stroke(period, N))`` of each point's period, in the same order (per
     segment over the steps, then over the segments): [P], [P, N] -> scalar, or [M, P],
     [M, P, N] -> [M]."""
+    if durations.ndim == 1:  # one period: Python floats, the same operations
+        return sum(stroke([Step(d, tuple(r)) for d, r in zip(durations.tolist(),
+                                                               rates.tolist())],
+                          rates.shape[-1]))
     terms = abs(rates) * durations[..., None]
     per_segment: Any = 0.0
     for s in range(terms.shape[-2]):
@@ -241,7 +245,7 @@ def _start(k: np.ndarray, length: np.ndarray, fp: np.ndarray, fm: np.ndarray,
 
 def _solve(k: np.ndarray, length: np.ndarray, fp: np.ndarray, fm: np.ndarray, d: np.ndarray,
            r: np.ndarray, max_periods: int, eps0: np.ndarray | None,
-           legs0: np.ndarray | None, exact: bool = False) -> dict[str, np.ndarray]:
+           legs0: np.ndarray | None, exact: bool = True) -> dict[str, np.ndarray]:
     """The C call on validated float64 columns (C-contiguous, shapes checked)."""
     import numpy as np
 
@@ -376,7 +380,7 @@ def repeated_body(schedule: Schedule) -> tuple[Schedule, list[Step], int]:
 
 def run_periodic(params: CrawlerParams, period: Sequence[Step] | Schedule,
                  max_periods: int | None = None, eps0: Sequence[float] | None = None,
-                 legs0: Sequence[float] | None = None, *, exact: bool = False
+                 legs0: Sequence[float] | None = None, *, exact: bool = True
                  ) -> PeriodicResult:
     """The limit cycle of ``period`` played from the initial state (``max_periods`` at most).
 

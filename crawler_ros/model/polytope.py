@@ -59,7 +59,8 @@ def friction_force_columns(tension: Any) -> Any:
     """``friction_forces`` of every row of a [M, N] numpy array: [M, N + 1]."""
     import numpy as np
 
-    padded = np.pad(tension, ((0, 0), (1, 1)))
+    padded = np.zeros((tension.shape[0], tension.shape[1] + 2))
+    padded[:, 1:-1] = tension
     return padded[:, :-1] - padded[:, 1:]
 
 

@@ -195,7 +195,9 @@ static void product(int n, const double *a, const double *b, double *out)
 }
 
 /* A nilpotent A (a period that erases its start after finitely many periods) computes as a
- * matrix of round-off whose eigenvalues are ~eps^(1/n), not 0: below this, A^n is zero. */
+ * matrix of round-off whose eigenvalues are ~eps^(1/n), not 0. A is given in the energy
+ * metric, where |A| <= 1: an A^n below n times this is zero, and so is its spectral radius
+ * (the resolution is about (64 n eps)^(1/n): 2e-7 for N = 2). */
 #define NILPOTENT (64.0 * DBL_EPSILON)
 
 /* Gelfand's formula rho = lim ||A^k||^(1/k), k = 2^m by repeated squaring, normalised at each
@@ -219,7 +221,7 @@ static double gelfand(int n, const double *A, double *work)
         logr += ldexp(log(t), -m);
         power *= 2;
         rel = 2.0 * rel + log(t);
-        if (power >= n && power / 2 < n && rel <= log(NILPOTENT * n))
+        if (power >= n && power / 2 < n && (double)power * log(s) + rel <= log(NILPOTENT * n))
             return 0.0;
         for (int i = 0; i < nn; i++)
             b[i] = c[i] / t;
@@ -230,7 +232,7 @@ static double gelfand(int n, const double *A, double *work)
 double cr_spectral_radius(int n, const double *A, double *work)
 {
     if (n == 1)
-        return fabs(A[0]);
+        return fabs(A[0]) <= NILPOTENT ? 0.0 : fabs(A[0]);
     if (n != 2)
         return gelfand(n, A, work);
     double a = A[0], b = A[1], c = A[2], d = A[3];
@@ -239,7 +241,7 @@ double cr_spectral_radius(int n, const double *A, double *work)
         return 0.0;
     double sq = fmax(fmax(fabs(a * a + b * c), fabs(a * b + b * d)),
                      fmax(fabs(c * a + d * c), fabs(c * b + d * d)));
-    if (sq <= NILPOTENT * 2.0 * scale * scale)
+    if (sq <= NILPOTENT * 2.0)
         return 0.0;
     double half = 0.5 * (a + d), det = a * d - b * c, disc = half * half - det;
     if (disc < 0.0) /* a complex pair: |lambda|^2 = det */

@@ -46,7 +46,8 @@ long long cr_orbit_events(const struct cr_orbit *o, int n1, double vanish);
  * round-off), 1 otherwise. */
 int cr_solve_identity_minus(int n, const double *A, const double *r, double *x, double *lu,
                             int *piv, double singular);
-/* The spectral radius of A (work: 2 n x n); 0 when A^n vanishes to round-off. */
+/* The spectral radius of A, given in the energy metric (|A| <= 1; work: 2 n x n); 0 when
+ * A^n vanishes to round-off. */
 double cr_spectral_radius(int n, const double *A, double *work);
 
 #endif

@@ -28,6 +28,8 @@
 /* I - A with a pivot below this (A is scaled to the energy metric, where |A| <= 1): 1 is
  * an eigenvalue of A, the orbit is not isolated. */
 #define CR_SINGULAR 1e-12
+/* z* must lie in K to this, relative to the largest friction bound (polytope.DOMAIN_TOL). */
+#define CR_INSIDE 1e-12
 /* Newton steps after the first play from z*. */
 #define CR_NEWTON 3
 
@@ -296,8 +298,9 @@ static double contraction(const cr_solver *sv, struct cr_periodic *ws)
     return cr_spectral_radius(n, ws->lu, ws->work);
 }
 
-/* Put the state at tension `root` (eps as it is), the legs' shape following it and the
- * faces of the piece's start (`mark`). */
+/* Put the state at tension `root` (eps as it is), the legs' shape following it and the faces
+ * it lies on (as cr_snap() finds them: the piece's own faces at its start are those of the
+ * iterates, which z* need not share), the slips of the piece's start (`mark`). */
 static void place(cr_solver *sv, const saved *mark, const double *root)
 {
     const cr_model *m = &sv->model;
@@ -307,7 +310,8 @@ static void place(cr_solver *sv, const saved *mark, const double *root)
         /* T = a ((u_{i+1} - u_i) - L - L eps): CrawlerParams.tension solved for the shape */
         st->legs[i + 1] = st->legs[i] + (root[i] / m->a[i] + m->len[i] + m->len[i] * st->eps[i]);
     }
-    memcpy(st->active, mark->active, sizeof(int) * (size_t)m->n1);
+    memset(st->active, 0, sizeof(int) * (size_t)m->n1);
+    cr_snap(m, st->active, root);
     memcpy(st->slip, mark->slip, sizeof(int) * (size_t)m->n1);
 }
 
@@ -343,6 +347,8 @@ static cr_status verify(cr_solver *sv, struct cr_periodic *ws, const cr_period *
     cr_status rc;
     *ok = 0;
     for (int attempt = 0; attempt <= CR_NEWTON; attempt++) {
+        if (cr_outside(&sv->model, ws->root, CR_INSIDE * force_scale(&sv->model)) >= 0)
+            return CR_OK; /* not a state of the crawler: the piece's fixed point is not z* */
         restore(sv, &ws->back);
         place(sv, &ws->mark, ws->root);
         save(sv, &ws->start);

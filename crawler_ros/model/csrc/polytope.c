@@ -27,3 +27,17 @@ void cr_snap(const cr_model *m, int *active, const double *tension)
 {
     cr_mark_faces(m, active, tension, m->snap_tol);
 }
+
+/* The first leg whose friction force lies outside its bounds by more than `tol`, or -1. */
+int cr_outside(const cr_model *m, const double *tension, double tol)
+{
+    double prev = 0.0;
+    for (int j = 0; j < m->n1; j++) {
+        double nxt = (j < m->n) ? tension[j] : 0.0;
+        double f = prev - nxt;
+        if (f < m->lower[j] - tol || f > m->upper[j] + tol)
+            return j;
+        prev = nxt;
+    }
+    return -1;
+}

@@ -163,6 +163,7 @@ void cr_fresh_start(cr_solver *sv);
 /* polytope.c */
 void cr_mark_faces(const cr_model *m, int *active, const double *tension, double tol);
 void cr_snap(const cr_model *m, int *active, const double *tension);
+int cr_outside(const cr_model *m, const double *tension, double tol);
 
 /* projection.c: the motion on `active` under rate `epsdot`, into `out` */
 cr_status cr_project(const cr_model *m, cr_scratch *s, const int *active, const double *epsdot,
