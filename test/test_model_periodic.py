@@ -441,7 +441,8 @@ def test_the_orbit_is_the_limit_of_the_oracles_iteration(equal: bool) -> None:
         o.run(period * periods)
         before, dissipated = sum(o.legs), o.dissipated
         stretches: list[tuple[float, tuple[float, ...]]] = []
-        o.run(period, on_segment=lambda t0, c: stretches.append((c.time - t0, c.velocity)))
+        o.run(period, on_segment=lambda t0, c, kept=stretches: kept.append((c.time - t0,
+                                                                           c.velocity)))
         assert (sum(o.legs) - before) / 3 == pytest.approx(r.displacement_per_period,
                                                             abs=1e-12)
         assert o.dissipated - dissipated == pytest.approx(r.dissipated_per_period, rel=1e-11)
