@@ -16,10 +16,10 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import dialect
+from . import dialect, timebase
 from .bag import BagError, BagReader
 from .model import Crawler, CrawlerParams, params_from_dict
-from .model.scenario import DEFAULT_CRAWLER
+from .model.params import DEFAULTS
 
 Row = tuple[int, list[float], list[float], list[float]]
 
@@ -46,7 +46,7 @@ class Run:
     def params(self) -> CrawlerParams:
         """The crawler parameters recorded on state/model (the paper's defaults if absent)."""
         if self.model is None:
-            return params_from_dict(DEFAULT_CRAWLER)
+            return params_from_dict(DEFAULTS)
         return params_from_dict(dialect.model_params(self.model), dialect.MODEL)
 
     @property
@@ -94,7 +94,7 @@ def _row(msg: object, width: int | None, topic: str) -> Row:
         raise dialect.DialectError(
             f"{topic}: a message with {len(pos)} positions, {len(vel)} velocities and "
             f"{len(eff)} efforts (expected {width or 'the same number'} of each)")
-    return dialect.stamp_ns(msg.header.stamp), pos, vel, eff  # type: ignore[attr-defined]
+    return timebase.stamp_ns(msg.header.stamp), pos, vel, eff  # type: ignore[attr-defined]
 
 
 def load_run(path: str | Path, prefix: str | None = None) -> Run:
@@ -206,7 +206,7 @@ def resimulate(run: Run) -> Resim:
             crawler = Crawler(params, eps, legs_at[stamp], record_events=False)
             prev = stamp
             continue
-        crawler.advance(rate, dialect.seconds(stamp - prev))
+        crawler.advance(rate, timebase.seconds(stamp - prev))
         prev = stamp
         dev_x = _worst(dev_x, crawler.legs, legs_at[stamp])
         dev_t = _worst(dev_t, crawler.tension, tension)

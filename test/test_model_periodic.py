@@ -14,7 +14,14 @@ from hypothesis import strategies as st
 from model_strategies import PROFILE
 from oracle import OracleCrawler
 
-from crawler_ros.model import CrawlerParams, ModelError, Step, gait_schedule, parse_schedule
+from crawler_ros.model import (
+    CrawlerParams,
+    ModelError,
+    Step,
+    closed_forms,
+    gait_schedule,
+    parse_schedule,
+)
 from crawler_ros.model.evolution import new_solver
 from crawler_ros.model.periodic import (
     COLUMNS,
@@ -34,32 +41,25 @@ HEXAGON = [(1.0, 1.0, 1.0, 1.5), (2.5, 0.7, 1.0, 1.2), (0.8, 1.3, 0.5, 0.9)]
 SETTLER = (CrawlerParams([1.234] * 2, [1.255] * 2, 1.0, 1.173), ("forward", 1.236))
 
 
-def backward(amp: float, k: float, length: float, fp: float, fm: float) -> float:
-    return -length * max(0.0, amp - (4 * fm - 2 * fp) / k)
-
-
-def forward(amp: float, k: float, length: float, fp: float, fm: float) -> float:
-    return length * max(0.0, amp - (5 * fp - fm) / (2 * k))
-
-
 def still(displacement: float, params: CrawlerParams) -> bool:
     """No motion, as the exact orbit reports it: |d| <= 1e-14 of the body."""
     return abs(displacement) <= 1e-14 * sum(params.rest_length)
 
 
 @pytest.mark.parametrize("k,length,fp,fm", HEXAGON)
-@pytest.mark.parametrize("gait,law,threshold", [
-    ("backward", backward, lambda k, fp, fm: (4 * fm - 2 * fp) / k),
-    ("forward", forward, lambda k, fp, fm: (5 * fp - fm) / (2 * k))])
+@pytest.mark.parametrize("gait", ["backward", "forward"])
 @pytest.mark.parametrize("excess", [-0.4, 0.5, 3.0])
-def test_backward_and_forward_closed_forms(gait: str, law, threshold, k: float, length: float,
-                                           fp: float, fm: float, excess: float) -> None:
-    amp = threshold(k, fp, fm) * (1.0 + excess)
+def test_backward_and_forward_closed_forms(gait: str, k: float, length: float, fp: float,
+                                           fm: float, excess: float) -> None:
+    threshold = closed_forms.threshold(gait, 2, k, fp, fm)
+    assert threshold is not None
+    amp = threshold.amplitude * (1.0 + excess)
     if gait == "backward":
         amp = max(amp, (fp + fm) / k * 1.05)  # the paper's own lower bound for the strategy
     params = CrawlerParams([k, k], [length, length], fp, fm)
     r = run_periodic(params, gait_steps(gait, amp, 0.7), 50)
-    want = law(amp, k, length, fp, fm)
+    want = closed_forms.displacement(gait, amp, 2, k, length, fp, fm)
+    assert want is not None
     assert r.periodic and r.periods_to_periodic is not None and r.periods_to_periodic <= 4
     if want == 0.0:
         assert still(r.displacement_per_period, params)
@@ -82,8 +82,8 @@ def test_sawtooth_one_segment(ratio: float, k: float, length: float, fp: float,
     d = 2 * fp / k * (1.0 + excess)
     params = CrawlerParams([k], [length], fp, ratio * fp)
     r = run_periodic(params, gait_steps("sawtooth", d, 1.0, 1), 20)
-    want = length * max(0.0, d - 2 * fp / k)
-    assert r.periodic
+    want = closed_forms.displacement("sawtooth", d, 1, k, length, fp, ratio * fp)
+    assert want is not None and r.periodic
     if want == 0.0:
         assert still(r.displacement_per_period, params)
     else:
@@ -96,7 +96,9 @@ def test_sawtooth_two_segments_triangle() -> None:
     d = 3 * fp / k1 * 2.0
     r = run_periodic(CrawlerParams([k1, 1.0], [l1, 1.0], fp, 2.6 * fp),
                      gait_steps("sawtooth", d, 1.0), 20)
-    assert r.displacement_per_period == pytest.approx(l1 * (d - 3 * fp / k1), abs=1e-12)
+    want = closed_forms.displacement("sawtooth", d, 2, k1, l1, fp, 2.6 * fp)
+    assert want is not None
+    assert r.displacement_per_period == pytest.approx(want, abs=1e-12)
 
 
 def test_the_slow_settler_is_solved_in_a_few_periods() -> None:
@@ -146,7 +148,7 @@ def test_many_and_initial_state_and_bad_input() -> None:
     period = gait_steps("backward", 8.0, 1.0)
     many = run_periodic_many([(two, period), (two, gait_steps("forward", 8.0, 1.0))], 10)
     assert [m.displacement_per_period for m in many] == pytest.approx(
-        [backward(8.0, 1, 1, 1, 1.5), forward(8.0, 1, 1, 1, 1.5)], abs=1e-12)
+        [closed_forms.displacement(g, 8.0) for g in ("backward", "forward")], abs=1e-12)
     shifted = run_periodic(two, period, 10, legs0=[5.0, 6.0, 7.0])
     assert shifted.displacement_per_period == pytest.approx(many[0].displacement_per_period,
                                                             abs=1e-12)
@@ -279,11 +281,12 @@ def test_batch_against_the_closed_forms_in_one_call() -> None:
     """Every (hexagon regime, gait, amplitude) point in one batch: docs/model.md's laws."""
     rows = []
     for k, length, fp, fm in HEXAGON:
-        for gait, law in (("backward", backward), ("forward", forward)):
+        for gait in ("backward", "forward"):
             for amp in (0.3, 1.3, 2.5, 4.5, 7.0, 11.0):
                 if gait == "backward" and amp < (fp + fm) / k:
                     continue  # below the strategy's own range
-                rows.append((k, length, fp, fm, gait, amp, law(amp, k, length, fp, fm)))
+                rows.append((k, length, fp, fm, gait, amp,
+                             closed_forms.displacement(gait, amp, 2, k, length, fp, fm)))
     period = {g: np.array([s.eps_rate for s in gait_steps(g, 1.0, 1.0)]) for g in
               ("backward", "forward")}
     cols = run_periodic_batch(
@@ -295,7 +298,10 @@ def test_batch_against_the_closed_forms_in_one_call() -> None:
             <= 1e-12 * np.maximum(1.0, np.abs(want))).all()
     assert cols["periodic"].all() and (cols["periods_to_periodic"] <= 4).all()
     assert (cols["stroke_per_period"] == 4 * np.array([r[5] for r in rows])).all()
-    assert (want == 0.0).sum() >= 5  # points below threshold: zero motion
+    still = want == 0.0  # points below threshold: no motion, to 1e-14 of the body
+    assert still.sum() >= 5
+    body = np.array([2 * r[1] for r in rows])
+    assert (np.abs(cols["displacement_per_period"][still]) <= 1e-14 * body[still]).all()
 
 
 HOSTILE = [("stiffness", 0, math.nan), ("stiffness", 1, math.inf), ("stiffness", 0, 0.0),
@@ -554,8 +560,8 @@ def test_a_schedule_s_repeated_body_is_its_period() -> None:
                                    {"duration": 1.0, "eps_rate": [-8.0, 8.0]}]}], 2)
     prefixed = run_periodic(two, schedule)
     assert prefixed.periodic and prefixed.orbit_exact
-    assert prefixed.displacement_per_period == pytest.approx(backward(8.0, 1, 1, 1, 1.5),
-                                                             abs=1e-12)
+    assert prefixed.displacement_per_period == pytest.approx(
+        closed_forms.displacement("backward", 8.0), abs=1e-12)
     with pytest.raises(ModelError, match="no repeat"):
         run_periodic(two, parse_schedule([{"duration": 1.0, "eps_rate": [1.0, 0.0]}], 2))
     with pytest.raises(ModelError, match="3 segments"):

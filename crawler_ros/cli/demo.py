@@ -15,12 +15,14 @@ import sys
 import textwrap
 import time
 from pathlib import Path
+from typing import Any
 
 import yaml
 
-from ..model import CrawlerParams, ModelError
+from ..model import CrawlerParams, ModelError, closed_forms
 from ..model.strategies import GAITS, gait_phases, gait_steps
 from ..ros_env import Domain, localhost_only
+from ..timebase import to_ns
 
 #: The topics the recorder must have subscribed to before the demo starts moving.
 RECORDED = ("state/legs", "state/segments", "state/regime", "state/events", "state/model",
@@ -107,28 +109,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                         "printing the address to open); implies --real-time")
     p.add_argument("--port", type=int, default=8765,
                    help="--live: the WebSocket port on 127.0.0.1 (default 8765)")
+    p.add_argument("--view", action="store_true",
+                   help="also stream the run to Rerun's web viewer on 127.0.0.1 (printing the "
+                        "address; it serves the run until Ctrl-C); implies --real-time")
+    p.add_argument("--view-port", type=int, default=9090,
+                   help="--view: the viewer's port on 127.0.0.1 (default 9090; 0: any free)")
     p.set_defaults(func=run)
-
-
-def expected(gait: str, amp: float, fm: float, n: int) -> float | None:
-    """The closed form of the displacement per period (k = L = F+ = 1), where one exists.
-
-    From docs/model.md: the paper's strategies for N = 2 and F+ < F- < 2F+, and the sawtooth
-    on eps_1 (N = 1 in both regimes; N = 2 with F- > 2F+, and zero for F- < 2F+).
-    """
-    if fm <= 1.0:
-        return None  # the forms assume F- > F+
-    if gait == "sawtooth" and n == 1:
-        return max(0.0, amp - 2.0)
-    if gait == "sawtooth" and n == 2 and fm != 2.0:
-        return max(0.0, amp - 3.0) if fm > 2.0 else 0.0
-    if n != 2 or not 1.0 < fm < 2.0:
-        return None
-    forms = {"backward": -max(0.0, amp - (4 * fm - 2)),
-             "forward": max(0.0, amp - (5 - fm) / 2)}
-    if gait in ("both_ways", "both_ways_reverse") and amp >= 3 * fm:
-        return 2 * fm - 1
-    return forms.get(gait)
 
 
 def _beside(output: Path, suffix: str) -> Path:
@@ -216,6 +202,13 @@ def run(args: argparse.Namespace) -> int:
         if not 1 <= args.port <= 65535:
             raise ModelError("--port", f"must be 1 to 65535, got {args.port}")
         args.real_time = True  # a run to watch: as fast as possible would be over at once
+    if args.view:
+        from .main import require
+
+        require("demo --view", "view")
+        if not 0 <= args.view_port <= 65535:
+            raise ModelError("--view-port", f"must be 0 to 65535, got {args.view_port}")
+        args.real_time = True
     gaits = _check(args)
     _node_classes()
     n = args.segments
@@ -234,18 +227,40 @@ def run(args: argparse.Namespace) -> int:
     if "ROS_DOMAIN_ID" not in os.environ:
         domain = Domain()
         os.environ["ROS_DOMAIN_ID"] = str(domain.id)
-    t0 = time.monotonic()
+    viewer = _viewer(args, n, output) if args.view else None
     try:
-        _play(args, n, gait_file, output, sum(s.duration for s in phases))
+        t0 = time.monotonic()
+        try:
+            _play(args, n, gait_file, output, sum(s.duration for s in phases), viewer)
+        finally:
+            if domain is not None:
+                domain.close()
+        elapsed = time.monotonic() - t0
+        code = _report(args, gaits, output, TAU, elapsed)
+        if viewer is not None:
+            from ..view.server import serve_until_stopped
+
+            print(f"viewer: still serving the run at {viewer.url} (Ctrl-C stops)", flush=True)
+            print(f"crawler-ros demo: viewer {serve_until_stopped(viewer.server)}",
+                  file=sys.stderr)
+        return code
     finally:
-        if domain is not None:
-            domain.close()
-    elapsed = time.monotonic() - t0
-    return _report(args, gaits, output, TAU, elapsed)
+        if viewer is not None:
+            viewer.close()
+
+
+def _viewer(args: argparse.Namespace, n: int, output: Path) -> Any:
+    """--view: the browser viewer the run streams to (crawler_ros.view.live)."""
+    from ..view.live import LiveViewer
+
+    viewer = LiveViewer(args.view_port, CrawlerParams([1.0] * n, [1.0] * n, 1.0,
+                                                      args.friction_backward), output.name)
+    print(f"viewer: {viewer.url} (Rerun; the run streams to it)", flush=True)
+    return viewer
 
 
 def _play(args: argparse.Namespace, n: int, gait_file: Path, output: Path,
-          duration_s: float) -> None:
+          duration_s: float, viewer: Any = None) -> None:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
@@ -273,6 +288,11 @@ def _play(args: argparse.Namespace, n: int, gait_file: Path, output: Path,
             Parameter("gait_file", value=str(gait_file)), Parameter("periods", value=1),
             Parameter("segments", value=n), *model])
         nodes.append(gait)
+        if viewer is not None:  # --view: a subscriber node in this process
+            from rclpy.node import Node
+
+            nodes.append(Node("crawler_viewer"))
+            viewer.attach(nodes[-1])
         if args.live:
             from ..nodes.foxglove_node import CrawlerFoxgloveNode
 
@@ -341,8 +361,8 @@ def _report(args: argparse.Namespace, gaits: list[str], output: Path, tau: float
     print(f"recorded {output} ({len(run.legs)} states), plot {figure}")
     end = stamps[0]
     for g in gaits:
-        period_ns = round(sum(s.duration for s in gait_steps(g, args.amplitude, tau,
-                                                             args.segments)) * 1e9)
+        period_ns = to_ns(sum(s.duration for s in gait_steps(g, args.amplitude, tau,
+                                                           args.segments)))
         end += args.periods * period_ns  # the end of this gait's block ...
         start = end - period_ns  # ... and of its last full period
         have = min((s for s in stamps if s >= start), default=None), \
@@ -351,7 +371,8 @@ def _report(args: argparse.Namespace, gaits: list[str], output: Path, tau: float
             continue
         a, b = legs[have[0]], legs[have[1]]
         measured = sum(y - x for x, y in zip(a, b)) / len(a)
-        want = expected(g, args.amplitude, args.friction_backward, args.segments)
+        want = closed_forms.displacement(g, args.amplitude, args.segments,
+                                         fm=args.friction_backward)
         form = f"closed form {want:+.6f}" if want is not None else "no closed form"
         way = "backward" if measured < -1e-9 else "forward" if measured > 1e-9 else "still"
         print(f"  {g:<18} displacement per period {measured:+.6f} ({form}; {way})")

@@ -45,7 +45,8 @@ from .params import (
     spring_constant,
 )
 from .polytope import DOMAIN_TOL, StasisDomain, breaks_bound, friction_force_columns
-from .schedule import Repeat, Schedule, Step, stroke
+from .schedule import Schedule, stroke
+from .steps import Repeat, Step
 
 if TYPE_CHECKING:  # numpy is imported by the functions that run, as elsewhere in the
     import numpy as np  # model: `import crawler_ros.model` stays light for nodes and the CLI

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any
 
-from .params import CrawlerParams, ModelError
+from .params import CrawlerParams, ModelError, finite_vector
 
 #: Tension within this fraction of the friction scale of a bound is on it (and in K).
 DOMAIN_TOL = 1e-12
@@ -62,6 +62,39 @@ def friction_force_columns(tension: Any) -> Any:
     padded = np.zeros((tension.shape[0], tension.shape[1] + 2))
     padded[:, 1:-1] = tension
     return padded[:, :-1] - padded[:, 1:]
+
+
+def check_tension(params: CrawlerParams, tension: Sequence[float],
+                  field: str = "initial") -> None:
+    """Raise ModelError naming the first leg whose friction bound ``tension`` breaks (beyond
+    DOMAIN_TOL of the friction scale): the rule of ``StasisDomain.check``, without building
+    the domain."""
+    tol = DOMAIN_TOL * params.force_scale
+    forces = friction_forces(tension)
+    for j, (f, fp, fm) in enumerate(zip(forces, params.friction_forward,
+                                        params.friction_backward)):
+        if breaks_bound(f, -fp, fm, tol):
+            raise ModelError(
+                field,
+                f"tension {tuple(tension)} is outside the stasis domain: friction "
+                f"force on leg {j + 1} is {f:.6g}, admissible [{-fp:.6g}, {fm:.6g}]",
+            )
+
+
+def initial_state(params: CrawlerParams, eps: Sequence[float] | None = None,
+                  legs: Sequence[float] | None = None
+                  ) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """A validated initial ``(eps, legs)``: zeros and the reference positions X_j by default,
+    the right lengths, finite, and a tension inside K (ModelError naming what is wrong).
+
+    The check every start uses (``Crawler``, schedule files, node parameters), with no
+    solver built."""
+    n = params.segments
+    eps0 = (0.0,) * n if eps is None else finite_vector("initial.eps", eps, n)
+    legs0 = params.reference_positions if legs is None else finite_vector(
+        "initial.legs", legs, n + 1)
+    check_tension(params, params.tension(legs0, eps0), "initial")
+    return eps0, legs0
 
 
 class StasisDomain:
@@ -117,13 +150,7 @@ class StasisDomain:
 
     def check(self, tension: Sequence[float], field: str = "initial") -> None:
         """Raise ModelError naming the first leg whose friction bound ``tension`` breaks."""
-        for j, (f, lo, hi) in enumerate(zip(friction_forces(tension), self.lower, self.upper)):
-            if breaks_bound(f, lo, hi, self.tol):
-                raise ModelError(
-                    field,
-                    f"tension {tuple(tension)} is outside the stasis domain: friction "
-                    f"force on leg {j + 1} is {f:.6g}, admissible [{lo:.6g}, {hi:.6g}]",
-                )
+        check_tension(self.params, tension, field)
 
     def vertices(self) -> list[tuple[float, ...]]:
         """The vertices of K, by enumerating N-subsets of faces; ordered by angle for N = 2."""

@@ -11,7 +11,6 @@ one line (a status message, or the service call's failure), never as an exceptio
 
 from __future__ import annotations
 
-import importlib
 import json
 import threading
 import time
@@ -28,14 +27,13 @@ from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
-from rclpy.qos import qos_profile_parameter_events
 from rclpy.serialization import deserialize_message
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from .. import dialect
+from .. import dialect, timebase
 from ..bag.msgdefs import MessageDefinitionError, message_definition
 from ..live import channels, sdklog
 from ..live.params import MAX_REQUEST, ParameterMap, to_foxglove
@@ -49,9 +47,10 @@ from ..live.services import (
 )
 from ..model import ModelError, params_from_dict
 from ..parameters import ConfigError, Kind
-from .qos import LATCHED, VIEW
+from ..tables import FOXGLOVE
+from .message_types import message_class, service_class
+from .qos import LATCHED, PARAMETER_EVENTS, VIEW
 from .runner import declare, run_node
-from .tables import FOXGLOVE
 
 _ROS_TYPE = {Kind.DOUBLE: Parameter.Type.DOUBLE, Kind.INTEGER: Parameter.Type.INTEGER,
              Kind.BOOL: Parameter.Type.BOOL, Kind.STRING: Parameter.Type.STRING,
@@ -61,12 +60,6 @@ _ROS_TYPE = {Kind.DOUBLE: Parameter.Type.DOUBLE, Kind.INTEGER: Parameter.Type.IN
 MAX_REASONS = 8
 #: Housekeeping (time, parameter prefetch) runs at least this often, in Hz.
 MIN_TICK = 5.0
-
-
-def _message_class(type_name: str) -> Any:
-    """The Python class of ``pkg/msg/Type`` (ImportError/AttributeError if not installed)."""
-    package, _, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{package}.msg"), name)
 
 
 class _Listener(ServerListener):
@@ -132,7 +125,7 @@ class LiveBridge:
         # (whose callbacks use the server) come after it
         self.param_client = AsyncParameterClient(node, self.sim)
         self.service_clients = {
-            name: node.create_client(_srv_class(kind), f"{self.sim}/{name}")
+            name: node.create_client(service_class(kind.type_name), f"{self.sim}/{name}")
             for name, kind in SIM_SERVICES.items()}
         services = [self._service(name, kind) for name, kind in SIM_SERVICES.items()]
         try:
@@ -152,13 +145,13 @@ class LiveBridge:
             channels.resolve(ns, channels.TRANSFORMS_TOPIC), context=self.ctx)
         node.create_subscription(Clock, "/clock", self._on_clock, VIEW)
         node.create_subscription(ParameterEvent, "/parameter_events", self._on_parameter_event,
-                                 qos_profile_parameter_events)
+                                 PARAMETER_EVENTS)
         self.host, self.port = host, self.server.port
         self.scene_rate = float(scene_rate)
         tick = self.scene_rate if self.scene_rate > 0 else MIN_TICK
         self._timer = node.create_timer(1.0 / max(tick, MIN_TICK), self._tick,
                                         clock=RclClock(clock_type=ClockType.STEADY_TIME))
-        self._scene_period_ns = round(1e9 / self.scene_rate) if self.scene_rate > 0 else 0
+        self._scene_period_ns = timebase.period_ns(self.scene_rate) if self.scene_rate > 0 else 0
         self._next_scene = 0
         if not channels.is_loopback(host):
             self.log.warn(
@@ -197,7 +190,7 @@ class LiveBridge:
 
     def _forward(self, topic: str, f: channels.Forwarded) -> None:
         try:
-            msg_type = _message_class(f.type_name)
+            msg_type = message_class(f.type_name)
             definition = message_definition(f.type_name)
         except (ImportError, AttributeError, MessageDefinitionError):
             self.log.info(f"not forwarding {topic}: {f.type_name} is not installed")
@@ -227,7 +220,7 @@ class LiveBridge:
         return clock if clock is not None else time.time_ns()
 
     def _on_clock(self, msg: Clock) -> None:
-        self._clock_ns = dialect.stamp_ns(msg.clock)
+        self._clock_ns = timebase.stamp_ns(msg.clock)
 
     def _on_model(self, data: bytes) -> None:
         try:
@@ -267,7 +260,7 @@ class LiveBridge:
         except Exception as e:  # bytes of another publisher on our topic: skip, say it
             self.log.warn(f"state not drawn: {type(e).__name__}", throttle_duration_sec=5.0)
             return
-        view = self._scene.view(dialect.stamp_ns(legs.header.stamp), legs.header.frame_id,
+        view = self._scene.view(timebase.stamp_ns(legs.header.stamp), legs.header.frame_id,
                                 list(legs.position), regime, list(tension))
         if view is not None:
             self.scene_channel.log(self._scene.scene(view), log_time=now)
@@ -436,11 +429,6 @@ class LiveBridge:
 
 class ServiceCallError(Exception):
     """A service call that failed; its text is what the Foxglove client sees."""
-
-
-def _srv_class(kind: ServiceKind) -> Any:
-    package, _, name = kind.type_name.split("/")
-    return getattr(importlib.import_module(f"{package}.srv"), name)
 
 
 class CrawlerFoxgloveNode(Node):

@@ -17,9 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import documents
 from ..control import CLOSED_LOOP_GAITS
+from ..documents import DocumentError, Policy
 from ..model import CrawlerParams, ModelError, Step
-from ..model.params import finite_number
+from ..model.params import PARAMETERS, finite_number
 from ..model.strategies import gait_phases
 
 #: The SPEC file: at most this many bytes and YAML events (a grid is given by ranges, not lists).
@@ -46,7 +48,7 @@ MAX_CHUNK_POINTS = 65536
 
 #: The varied parameters that split a chunk into solver batches (N, the period's shape).
 GROUP_KEYS = ("segments", "gait", "closed_loop")
-CRAWLER_KEYS = ("stiffness", "rest_length", "friction_forward", "friction_backward")
+CRAWLER_KEYS = PARAMETERS
 GAIT_KEYS = ("name", "amplitude", "phase_duration", "closed_loop")
 TOP_KEYS = ("crawler", "gait", "periods", "vary", "random", "chunk_points")
 #: What ``vary`` may name, and the Arrow type of its column.
@@ -64,43 +66,26 @@ class SpecError(ModelError):
 # -- reading ---------------------------------------------------------------------------------
 
 
+#: The SPEC as a document: small, shallow, no aliases (a grid is given by ranges, not lists).
+SPEC_DOCUMENT = Policy("spec", MAX_SPEC_BYTES, MAX_SPEC_EVENTS, MAX_SPEC_DEPTH, aliases=False)
+
+
 def read_spec_text(path: str | Path) -> str:
     """The SPEC file's text, bounded in size."""
-    p = Path(path)
     try:
-        with open(p, "rb") as f:
-            data = f.read(MAX_SPEC_BYTES + 1)
+        return documents.read_text(path, SPEC_DOCUMENT)
     except OSError as e:
-        raise SpecError("spec", f"cannot read {p}: {e.strerror or e}") from None
-    if len(data) > MAX_SPEC_BYTES:
-        raise SpecError("spec", f"{p} is larger than {MAX_SPEC_BYTES} bytes")
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError:
-        raise SpecError("spec", f"{p} is not UTF-8 text") from None
+        raise SpecError("spec", f"cannot read {str(path)[:200]}: {e.strerror or e}") from None
+    except DocumentError as e:
+        raise SpecError(e.field, e.reason) from None
 
 
 def parse_yaml(text: str) -> object:
-    """Safe YAML: the C loader when present, no aliases, a bounded number of events."""
-    import yaml
-
-    loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
-    depth = 0
+    """The SPEC's values (``documents``: safe YAML, no aliases, bounded, no duplicate keys)."""
     try:
-        for count, event in enumerate(yaml.parse(text, Loader=loader)):
-            if isinstance(event, yaml.AliasEvent):
-                raise SpecError("spec", "YAML aliases (*name) are not accepted")
-            if count > MAX_SPEC_EVENTS:
-                raise SpecError("spec", f"more than {MAX_SPEC_EVENTS} YAML nodes")
-            if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
-                depth += 1
-                if depth > MAX_SPEC_DEPTH:
-                    raise SpecError("spec", f"nested deeper than {MAX_SPEC_DEPTH} levels")
-            elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
-                depth -= 1
-        return yaml.load(text, Loader=loader)  # noqa: S506 - a safe loader
-    except yaml.YAMLError as e:
-        raise SpecError("spec", f"not valid YAML: {' '.join(str(e).split())}") from None
+        return documents.parse_yaml(text, SPEC_DOCUMENT)
+    except DocumentError as e:
+        raise SpecError(e.field, e.reason) from None
 
 
 # -- values ----------------------------------------------------------------------------------
@@ -619,8 +604,8 @@ def _check_runs(crawler: Mapping[str, object], gait: Mapping[str, object],
     own check (``scenario.check_finite``) on ``periods`` periods of each (gait, N) at the
     extremes: the largest amplitude over the shortest and over the longest phase, on a
     crawler with the largest stiffness and length everywhere (stricter than any point)."""
+    from ..model import Repeat, Schedule
     from ..model.scenario import check_finite
-    from ..model.schedule import Repeat, Schedule
     from ..model.strategies import gait_steps
 
     def largest(key: str) -> float:
