@@ -8,6 +8,7 @@ killed sweep subprocess); every wait is on a condition and bounded.
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -74,9 +75,13 @@ vary:
         else:
             want = length * max(0.0, amp - (5 * fp - fm) / (2 * k))
         below += want == 0.0
-        assert r["displacement_per_period"] == pytest.approx(want, abs=1e-12), r
+        if want == 0.0:  # no motion: zero to round-off, the orbit's own (no 1e-9 threshold)
+            assert abs(r["displacement_per_period"]) <= 1e-14 * 2 * length, r
+        else:
+            assert r["displacement_per_period"] == pytest.approx(want, abs=1e-12), r
         assert r["stroke_per_period"] == pytest.approx(4 * amp, rel=1e-15)
-        assert r["periodic"] and r["unique"] and r["periods_to_periodic"] <= r["periods_run"]
+        assert r["periodic"] and r["unique"] and r["periods_to_periodic"] < r["periods_run"]
+        assert r["orbit_exact"] == (r["contraction"] < 1.0), r
     assert below >= 5  # the grid holds points below threshold: zero motion
 
 
@@ -147,8 +152,30 @@ vary:
     assert len(set(a["amplitude"])) == 40
 
 
-RESULTS = ("displacement_per_period", "periodic", "periods_to_periodic", "events_per_period",
-           "dissipated_per_period", "stroke_per_period", "unique", "periods_run")
+def test_results_hold_the_periodic_columns_as_documented(tmp_path: Path) -> None:
+    """results.parquet's columns after the varied ones are compute.RESULT_COLUMNS (the
+    periodic run's COLUMNS and the cost of transport), typed and nullable as they say, and
+    docs/atlas.md's table lists them in that order with those meanings."""
+    from crawler_ros.sweep.compute import RESULT_COLUMNS
+
+    spec = tmp_path / "s.yaml"
+    spec.write_text(BASE + "periods: 2\nvary: {amplitude: [0.5, 6.0]}\n")
+    assert cli_main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--no-atlas",
+                     "--workers", "1"]) == 0
+    schema = pq.read_schema(tmp_path / "o" / "results.parquet")
+    assert schema.names == ["point", "amplitude", *RESULT_COLUMNS]
+    types = {"float": pa.float64(), "int": pa.int64(), "bool": pa.bool_()}
+    for name, c in RESULT_COLUMNS.items():
+        field = schema.field(name)
+        assert (field.type, field.nullable) == (types[c.kind], c.null is not None), name
+    docs = (Path(__file__).resolve().parents[1] / "docs" / "atlas.md").read_text()
+    table = [re.split(r"(?<!\\)\|", line)[1:3] for line in docs.splitlines()
+             if line.startswith("| `") and "`point`" not in line]
+    listed = [(name.strip().strip("`"), meaning.strip()) for name, meaning in table]
+    want = [(n, c.meaning.replace("|", "\\|")) for n, c in RESULT_COLUMNS.items()]
+    assert [x for x in listed if x[0] in RESULT_COLUMNS] == want
+
+
 
 
 @pytest.mark.parametrize("vary", [
@@ -164,6 +191,7 @@ def test_batched_chunks_equal_the_model_point_by_point(vary: str, tmp_path: Path
     """Chunks mixing N, gaits and per-segment/per-leg lists: every row equals
     ``run_periodic`` of the point's CrawlerParams and gait_steps, built here by hand."""
     from crawler_ros.model import CrawlerParams, run_periodic
+    from crawler_ros.model.periodic import COLUMNS
     from crawler_ros.model.strategies import gait_steps
 
     data = run_spec(tmp_path, BASE + "periods: 40\nchunk_points: 50\n" + vary, "--workers",
@@ -181,7 +209,7 @@ def test_batched_chunks_equal_the_model_point_by_point(vary: str, tmp_path: Path
                 v if isinstance(v, list) else [v] * size)
         want = run_periodic(CrawlerParams(**lists), gait_steps(
             each["gait"], r["amplitude"], r.get("phase_duration", 1.0), n), 40)
-        for name in RESULTS:
+        for name in COLUMNS:
             assert r[name] == getattr(want, name), (name, r)
 
 

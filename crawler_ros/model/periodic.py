@@ -56,20 +56,34 @@ PERIODIC_TOL = 1e-12
 
 
 class Column(NamedTuple):
-    """A result column: its Arrow type (``float``, ``int``, ``bool``) and what it means."""
+    """A result column: its Arrow type (``float``, ``int``, ``bool``), what it means, the
+    value that stands for "none" (stored as null: -1, NaN; None if it has none) and the value
+    of a point that did not run (None: the null, else NaN, 0 or False by type)."""
 
     kind: str
     meaning: str
+    null: float | None = None
+    absent: object = None
+
+    @property
+    def missing(self) -> object:
+        """The value of a point that did not run."""
+        if self.absent is not None:
+            return self.absent
+        if self.null is not None:
+            return self.null
+        return {"float": math.nan, "int": 0, "bool": False}[self.kind]
 
 
-#: The result columns of a periodic run, in order: the one home of their names and types
-#: (``PeriodicResult``, ``run_periodic_batch``, the sweep's results.parquet, the docs).
+#: The result columns of a periodic run, in order: the one home of their names, types and
+#: meanings (``PeriodicResult``, ``run_periodic_batch``, the sweep's results.parquet and its
+#: atlas, docs/atlas.md's table, which a test compares with this).
 COLUMNS: dict[str, Column] = {
-    "displacement_per_period": Column("float", "mean leg displacement over one period of "
-                                               "the orbit"),
-    "periodic": Column("bool", "a periodic orbit was found within the periods allowed"),
+    "displacement_per_period": Column("float", "mean leg displacement over one period of the "
+                                               "orbit"),
+    "periodic": Column("bool", "a periodic orbit was found within `periods`"),
     "periods_to_periodic": Column("int", "periods played before the orbit's piece was "
-                                         "entered (-1, or null, when not periodic)"),
+                                         "entered (null when not periodic)", null=-1),
     "events_per_period": Column("int", "slip events (a leg starting, stopping or reversing) "
                                        "per period of the orbit"),
     "dissipated_per_period": Column("float", "energy dissipated by friction per period of "
@@ -77,10 +91,12 @@ COLUMNS: dict[str, Column] = {
     "stroke_per_period": Column("float", "total variation of eps over the period, summed "
                                          "over segments"),
     "contraction": Column("float", "spectral radius of the period map's A: how fast nearby "
-                                   "starts settle onto the orbit (NaN when not periodic)"),
-    "orbit_exact": Column("bool", "the orbit was solved as the isolated fixed point of the "
-                                  "period map and verified (false: found by iteration)"),
-    "unique": Column("bool", "no stretch of the run had a non-unique leg motion"),
+                                   "starts settle onto the orbit (null when not periodic)",
+                          null=math.nan),
+    "orbit_exact": Column("bool", "the orbit was solved as the fixed point of the period map "
+                                  "and verified (false: found by iteration)"),
+    "unique": Column("bool", "no stretch of the run had a non-unique leg motion",
+                     absent=True),
     "periods_run": Column("int", "periods played, the verification's included"),
 }
 
@@ -340,13 +356,20 @@ def _columns(period: Sequence[Step], segments: int) -> tuple[np.ndarray, np.ndar
 
 def result_of(row: dict[str, Any]) -> PeriodicResult:
     """A PeriodicResult from one row of ``COLUMNS`` (numpy or Python scalars)."""
-    at = int(row["periods_to_periodic"])
     convert = {"float": float, "int": int, "bool": bool}
-    values = {name: convert[c.kind](row[name]) for name, c in COLUMNS.items()}
-    values["periods_to_periodic"] = at if at >= 0 else None
-    if math.isnan(values["contraction"]):
-        values["contraction"] = None
+    values: dict[str, Any] = {}
+    for name, c in COLUMNS.items():
+        v = convert[c.kind](row[name])
+        values[name] = None if c.null is not None and is_null(v, c) else v
     return PeriodicResult(**values)
+
+
+def is_null(value: Any, column: Column) -> Any:
+    """Where ``value`` (a scalar or a numpy column) is ``column``'s "none" (it has one)."""
+    assert column.null is not None
+    if math.isnan(column.null):
+        return value != value  # NaN
+    return value == column.null
 
 
 def _result(cols: dict[str, np.ndarray], i: int) -> PeriodicResult:

@@ -2,8 +2,9 @@
 
 One panel per gait (and per closed-loop setting if it is varied). Over the first two numeric
 varied parameters the chosen column is a colour map (displacement: blue backward, red
-forward, grey where the crawler does not move at all); with one numeric parameter, a line
-per panel. Varied parameters beyond those are held at their first value (said in the title).
+forward, grey where the crawler does not move at all; contraction: 0 to 1); with one numeric
+parameter, a line per panel. Varied parameters beyond those are held at their first value
+(said in the title).
 """
 
 from __future__ import annotations
@@ -18,12 +19,14 @@ import numpy as np
 from ..model import closed_forms
 from .spec import SpecError, Sweep
 
-#: |displacement per period| at most this (relative to the largest rest length) is no motion:
-#: a gait that settles geometrically onto zero motion is found periodic (model.periodic's
-#: relative tolerance) while still moving ~1e-12 per period.
-ZERO = 1e-9
+#: |displacement per period| at most this, relative to the longest body of the sweep, is no
+#: motion: the round-off of an exact orbit that does not move (docs/model.md, "Exact limit
+#: cycles"). Not a physical threshold: the orbits are solved, not iterated to a tolerance.
+ROUND_OFF = 1e-14
 #: Columns mapped on a log scale (counts and ratios spanning decades).
 LOG_COLUMNS = ("periods_to_periodic", "periods_run", "cost_of_transport")
+#: Columns with a fixed range: the contraction is a spectral radius in [0, 1] (1: a family).
+FIXED_RANGE = {"contraction": (0.0, 1.0)}
 #: A varied parameter beyond the two axes with at most this many values gets panels (at most
 #: MAX_PANELS in all; the others are held at their first value).
 MAX_PANEL_VALUES = 6
@@ -110,6 +113,14 @@ def _lean_bound(sweep: Sweep, fixed: Mapping[str, object], x: str, y: str
     return ("x" if x == "friction_backward" else "y"), n * fp
 
 
+def _most_segments(sweep: Sweep) -> int:
+    """The largest N of the sweep (its body is at most that many of the longest segment)."""
+    for a in sweep.axes:
+        if a.name == "segments":
+            return int(max(a.values) if a.values is not None else a.high)  # type: ignore[call-overload]
+    return _segments(sweep)
+
+
 def _segments(sweep: Sweep) -> int:
     for key in ("stiffness", "rest_length"):
         v = sweep.crawler[key]
@@ -164,10 +175,14 @@ def draw_atlas(sweep: Sweep, results: str | Path, output: str | Path,
         v for a in sweep.axes if a.name == "rest_length" for v in
         (a.values if a.values is not None else (a.low, a.high))]
     lmax = max(max(v) if isinstance(v, tuple) else v for v in lengths)  # type: ignore[type-var]
-    zero_tol = ZERO * float(lmax)  # type: ignore[arg-type]
+    body = float(lmax) * _most_segments(sweep)  # type: ignore[arg-type]
+    # no motion: from the displacement itself, whichever motion column is drawn
+    still_points = np.abs(_column(table, "displacement_per_period")) <= ROUND_OFF * body
     mappable = None
     if is_motion:
         shared = TwoSlopeNorm(0.0, -scale - 1e-300, scale + 1e-300)
+    elif column in FIXED_RANGE:
+        shared = Normalize(*FIXED_RANGE[column])
     elif column in LOG_COLUMNS and finite.size and finite.min() > 0:
         shared = LogNorm(finite.min(), max(finite.max(), finite.min() * 10))
     else:
@@ -205,12 +220,14 @@ def draw_atlas(sweep: Sweep, results: str | Path, output: str | Path,
             grid[np.searchsorted(uy, ys), np.searchsorted(ux, xs)] = vs
             mappable = ax.pcolormesh(ux, uy, grid, cmap=cmap, norm=norm, shading="nearest")
             if is_motion:
-                still = np.where(np.abs(grid) <= zero_tol, 1.0, np.nan)
+                still = np.full((len(uy), len(ux)), np.nan)
+                still[np.searchsorted(uy, ys), np.searchsorted(ux, xs)] = np.where(
+                    still_points[idx], 1.0, np.nan)
                 ax.pcolormesh(ux, uy, still, cmap="Greys", vmin=0, vmax=3, shading="nearest")
         else:
             mappable = ax.scatter(xs, ys, c=vs, cmap=cmap, norm=norm, s=8)
             if is_motion:
-                z = np.abs(vs) <= zero_tol
+                z = still_points[idx]
                 ax.scatter(xs[z], ys[z], c="#bbbbbb", s=8)
         curve = _threshold_curve(sweep, {**panel, **fixed_rest}, x, y, xs, ys)
         if curve is not None:
@@ -232,6 +249,7 @@ def draw_atlas(sweep: Sweep, results: str | Path, output: str | Path,
         ax.set_visible(False)
     if mappable is not None:
         bar = fig.colorbar(mappable, ax=axs, shrink=0.85)
-        bar.set_label(column + (" (grey: no motion)" if is_motion else ""))
+        bar.set_label(column + (" (grey: no motion)" if is_motion else
+                                " (1: a family of orbits)" if column == "contraction" else ""))
     fig.savefig(output, dpi=72)
     plt.close(fig)

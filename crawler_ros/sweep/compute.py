@@ -14,21 +14,19 @@ import numpy as np
 
 from ..control import calibrated_for
 from ..model import Crawler, CrawlerParams, ModelError, Step
-from ..model.periodic import run_periodic, run_periodic_batch
+from ..model.periodic import COLUMNS, Column, is_null, run_periodic, run_periodic_batch
 from .spec import PointGroup, Sweep
 
-#: The result columns, after the varied parameters, with their Arrow type.
-RESULT_COLUMNS = {
-    "displacement_per_period": "float",
-    "periodic": "bool",
-    "periods_to_periodic": "int",  # first p: state after p == after p - 1; null if never
-    "events_per_period": "int",
-    "dissipated_per_period": "float",
-    "stroke_per_period": "float",
-    "cost_of_transport": "float",  # dissipated / |displacement|: inf where it does not move
-    "unique": "bool",
-    "periods_run": "int",
-}
+#: Computed here from two of the periodic run's columns.
+COST = Column("float", "dissipated / |displacement| (inf where it does not move, NaN for no "
+                       "dissipation either)")
+#: The result columns, after the varied parameters: the periodic run's (``periodic.COLUMNS``),
+#: the cost of transport after the stroke.
+RESULT_COLUMNS: dict[str, Column] = {}
+for _name, _column in COLUMNS.items():
+    RESULT_COLUMNS[_name] = _column
+    if _name == "stroke_per_period":
+        RESULT_COLUMNS["cost_of_transport"] = COST
 #: Closed loop: at most this many controller ticks to record its steady period.
 MAX_CLOSED_LOOP_TICKS = 100_000
 
@@ -69,8 +67,9 @@ def compute_chunk(sweep: Sweep, chunk: int) -> dict[str, Any]:
 
     The points are built as numpy columns per group of N, gait and closed loop
     (``Sweep.groups``), and each open-loop group runs in one call of the solver's batch
-    (``run_periodic_batch``); the result columns are numpy arrays (``periods_to_periodic``
-    masked where the motion never became periodic), ready for Arrow.
+    (``run_periodic_batch``); the result columns are numpy arrays (masked where a column
+    holds its "none": ``periods_to_periodic`` and ``contraction`` when not periodic), ready
+    for Arrow.
     """
     indices = sweep.chunk_range(chunk)
     values = sweep.value_columns(indices)
@@ -87,26 +86,22 @@ def compute_chunk(sweep: Sweep, chunk: int) -> dict[str, Any]:
             out[name][group.rows] = solved[name]
     d, diss = out["displacement_per_period"], out["dissipated_per_period"]
     with np.errstate(divide="ignore", invalid="ignore"):
-        cost = np.where(d != 0.0, diss / np.abs(d), np.where(diss > 0.0, math.inf, math.nan))
-    at = out["periods_to_periodic"]
+        out["cost_of_transport"] = np.where(d != 0.0, diss / np.abs(d),
+                                            np.where(diss > 0.0, math.inf, math.nan))
     columns: dict[str, Any] = {"point": np.arange(indices.start, indices.stop, dtype=np.int64)}
     columns.update(values)
-    for name in RESULT_COLUMNS:
-        columns[name] = out[name] if name in out else cost
-    columns["periods_to_periodic"] = np.ma.masked_array(at, mask=at < 0)
+    for name, c in RESULT_COLUMNS.items():  # a column's "none" goes to Arrow as null
+        columns[name] = out[name] if c.null is None else np.ma.masked_array(
+            out[name], mask=is_null(out[name], c))
     return columns
 
 
+_DTYPES = {"float": np.float64, "int": np.int64, "bool": np.bool_}
+
+
 def _empty(count: int) -> dict[str, np.ndarray]:
-    """The result columns of points that do not run (a closed loop that cannot move here)."""
-    return {"displacement_per_period": np.full(count, math.nan),
-            "periodic": np.zeros(count, dtype=bool),
-            "periods_to_periodic": np.full(count, -1, dtype=np.int64),
-            "events_per_period": np.zeros(count, dtype=np.int64),
-            "dissipated_per_period": np.full(count, math.nan),
-            "stroke_per_period": np.full(count, math.nan),
-            "unique": np.ones(count, dtype=bool),
-            "periods_run": np.zeros(count, dtype=np.int64)}
+    """The periodic columns of points that do not run (a closed loop that cannot move here)."""
+    return {n: np.full(count, c.missing, dtype=_DTYPES[c.kind]) for n, c in COLUMNS.items()}
 
 
 def _closed_loop(group: PointGroup, periods: int, out: dict[str, np.ndarray]) -> None:
@@ -119,6 +114,6 @@ def _closed_loop(group: PointGroup, periods: int, out: dict[str, np.ndarray]) ->
         except ModelError:  # e.g. F- >= N F+: no leg can slide backward alone
             continue
         r = run_periodic(params, steps, periods, eps0=eps0, legs0=legs0)
-        for name in out:
+        for name, c in COLUMNS.items():
             value = getattr(r, name)
-            out[name][row] = -1 if value is None else value
+            out[name][row] = c.null if value is None else value

@@ -45,8 +45,8 @@ def schema(sweep: Sweep) -> Any:
              "list": pa.list_(pa.float64())}
     fields = [pa.field("point", pa.int64(), nullable=False)]
     fields += [pa.field(n, types[t], nullable=False) for n, t in sweep.column_types().items()]
-    fields += [pa.field(n, types[t], nullable=(n == "periods_to_periodic"))
-               for n, t in RESULT_COLUMNS.items()]
+    fields += [pa.field(n, types[c.kind], nullable=c.null is not None)
+               for n, c in RESULT_COLUMNS.items()]
     return pa.schema(fields)
 
 
