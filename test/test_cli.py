@@ -331,3 +331,41 @@ def test_events_drained_in_batches_are_every_event_in_order() -> None:
         [(e["leg"], e["from"], e["to"]) for e in want]
     assert [e["time"] for e in r["events"]] == pytest.approx([e["time"] for e in want],
                                                              abs=1e-12)
+
+
+SETTLER = """
+crawler: {stiffness: [1.234, 1.234], rest_length: [1.255, 1.255], friction_forward: 1.0,
+          friction_backward: 1.173}
+gait: {name: forward, amplitude: 1.236, periods: 100}
+"""
+
+
+def test_simulate_periodic_prints_the_limit_cycle_of_the_repeated_body(tmp_path: Path) -> None:
+    """--periodic: the slow settler of docs/model.md, solved in a few periods (its count of
+    100 is the most it may play), as text and as JSON; the demo schedule's repeated body is
+    its last repeat (the forward gait), played after the backward one; --trace is refused."""
+    from crawler_ros.model import closed_forms
+
+    path = tmp_path / "settle.yaml"
+    path.write_text(SETTLER)
+    out = cli("simulate", str(path), "--periodic", "--json")
+    assert out.returncode == 0, out.stderr
+    r = json.loads(out.stdout)
+    assert r["orbit_exact"] and r["periodic"] and r["contraction"] == pytest.approx(0.5)
+    assert abs(r["displacement_per_period"]) <= 1e-14 * 2.51 and r["events_per_period"] == 4
+    assert r["periods_run"] <= 6 and r["max_periods"] == 100 and r["steps_per_period"] == 3
+    text = cli("simulate", str(path), "--periodic")
+    assert text.returncode == 0, text.stderr
+    assert "solved exactly" in text.stdout and "contraction   0.5\n" in text.stdout
+    assert "4 per period" in text.stdout
+    demo = json.loads(cli("simulate", str(ROOT / "config" / "demo_schedule.yaml"), "--periodic",
+                          "--json").stdout)
+    assert demo["displacement_per_period"] == pytest.approx(
+        closed_forms.displacement("forward", 8.0), abs=1e-12)
+    refused = cli("simulate", str(path), "--periodic", "--trace", str(tmp_path / "t.csv"))
+    assert refused.returncode == 2 and refused.stderr.count("\n") == 1
+    assert "--trace" in refused.stderr and not (tmp_path / "t.csv").exists()
+    flat = tmp_path / "flat.yaml"
+    flat.write_text(EXAMPLE.split("  - repeat: 3")[0])
+    no_repeat = cli("simulate", str(flat), "--periodic")
+    assert no_repeat.returncode == 2 and "no repeat" in no_repeat.stderr

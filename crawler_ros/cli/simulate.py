@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
 import math
 import os
@@ -36,6 +37,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--force", action="store_true",
                    help="let --trace replace an existing file (never the schedule itself, "
                         "never through a symlink)")
+    p.add_argument("--periodic", action="store_true",
+                   help="print the limit cycle of the schedule's repeated body instead: its "
+                        "last top-level repeat is one period (the steps before it are played "
+                        "once first, the ones after it are not), played until periodic, at "
+                        "most its count times, the orbit solved exactly")
     p.set_defaults(func=run)
 
 
@@ -176,6 +182,8 @@ def run(args: argparse.Namespace) -> int:
     """Entry point of ``crawler-ros simulate``."""
     scenario = load_scenario(args.schedule)
     total = check_size(scenario)
+    if args.periodic:
+        return run_periodic_cycle(args, scenario)
     # only the JSON lists every event; the summary needs their count
     crawler = scenario.crawler(record_events=args.json)
     initial_legs = tuple(crawler.legs)
@@ -234,3 +242,51 @@ def print_summary(r: dict[str, object], out: TextIO) -> None:
     out.write(f"events        {r['event_count']}\n")
     out.write(f"energy        stored {e['stored']:.6g}, dissipated {e['dissipated']:.6g}, "
               f"work {e['work']:.6g} (imbalance {e['imbalance']:.2g})\n")
+
+
+def periodic_dict(scenario: Scenario) -> dict[str, object]:
+    """The limit cycle of the schedule's repeated body (``periodic.run_periodic``) as a
+    JSON-friendly dict: the result columns, the repeat's count and steps per period."""
+    from ..model.periodic import repeated_body, run_periodic
+
+    _, period, count = repeated_body(scenario.schedule)
+    r = run_periodic(scenario.params, scenario.schedule, eps0=scenario.eps, legs0=scenario.legs)
+    return {**dataclasses.asdict(r), "max_periods": count, "steps_per_period": len(period)}
+
+
+def run_periodic_cycle(args: argparse.Namespace, scenario: Scenario) -> int:
+    """``--periodic``: the limit cycle, in text or as one JSON object."""
+    if args.trace:
+        raise ModelError("--periodic", "prints the limit cycle only; --trace is for a run")
+    try:
+        result = periodic_dict(scenario)
+    except KeyboardInterrupt:
+        print("crawler-ros: interrupted; no limit cycle", file=sys.stderr)
+        return 130
+    check_finite(result)
+    if args.json:
+        sys.stdout.write(json.dumps(result, allow_nan=False) + "\n")
+    else:
+        print_cycle(result, sys.stdout)
+    return 0
+
+
+def print_cycle(r: dict[str, object], out: TextIO) -> None:
+    """The limit cycle in a few readable lines."""
+    if not r["periodic"]:
+        out.write(f"not periodic within {r['max_periods']} periods (the repeat's count); the "
+                  f"last period:\n")
+    how = ("solved exactly" if r["orbit_exact"] else "found by iteration" if r["periodic"]
+           else "")
+    out.write(f"displacement  {r['displacement_per_period']:.6g} per period (mean over legs)"
+              f"{'  ' + how if how else ''}\n")
+    rho = r["contraction"]
+    family = "  (1: a family of periodic orbits, not isolated)" if rho == 1.0 else ""
+    out.write(f"contraction   {'-' if rho is None else f'{rho:.6g}'}{family}\n")
+    to = r["periods_to_periodic"]
+    out.write(f"periods       {'-' if to is None else to} before the orbit's piece, "
+              f"{r['periods_run']} played ({r['steps_per_period']} steps each)\n")
+    out.write(f"events        {r['events_per_period']} per period"
+              f"{'' if r['unique'] else '  (leg motion was not unique at some moment)'}\n")
+    out.write(f"dissipated    {r['dissipated_per_period']:.6g} per period, stroke "
+              f"{r['stroke_per_period']:.6g}\n")

@@ -135,6 +135,13 @@ static void store_row(batch *b, Py_ssize_t i, const cr_periodic_out *o, int uniq
     ((int64_t *)col[O_RUN])[i] = o->periods_run;
 }
 
+/* Ctrl-C is honoured after every period of every point. */
+static int signals(void *ctx, long long played)
+{
+    (void)ctx, (void)played;
+    return PyErr_CheckSignals() < 0;
+}
+
 /* Every point through one solver (its model and state loaded per point). */
 static cr_status run(batch *b, const settings *set)
 {
@@ -145,6 +152,7 @@ static cr_status run(batch *b, const settings *set)
     if ((rc = cr_solver_new(&sv, (int)b->n)) != CR_OK)
         return rc;
     sv.record = 0;
+    sv.hooks.poll = signals;
     for (Py_ssize_t i = 0; rc == CR_OK && i < b->m; i++) {
         size_t at = b->per_point ? (size_t)i * (size_t)b->steps : 0;
         cr_period period = {b->v[B_DURATIONS] + at, b->v[B_RATES] + at * (size_t)b->n,
@@ -153,8 +161,6 @@ static cr_status run(batch *b, const settings *set)
         load_point(&sv, b, i, set);
         if ((rc = cr_run_periods(&sv, &period, &o)) == CR_OK)
             store_row(b, i, &o, sv.state.unique);
-        if (i % 256 == 255 && PyErr_CheckSignals() < 0)
-            rc = CR_STOPPED;
     }
     if (rc != CR_OK)
         kernel_raise_status(rc, &sv.model);

@@ -397,8 +397,9 @@ def repeated_body(schedule: Schedule) -> tuple[Schedule, list[Step], int]:
     body = schedule.items[last]
     assert isinstance(body, Repeat)
     steps = list(Schedule(schedule.segments, body.body).steps())
-    if not steps:
-        raise ModelError("schedule", "the repeated body is empty")
+    if not steps or body.count < 1:
+        raise ModelError("schedule", "its last repeat plays nothing: no period to find the "
+                                     "limit cycle of")
     return Schedule(schedule.segments, schedule.items[:last]), steps, body.count
 
 
@@ -424,7 +425,7 @@ def run_periodic(params: CrawlerParams, period: Sequence[Step] | Schedule,
                                          f"has {n}")
         prefix, period, count = repeated_body(period)
         if max_periods is None:
-            max_periods = max(count, 1)
+            max_periods = count
     max_periods = _whole_periods(max_periods)
     durations, rates = _columns(period, n)  # Steps are validated: finite, durations >= 0
     e = None if eps0 is None else np.array([finite_vector("eps0", eps0, n)])
