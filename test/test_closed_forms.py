@@ -1,20 +1,31 @@
-"""The solver against the paper's closed forms, as corrected in MODEL.md (to 1e-12)."""
+"""The solver against the paper's closed forms, as corrected in MODEL.md (to 1e-12): a long
+run of the crawler, and the exact limit cycle (``run_periodic``), which gives the points that
+do not move as zero to round-off (1e-14 of the body)."""
 
 from __future__ import annotations
 
 import pytest
 
-from crawler_ros.model import Crawler, CrawlerParams, closed_forms, gait_schedule
+from crawler_ros.model import Crawler, CrawlerParams, closed_forms, gait_schedule, run_periodic
 
 SETTLE = 4  # periods before the motion is periodic (one suffices in the paper; margin here)
 
 
-def per_period(params: CrawlerParams, gait: str, amplitude: float) -> list[float]:
-    """Displacement of every leg over one period, once the motion is periodic."""
+def per_period(params: CrawlerParams, gait: str, amplitude: float,
+               want: float | None = None) -> list[float]:
+    """Displacement of every leg over one period, once the motion is periodic; with
+    ``want``, the exact limit cycle's displacement is checked against it too."""
     crawler = Crawler(params)
     crawler.run(gait_schedule(gait, amplitude, 0.7, SETTLE, params.segments))
     before = list(crawler.legs)
     crawler.run(gait_schedule(gait, amplitude, 0.7, 1, params.segments))
+    if want is not None:
+        orbit = run_periodic(params, gait_schedule(gait, amplitude, 0.7, 60, params.segments))
+        assert orbit.periodic
+        if want == 0.0:
+            assert abs(orbit.displacement_per_period) <= 1e-14 * sum(params.rest_length)
+        else:
+            assert orbit.displacement_per_period == pytest.approx(want, abs=1e-12 * abs(want))
     return [b - a for a, b in zip(before, crawler.legs)]
 
 
@@ -35,9 +46,9 @@ def test_backward_forward(gait: str, k: float, length: float, fp: float, fm: flo
     amp = threshold.amplitude * (1.0 + excess)
     if gait == "backward" and amp < (fp + fm) / k:
         amp = (fp + fm) / k * 1.05  # the paper's own lower bound for the strategy
-    d = per_period(CrawlerParams([k, k], [length, length], fp, fm), gait, amp)
     want = closed_forms.displacement(gait, amp, 2, k, length, fp, fm)
     assert want is not None
+    d = per_period(CrawlerParams([k, k], [length, length], fp, fm), gait, amp, want)
     assert d == pytest.approx([want] * 3, abs=1e-12 * max(1.0, abs(want)))
 
 
@@ -47,9 +58,9 @@ def test_backward_forward(gait: str, k: float, length: float, fp: float, fm: flo
 def test_both_ways(gait: str, k: float, length: float, fp: float, fm: float,
                    factor: float) -> None:
     amp = factor * 3 * fm / k
-    d = per_period(CrawlerParams([k, k], [length, length], fp, fm), gait, amp)
     want = closed_forms.displacement(gait, amp, 2, k, length, fp, fm)
     assert want is not None
+    d = per_period(CrawlerParams([k, k], [length, length], fp, fm), gait, amp, want)
     assert d == pytest.approx([want] * 3, abs=1e-12)
 
 
@@ -84,9 +95,9 @@ def test_sawtooth_two_segments_triangle(k1: float, k2: float, l1: float, l2: flo
                                         excess: float) -> None:
     """F- > 2F+: forward by L_1 max(0, d - 3F+/k_1) per cycle."""
     d = 3 * fp / k1 * (1.0 + excess)
-    out = per_period(CrawlerParams([k1, k2], [l1, l2], fp, 2.6 * fp), "sawtooth", d)
     want = closed_forms.displacement("sawtooth", d, 2, k1, l1, fp, 2.6 * fp)
     assert want is not None
+    out = per_period(CrawlerParams([k1, k2], [l1, l2], fp, 2.6 * fp), "sawtooth", d, want)
     assert out == pytest.approx([want] * 3, abs=1e-12 * max(1.0, want))
 
 
@@ -95,8 +106,8 @@ def test_sawtooth_two_segments_triangle(k1: float, k2: float, l1: float, l2: flo
 def test_sawtooth_two_segments_hexagon(k1: float, k2: float, l1: float, l2: float, fp: float,
                                        d: float) -> None:
     """F+ < F- < 2F+: zero net displacement after the first cycle."""
-    out = per_period(CrawlerParams([k1, k2], [l1, l2], fp, 1.5 * fp), "sawtooth", d)
     assert closed_forms.displacement("sawtooth", d, 2, k1, l1, fp, 1.5 * fp) == 0.0
+    out = per_period(CrawlerParams([k1, k2], [l1, l2], fp, 1.5 * fp), "sawtooth", d, 0.0)
     assert out == pytest.approx([0.0] * 3, abs=1e-12)
 
 
@@ -107,9 +118,9 @@ def test_sawtooth_one_segment(ratio: float, k: float, length: float, fp: float,
                               excess: float) -> None:
     """N = 1: L max(0, d - 2F+/k) per cycle, in both regimes."""
     d = 2 * fp / k * (1.0 + excess)
-    out = per_period(CrawlerParams([k], [length], fp, ratio * fp), "sawtooth", d)
     want = closed_forms.displacement("sawtooth", d, 1, k, length, fp, ratio * fp)
     assert want is not None
+    out = per_period(CrawlerParams([k], [length], fp, ratio * fp), "sawtooth", d, want)
     assert out == pytest.approx([want] * 2, abs=1e-12 * max(1.0, want))
 
 
