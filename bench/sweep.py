@@ -38,12 +38,10 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from crawler_ros.model import Crawler, CrawlerParams, gait_schedule  # noqa: E402
-from crawler_ros.model.strategies import gait_phases  # noqa: E402
-from crawler_ros.sweep import SweepDir, default_workers, run_sweep, sweep_from_dict  # noqa: E402
-from crawler_ros.sweep.spec import parse_yaml  # noqa: E402
+from crawler_ros.model import Crawler, CrawlerParams, gait_schedule
+from crawler_ros.model.strategies import gait_phases
+from crawler_ros.sweep import SweepDir, default_workers, run_sweep, sweep_from_dict
+from crawler_ros.sweep.spec import parse_yaml
 
 BASE = """crawler: {stiffness: 1.0, rest_length: 1.0, friction_forward: 1.0,
           friction_backward: 1.5}

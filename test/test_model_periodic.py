@@ -33,7 +33,6 @@ from crawler_ros.model.periodic import (
     run_periodic_many,
 )
 from crawler_ros.model.polytope import StasisDomain
-from crawler_ros.model.schedule import stroke
 from crawler_ros.model.strategies import gait_phases, gait_steps
 
 HEXAGON = [(1.0, 1.0, 1.0, 1.5), (2.5, 0.7, 1.0, 1.2), (0.8, 1.3, 0.5, 0.9)]
@@ -173,8 +172,7 @@ def reference_periodic(params: CrawlerParams, period: list[Step], max_periods: i
                        eps0: list[float] | None = None, legs0: list[float] | None = None,
                        exact: bool = True) -> tuple[object, ...]:
     """The single-point path as it was before the batch: the stasis domain, the initial
-    tension and its faces in Python, then ``Solver.periodic``; the stroke from
-    ``schedule.stroke``."""
+    tension and its faces in Python, then ``Solver.periodic``; the stroke summed here."""
     domain = StasisDomain(params)
     eps = tuple(eps0) if eps0 is not None else (0.0,) * params.segments
     legs = tuple(legs0) if legs0 is not None else params.reference_positions
@@ -186,7 +184,7 @@ def reference_periodic(params: CrawlerParams, period: list[Step], max_periods: i
     durations = array("d", [s.duration for s in period])
     rates = array("d", [r for s in period for r in s.eps_rate])
     out = solver.periodic(durations, rates, max_periods, 1e-12, exact)
-    out["stroke_per_period"] = sum(stroke(period, params.segments))
+    out["stroke_per_period"] = sum(abs(r) * s.duration for s in period for r in s.eps_rate)
     assert out["unique"] == solver.unique
     return row_of(out)
 

@@ -45,7 +45,7 @@ from .params import (
     spring_constant,
 )
 from .polytope import DOMAIN_TOL, StasisDomain, breaks_bound, friction_force_columns
-from .schedule import Schedule, stroke
+from .schedule import Schedule
 from .steps import Repeat, Step
 
 if TYPE_CHECKING:  # numpy is imported by the functions that run, as elsewhere in the
@@ -221,20 +221,16 @@ def run_periodic_batch(stiffness: Any, rest_length: Any, friction_forward: Any,
 
 
 def stroke_columns(durations: np.ndarray, rates: np.ndarray) -> Any:
-    """``sum(schedule.stroke(period, N))`` of each point's period, in the same order (per
-    segment over the steps, then over the segments): [P], [P, N] -> scalar, or [M, P],
-    [M, P, N] -> [M]."""
+    """The stroke per period of each point's period: the total variation of eps summed over
+    segments, ``sum |epsdot_i| duration`` in step order, then segment order (as the solver
+    always summed it): [P], [P, N] -> a float, or [M, P], [M, P, N] -> [M]."""
     if durations.ndim == 1:  # one period: Python floats, the same operations
-        return sum(stroke([Step(d, tuple(r)) for d, r in zip(durations.tolist(),
-                                                               rates.tolist())],
-                          rates.shape[-1]))
-    terms = abs(rates) * durations[..., None]
-    per_segment: Any = 0.0
-    for s in range(terms.shape[-2]):
-        per_segment = per_segment + terms[..., s, :]
+        return sum(abs(r) * d for d, row in zip(durations.tolist(), rates.tolist())
+                   for r in row)
+    terms = (abs(rates) * durations[..., None]).reshape(len(rates), -1)
     total: Any = 0.0
-    for i in range(terms.shape[-1]):
-        total = total + per_segment[..., i]
+    for t in range(terms.shape[1]):
+        total = total + terms[:, t]
     return total
 
 

@@ -45,6 +45,7 @@ typedef struct {
 
 struct cr_periodic {
     saved mark, back, start; /* the period's start; the iteration while verifying; z* */
+    double force, body;      /* the point's largest friction bound and body length */
     double *A, *lu, *work, *root, *rhs, *step, *scale, *scaled; /* scale: sqrt(a_i) */
     int *piv;
     struct cr_orbit orbit;
@@ -194,29 +195,48 @@ static void restore(cr_solver *sv, const saved *s)
     st->unique = s->unique;
 }
 
-static int close_to(double a, double b, double tol)
+#define MAX2(a, b) ((a) > (b) ? (a) : (b)) /* finite values: fmax without the call */
+
+/* The period start of the iteration: what its tests and measures read. */
+static void mark_start(const cr_solver *sv, saved *s)
 {
-    return fabs(a - b) <= tol * fmax(1.0, fmax(fabs(a), fabs(b)));
+    const cr_state *st = &sv->state;
+    size_t dn = sizeof(double) * (size_t)sv->model.n, dn1 = sizeof(double) * (size_t)sv->model.n1;
+    memcpy(s->eps, st->eps, dn);
+    memcpy(s->legs, st->legs, dn1);
+    memcpy(s->tension, st->tension, dn);
+    memcpy(s->slip, st->slip, sizeof(int) * (size_t)sv->model.n1);
+    s->dissipated = st->dissipated;
+    s->event_count = st->event_count;
 }
 
-static double force_scale(const cr_model *m)
+static int close_to(double a, double b, double tol)
 {
-    double force = 0.0;
+    return fabs(a - b) <= tol * MAX2(1.0, MAX2(fabs(a), fabs(b)));
+}
+
+/* The point's scales: the largest friction bound, the body length, sqrt(a_i). */
+static void scales(const cr_solver *sv, struct cr_periodic *ws)
+{
+    const cr_model *m = &sv->model;
+    ws->force = ws->body = 0.0;
     for (int j = 0; j < m->n1; j++)
-        force = fmax(force, fmax(m->fp[j], m->fm[j]));
-    return force;
+        ws->force = MAX2(ws->force, MAX2(m->fp[j], m->fm[j]));
+    for (int i = 0; i < m->n; i++) {
+        ws->body += m->len[i];
+        ws->scale[i] = sqrt(m->a[i]);
+    }
 }
 
 /* Is the state the marked one up to a common translation of the legs (relative `tol`)? Shapes
  * z_i = u_{i+1} - u_i are compared relative to the body length, tensions to the largest
  * friction bound, eps to 1. */
-static int repeats_mark(const cr_solver *sv, const saved *mark, double tol)
+static int repeats_mark(const cr_solver *sv, const struct cr_periodic *ws, double tol)
 {
     const cr_model *m = &sv->model;
     const cr_state *st = &sv->state;
-    double body = 0.0, force = force_scale(m);
-    for (int i = 0; i < m->n; i++)
-        body += m->len[i];
+    const saved *mark = &ws->mark;
+    double body = ws->body, force = ws->force;
     for (int i = 0; i < m->n; i++) {
         double z = st->legs[i + 1] - st->legs[i];
         double z0 = mark->legs[i + 1] - mark->legs[i];
@@ -236,12 +256,12 @@ static int eps_returns(const cr_solver *sv, const saved *mark, double tol)
 }
 
 /* max_i |T_i - T0_i|, relative to the largest friction bound. */
-static double tension_gap(const cr_solver *sv, const double *t0)
+static double tension_gap(const cr_solver *sv, const struct cr_periodic *ws, const double *t0)
 {
     double gap = 0.0;
     for (int i = 0; i < sv->model.n; i++)
-        gap = fmax(gap, fabs(sv->state.tension[i] - t0[i]));
-    return gap / force_scale(&sv->model);
+        gap = MAX2(gap, fabs(sv->state.tension[i] - t0[i]));
+    return gap / ws->force;
 }
 
 /* Play one period from the state; with `tangent`, its A and type into the workspace. */
@@ -269,8 +289,6 @@ static cr_status play_period(cr_solver *sv, struct cr_periodic *ws, const cr_per
 static void metric(const cr_solver *sv, struct cr_periodic *ws, double *out)
 {
     int n = sv->model.n;
-    for (int i = 0; i < n; i++)
-        ws->scale[i] = sqrt(sv->model.a[i]);
     for (int i = 0; i < n; i++)
         for (int c = 0; c < n; c++)
             out[i * n + c] = ws->A[i * n + c] * ws->scale[c] / ws->scale[i];
@@ -347,7 +365,7 @@ static cr_status verify(cr_solver *sv, struct cr_periodic *ws, const cr_period *
     cr_status rc;
     *ok = 0;
     for (int attempt = 0; attempt <= CR_NEWTON; attempt++) {
-        if (cr_outside(&sv->model, ws->root, CR_INSIDE * force_scale(&sv->model)) >= 0)
+        if (cr_outside(&sv->model, ws->root, CR_INSIDE * ws->force) >= 0)
             return CR_OK; /* not a state of the crawler: the piece's fixed point is not z* */
         restore(sv, &ws->back);
         place(sv, &ws->mark, ws->root);
@@ -355,7 +373,8 @@ static cr_status verify(cr_solver *sv, struct cr_periodic *ws, const cr_period *
         if ((rc = play_period(sv, ws, period, 1)) != CR_OK)
             return rc;
         out->periods_run++;
-        if (tension_gap(sv, ws->root) <= CR_VERIFY && eps_returns(sv, &ws->start, period->tol)) {
+        if (tension_gap(sv, ws, ws->root) <= CR_VERIFY &&
+            eps_returns(sv, &ws->start, period->tol)) {
             measure(sv, &ws->start, out);
             out->events = orbit_events(sv, ws, period);
             *ok = 1;
@@ -385,8 +404,9 @@ static cr_status try_orbit(cr_solver *sv, struct cr_periodic *ws, const cr_perio
 {
     int n = sv->model.n;
     *done = 0;
-    double rho = contraction(sv, ws);
-    if (tension_gap(sv, ws->mark.tension) <= CR_VERIFY) { /* z_{p-1} is the orbit */
+    double rho = 0.0;
+    if (tension_gap(sv, ws, ws->mark.tension) <= CR_VERIFY) { /* z_{p-1} is the orbit */
+        rho = contraction(sv, ws);
         for (int i = 0; i < n; i++)
             ws->step[i] = 0.0;
         out->orbit_exact = solve(sv, ws, ws->step, ws->rhs); /* isolated? */
@@ -405,6 +425,7 @@ static cr_status try_orbit(cr_solver *sv, struct cr_periodic *ws, const cr_perio
         }
         for (int i = 0; i < n; i++)
             ws->root[i] += sv->state.tension[i];
+        rho = contraction(sv, ws); /* of this piece, before verify() plays others */
         save(sv, &ws->back);
         cr_periodic_out trial = *out;
         cr_status rc = verify(sv, ws, period, &trial, done);
@@ -436,8 +457,9 @@ cr_status cr_run_periods(cr_solver *sv, const cr_period *period, cr_periodic_out
     cr_periodic_out empty = {0, -1, 0, 0.0, 0.0, NAN, 0, 0};
     *out = empty;
     progress pr = {1, 0, 0, 0};
+    scales(sv, ws);
     for (long long p = 1; p <= period->max_periods; p++) {
-        save(sv, &ws->mark);
+        mark_start(sv, &ws->mark);
         cr_status rc = play_period(sv, ws, period, exact);
         if (rc != CR_OK)
             return rc;
@@ -455,7 +477,7 @@ cr_status cr_run_periods(cr_solver *sv, const cr_period *period, cr_periodic_out
             if (done)
                 return CR_OK;
         }
-        if (repeats_mark(sv, &ws->mark, period->tol)) { /* the iteration's test */
+        if (repeats_mark(sv, ws, period->tol)) { /* the iteration's test */
             out->periodic = 1;
             out->periods_to_periodic = exact ? pr.run_start - 1 : p;
             if (exact)
