@@ -8,12 +8,11 @@
    point by events per interval: the sweep's points, from its own results.parquet after it
    ran, sorted by (events_per_period / phases per period, point index), the lower middle
    one. The old baseline, the grid's middle point (in the atlas: no events after settling,
-   the cheapest kind of interval), is measured and printed too. Three sweeps: the paper's atlas
-   (points settle in 1-3 periods: the per-point set-up weighs; 10k points, where the fixed
-   cost of a sweep's directory and 8+ chunk files, ~80 ms, weighs too, and 100k), the slow
-   settler of
-   docs/model.md (forward below threshold, ~35 periods; 20k points) and an N = 8 lean gait
-   (~300 intervals per point; 4k points); best of 2.
+   the cheapest kind of interval), is measured and printed too. Four sweeps: the paper's
+   atlas (points settle in 1-3 periods: the per-point set-up weighs; 10k points, where the
+   fixed cost of a sweep's directory and 8+ chunk files weighs too, and 100k), the slow
+   settler of docs/model.md (forward below threshold; 20k points) and an N = 8 lean gait
+   (4k points); best of 3, the sweep and its baseline interleaved.
 2. Points per second of the sweep (local default: one process per core) against a plain
    Python loop of ``Crawler(params).run(gait_schedule(..., periods))`` over the same points
    (goal >= 20x); the loop runs the SPEC's ``periods`` as a user without the periodicity
@@ -22,20 +21,26 @@
    t1 / (2 t2), goal >= 0.8), on the N = 8 lean sweep (solver-bound) and on the 1M-point
    atlas (~3 us a point: the parent's chunk files and merge take a core's share).
 4. A one-million-point sweep, measured (``--quick``: extrapolated from 200k points, and said).
+5. The exact limit cycles against the iteration they replace (the same sweep with every batch
+   run ``exact=False``), in one process: points/s and periods per point on the two settling
+   bands of the paper atlas and on the atlas itself.
 
-Run: ``python bench/sweep.py`` (about 40 s on 2 cores); ``--quick`` for a shorter run,
-``--parts 3`` for one part. The load average is printed before each part: the machine is
-shared, and a busy core halves parts 2-4.
+Run from the repository root: ``python -m bench.sweep`` (a minute or two on 2 cores);
+``--quick`` for a shorter run, ``--parts 3`` for one part. The load average is printed before
+each part: the machine is shared, and a busy core halves parts 2-4.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import shutil
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
 from crawler_ros.model import Crawler, CrawlerParams, gait_schedule
@@ -163,12 +168,12 @@ def dask_scaling(text: str) -> tuple[float, float]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--parts", default="1234", help="which parts to run, e.g. 3 or 14")
+    parser.add_argument("--parts", default="12345", help="which parts to run, e.g. 3 or 14")
     args = parser.parse_args()
     cores = default_workers()
     print(f"cores: {cores}, load average: {os.getloadavg()[0]:.2f}")
     timed_sweep(BASE + "periods: 3\nvary: {amplitude: [1.0, 2.0]}\n", workers=1)  # imports
-    for part in sorted(set(args.parts) & set("1234")):
+    for part in sorted(set(args.parts) & set(PARTS)):
         print(f"\n[load average {os.getloadavg()[0]:.2f}]")
         PARTS[part](args.quick, cores)
     return 0
@@ -185,12 +190,17 @@ def part_solver(quick: bool, cores: int) -> None:
                        ("settling", SETTLING % (100 if quick else 1000)),
                        ("lean N=8", LEAN8 % (25 if quick else 200))):
         sweep = sweep_of(text)[0]
-        t1, data = min((timed_sweep(text, workers=1) for _ in range(2)), key=lambda r: r[0])
+        t1, data = timed_sweep(text, workers=1)
         played = intervals(sweep, data)
-        rate = played / t1
         per_interval = events_per_interval(sweep, data)
         med, mid = median_events_point(per_interval), sweep.total // 2
-        (single, ev), (single_mid, ev_mid) = (single_crawler_rate(sweep, i) for i in (med, mid))
+        single, single_mid = (0.0, 0.0), (0.0, 0.0)
+        for _ in range(3):  # interleaved, best of each: the machine's load hits both alike
+            t1 = min(t1, timed_sweep(text, workers=1)[0])
+            single = max(single, single_crawler_rate(sweep, med))
+            single_mid = max(single_mid, single_crawler_rate(sweep, mid))
+        (single, ev), (single_mid, ev_mid) = single, single_mid
+        rate = played / t1
         print(f"   {name:9s} {len(data['point']):6d} points, {played / len(data['point']):6.1f} "
               f"intervals/point: {rate / 1e6:.2f} M intervals/s "
               f"({t1 / len(data['point']) * 1e6:.1f} us/point)")
@@ -234,7 +244,61 @@ def part_million(quick: bool, cores: int) -> None:
           f"{t * 1e6 / n:.1f} s ({verb})")
 
 
-PARTS = {"1": part_solver, "2": part_points, "3": part_dask, "4": part_million}
+#: The settling band of both ways at small amplitude (docs/atlas.md, "How many periods")
+BOTH_WAYS_SMALL = BASE + """periods: 200
+vary:
+  gait: [both_ways]
+  friction_backward: {from: 1.02, to: 1.98, count: %d}
+  amplitude: {from: 0.25, to: 2.5, count: 40}
+"""
+
+
+@contextmanager
+def iteration_only() -> Iterator[None]:
+    """The sweep as it was before the exact orbits: every batch with ``exact=False`` (the
+    iteration until the state repeats to 1e-12; in this process, so run with one worker)."""
+    from crawler_ros.sweep import compute
+
+    exact = compute.run_periodic_batch
+    compute.run_periodic_batch = functools.partial(exact, exact=False)  # type: ignore[assignment]
+    try:
+        yield
+    finally:
+        compute.run_periodic_batch = exact  # type: ignore[assignment]
+
+
+def part_orbits(quick: bool, cores: int) -> None:
+    """Part 5: the exact limit cycles against the iteration they replace, the same sweeps in
+    one process (files included), interleaved, best of 3."""
+    print("5. exact orbits vs the iteration (the previous sweep), 1 process, best of 3:")
+    print("   points/s, periods played per point, the largest |d| of points that do not move")
+    for name, text in (("settling (forward below threshold)", SETTLING % (100 if quick else 1000)),
+                       ("settling (both ways, small amplitude)",
+                        BOTH_WAYS_SMALL % (50 if quick else 500)),
+                       ("paper atlas", ATLAS % (100 if quick else 500))):
+        runs: dict[str, tuple[float, dict[str, list]]] = {}
+        for _ in range(3):
+            for mode in ("iteration", "exact"):
+                with iteration_only() if mode == "iteration" else nullcontext():
+                    t, data = timed_sweep(text, workers=1)
+                if mode not in runs or t < runs[mode][0]:
+                    runs[mode] = (t, data)
+        (ti, di), (te, de) = runs["iteration"], runs["exact"]
+        n = len(de["point"])
+        pi, pe = (sum(d["periods_run"]) / n for d in (di, de))
+        print(f"   {name}: {n:,} points")
+        print(f"     iteration {n / ti:>10,.0f} points/s, {pi:6.2f} periods/point")
+        print(f"     exact     {n / te:>10,.0f} points/s, {pe:6.2f} periods/point: "
+              f"{ti / te:.2f}x the points/s, {pi / pe:.1f}x fewer periods")
+        exact = sum(de["orbit_exact"]) / n
+        still = [abs(x) for x in de["displacement_per_period"] if x == x and abs(x) < 1e-9]
+        old = [abs(x) for x in di["displacement_per_period"] if x == x and abs(x) < 1e-9]
+        print(f"     orbits solved exactly: {exact:.1%}; points that do not move: largest |d| "
+              f"{max(still, default=0.0):.1e} (iteration: {max(old, default=0.0):.1e})")
+
+
+PARTS = {"1": part_solver, "2": part_points, "3": part_dask, "4": part_million,
+         "5": part_orbits}
 
 
 if __name__ == "__main__":

@@ -142,16 +142,19 @@ def _column(field: str, values: object, ndim: int) -> np.ndarray:
 
 def _bad_rows(k: np.ndarray, length: np.ndarray, fp: np.ndarray, fm: np.ndarray) -> np.ndarray:
     """Rows that ``CrawlerParams`` refuses: the same rules (finite, > 0, params.LARGEST) on
-    columns. Only detection: the message comes from CrawlerParams itself."""
+    columns. Only detection: the message comes from CrawlerParams itself. Whole-array tests
+    first (the usual case: nothing to refuse), rows only when one fails."""
     import numpy as np
 
     small = 1.0 / LARGEST
     with np.errstate(all="ignore"):
         a = spring_constant(k, length)
-        ok = (np.isfinite(k) & np.isfinite(length) & (k > 0) & (length > 0)
-              & (k <= LARGEST) & (length <= LARGEST) & (a >= small) & (a <= LARGEST)).all(1)
-        ok &= ((fp >= small) & (fp <= LARGEST) & (fm >= small) & (fm <= LARGEST)).all(1)
-    return np.flatnonzero(~ok)
+        segments = (np.isfinite(k) & np.isfinite(length) & (k > 0) & (length > 0)
+                    & (k <= LARGEST) & (length <= LARGEST) & (a >= small) & (a <= LARGEST))
+        legs = (fp >= small) & (fp <= LARGEST) & (fm >= small) & (fm <= LARGEST)
+        if segments.all() and legs.all():
+            return np.zeros(0, dtype=np.intp)
+        return np.flatnonzero(~(segments.all(1) & legs.all(1)))
 
 
 def _refuse_row(i: int, k: np.ndarray, length: np.ndarray, fp: np.ndarray,

@@ -65,14 +65,38 @@ def to_table(sweep: Sweep, columns: Mapping[str, Sequence[Any]]) -> Any:
     return pa.Table.from_arrays(arrays, schema=s)
 
 
-def _write_atomic(table: Any, path: Path) -> None:
+#: A sweep of at most this many points keeps its chunks' tables in memory for the merge (a
+#: merge holds every row anyway); a larger one reads them back from the chunk files.
+KEEP_POINTS = 2_000_000
+
+
+def _write_atomic(table: Any, path: Path, durable: bool) -> None:
+    """``table`` to ``path`` through a temporary file and a rename: whole or absent, even if
+    the process is killed. ``durable`` also survives an OS crash (fsync of the file before
+    the rename, of the directory after): the results. The chunks are not synced (an fsync
+    each was most of a small sweep's time); after an OS crash a resume checks them and names
+    an unreadable one.
+
+    Float columns are written without a dictionary (their values rarely repeat, and the
+    dictionary attempt costs more than the rest of the write); chunks, read once by the
+    merge, with the faster snappy."""
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    pq.write_table(table, tmp, compression="zstd")
-    with open(tmp, "rb") as f:
-        os.fsync(f.fileno())
+    dictionary = [f.name for f in table.schema if not pa.types.is_floating(f.type)]
+    pq.write_table(table, tmp, compression="zstd" if durable else "snappy",
+                   use_dictionary=dictionary)
+    if durable:
+        with open(tmp, "rb") as f:
+            os.fsync(f.fileno())
     os.replace(tmp, path)
+    if durable:
+        fd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(fd)  # the rename itself
+        finally:
+            os.close(fd)
 
 
 class SweepDir:
@@ -82,6 +106,7 @@ class SweepDir:
         self.path = Path(path)
         self.sweep = sweep
         self._lock_fd: int | None = None
+        self._written: dict[int, Any] = {}  # chunk -> its table, written by this process
         self._open(spec_text)
 
     # -- set-up ------------------------------------------------------------------------------
@@ -175,7 +200,10 @@ class SweepDir:
         path = self.part_path(chunk)
         if path.exists():
             raise SpecError("--out", f"{path} exists: chunk {chunk} computed twice")
-        _write_atomic(to_table(self.sweep, columns), path)
+        table = to_table(self.sweep, columns)
+        _write_atomic(table, path, durable=False)
+        if self.sweep.total <= KEEP_POINTS:
+            self._written[chunk] = table
 
     @property
     def results(self) -> Path:
@@ -187,16 +215,20 @@ class SweepDir:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        missing = sorted(set(range(self.sweep.chunks)) - self.done_chunks())
-        if missing:
-            raise SpecError("--out", f"cannot merge: {len(missing)} chunks missing")
-        tables = [pq.read_table(self.part_path(k), schema=schema(self.sweep))
+        everything = set(range(self.sweep.chunks))
+        if set(self._written) != everything:  # chunks of an earlier run: check their files
+            missing = sorted(everything - self.done_chunks() - set(self._written))
+            if missing:
+                raise SpecError("--out", f"cannot merge: {len(missing)} chunks missing")
+        tables = [self._written[k] if k in self._written else
+                  pq.read_table(self.part_path(k), schema=schema(self.sweep))
                   for k in range(self.sweep.chunks)]
         table = pa.concat_tables(tables).combine_chunks()
         points = table.column("point").to_numpy()
         if len(points) != self.sweep.total or not (points == np.arange(len(points))).all():
             raise SpecError("--out", "the chunks do not hold every point exactly once")
-        _write_atomic(table, self.results)
+        _write_atomic(table, self.results, durable=True)
         for k in range(self.sweep.chunks):
             self.part_path(k).unlink()
+        self._written.clear()
         return table

@@ -84,7 +84,7 @@ static cr_status move(cr_solver *sv, const cr_motion *mo, const double *rate, do
 cr_status cr_advance(cr_solver *sv, const double *rate, double duration)
 {
     const cr_model *m = &sv->model;
-    cr_motion *mo = &sv->motion;
+    const cr_motion *mo = &sv->motion;
     cr_state *st = &sv->state;
     int n1 = m->n1, nhits;
     cr_status rc;
@@ -93,7 +93,9 @@ cr_status cr_advance(cr_solver *sv, const double *rate, double duration)
         return CR_OK;
     double remaining = duration;
     for (long it = 0; it < m->max_contacts; it++) {
-        if ((rc = cr_project(m, &sv->scratch, st->active, rate, mo)) != CR_OK)
+        rc = sv->cache != NULL ? cr_project_cached(sv, sv->cache, rate, &mo)
+                               : cr_project(m, &sv->scratch, st->active, rate, &sv->motion);
+        if (rc != CR_OK)
             return rc;
         if (sv->orbit != NULL)
             cr_orbit_projected(sv, mo, it == 0);

@@ -14,13 +14,17 @@ static uint64_t mix(uint64_t h, int64_t v)
     return (h ^ (uint64_t)v) * FNV_PRIME;
 }
 
-void cr_orbit_begin(struct cr_orbit *o)
+void cr_orbit_begin(struct cr_orbit *o, int tangent)
 {
     int n = o->n;
-    memset(o->J, 0, sizeof(double) * (size_t)n * (size_t)n);
-    for (int i = 0; i < n; i++)
-        o->J[i * n + i] = 1.0;
+    o->tangent = tangent;
+    if (tangent) {
+        memset(o->J, 0, sizeof(double) * (size_t)n * (size_t)n);
+        for (int i = 0; i < n; i++)
+            o->J[i * n + i] = 1.0;
+    }
     o->pending = 0;
+    o->contacts = 0;
     o->type = FNV_OFFSET;
     o->len = 0;
 }
@@ -81,7 +85,8 @@ cr_status cr_orbit_stretch(cr_solver *sv, const cr_motion *mo, double step, int 
     int n = m->n;
     if (keep_stretch(o, m->n1, mo->udot, step) != CR_OK)
         return CR_NO_MEMORY;
-    if (!ends_on_face)
+    o->contacts += ends_on_face;
+    if (!ends_on_face || !o->tangent)
         return CR_OK;
     int j = sv->walk_hits[0]; /* the face whose contact time ends the stretch */
     double w = mo->w[j];
@@ -99,6 +104,8 @@ cr_status cr_orbit_stretch(cr_solver *sv, const cr_motion *mo, double step, int 
 cr_status cr_orbit_contact_ends_step(cr_solver *sv, const double *rate)
 {
     struct cr_orbit *o = sv->orbit;
+    if (!o->tangent)
+        return CR_OK;
     cr_status rc = cr_project(&sv->model, &sv->scratch, sv->state.active, rate, &o->after);
     if (rc == CR_OK)
         jump(o, o->after.tdot);

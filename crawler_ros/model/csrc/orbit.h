@@ -23,6 +23,8 @@ struct cr_orbit {
     double *u;       /* the pending jump's row (n_j . J) / w_j */
     double *v_minus; /* the tension rate before the pending contact */
     int pending;
+    int tangent;     /* propagate J (else: only the type, the stretches, the contacts) */
+    long contacts;   /* stretches of the period that ended on a face */
     uint64_t type;   /* hash of the period's combinatorial type so far */
     cr_motion after; /* the projection after a contact that ends a step */
     /* the period's stretches: durations and per-leg slips, for the orbit's own events */
@@ -36,8 +38,8 @@ void cr_orbit_projected(cr_solver *sv, const cr_motion *mo, int first_of_step);
 cr_status cr_orbit_stretch(cr_solver *sv, const cr_motion *mo, double step, int ends_on_face);
 cr_status cr_orbit_contact_ends_step(cr_solver *sv, const double *rate);
 
-/* periodic.c's use */
-void cr_orbit_begin(struct cr_orbit *o);
+/* periodic.c's use: a period begins, with its tangent or only its type */
+void cr_orbit_begin(struct cr_orbit *o, int tangent);
 long long cr_orbit_events(const struct cr_orbit *o, int n1, double vanish);
 
 /* Small dense linear algebra on n x n row-major matrices (orbit.c). */

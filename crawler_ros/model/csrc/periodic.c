@@ -50,7 +50,8 @@ struct cr_periodic {
     int *piv;
     struct cr_orbit orbit;
     int orbit_ok;       /* the n x n arrays were allocated */
-    void *block, *dense;
+    cr_cache cache;     /* the run's projections (none for more than CR_CACHE_MAX_LEGS legs) */
+    void *block, *dense, *cached;
 };
 
 #define CR_PERIODIC_ARRAYS(X)                                                                 \
@@ -105,6 +106,37 @@ static char *layout_block(size_t bytes)
     return calloc(1, bytes ? bytes : 1);
 }
 
+/* Slots of the projection cache: a period of a few steps meets a few active sets each. */
+#define CR_CACHE_SLOTS 128
+
+/* The cache's arrays in one block: keys, then each slot's motion. */
+static void *cache_new(cr_cache *c, int n, int n1)
+{
+    size_t per = CR_ARRAY_BYTES(double, n1) * 2 + CR_ARRAY_BYTES(double, n) +
+                 CR_ARRAY_BYTES(int, n1);
+    size_t head = CR_ARRAY_BYTES(const double *, CR_CACHE_SLOTS) +
+                  CR_ARRAY_BYTES(uint64_t, CR_CACHE_SLOTS) +
+                  CR_ARRAY_BYTES(cr_motion, CR_CACHE_SLOTS);
+    char *block = calloc(1, head + per * CR_CACHE_SLOTS);
+    if (block == NULL)
+        return NULL;
+    c->rate = (const double **)(void *)block;
+    c->faces = (uint64_t *)(void *)(block + CR_ARRAY_BYTES(const double *, CR_CACHE_SLOTS));
+    c->motion = (cr_motion *)(void *)(block + CR_ARRAY_BYTES(const double *, CR_CACHE_SLOTS) +
+                                      CR_ARRAY_BYTES(uint64_t, CR_CACHE_SLOTS));
+    for (int i = 0; i < CR_CACHE_SLOTS; i++) {
+        char *at = block + head + per * (size_t)i;
+        cr_motion *mo = &c->motion[i];
+        mo->udot = (double *)(void *)at;
+        mo->w = (double *)(void *)(at + CR_ARRAY_BYTES(double, n1));
+        mo->tdot = (double *)(void *)(at + 2 * CR_ARRAY_BYTES(double, n1));
+        mo->active = (int *)(void *)(at + 2 * CR_ARRAY_BYTES(double, n1) +
+                                     CR_ARRAY_BYTES(double, n));
+    }
+    c->slots = CR_CACHE_SLOTS;
+    return block;
+}
+
 static struct cr_periodic *workspace(cr_solver *sv)
 {
     if (sv->periodic != NULL)
@@ -133,6 +165,8 @@ static struct cr_periodic *workspace(cr_solver *sv)
             ws->orbit_ok = 1;
         }
     }
+    if (n1 <= CR_CACHE_MAX_LEGS)
+        ws->cached = cache_new(&ws->cache, n, n1); /* NULL: none, the runs go uncached */
     sv->periodic = ws;
     return ws;
 }
@@ -148,6 +182,7 @@ void cr_periodic_free(cr_solver *sv)
     free(ws->orbit.durations);
     free(ws->orbit.slips);
     free(ws->dense);
+    free(ws->cached);
     free(ws->block);
     free(ws);
     sv->periodic = NULL;
@@ -264,21 +299,31 @@ static double tension_gap(const cr_solver *sv, const struct cr_periodic *ws, con
     return gap / ws->force;
 }
 
-/* Play one period from the state; with `tangent`, its A and type into the workspace. */
+static void identity(int n, double *a)
+{
+    memset(a, 0, sizeof(double) * (size_t)n * (size_t)n);
+    for (int i = 0; i < n; i++)
+        a[i * n + i] = 1.0;
+}
+
+/* Play one period from the state. With `orbit`, its type, stretches and contacts into the
+ * workspace, and with `tangent` its A too. */
 static cr_status play_period(cr_solver *sv, struct cr_periodic *ws, const cr_period *period,
-                             int tangent)
+                             int orbit, int tangent)
 {
     cr_status rc = CR_OK;
     int n = sv->model.n;
-    if (tangent) {
-        cr_orbit_begin(&ws->orbit);
+    if (orbit) {
+        cr_orbit_begin(&ws->orbit, tangent);
         sv->orbit = &ws->orbit;
     }
     for (size_t i = 0; i < period->steps && rc == CR_OK; i++)
         rc = cr_advance(sv, period->rates + i * (size_t)n, period->durations[i]);
     sv->orbit = NULL;
-    if (rc == CR_OK && tangent)
+    if (rc == CR_OK && orbit && tangent)
         memcpy(ws->A, ws->orbit.J, sizeof(double) * (size_t)n * (size_t)n);
+    else if (rc == CR_OK && orbit && ws->orbit.contacts == 0) /* no face met: A = I */
+        identity(n, ws->A);
     if (rc == CR_OK && sv->hooks.poll != NULL && sv->hooks.poll(sv->hooks.ctx, -1))
         rc = CR_STOPPED;
     return rc;
@@ -370,7 +415,7 @@ static cr_status verify(cr_solver *sv, struct cr_periodic *ws, const cr_period *
         restore(sv, &ws->back);
         place(sv, &ws->mark, ws->root);
         save(sv, &ws->start);
-        if ((rc = play_period(sv, ws, period, 1)) != CR_OK)
+        if ((rc = play_period(sv, ws, period, 1, 1)) != CR_OK)
             return rc;
         out->periods_run++;
         if (tension_gap(sv, ws, ws->root) <= CR_VERIFY &&
@@ -448,11 +493,9 @@ static cr_status try_orbit(cr_solver *sv, struct cr_periodic *ws, const cr_perio
     return CR_OK;
 }
 
-cr_status cr_run_periods(cr_solver *sv, const cr_period *period, cr_periodic_out *out)
+static cr_status run(cr_solver *sv, struct cr_periodic *ws, const cr_period *period,
+                     cr_periodic_out *out)
 {
-    struct cr_periodic *ws = workspace(sv);
-    if (ws == NULL)
-        return CR_NO_MEMORY;
     int exact = period->exact && ws->orbit_ok, done = 0;
     cr_periodic_out empty = {0, -1, 0, 0.0, 0.0, NAN, 0, 0};
     *out = empty;
@@ -460,9 +503,18 @@ cr_status cr_run_periods(cr_solver *sv, const cr_period *period, cr_periodic_out
     scales(sv, ws);
     for (long long p = 1; p <= period->max_periods; p++) {
         mark_start(sv, &ws->mark);
-        cr_status rc = play_period(sv, ws, period, exact);
+        /* the first period's A is never a candidate's (no type repeats yet): its type only */
+        cr_status rc = play_period(sv, ws, period, exact, p > 1);
         if (rc != CR_OK)
             return rc;
+        if (exact && p == 1 && ws->orbit.contacts > 0 &&
+            tension_gap(sv, ws, ws->mark.tension) <= CR_VERIFY) {
+            /* it came back at once: its A is that of the period it plays again, with it */
+            mark_start(sv, &ws->mark);
+            out->periods_run++;
+            if ((rc = play_period(sv, ws, period, 1, 1)) != CR_OK)
+                return rc;
+        }
         out->periods_run++;
         measure(sv, &ws->mark, out);
         if (exact) {
@@ -486,4 +538,18 @@ cr_status cr_run_periods(cr_solver *sv, const cr_period *period, cr_periodic_out
         }
     }
     return CR_OK;
+}
+
+cr_status cr_run_periods(cr_solver *sv, const cr_period *period, cr_periodic_out *out)
+{
+    struct cr_periodic *ws = workspace(sv);
+    if (ws == NULL)
+        return CR_NO_MEMORY;
+    if (ws->cached != NULL) { /* the period's rates stay where they are for the whole run */
+        cr_cache_clear(&ws->cache);
+        sv->cache = &ws->cache;
+    }
+    cr_status rc = run(sv, ws, period, out);
+    sv->cache = NULL;
+    return rc;
 }

@@ -236,3 +236,43 @@ cr_status cr_project(const cr_model *m, cr_scratch *s, const int *active, const 
     finish(m, &p, epsdot, out);
     return CR_OK;
 }
+
+/* -- the cache of a periodic run ------------------------------------------------------------ */
+
+void cr_cache_clear(cr_cache *cache)
+{
+    for (int i = 0; i < cache->slots; i++)
+        cache->rate[i] = NULL;
+    cache->used = 0;
+}
+
+cr_status cr_project_cached(cr_solver *sv, cr_cache *cache, const double *rate,
+                            const cr_motion **out)
+{
+    const cr_model *m = &sv->model;
+    uint64_t faces = 0;
+    for (int j = m->n1 - 1; j >= 0; j--)
+        faces = 3 * faces + (uint64_t)(sv->state.active[j] + 1);
+    uint64_t h = ((uint64_t)(uintptr_t)rate >> 3) * 0x9E3779B97F4A7C15ull ^ faces;
+    unsigned mask = (unsigned)cache->slots - 1u; /* slots: a power of two */
+    unsigned slot = (unsigned)(h ^ (h >> 29)) & mask;
+    for (int probe = 0; probe < cache->slots; probe++) {
+        if (cache->rate[slot] == NULL)
+            break;
+        if (cache->rate[slot] == rate && cache->faces[slot] == faces) {
+            *out = &cache->motion[slot];
+            return CR_OK;
+        }
+        slot = (slot + 1u) & mask;
+    }
+    int keep = cache->rate[slot] == NULL && 4 * (cache->used + 1) <= 3 * cache->slots;
+    cr_motion *into = keep ? &cache->motion[slot] : &sv->motion;
+    cr_status rc = cr_project(m, &sv->scratch, sv->state.active, rate, into);
+    *out = into;
+    if (rc == CR_OK && keep) {
+        cache->rate[slot] = rate;
+        cache->faces[slot] = faces;
+        cache->used++;
+    }
+    return rc;
+}

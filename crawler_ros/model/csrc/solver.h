@@ -91,6 +91,19 @@ typedef struct {
 
 struct cr_orbit; /* periodic.c: the tangent and the type of the period being played */
 
+/* Projections already made in a run whose rates stay put (a periodic run: one rate per step
+ * of the period): the projection depends only on the model, the active set and the rate, so
+ * a period played again finds its own (projection.c; bit for bit what cr_project() gives). */
+typedef struct {
+    const double **rate; /* per slot: the key's rate (its address), NULL when empty */
+    uint64_t *faces;     /* per slot: the key's active set, base 3 */
+    cr_motion *motion;   /* per slot: the projection */
+    int slots, used;     /* slots: a power of two */
+} cr_cache;
+
+/* Active sets of up to this many legs have a base-3 code in 64 bits (3^40 < 2^64). */
+#define CR_CACHE_MAX_LEGS 40
+
 typedef struct {
     cr_model model;
     cr_scratch scratch;
@@ -103,6 +116,7 @@ typedef struct {
     int record;                              /* keep events as columns */
     cr_hooks hooks;
     struct cr_orbit *orbit; /* set while a period's tangent is propagated (periodic.c) */
+    cr_cache *cache;        /* set while a periodic run plays (periodic.c), else NULL */
     struct cr_periodic *periodic; /* periodic.c's workspace, made on first use */
     void *block;
 } cr_solver;
@@ -168,6 +182,12 @@ int cr_outside(const cr_model *m, const double *tension, double tol);
 /* projection.c: the motion on `active` under rate `epsdot`, into `out` */
 cr_status cr_project(const cr_model *m, cr_scratch *s, const int *active, const double *epsdot,
                      cr_motion *out);
+
+/* The projection for the state's active set under `rate`, from `cache` when it was made
+ * before (else made into sv->motion and kept there). */
+cr_status cr_project_cached(cr_solver *sv, cr_cache *cache, const double *rate,
+                            const cr_motion **out);
+void cr_cache_clear(cr_cache *cache);
 
 /* evolution.c: hold `rate` for `duration`, exactly */
 cr_status cr_advance(cr_solver *sv, const double *rate, double duration);
