@@ -281,7 +281,9 @@ def print_cycle(r: dict[str, object], out: TextIO) -> None:
     out.write(f"displacement  {r['displacement_per_period']:.6g} per period (mean over legs)"
               f"{'  ' + how if how else ''}\n")
     rho = r["contraction"]
-    family = "  (1: a family of periodic orbits, not isolated)" if rho == 1.0 else ""
+    family = ("  (1: a family of periodic orbits, not isolated)"
+              if r["periodic"] and not r["orbit_exact"] and rho is not None
+              and rho > 1.0 - 1e-9 else "")
     out.write(f"contraction   {'-' if rho is None else f'{rho:.6g}'}{family}\n")
     to = r["periods_to_periodic"]
     out.write(f"periods       {'-' if to is None else to} before the orbit's piece, "
