@@ -42,6 +42,7 @@ import time
 from collections.abc import Iterator
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
+from typing import Any
 
 from crawler_ros.model import Crawler, CrawlerParams, gait_schedule
 from crawler_ros.model.strategies import gait_phases
@@ -194,12 +195,12 @@ def part_solver(quick: bool, cores: int) -> None:
         played = intervals(sweep, data)
         per_interval = events_per_interval(sweep, data)
         med, mid = median_events_point(per_interval), sweep.total // 2
-        single, single_mid = (0.0, 0.0), (0.0, 0.0)
+        best, best_mid = (0.0, 0.0), (0.0, 0.0)
         for _ in range(3):  # interleaved, best of each: the machine's load hits both alike
             t1 = min(t1, timed_sweep(text, workers=1)[0])
-            single = max(single, single_crawler_rate(sweep, med))
-            single_mid = max(single_mid, single_crawler_rate(sweep, mid))
-        (single, ev), (single_mid, ev_mid) = single, single_mid
+            best = max(best, single_crawler_rate(sweep, med))
+            best_mid = max(best_mid, single_crawler_rate(sweep, mid))
+        (single, ev), (single_mid, ev_mid) = best, best_mid
         rate = played / t1
         print(f"   {name:9s} {len(data['point']):6d} points, {played / len(data['point']):6.1f} "
               f"intervals/point: {rate / 1e6:.2f} M intervals/s "
@@ -259,12 +260,12 @@ def iteration_only() -> Iterator[None]:
     iteration until the state repeats to 1e-12; in this process, so run with one worker)."""
     from crawler_ros.sweep import compute
 
-    exact = compute.run_periodic_batch
-    compute.run_periodic_batch = functools.partial(exact, exact=False)  # type: ignore[assignment]
+    exact = compute.run_periodic_batch  # type: ignore[attr-defined]  # the module's own name
+    setattr(compute, "run_periodic_batch", functools.partial(exact, exact=False))  # noqa: B010
     try:
         yield
     finally:
-        compute.run_periodic_batch = exact  # type: ignore[assignment]
+        setattr(compute, "run_periodic_batch", exact)  # noqa: B010
 
 
 def part_orbits(quick: bool, cores: int) -> None:
@@ -276,7 +277,7 @@ def part_orbits(quick: bool, cores: int) -> None:
                        ("settling (both ways, small amplitude)",
                         BOTH_WAYS_SMALL % (50 if quick else 500)),
                        ("paper atlas", ATLAS % (100 if quick else 500))):
-        runs: dict[str, tuple[float, dict[str, list]]] = {}
+        runs: dict[str, tuple[float, dict[str, list[Any]]]] = {}
         for _ in range(3):
             for mode in ("iteration", "exact"):
                 with iteration_only() if mode == "iteration" else nullcontext():

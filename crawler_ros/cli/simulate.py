@@ -281,6 +281,7 @@ def print_cycle(r: dict[str, object], out: TextIO) -> None:
     out.write(f"displacement  {r['displacement_per_period']:.6g} per period (mean over legs)"
               f"{'  ' + how if how else ''}\n")
     rho = r["contraction"]
+    assert rho is None or isinstance(rho, float)
     family = ("  (1: a family of periodic orbits, not isolated)"
               if r["periodic"] and not r["orbit_exact"] and rho is not None
               and rho > 1.0 - 1e-9 else "")

@@ -17,14 +17,16 @@ from .events import Slip
 from .params import ModelError
 from .polytope import Bound
 
+_compiled: ModuleType | None
 try:
-    from . import _kernel as _compiled
+    from . import _kernel
 except ImportError:  # built without a C compiler or Python headers
     _compiled = None
 else:
     # the kernel hands back faces and slips as these enum members (values -1, 0, +1)
-    _compiled.members((Bound.BACKWARD, Bound.NONE, Bound.FORWARD),
-                      (Slip.BACKWARD, Slip.STILL, Slip.FORWARD))
+    _kernel.members((Bound.BACKWARD, Bound.NONE, Bound.FORWARD),
+                    (Slip.BACKWARD, Slip.STILL, Slip.FORWARD))
+    _compiled = _kernel
 
 INSTALL_HINT = ("the compiled solver crawler_ros.model._kernel was not built: install a C "
                 "compiler and the Python headers (e.g. `apt install gcc python3-dev`), then "

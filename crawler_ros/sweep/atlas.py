@@ -117,7 +117,8 @@ def _most_segments(sweep: Sweep) -> int:
     """The largest N of the sweep (its body is at most that many of the longest segment)."""
     for a in sweep.axes:
         if a.name == "segments":
-            return int(max(a.values) if a.values is not None else a.high)  # type: ignore[call-overload]
+            values = [int(v) for v in a.values] if a.values is not None else [int(a.high)]  # type: ignore[call-overload]  # noqa: E501 - Axis.values holds objects; segments are ints
+            return max(values)
     return _segments(sweep)
 
 
