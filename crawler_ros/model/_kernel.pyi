@@ -84,7 +84,9 @@ def periodic_batch(*, spring: Buffer, stiffness: Buffer, rest_length: Buffer,
                    ) -> dict[str, memoryview]:
     """M crawlers of one N ([M, N] and [M, N + 1] float64 columns; the period [P] and
     [P, N], or [M, P] and [M, P, N]), each run until periodic: the columns of
-    ``periodic.COLUMNS`` but ``stroke_per_period``, M items each."""
+    ``periodic.COLUMNS`` but ``stroke_per_period``, and ``outside`` (1 + the first leg whose
+    friction bound a point's initial tension breaks: that point did not run; else 0), M
+    items each."""
 
 def members(bounds: tuple[Bound, Bound, Bound], slips: tuple[Slip, Slip, Slip], /) -> None:
     """The enum members the getters return for -1, 0, +1."""

@@ -5,6 +5,7 @@
  */
 #include "_kernel.h"
 
+#include <math.h>
 #include <string.h>
 
 /* The inputs, by keyword; shapes in points M, segments N, legs N + 1, steps P. */
@@ -14,9 +15,11 @@ static const char *batch_names[B_ARRAYS] = {
     "spring", "stiffness", "rest_length", "friction_forward", "friction_backward", "snap_tol",
     "domain_tol", "eps0", "legs0", "tension0", "durations", "rates"};
 
-/* The outputs (the names of periodic.COLUMNS): 'd' float64, 'q' int64, '?' bool. */
+/* The outputs (the names of periodic.COLUMNS, and `outside`: 1 + the first leg whose
+ * friction bound the initial tension breaks, that point not run, else 0): 'd' float64,
+ * 'q' int64, '?' bool. */
 enum { O_DISPLACEMENT, O_PERIODIC, O_TO_PERIODIC, O_EVENTS, O_DISSIPATED, O_CONTRACTION,
-       O_EXACT, O_UNIQUE, O_RUN, O_ARRAYS };
+       O_EXACT, O_UNIQUE, O_RUN, O_OUTSIDE, O_ARRAYS };
 static const struct {
     const char *name;
     char format;
@@ -24,7 +27,7 @@ static const struct {
                          {"periods_to_periodic", 'q'},     {"events_per_period", 'q'},
                          {"dissipated_per_period", 'd'},   {"contraction", 'd'},
                          {"orbit_exact", '?'},             {"unique", '?'},
-                         {"periods_run", 'q'}};
+                         {"periods_run", 'q'},             {"outside", 'q'}};
 
 typedef struct {
     Py_buffer in[B_ARRAYS];
@@ -101,8 +104,9 @@ static int inputs(batch *b, PyObject *const *objs)
     return 0;
 }
 
-/* Point i's model and state into the solver, from the batch's columns. */
-static void load_point(cr_solver *sv, const batch *b, Py_ssize_t i, const settings *set)
+/* Point i's model and state into the solver, from the batch's columns; the first leg whose
+ * friction bound its tension breaks (by more than its domain tolerance), or -1. */
+static int load_point(cr_solver *sv, const batch *b, Py_ssize_t i, const settings *set)
 {
     cr_model *m = &sv->model;
     cr_state *st = &sv->state;
@@ -119,6 +123,7 @@ static void load_point(cr_solver *sv, const batch *b, Py_ssize_t i, const settin
     memset(st->active, 0, sizeof(int) * n1);
     cr_mark_faces(m, st->active, st->tension, b->v[B_DOMAIN][i]);
     cr_fresh_start(sv);
+    return cr_outside(m, st->tension, b->v[B_DOMAIN][i]);
 }
 
 static void store_row(batch *b, Py_ssize_t i, const cr_periodic_out *o, int unique)
@@ -133,6 +138,7 @@ static void store_row(batch *b, Py_ssize_t i, const cr_periodic_out *o, int uniq
     col[O_EXACT][i] = (char)o->orbit_exact;
     col[O_UNIQUE][i] = (char)unique;
     ((int64_t *)col[O_RUN])[i] = o->periods_run;
+    ((int64_t *)col[O_OUTSIDE])[i] = 0;
 }
 
 /* Ctrl-C is honoured after every period of every point. */
@@ -157,10 +163,12 @@ static cr_status run(batch *b, const settings *set)
         size_t at = b->per_point ? (size_t)i * (size_t)b->steps : 0;
         cr_period period = {b->v[B_DURATIONS] + at, b->v[B_RATES] + at * (size_t)b->n,
                             (size_t)b->steps, set->max_periods, set->tol, set->exact};
-        cr_periodic_out o;
-        load_point(&sv, b, i, set);
-        if ((rc = cr_run_periods(&sv, &period, &o)) == CR_OK)
-            store_row(b, i, &o, sv.state.unique);
+        cr_periodic_out o = {0, -1, 0, 0.0, 0.0, NAN, 0, 0};
+        int bad = load_point(&sv, b, i, set);
+        if (bad < 0 && (rc = cr_run_periods(&sv, &period, &o)) != CR_OK)
+            break;
+        store_row(b, i, &o, bad < 0 ? sv.state.unique : 1);
+        ((int64_t *)b->col[O_OUTSIDE])[i] = bad + 1;
     }
     if (rc != CR_OK)
         kernel_raise_status(rc, &sv.model);

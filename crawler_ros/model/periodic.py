@@ -44,7 +44,7 @@ from .params import (
     segment_tension,
     spring_constant,
 )
-from .polytope import DOMAIN_TOL, StasisDomain, breaks_bound, friction_force_columns
+from .polytope import DOMAIN_TOL, StasisDomain
 from .schedule import Schedule
 from .steps import Repeat, Step
 
@@ -241,7 +241,9 @@ def _start(k: np.ndarray, length: np.ndarray, fp: np.ndarray, fm: np.ndarray,
            eps0: np.ndarray | None, legs0: np.ndarray | None) -> dict[str, np.ndarray]:
     """What the solver needs of each point, by the package's own formulas on columns: the
     springs, the initial state (zeros and the reference positions by default) and its
-    tension, the snap and domain tolerances (relative to each point's largest friction)."""
+    tension, the snap and domain tolerances (relative to each point's largest friction). The
+    solver checks that tension against K and puts it on its faces (``cr_outside``,
+    ``cr_mark_faces``: StasisDomain's rules, compared bit for bit by the tests)."""
     import numpy as np
 
     m, n = k.shape
@@ -267,20 +269,18 @@ def _solve(k: np.ndarray, length: np.ndarray, fp: np.ndarray, fm: np.ndarray, d:
 
     m = len(k)
     _check_finite(k, length, d, r, max_periods)
-    start = _start(k, length, fp, fm, eps0, legs0)
-    outside = breaks_bound(friction_force_columns(start["tension0"]), -fp, fm,
-                           start["domain_tol"][:, None]).any(axis=1)
-    if outside.any():
-        _refuse_start(int(np.flatnonzero(outside)[0]), m, k, length, fp, fm, [eps0, legs0])
-    stroke = stroke_columns(d, r)
     if not m:
-        cols = {name: np.zeros(0, dtype=_DTYPES[c.kind]) for name, c in COLUMNS.items()}
-        return cols
+        return {name: np.zeros(0, dtype=_DTYPES[c.kind]) for name, c in COLUMNS.items()}
     out = kernel.require().periodic_batch(
         stiffness=k, rest_length=length, friction_forward=fp, friction_backward=fm,
         durations=d, rates=r, max_periods=max_periods, tol=PERIODIC_TOL, tie=TIE,
-        max_contacts_per_leg=MAX_EVENTS_PER_LEG, exact=exact, **start)
+        max_contacts_per_leg=MAX_EVENTS_PER_LEG, exact=exact,
+        **_start(k, length, fp, fm, eps0, legs0))
     cols = {name: np.asarray(view) for name, view in out.items()}
+    outside = np.flatnonzero(cols["outside"])  # the kernel's check against K (polytope.c)
+    if outside.size:
+        _refuse_start(int(outside[0]), m, k, length, fp, fm, [eps0, legs0])
+    stroke = stroke_columns(d, r)
     cols["stroke_per_period"] = np.broadcast_to(stroke, (m,)).copy()
     return {name: cols[name] for name in COLUMNS}
 

@@ -14,7 +14,6 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import Any
 
 from .params import CrawlerParams, ModelError, finite_vector
 
@@ -49,21 +48,6 @@ def friction_forces(tension: Sequence[float]) -> tuple[float, ...]:
     return tuple(padded[j] - padded[j + 1] for j in range(len(tension) + 1))
 
 
-def breaks_bound(force: Any, lower: Any, upper: Any, tol: Any) -> Any:
-    """True where a friction force lies outside ``[lower - tol, upper + tol]``: the rule of
-    ``StasisDomain.check``, for one leg or numpy columns alike."""
-    return (force < lower - tol) | (force > upper + tol)
-
-
-def friction_force_columns(tension: Any) -> Any:
-    """``friction_forces`` of every row of a [M, N] numpy array: [M, N + 1]."""
-    import numpy as np
-
-    padded = np.zeros((tension.shape[0], tension.shape[1] + 2))
-    padded[:, 1:-1] = tension
-    return padded[:, :-1] - padded[:, 1:]
-
-
 def check_tension(params: CrawlerParams, tension: Sequence[float],
                   field: str = "initial") -> None:
     """Raise ModelError naming the first leg whose friction bound ``tension`` breaks (beyond
@@ -73,7 +57,7 @@ def check_tension(params: CrawlerParams, tension: Sequence[float],
     forces = friction_forces(tension)
     for j, (f, fp, fm) in enumerate(zip(forces, params.friction_forward,
                                         params.friction_backward)):
-        if breaks_bound(f, -fp, fm, tol):
+        if f < -fp - tol or f > fm + tol:
             raise ModelError(
                 field,
                 f"tension {tuple(tension)} is outside the stasis domain: friction "
