@@ -378,7 +378,14 @@ class Sweep:
         code = np.zeros(count, dtype=np.int64)
         for name in GROUP_KEYS:
             if name in columns:
-                uniq, inverse = np.unique(np.asarray(columns[name]), return_inverse=True)
+                values = columns[name]
+                if isinstance(values, np.ndarray):
+                    uniq, inverse = np.unique(values, return_inverse=True)
+                else:  # names: a code each by first appearance (no string array, no sort)
+                    seen: dict[object, int] = {}
+                    inverse = np.fromiter((seen.setdefault(v, len(seen)) for v in values),
+                                          dtype=np.int64, count=count)
+                    uniq = np.arange(len(seen))
                 code = code * len(uniq) + inverse.reshape(-1)
         kinds = self.column_types()
         out = []

@@ -77,14 +77,15 @@ def _write_atomic(table: Any, path: Path, durable: bool) -> None:
     each was most of a small sweep's time); after an OS crash a resume checks them and names
     an unreadable one.
 
-    Float columns are written without a dictionary (their values rarely repeat, and the
-    dictionary attempt costs more than the rest of the write); chunks, read once by the
-    merge, with the faster snappy."""
+    Only text, boolean and list columns are dictionary-encoded (numbers rarely repeat, the
+    point index never, and the dictionary attempt costs more than the rest of the write);
+    chunks, read once by the merge, with the faster snappy."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    dictionary = [f.name for f in table.schema if not pa.types.is_floating(f.type)]
+    dictionary = [f.name for f in table.schema if pa.types.is_string(f.type)
+                  or pa.types.is_boolean(f.type) or pa.types.is_list(f.type)]
     pq.write_table(table, tmp, compression="zstd" if durable else "snappy",
                    use_dictionary=dictionary)
     if durable:
