@@ -34,7 +34,8 @@ def _requirements() -> ModuleType:
 
 REQ = _requirements()
 EXTRAS = {name: list(pip) for name, (_what, pip, _modules) in REQ.EXTRAS.items()}
-EXTRAS["test"] = [*(r for name in EXTRAS if name != "ros" for r in EXTRAS[name]), *REQ.TEST]
+EXTRAS["test"] = [*(r for name in EXTRAS if name not in REQ.NOT_IN_TEST for r in EXTRAS[name]),
+                   *REQ.TEST]
 
 setup(
     name=PACKAGE,
@@ -54,7 +55,13 @@ setup(
         "Topic :: Scientific/Engineering :: Physics",
     ],
     packages=find_packages(exclude=["test", "test.*", "bench"]),
-    package_data={PACKAGE: ["py.typed", "model/_kernel.pyi"]},
+    # the interface definitions crawler-ros build-interfaces builds, and its CMake fix-ups
+    package_data={PACKAGE: ["py.typed", "model/_kernel.pyi"],
+                  f"{PACKAGE}.interfaces": ["cmake/*.cmake", "definitions/COLCON_IGNORE",
+                                            "definitions/*/package.xml",
+                                            "definitions/*/CMakeLists.txt",
+                                            "definitions/*/*/*.msg", "definitions/*/*/*.srv",
+                                            "definitions/*/*/*.action"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

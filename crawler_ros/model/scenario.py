@@ -11,7 +11,7 @@ from ..documents import DocumentError, Policy
 from .evolution import Crawler
 from .params import DEFAULTS, LARGEST, CrawlerParams, ModelError, finite_vector
 from .polytope import initial_state
-from .schedule import MAX_DEPTH, Schedule, parse_schedule, stroke
+from .schedule import MAX_DEPTH, Schedule, parse_schedule, segments_of, stroke
 from .steps import Item, Step
 from .strategies import gait_schedule
 
@@ -24,6 +24,7 @@ class Scenario:
     eps: tuple[float, ...] | None
     legs: tuple[float, ...] | None
     schedule: Schedule
+    amplitude: float | None = None  # the gait's, when the file plays a built-in gait
 
     def crawler(self, record_events: bool = True) -> Crawler:
         """A fresh crawler in this scenario's initial state."""
@@ -59,6 +60,7 @@ def scenario_from_dict(data: object) -> Scenario:
     legs = finite_vector("initial.legs", initial["legs"], n + 1) if "legs" in initial else None
     if ("schedule" in top) == ("gait" in top):
         raise ModelError("file", "needs exactly one of 'schedule' or 'gait'")
+    amplitude = None
     if "schedule" in top:
         schedule = parse_schedule(top["schedule"], n, eps0=eps)
     else:
@@ -69,9 +71,10 @@ def scenario_from_dict(data: object) -> Scenario:
         schedule = gait_schedule(str(gait["name"]), gait["amplitude"],  # type: ignore[arg-type]
                                  gait.get("phase_duration", 1.0),  # type: ignore[arg-type]
                                  gait.get("periods", 1), n)  # type: ignore[arg-type]
+        amplitude = float(gait["amplitude"])  # type: ignore[arg-type]  # gait_schedule checked
     initial_state(params, eps, legs)  # the initial tension is in K
     check_finite(params, schedule)
-    return Scenario(params, eps, legs, schedule)
+    return Scenario(params, eps, legs, schedule, amplitude)
 
 
 def _check_rates(params: CrawlerParams, items: tuple[Item, ...], field: str) -> None:
@@ -134,11 +137,17 @@ def _read(path: Path, policy: Policy = SCHEDULE_FILE, named: bool = False) -> ob
                          ) from None
 
 
-def load_schedule_file(path: str | Path, segments: int) -> list[Step]:
-    """One period of a gait file: a YAML/JSON list of steps (repeats allowed), unrolled."""
+def load_schedule_file(path: str | Path, segments: int | None = None) -> list[Step]:
+    """One period of a gait file: a YAML/JSON list of steps (repeats allowed), unrolled, for
+    a crawler of ``segments`` segments (None: as many as the file's steps have)."""
     data = _read(Path(path), GAIT_FILE, named=True)
     if isinstance(data, Mapping) and "schedule" in data:
         data = data["schedule"]
+    if segments is None:
+        segments = segments_of(data)
+        if segments is None or segments < 1:
+            raise ModelError("gait_file", "no step says how many segments (eps_rate, targets "
+                                          "or trajectory positions)")
     schedule = parse_schedule(data, segments, "gait_file")
     if schedule.step_count > MAX_GAIT_PHASES:
         raise ModelError("gait_file", f"{schedule.step_count} phases; at most {MAX_GAIT_PHASES}")
