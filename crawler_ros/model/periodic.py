@@ -30,6 +30,7 @@ tensions, tolerances); ``run_periodic`` and ``run_periodic_many`` are thin wrapp
 from __future__ import annotations
 
 import math
+from array import array
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, NamedTuple
@@ -414,8 +415,6 @@ def run_periodic(params: CrawlerParams, period: Sequence[Step] | Schedule,
     ``legs0`` set the initial state (zeros and the reference positions by default); its
     tension must lie in the stasis domain. Raises ModelError on bad input.
     """
-    import numpy as np
-
     n = params.segments
     prefix: Schedule | None = None
     if isinstance(period, Schedule):
@@ -426,30 +425,105 @@ def run_periodic(params: CrawlerParams, period: Sequence[Step] | Schedule,
         if max_periods is None:
             max_periods = count
     max_periods = _whole_periods(max_periods)
-    durations, rates = _columns(period, n)  # Steps are validated: finite, durations >= 0
-    e = None if eps0 is None else np.array([finite_vector("eps0", eps0, n)])
-    legs = None if legs0 is None else np.array([finite_vector("legs0", legs0, n + 1)])
+    durations, rates = _steps(period, n)  # Steps are validated: finite, durations >= 0
+    e = None if eps0 is None else finite_vector("eps0", eps0, n)
+    legs = None if legs0 is None else finite_vector("legs0", legs0, n + 1)
+    _check_finite_one(params, durations, rates, max_periods)
     if prefix is not None and prefix.items:
         return _after_prefix(params, prefix, durations, rates, max_periods, e, legs, exact)
-    # CrawlerParams are validated: straight to the C call
-    return _result(_solve(*_params_columns([params]), durations, rates, max_periods, e, legs,
-                          exact), 0)
+    return _run_one(params, durations, rates, max_periods, e, legs, exact)
 
 
-def _after_prefix(params: CrawlerParams, prefix: Schedule, durations: np.ndarray,
-                  rates: np.ndarray, max_periods: int, eps0: np.ndarray | None,
-                  legs0: np.ndarray | None, exact: bool) -> PeriodicResult:
+def _steps(period: Sequence[Step], segments: int) -> tuple[list[float], list[float]]:
+    """One period's durations and rates (row by row), every step checked to be a Step of
+    ``segments`` rates."""
+    if not period:
+        raise ModelError("period", "is empty")
+    durations: list[float] = []
+    rates: list[float] = []
+    for i, step in enumerate(period):
+        if not isinstance(step, Step):
+            raise ModelError(f"period[{i}]", f"expected a Step, got {type(step).__name__}")
+        if len(step.eps_rate) != segments:
+            raise ModelError(f"period[{i}].eps_rate",
+                             f"expected {segments} values, got {len(step.eps_rate)}")
+        durations.append(step.duration)
+        rates.extend(step.eps_rate)
+    return durations, rates
+
+
+def _check_finite_one(params: CrawlerParams, durations: list[float], rates: list[float],
+                      max_periods: int) -> None:
+    """``_check_finite`` for one crawler, in Python floats (the same test, no numpy)."""
+    big = LARGEST / 4
+    rate = max(map(abs, rates))
+    longest = sum(durations) * max_periods
+    if (rate * max(max(params.stiffness), 1.0) <= big and longest <= big
+            and rate * longest * params.segments * max(max(params.rest_length), 1.0) <= big):
+        return
+    from .scenario import check_finite
+
+    n = params.segments
+    steps = tuple(Step(d, tuple(rates[i * n:(i + 1) * n])) for i, d in enumerate(durations))
+    check_finite(params, Schedule(n, (Repeat(max_periods, steps),)), "period")
+
+
+def _matrix(rows: Sequence[Sequence[float]]) -> memoryview:
+    """A [len(rows), len(rows[0])] float64 buffer of Python floats (no numpy for one point)."""
+    flat = array("d", [x for row in rows for x in row])
+    return memoryview(flat).cast("B").cast("d", (len(rows), len(rows[0])))
+
+
+def _vector(values: Sequence[float]) -> memoryview:
+    """A [len(values)] float64 buffer."""
+    return memoryview(array("d", values))
+
+
+def _run_one(params: CrawlerParams, durations: list[float], rates: list[float],
+             max_periods: int, eps0: tuple[float, ...] | None, legs0: tuple[float, ...] | None,
+             exact: bool) -> PeriodicResult:
+    """One crawler through the batch's C call, its set-up in Python floats: ``_start`` and
+    ``stroke_columns`` on one row, the same formulas in the same order (the tests compare the
+    two bit for bit)."""
+    n = params.segments
+    eps = eps0 if eps0 is not None else (0.0,) * n
+    legs = legs0 if legs0 is not None else params.reference_positions
+    force = params.force_scale
+    out = kernel.require().periodic_batch(
+        spring=_matrix([params.spring]), stiffness=_matrix([params.stiffness]),
+        rest_length=_matrix([params.rest_length]),
+        friction_forward=_matrix([params.friction_forward]),
+        friction_backward=_matrix([params.friction_backward]),
+        snap_tol=_vector([SNAP * force]), domain_tol=_vector([DOMAIN_TOL * force]),
+        eps0=_matrix([eps]), legs0=_matrix([legs]), tension0=_matrix([params.tension(legs,
+                                                                                      eps)]),
+        durations=_vector(durations),
+        rates=_matrix([rates[i * n:(i + 1) * n] for i in range(len(durations))]),
+        max_periods=max_periods, tol=PERIODIC_TOL, tie=TIE,
+        max_contacts_per_leg=MAX_EVENTS_PER_LEG, exact=exact)
+    if out["outside"][0]:
+        StasisDomain(params).check(params.tension(legs, eps), "initial")
+        raise ModelError("initial", "tension outside the stasis domain")  # not reached
+    row = {name: view[0] for name, view in out.items()}
+    row["stroke_per_period"] = sum(abs(r) * d for i, d in enumerate(durations)
+                                   for r in rates[i * n:(i + 1) * n])
+    return result_of(row)
+
+
+def _after_prefix(params: CrawlerParams, prefix: Schedule, durations: list[float],
+                  rates: list[float], max_periods: int, eps0: tuple[float, ...] | None,
+                  legs0: tuple[float, ...] | None, exact: bool) -> PeriodicResult:
     """``prefix`` played once from the initial state, then the periodic run from there."""
     from .evolution import Crawler
 
-    k, length, _, _ = _params_columns([params])
-    _check_finite(k, length, durations, rates, max_periods)
-    crawler = Crawler(params, None if eps0 is None else eps0[0].tolist(),
-                      None if legs0 is None else legs0[0].tolist(), record_events=False)
+    crawler = Crawler(params, eps0, legs0, record_events=False)
     crawler.run(prefix)
     solver = crawler._solver  # the same solver goes on from the prefix's end
-    out = solver.periodic(durations, rates, max_periods, PERIODIC_TOL, exact)
-    out["stroke_per_period"] = float(stroke_columns(durations, rates))
+    out = solver.periodic(array("d", durations), array("d", rates), max_periods, PERIODIC_TOL,
+                          exact)
+    n = params.segments
+    out["stroke_per_period"] = sum(abs(r) * d for i, d in enumerate(durations)
+                                   for r in rates[i * n:(i + 1) * n])
     return result_of(out)
 
 
