@@ -1,10 +1,12 @@
 /* Slip events (a leg starting, stopping or reversing), counted always, kept as columns when
- * the solver records: time, leg (0-based), slip before and after. */
+ * the solver records: time, leg (0-based), slip before and after. Recording one is
+ * cr_record_slip() in events.h (inline: it runs at every slip change); growing the columns
+ * is here. */
 #include <stdlib.h>
 
 #include "solver.h"
 
-static cr_status grow(cr_events *ev)
+cr_status cr_events_grow(cr_events *ev)
 {
     size_t cap = ev->cap ? 2 * ev->cap : 1024;
     double *t = realloc(ev->time, cap * sizeof(double));
@@ -37,27 +39,4 @@ void cr_events_free(cr_events *ev)
     ev->leg = NULL;
     ev->before = ev->after = NULL;
     ev->len = ev->cap = 0;
-}
-
-/* The legs whose slip differs from the state's are events at the state's time. */
-cr_status cr_record_slip(cr_solver *sv, const int *slip)
-{
-    cr_state *st = &sv->state;
-    cr_events *ev = &sv->events;
-    for (int j = 0; j < sv->model.n1; j++) {
-        if (slip[j] == st->slip[j])
-            continue;
-        st->event_count++;
-        if (sv->record) {
-            if (ev->len == ev->cap && grow(ev) != CR_OK)
-                return CR_NO_MEMORY;
-            ev->time[ev->len] = st->time;
-            ev->leg[ev->len] = j;
-            ev->before[ev->len] = (int8_t)st->slip[j];
-            ev->after[ev->len] = (int8_t)slip[j];
-            ev->len++;
-        }
-        st->slip[j] = slip[j];
-    }
-    return CR_OK;
 }

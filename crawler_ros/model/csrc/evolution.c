@@ -6,6 +6,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "events.h"
 #include "orbit.h"
 #include "solver.h"
 
@@ -86,6 +87,9 @@ cr_status cr_advance(cr_solver *sv, const double *rate, double duration)
     const cr_model *m = &sv->model;
     const cr_motion *mo = &sv->motion;
     cr_state *st = &sv->state;
+    /* loaded once: the stores into the state below could alias them for the compiler */
+    struct cr_orbit *const orbit = sv->orbit;
+    cr_cache *const cache = sv->cache;
     int n1 = m->n1, nhits;
     cr_status rc;
     memcpy(st->eps_rate, rate, sizeof(double) * (size_t)m->n);
@@ -93,16 +97,15 @@ cr_status cr_advance(cr_solver *sv, const double *rate, double duration)
         return CR_OK;
     double remaining = duration;
     for (long it = 0; it < m->max_contacts; it++) {
-        rc = sv->cache != NULL ? cr_project_cached(sv, sv->cache, rate, &mo)
-                               : cr_project(m, &sv->scratch, st->active, rate, &sv->motion);
+        rc = cache != NULL ? cr_project_cached(sv, cache, rate, &mo)
+                           : cr_project(m, &sv->scratch, st->active, rate, &sv->motion);
         if (rc != CR_OK)
             return rc;
-        if (sv->orbit != NULL)
+        if (orbit != NULL)
             cr_orbit_projected(sv, mo, it == 0);
         double hit_time = first_contact(sv, mo, &nhits);
         double step = (hit_time <= remaining) ? hit_time : remaining;
-        if (sv->orbit != NULL && (rc = cr_orbit_stretch(sv, mo, step, hit_time <= remaining))
-                                     != CR_OK)
+        if (orbit != NULL && (rc = cr_orbit_stretch(sv, mo, step, hit_time <= remaining)) != CR_OK)
             return rc;
         if (step > 0.0 && (rc = move(sv, mo, rate, step)) != CR_OK)
             return rc;
@@ -114,7 +117,7 @@ cr_status cr_advance(cr_solver *sv, const double *rate, double duration)
             st->active[sv->walk_hits[h]] = sv->walk_faces[h];
         cr_snap(m, st->active, st->tension);
         if (remaining <= 0.0) /* the interval ends on a new face */
-            return sv->orbit != NULL ? cr_orbit_contact_ends_step(sv, rate) : CR_OK;
+            return orbit != NULL ? cr_orbit_contact_ends_step(sv, rate) : CR_OK;
     }
     return CR_TOO_MANY_CONTACTS;
 }

@@ -118,7 +118,10 @@ cr_status cr_play(cr_solver *sv, cr_source *src, long long limit, long long ever
     for (;;) {
         if (limit >= 0 && *played >= limit)
             return CR_OK;
-        cr_status rc = src->next(src, sv->model.n, &duration, sv->rate, &have);
+        /* a program's steps by a direct call (inlined here), any other source's by its own */
+        cr_status rc = src->next == program_next
+                           ? program_next(src, sv->model.n, &duration, sv->rate, &have)
+                           : src->next(src, sv->model.n, &duration, sv->rate, &have);
         if (rc != CR_OK || !have)
             return rc;
         if ((rc = cr_advance(sv, sv->rate, duration)) != CR_OK)

@@ -7,7 +7,8 @@
  *                 solved as an LCP on the active faces for the leg velocities
  *   evolution.c   `cr_advance()`: the face-to-face walk under a constant rate (exact contact
  *                 times, ties, the position snap), energy and dissipation
- *   events.c      `cr_record_slip()`: slip changes as columns (time, leg, before, after)
+ *   events.c      `cr_record_slip()` (events.h): slip changes as columns (time, leg, before,
+ *                 after)
  *   schedule.c    `cr_play()`: steps from a source (columns and a program of nested repeats)
  *   periodic.c    `cr_run_periods()`: whole periods until the motion is periodic, the exact
  *                 limit cycle of the period map (orbit.c: its tangent and linear algebra)
@@ -192,8 +193,8 @@ void cr_cache_clear(cr_cache *cache);
 /* evolution.c: hold `rate` for `duration`, exactly */
 cr_status cr_advance(cr_solver *sv, const double *rate, double duration);
 
-/* events.c */
-cr_status cr_record_slip(cr_solver *sv, const int *slip);
+/* events.c (recording one: cr_record_slip() in events.h) */
+cr_status cr_events_grow(cr_events *ev);
 void cr_events_free(cr_events *ev);
 
 /* schedule.c: where the next step comes from */
