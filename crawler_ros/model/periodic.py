@@ -468,15 +468,11 @@ def _check_finite_one(params: CrawlerParams, durations: list[float], rates: list
     check_finite(params, Schedule(n, (Repeat(max_periods, steps),)), "period")
 
 
-def _matrix(rows: Sequence[Sequence[float]]) -> memoryview:
-    """A [len(rows), len(rows[0])] float64 buffer of Python floats (no numpy for one point)."""
-    flat = array("d", [x for row in rows for x in row])
-    return memoryview(flat).cast("B").cast("d", (len(rows), len(rows[0])))
-
-
-def _vector(values: Sequence[float]) -> memoryview:
-    """A [len(values)] float64 buffer."""
-    return memoryview(array("d", values))
+#: The batch's inputs for one crawler, in the order ``_run_one`` lays them out: name and
+#: row width (``n``: segments, ``n1``: legs, 1: one value, ``steps``/``rates``: the period).
+_ONE = (("spring", "n"), ("stiffness", "n"), ("rest_length", "n"), ("friction_forward", "n1"),
+        ("friction_backward", "n1"), ("snap_tol", 1), ("domain_tol", 1), ("eps0", "n"),
+        ("legs0", "n1"), ("tension0", "n"), ("durations", "steps"), ("rates", "rates"))
 
 
 def _run_one(params: CrawlerParams, durations: list[float], rates: list[float],
@@ -484,25 +480,36 @@ def _run_one(params: CrawlerParams, durations: list[float], rates: list[float],
              exact: bool) -> PeriodicResult:
     """One crawler through the batch's C call, its set-up in Python floats: ``_start`` and
     ``stroke_columns`` on one row, the same formulas in the same order (the tests compare the
-    two bit for bit)."""
+    two bit for bit), every input a view of one float64 array (no numpy for one point)."""
     n = params.segments
     eps = eps0 if eps0 is not None else (0.0,) * n
     legs = legs0 if legs0 is not None else params.reference_positions
     force = params.force_scale
+    spring = params.spring
+    tension = tuple(segment_tension(a, length, legs[i + 1] - legs[i], e)
+                    for i, (a, length, e) in enumerate(zip(spring, params.rest_length, eps)))
+    values = (spring, params.stiffness, params.rest_length, params.friction_forward,
+              params.friction_backward, (SNAP * force,), (DOMAIN_TOL * force,), eps, legs,
+              tension, durations, rates)
+    flat = array("d")
+    for v in values:
+        flat.extend(v)
+    raw = memoryview(flat).cast("B")
+    steps = len(durations)
+    widths = {"n": n, "n1": n + 1, 1: 1, "steps": steps, "rates": steps * n}
+    views: dict[str, memoryview] = {}
+    at = 0
+    for name, width in _ONE:
+        size = widths[width]
+        part = raw[8 * at:8 * (at + size)]
+        views[name] = (part.cast("d") if width in (1, "steps") else
+                       part.cast("d", (steps, n) if width == "rates" else (1, size)))
+        at += size
     out = kernel.require().periodic_batch(
-        spring=_matrix([params.spring]), stiffness=_matrix([params.stiffness]),
-        rest_length=_matrix([params.rest_length]),
-        friction_forward=_matrix([params.friction_forward]),
-        friction_backward=_matrix([params.friction_backward]),
-        snap_tol=_vector([SNAP * force]), domain_tol=_vector([DOMAIN_TOL * force]),
-        eps0=_matrix([eps]), legs0=_matrix([legs]), tension0=_matrix([params.tension(legs,
-                                                                                      eps)]),
-        durations=_vector(durations),
-        rates=_matrix([rates[i * n:(i + 1) * n] for i in range(len(durations))]),
-        max_periods=max_periods, tol=PERIODIC_TOL, tie=TIE,
+        **views, max_periods=max_periods, tol=PERIODIC_TOL, tie=TIE,
         max_contacts_per_leg=MAX_EVENTS_PER_LEG, exact=exact)
     if out["outside"][0]:
-        StasisDomain(params).check(params.tension(legs, eps), "initial")
+        StasisDomain(params).check(tension, "initial")
         raise ModelError("initial", "tension outside the stasis domain")  # not reached
     row = {name: view[0] for name, view in out.items()}
     row["stroke_per_period"] = sum(abs(r) * d for i, d in enumerate(durations)
