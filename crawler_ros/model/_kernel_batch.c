@@ -148,31 +148,67 @@ static int signals(void *ctx, long long played)
     return PyErr_CheckSignals() < 0;
 }
 
+/* The solver of the last batch, kept for the next one of the same N: a batch of one point
+ * (run_periodic) would otherwise spend more on allocating it than on its periods. `busy`:
+ * a signal handler running inside a batch may start another, which makes its own. */
+static cr_solver kept;
+static int kept_ready, kept_busy;
+
+static cr_status take_solver(cr_solver **sv, cr_solver *own, int n)
+{
+    if (!kept_busy && kept_ready && kept.model.n == n) {
+        kept_busy = 1;
+        *sv = &kept;
+        return CR_OK;
+    }
+    if (!kept_busy) {
+        if (kept_ready)
+            cr_solver_free(&kept);
+        kept_ready = 0;
+        cr_status rc = cr_solver_new(&kept, n);
+        if (rc != CR_OK)
+            return rc;
+        kept_ready = kept_busy = 1;
+        *sv = &kept;
+        return CR_OK;
+    }
+    *sv = own;
+    return cr_solver_new(own, n);
+}
+
+static void give_back(cr_solver *sv)
+{
+    if (sv == &kept)
+        kept_busy = 0;
+    else
+        cr_solver_free(sv);
+}
+
 /* Every point through one solver (its model and state loaded per point). */
 static cr_status run(batch *b, const settings *set)
 {
     cr_status rc = cr_check_durations(b->v[B_DURATIONS], (size_t)(b->in[B_DURATIONS].len / 8));
     if (rc != CR_OK || b->m == 0)
         return rc;
-    cr_solver sv;
-    if ((rc = cr_solver_new(&sv, (int)b->n)) != CR_OK)
+    cr_solver own, *sv;
+    if ((rc = take_solver(&sv, &own, (int)b->n)) != CR_OK)
         return rc;
-    sv.record = 0;
-    sv.hooks.poll = signals;
+    sv->record = 0;
+    sv->hooks.poll = signals;
     for (Py_ssize_t i = 0; rc == CR_OK && i < b->m; i++) {
         size_t at = b->per_point ? (size_t)i * (size_t)b->steps : 0;
         cr_period period = {b->v[B_DURATIONS] + at, b->v[B_RATES] + at * (size_t)b->n,
                             (size_t)b->steps, set->max_periods, set->tol, set->exact};
         cr_periodic_out o = {0, -1, 0, 0.0, 0.0, NAN, 0, 0};
-        int bad = load_point(&sv, b, i, set);
-        if (bad < 0 && (rc = cr_run_periods(&sv, &period, &o)) != CR_OK)
+        int bad = load_point(sv, b, i, set);
+        if (bad < 0 && (rc = cr_run_periods(sv, &period, &o)) != CR_OK)
             break;
-        store_row(b, i, &o, bad < 0 ? sv.state.unique : 1);
+        store_row(b, i, &o, bad < 0 ? sv->state.unique : 1);
         ((int64_t *)b->col[O_OUTSIDE])[i] = bad + 1;
     }
     if (rc != CR_OK)
-        kernel_raise_status(rc, &sv.model);
-    cr_solver_free(&sv);
+        kernel_raise_status(rc, &sv->model);
+    give_back(sv);
     return rc;
 }
 
