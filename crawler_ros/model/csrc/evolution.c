@@ -19,8 +19,8 @@ static double first_contact(cr_solver *sv, const cr_motion *mo, int *nhits)
     const cr_model *m = &sv->model;
     const double *tension = sv->state.tension;
     int n = m->n, *hits = sv->walk_hits, *faces = sv->walk_faces;
+    int count = 0; /* a local: through nhits it could alias hits[] and faces[] */
     double hit_time = INFINITY;
-    *nhits = 0;
     for (int j = 0; j < m->n1; j++) {
         double wj = mo->w[j];
         if (mo->active[j] || wj == 0.0)
@@ -33,14 +33,15 @@ static double first_contact(cr_solver *sv, const cr_motion *mo, int *nhits)
             dt = 0.0;
         if (dt < hit_time * (1.0 - m->tie)) {
             hit_time = dt;
-            *nhits = 0;
-            hits[*nhits] = j;
-            faces[(*nhits)++] = face;
+            count = 0;
+            hits[count] = j;
+            faces[count++] = face;
         } else if (dt <= hit_time * (1.0 + m->tie)) {
-            hits[*nhits] = j;
-            faces[(*nhits)++] = face;
+            hits[count] = j;
+            faces[count++] = face;
         }
     }
+    *nhits = count;
     return hit_time;
 }
 

@@ -73,11 +73,12 @@ typedef struct {
 /* The first leg on a bound that breaks complementarity, or -1. */
 static int violation(const problem *p, const cr_scratch *s)
 {
+    const int *active = p->active, *on = s->on, *sliding = s->sliding;
+    const double *udot = s->udot, *w = s->w, vtol = p->vtol, ftol = p->ftol;
     for (int i = 0; i < p->non; i++) {
-        int j = s->on[i];
-        double sgn = (double)p->active[j];
-        if ((s->sliding[j] && sgn * s->udot[j] < -p->vtol) ||
-            (!s->sliding[j] && sgn * s->w[j] < -p->ftol))
+        int j = on[i];
+        double sgn = (double)active[j];
+        if ((sliding[j] && sgn * udot[j] < -vtol) || (!sliding[j] && sgn * w[j] < -ftol))
             return j;
     }
     return -1;
