@@ -49,11 +49,11 @@ test: $(STAMP)
 	$(ROS_ENV) $(PY) -m pytest -q -n 2 --durations=10 test
 
 bench: $(STAMP)
-	$(PY) bench/solver.py
+	$(PY) -m bench.solver
 	$(ROS_ENV) $(PY) bench/node.py
 	$(ROS_ENV) $(PY) bench/recorder.py
 	$(PY) bench/gaits.py
-	$(PY) bench/sweep.py
+	$(PY) -m bench.sweep
 
 clean-venv:
 	rm -rf $(VENV)
