@@ -43,7 +43,7 @@ crawler = Crawler(params)
 crawler.run(gait_schedule("backward", amplitude=8.0, phase_duration=1.0, periods=10))
 print(crawler.legs, crawler.regime.code, crawler.energy.dissipated)
 
-# one period played until the motion repeats: displacement, events, dissipation per period
+# one period's exact limit cycle: displacement, events, dissipation per period, contraction
 orbit = run_periodic(params, gait_steps("backward", 8.0, 1.0), max_periods=50)
 print(orbit.displacement_per_period, closed_forms.displacement("backward", 8.0))
 ```
