@@ -16,12 +16,13 @@ else \
 fi
 endef
 
+# the compiled solver: its binding and the plain-C sources (setup.py lists the same files)
+KERNEL := $(wildcard crawler_ros/model/_kernel*.[ch] crawler_ros/model/csrc/*.[ch])
 # the standard interface packages PyPI lacks, built into the venv by crawler-ros build-interfaces
 INTERFACES := crawler_ros/interfaces/build.py crawler_ros/interfaces/cmake/wheel_fixups.cmake \
               $(wildcard crawler_ros/interfaces/definitions/*/*.* crawler_ros/interfaces/definitions/*/*/*)
 
-$(STAMP): setup.py setup.cfg package.xml crawler_ros/requirements.py crawler_ros/model/_kernel.c \
-          $(INTERFACES)
+$(STAMP): setup.py setup.cfg package.xml crawler_ros/requirements.py $(KERNEL) $(INTERFACES)
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "need Python >= 3.11, found " + sys.version.split()[0])'
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV) || { \
 	  $(call apt,python3-venv,$(PYTHON) -m venv failed: python3-venv is missing) && \
@@ -48,11 +49,11 @@ test: $(STAMP)
 	$(ROS_ENV) $(PY) -m pytest -q -n 2 --durations=10 test
 
 bench: $(STAMP)
-	$(PY) bench/solver.py
+	$(PY) -m bench.solver
 	$(ROS_ENV) $(PY) bench/node.py
 	$(ROS_ENV) $(PY) bench/recorder.py
 	$(PY) bench/gaits.py
-	$(PY) bench/sweep.py
+	$(PY) -m bench.sweep
 
 clean-venv:
 	rm -rf $(VENV)

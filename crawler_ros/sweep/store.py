@@ -73,8 +73,8 @@ def schema(sweep: Sweep) -> Any:
              "list": pa.list_(pa.float64())}
     fields = [pa.field("point", pa.int64(), nullable=False)]
     fields += [pa.field(n, types[t], nullable=False) for n, t in sweep.column_types().items()]
-    fields += [pa.field(n, types[t], nullable=(n == "periods_to_periodic"))
-               for n, t in RESULT_COLUMNS.items()]
+    fields += [pa.field(n, types[c.kind], nullable=c.null is not None)
+               for n, c in RESULT_COLUMNS.items()]
     return pa.schema(fields)
 
 
@@ -129,6 +129,21 @@ def _one_line(e: BaseException) -> str:
     return " ".join(str(e).split())[:300] or type(e).__name__
 
 
+#: A sweep of at most this many points keeps the tables of the chunks this process wrote in
+#: memory for the merge (they need no re-check); a larger one reads them back, checked.
+KEEP_POINTS = 2_000_000
+
+
+def _dictionary_columns(table_schema: Any) -> list[str]:
+    """The columns worth dictionary-encoding: text, booleans and lists (numbers rarely
+    repeat, the point index never, and the dictionary attempt costs more than the rest of
+    the write)."""
+    import pyarrow as pa
+
+    return [f.name for f in table_schema if pa.types.is_string(f.type)
+            or pa.types.is_boolean(f.type) or pa.types.is_list(f.type)]
+
+
 class SweepDir:
     """An output directory, locked for one sweep process at a time."""
 
@@ -138,6 +153,7 @@ class SweepDir:
         self._lock_fd: int | None = None
         self._ledger_fd: int | None = None
         self._digests: dict[str, str] = {}
+        self._written: dict[int, Any] = {}  # chunk -> its table, written by this process
         try:
             self._open(spec_text)
         except BaseException:
@@ -363,7 +379,9 @@ class SweepDir:
         try:
             with os.fdopen(fd, "wb") as f:
                 sink = _Hashing(f)
-                pq.write_table(table, sink, compression="zstd")
+                # chunks, read once by the merge: the faster snappy
+                pq.write_table(table, sink, compression="snappy",
+                               use_dictionary=_dictionary_columns(table.schema))
             # not synced: a kill loses nothing written; after an OS crash, a chunk or its
             # line that did not reach the disk is named on resume (an fsync per chunk was
             # most of a small sweep's time)
@@ -372,6 +390,8 @@ class SweepDir:
         except BaseException:
             tmp.unlink(missing_ok=True)
             raise
+        if self.sweep.total <= KEEP_POINTS:
+            self._written[chunk] = table
 
     def read_chunk(self, chunk: int) -> Any:
         """Chunk ``chunk`` as an Arrow table, checked: its digest, its schema, its points and
@@ -431,7 +451,8 @@ class SweepDir:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        missing = [k for k in range(self.sweep.chunks) if not self.part_path(k).exists()]
+        missing = [k for k in range(self.sweep.chunks)
+                   if k not in self._written and not self.part_path(k).exists()]
         if missing:  # each chunk is checked as it is read (read once: no swap in between)
             raise SpecError("--out", f"cannot merge: {len(missing)} chunks missing")
         tmp = self.path / f".{RESULTS}.tmp-{os.getpid()}"
@@ -439,12 +460,16 @@ class SweepDir:
         try:
             with os.fdopen(fd, "wb") as f:
                 sink = _Hashing(f)
-                writer = pq.ParquetWriter(sink, schema(self.sweep), compression="zstd")
+                s = schema(self.sweep)
+                writer = pq.ParquetWriter(sink, s, compression="zstd",
+                                          use_dictionary=_dictionary_columns(s))
                 try:  # closed before its file is, also on an error (the file is removed)
                     pending: list[Any] = []
                     rows = 0
                     for k in range(self.sweep.chunks):
-                        pending.append(self.read_chunk(k))
+                        # written by this process: no re-check; else read back, checked
+                        written = self._written.pop(k, None)
+                        pending.append(written if written is not None else self.read_chunk(k))
                         rows += pending[-1].num_rows
                         if rows >= ROW_GROUP_ROWS or k == self.sweep.chunks - 1:
                             writer.write_table(pa.concat_tables(pending), row_group_size=rows)
