@@ -134,6 +134,25 @@ def _not_dask(address: str, e: BaseException) -> SpecError:
                                     f"{' '.join(str(e).split())[:200]})")
 
 
+def _listening(address: str, seconds: float) -> None:
+    """A plain TCP connection first: a refusal is said at once, whatever the load (Dask's
+    own connect retries a refused port until its timeout, for a scheduler starting up, and
+    at the end may no longer say it was refused)."""
+    import socket
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(address)
+    if not parts.hostname or not parts.port:
+        return  # Dask says what is wrong with the address
+    try:
+        socket.create_connection((parts.hostname, parts.port), timeout=seconds).close()
+    except ConnectionRefusedError:
+        raise SpecError("--scheduler", f"nothing listens at {address[:200]} "
+                                       f"(connection refused)") from None
+    except OSError:
+        pass  # silent, filtered or slow: the handshake's deadline says so
+
+
 async def _handshake(address: str, seconds: float, security: Any) -> None:
     """Connect and complete Dask's handshake, which Dask itself does without a timeout (a
     port that accepts and stays silent would hold it forever). A refused connection fails
@@ -143,6 +162,7 @@ async def _handshake(address: str, seconds: float, security: Any) -> None:
     args = security.get_connection_args("client")
     loop = asyncio.get_running_loop()
     end = loop.time() + seconds
+    await loop.run_in_executor(None, _listening, address, min(5.0, seconds))
     for attempt in (min(1.0, seconds), None):
         left = end - loop.time()
         if left <= 0:
