@@ -2,7 +2,12 @@
 
 Every sub-command fails the same way: one line on stderr, ``crawler-ros: error: ...``, exit
 status 2, never a traceback. A sub-command that needs an optional extra it lacks says which,
-in one line, before it starts anything.
+in one line, before it starts anything. SIGINT, SIGTERM and SIGHUP stop every sub-command
+alike (``crawler_ros.stopping``): one line, its files finished or named as partial, exit
+status 128 + the signal's number (130, 143, 129).
+
+This module imports little at its top, so that the stop signals are handled from the first
+moment of a run (a heavy import is still going on when a service manager may send SIGTERM).
 """
 
 from __future__ import annotations
@@ -15,8 +20,7 @@ import sys
 import textwrap
 from collections.abc import Callable, Sequence
 
-from .. import __version__, requirements
-from ..model import ModelError
+from .. import __version__, requirements, stopping
 
 PROG = "crawler-ros"
 
@@ -181,6 +185,8 @@ def _missing_module(command: str, e: ModuleNotFoundError) -> str:
 
 def _run(func: Callable[[argparse.Namespace], int], args: argparse.Namespace) -> int:
     """Run a sub-command; its errors become one line and exit 2."""
+    from ..model import ModelError
+
     where = getattr(args, "schedule", None) or getattr(args, "run", None)
     try:
         require(args.command, *NEEDS.get(args.command, ()))
@@ -202,7 +208,13 @@ def _run(func: Callable[[argparse.Namespace], int], args: argparse.Namespace) ->
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run one sub-command; bad input exits 2 with a one-line reason, never a traceback."""
+    """Run one sub-command; bad input exits 2 with a one-line reason, never a traceback; a
+    stop signal exits 128 + its number with one line."""
+    with stopping.installed():
+        return _main(argv)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     command = ""
     try:
         args = build_parser().parse_args(argv)
@@ -219,9 +231,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ModuleNotFoundError as e:  # a sub-command module that imports an extra
         print(_missing_module(command, e), file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as e:  # a stop signal the sub-command left to us
+        signum = stopping.signal_of(e)
+        print(f"{PROG}: interrupted ({stopping.signal_name(signum)})", file=sys.stderr)
+        return stopping.exit_status(signum)
     except Exception as e:  # a bug: still one line; the traceback on request
         if os.environ.get("CRAWLER_ROS_DEBUG"):
             raise

@@ -13,6 +13,7 @@ import tempfile
 from pathlib import Path
 from typing import TextIO
 
+from .. import stopping
 from ..model import Crawler, CrawlerState, Face, ModelError, Scenario, initial_state, load_scenario
 from ..model.events import write_event_items
 from ..model.polytope import stasis_margin
@@ -28,7 +29,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     """Register the ``simulate`` sub-command."""
     p = sub.add_parser("simulate", help="run a schedule file through the exact solver",
                        description="Run a YAML/JSON schedule file through the exact solver. "
-                                   "Ctrl-C stops it with a partial summary (exit 130).")
+                                   "Ctrl-C (SIGINT), SIGTERM or SIGHUP stops it with a partial "
+                                   "summary (exit 130, 143, 129).")
     p.add_argument("schedule", type=Path, help="schedule file (YAML, or JSON by suffix)")
     p.add_argument("--json", action="store_true", help="print one JSON object to stdout")
     p.add_argument("--trace", type=Path, metavar="FILE.csv",
@@ -150,6 +152,7 @@ class TraceWriter:
             ["time", *(f"eps_{i + 1}" for i in range(n)), *(f"eps_rate_{i + 1}" for i in range(n)),
              *(f"tension_{i + 1}" for i in range(n)), *(f"leg_{j + 1}" for j in range(n + 1)),
              *(f"velocity_{j + 1}" for j in range(n + 1)), "regime"])
+        self.time: float | None = None
         self.row(0.0, crawler)
 
     def row(self, _t0: float, c: Crawler) -> None:
@@ -157,6 +160,12 @@ class TraceWriter:
         self.writer.writerow([repr(c.time), *map(repr, c.eps), *map(repr, c.eps_rate),
                               *map(repr, c.tension), *map(repr, c.legs),
                               *map(repr, c.velocity), c.regime.code])
+        self.time = c.time
+
+    def last(self, c: Crawler) -> None:
+        """The state where an interrupted run stopped, unless it is the last row already."""
+        if c.time != self.time:
+            self.row(0.0, c)
 
 
 def open_trace(path: Path, schedule: Path, force: bool) -> TextIO:
@@ -211,40 +220,50 @@ def run(args: argparse.Namespace) -> int:
     # only the JSON lists every event; the summary needs their count
     crawler = scenario.crawler(record_events=args.json)
     initial_legs = tuple(crawler.legs)
-    trace = open_trace(args.trace, args.schedule, args.force) if args.trace else None
     progress = Progress(total, "simulate")
     spool = EventSpool(crawler) if args.json else None
+    trace = open_trace(args.trace, args.schedule, args.force) if args.trace else None
 
     def on_progress(done: int) -> None:
         progress.update(done)
         if spool is not None:
-            spool.drain()
+            with stopping.deferred():  # never half an event in the spool
+                spool.drain()
+            stopping.check()
 
-    interrupted = False
+    interrupted: int | None = None  # the stop signal that cut the run short
+    writer: TraceWriter | None = None
     try:
         writer = TraceWriter(trace, crawler) if trace is not None else None
         crawler.run(scenario.schedule, on_segment=writer.row if writer is not None else None,
                     on_progress=on_progress)
-    except KeyboardInterrupt:  # the solver stops between steps: the state is consistent
-        interrupted = True
-    finally:
+    except KeyboardInterrupt as e:  # the solver stops between steps: the state is consistent
+        interrupted = stopping.signal_of(e)
+    with stopping.deferred():  # the trace is finished whatever comes now
         progress.close()
         if trace is not None:
+            if interrupted is not None and writer is not None:
+                writer.last(crawler)  # the state where the run stopped
             trace.close()
+    if interrupted is None:
+        stopping.check()  # a signal while the files were finished: the run was complete
     result = result_dict(crawler, initial_legs)
-    if not interrupted and crawler.event_count == 0:
+    if interrupted is None and crawler.event_count == 0:
         result["stasis_margin"] = margin_dict(scenario)
     check_finite(result)
-    if interrupted:
+    if interrupted is not None:
         result["interrupted"] = True
     if spool is not None:
         spool.write_json(result, sys.stdout)
     else:
         print_summary(result, sys.stdout)
-    if interrupted:
-        print(f"crawler-ros: interrupted at t = {crawler.time:.6g} s; the summary is partial",
+    if interrupted is not None:
+        kept = (f"; the trace {args.trace} holds the run up to there" if writer is not None
+                else f"; the trace {args.trace} is empty" if trace is not None else "")
+        print(f"crawler-ros: interrupted at t = {crawler.time:.6g} s "
+              f"({stopping.signal_name(interrupted)}); the summary is partial{kept}",
               file=sys.stderr)
-        return 130
+        return stopping.exit_status(interrupted)
     return 0
 
 
