@@ -1,4 +1,5 @@
-"""Keeping ROS 2 on this machine: localhost-only discovery and a domain of one's own.
+"""Keeping ROS 2 on this machine: localhost-only discovery and a domain of one's own; a
+bad ROS environment refused in one line before anything starts.
 
 No ROS import: this sets up the environment before rclpy reads it.
 """
@@ -8,8 +9,10 @@ from __future__ import annotations
 import errno
 import fcntl
 import os
+import re
 import stat
 import tempfile
+from collections.abc import Mapping
 from pathlib import Path
 
 LOCK_DIR = Path(tempfile.gettempdir()) / "crawler_ros_domains"
@@ -90,3 +93,64 @@ class Domain:
 def localhost_only() -> None:
     """Default this process to localhost-only DDS discovery (explicit settings win)."""
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+
+#: What rcl accepts for ROS_AUTOMATIC_DISCOVERY_RANGE (anything else: a warning, and rcl
+#: quietly assumes LOCALHOST).
+DISCOVERY_RANGES = ("SUBNET", "LOCALHOST", "OFF", "SYSTEM_DEFAULT")
+#: The largest domain whose ports fit with Fast DDS's default port base (7400 + 250 * id).
+MAX_DOMAIN_ID = 232
+#: A value quoted in a message is cut to this many characters.
+QUOTE = 40
+
+
+def _quoted(value: str) -> str:
+    return repr(value[:QUOTE] + ("..." if len(value) > QUOTE else ""))
+
+
+def environment_problem(environ: Mapping[str, str] | None = None) -> str | None:
+    """What is wrong with the ROS environment, in one line, or None: checked before rclpy
+    starts, because rcl fails on these late (an RCLError), exits on its own (a foreign
+    RMW_IMPLEMENTATION: status 102) or quietly assumes something else."""
+    env = os.environ if environ is None else environ
+    domain = env.get("ROS_DOMAIN_ID", "")
+    if domain.strip() and not (re.fullmatch(r"[0-9]{1,4}", domain.strip())
+                               and int(domain) <= MAX_DOMAIN_ID):
+        return (f"ROS_DOMAIN_ID={_quoted(domain)} is not an integer in 0..{MAX_DOMAIN_ID} "
+                "(unset it for the default, 0)")
+    scope = env.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "")
+    if scope and scope not in DISCOVERY_RANGES:
+        return (f"ROS_AUTOMATIC_DISCOVERY_RANGE={_quoted(scope)} is not one of "
+                f"{', '.join(DISCOVERY_RANGES)}")
+    only = env.get("ROS_LOCALHOST_ONLY", "")
+    if only not in ("", "0", "1"):
+        return f"ROS_LOCALHOST_ONLY={_quoted(only)} is not 0 or 1 (it is deprecated: unset it)"
+    peers = env.get("ROS_STATIC_PEERS", "")
+    for peer in peers.split(";"):
+        if peer and not re.fullmatch(r"[A-Za-z0-9.:\[\]%_-]{1,255}", peer):
+            return (f"ROS_STATIC_PEERS holds {_quoted(peer)}, not an address or host name "
+                    "(entries are separated by ';')")
+    rmw = env.get("RMW_IMPLEMENTATION", "")
+    if rmw:
+        known = installed_rmws(env)
+        if known and rmw not in known:
+            return (f"RMW_IMPLEMENTATION={_quoted(rmw)} is not installed here (installed: "
+                    f"{', '.join(known)}; unset it for the default)")
+    return None
+
+
+def installed_rmws(environ: Mapping[str, str] | None = None) -> list[str]:
+    """The RMW implementations of the ament index (AMENT_PREFIX_PATH), as rmw_implementation
+    finds them; empty if the index says nothing."""
+    env = os.environ if environ is None else environ
+    found: set[str] = set()
+    for prefix in env.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        if not prefix:
+            continue
+        index = Path(prefix) / "share" / "ament_index" / "resource_index" / "rmw_typesupport"
+        try:
+            found.update(p.name for p in index.iterdir() if p.name.startswith("rmw_")
+                         and p.name != "rmw_implementation")
+        except OSError:
+            continue
+    return sorted(found)

@@ -1,7 +1,9 @@
 """Console scripts of the nodes: ``--help`` and a missing ROS install, before rclpy loads.
 
 No ROS import here, so ``crawler_sim --help`` works (and a pip install without the ROS wheels
-says in one line what to install) without starting anything.
+says in one line what to install) without starting anything. The stop signals are handled
+from the start (``crawler_ros.stopping``): this module imports little at its top, and a
+signal while the node's module is still being imported is one line, 128 + its number.
 """
 
 from __future__ import annotations
@@ -10,9 +12,12 @@ import importlib
 import importlib.util
 import sys
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
-from ..parameters import ParamTable
-from ..tables import TABLES
+from .. import stopping
+
+if TYPE_CHECKING:
+    from ..parameters import ParamTable
 
 #: console script -> the module whose ``main(argv)`` runs the node (fixed here, never input)
 NODES = {
@@ -45,17 +50,33 @@ def early_exit(table: ParamTable, argv: Sequence[str]) -> int | None:
 
 def start(node: str, argv: Sequence[str] | None = None) -> int:
     """Run the console script ``node`` with ``argv`` (default: ``sys.argv``)."""
-    args = list(sys.argv if argv is None else argv)
+    with stopping.installed():
+        try:
+            return _start(node, list(sys.argv if argv is None else argv))
+        except KeyboardInterrupt as e:  # before the node's runner took the signals over
+            signum = stopping.signal_of(e)
+            print(f"[{node}] stopped by {stopping.signal_name(signum)} during start-up",
+                  flush=True)
+            return stopping.exit_status(signum)
+
+
+def _start(node: str, args: list[str]) -> int:
+    from ..tables import TABLES
+
     code = early_exit(TABLES[node], args[1:])
     if code is not None:
         return code
+    if node == "crawler_foxglove" and importlib.util.find_spec("foxglove") is None:
+        print(f"crawler_foxglove: needs the Foxglove SDK: {LIVE_HINT}", file=sys.stderr)
+        return 2
     try:
         module = importlib.import_module(NODES[node])
     except ModuleNotFoundError as e:
         print(f"{node}: needs the ROS 2 Python packages (module {e.name!r} is missing): "
               f"{ROS_HINT}", file=sys.stderr)
         return 2
-    return int(module.main(args))
+    with stopping.deferred():  # the runner's from here on, to the very end
+        return int(module.main(args))
 
 
 def sim() -> int:
@@ -83,10 +104,4 @@ LIVE_HINT = "pip install 'crawler_ros[live]' (foxglove-sdk)"
 
 def foxglove() -> int:
     """``crawler_foxglove`` (says in one line what to install if foxglove-sdk is missing)."""
-    code = early_exit(TABLES["crawler_foxglove"], sys.argv[1:])
-    if code is not None:
-        return code
-    if importlib.util.find_spec("foxglove") is None:
-        print(f"crawler_foxglove: needs the Foxglove SDK: {LIVE_HINT}", file=sys.stderr)
-        return 2
     return start("crawler_foxglove")

@@ -1,11 +1,10 @@
-"""What every node shares: ``main()`` (init, spin, clean shutdown on SIGINT / SIGTERM),
+"""What every node shares: ``main()`` (init, spin, clean shutdown on a stop signal),
 teardown, and its parameters: declared from the node's table, validated in the on-set
 callback, applied in the post-set callback (the split ros2/demos use)."""
 
 from __future__ import annotations
 
 import os
-import signal
 import socket
 import sys
 import time
@@ -20,9 +19,10 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
-from .. import timebase
+from .. import stopping, timebase
 from ..model import ModelError
 from ..parameters import ConfigError, ParamTable
+from ..ros_env import environment_problem
 from .launcher import early_exit
 
 T = TypeVar("T")
@@ -40,74 +40,96 @@ class StartupError(RuntimeError):
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
              events: bool | Callable[[Node], bool] = False,
              table: ParamTable | None = None) -> int:
-    """Create the node, spin it until SIGINT / SIGTERM, and tear down cleanly (exit 0).
+    """Create the node, spin it until it is done or a stop signal comes, tear down cleanly.
 
     ``args`` is the whole command line (program name first; default ``sys.argv``). With the
     node's ``table``, ``-h`` / ``--help`` prints its help and returns 0 without starting
-    anything, and a stray argument is refused (exit 2).
+    anything, and a stray argument or a bad ROS environment is refused (exit 2).
+
+    Stop signals (SIGINT, SIGTERM, SIGHUP: ``crawler_ros.stopping``) are ours, never rclpy's
+    (whose handler shuts the context down under the node's feet): from rclpy's init to the
+    end they are only noted, and the loop that spins the node stops between two callbacks,
+    so that ``destroy`` finishes the node's files (a bag is closed, readable). Exit status:
+    a node stopped while it runs ends normally (0, as launch and service managers expect of
+    a node they stop), unless the signal cut short work that has an end (the node's
+    ``unfinished()`` says what: a finite gait, ...): one line and 128 + the signal's number,
+    as for a signal that came before the node was up (during rclpy's init or the node's
+    construction, which is finished first and then torn down).
 
     Default executor: rclpy's SingleThreadedExecutor. ``events`` (True, or a predicate on
     the constructed node) selects the EventsExecutor, measured here to keep up with 10k
-    msg/s where the other loses above ~3k. It holds the GIL while it spins and does not wake
-    up for rclpy's signal handling, so it is driven by ``spin_once`` with a timeout and our
-    own signal handlers (whenever ``events`` is not False, whichever executor is picked);
-    only for nodes without Python threads of their own while it spins. A configuration
-    error while constructing the node (ConfigError, ModelError) is reported on one line and
-    exits with status 2.
+    msg/s where the other loses above ~3k; it holds the GIL while it spins and does not wake
+    up for signals, so every executor is driven by ``spin_once`` with a timeout (the
+    EventsExecutor only for nodes without Python threads of their own while it spins). A
+    configuration error while constructing the node (ConfigError, ModelError) is reported
+    on one line and exits with status 2; so does a node's own ``exit_code`` once it sets
+    ``done``.
     """
     argv = list(sys.argv if args is None else args)
+    name = table.node if table is not None else "node"
     if table is not None:
         code = early_exit(table, argv[1:])
         if code is not None:
             return code
-    own_signals = events is not False
-    done_code: list[int] = []
-    options = SignalHandlerOptions.NO if own_signals else SignalHandlerOptions.ALL
+    problem = environment_problem()
+    if problem is not None:
+        print(f"[FATAL] {name}: bad ROS environment: {problem}", file=sys.stderr)
+        return 2
+    with stopping.installed(), stopping.deferred():
+        code, up, cut = _run(factory, argv, events, name)
+    signum = stopping.requested()
+    if code is not None or signum is None:
+        return code or 0
+    how = f"[{name}] stopped by {stopping.signal_name(signum)}"
+    if up and not cut:
+        return 0  # a node stopped: its normal end (its own close() says what it did)
+    print(f"{how}: {cut}" if up else f"{how} during start-up", flush=True)
+    return stopping.exit_status(signum)
+
+
+def _run(factory: Callable[[], Node], argv: list[str], events: bool | Callable[[Node], bool],
+         name: str) -> tuple[int | None, bool, str]:
+    """init, construct, spin, destroy, with stop signals deferred: (the exit code if the
+    node's own, whether it was up, what a stop signal cut short)."""
     try:
-        rclpy.init(args=argv, signal_handler_options=options)
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as e:  # rcl's argument parser (-p regex:=[a): one line, not its trace
-        name = table.node if table is not None else "node"
         reason = (str(e).strip().splitlines() or [type(e).__name__])[-1]
         print(f"[FATAL] {name}: invalid arguments: {reason}", file=sys.stderr)
-        return 2
-    stop: list[int] = []
-    if own_signals:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, lambda number, _frame: stop.append(number))
+        return 2, False, ""
     node = None
-    code = 0
+    code: int | None = None
+    up, cut = False, ""
     try:
-        node = factory()
-        use_events = events(node) if callable(events) else events
-        executor = _events_executor() if use_events else SingleThreadedExecutor()
-        executor.add_node(node)
-        done = getattr(node, "done", None)  # a threading.Event: the node's work is over
-        if own_signals or done is not None:
-            while not stop and rclpy.ok() and not (done is not None and done.is_set()):
+        if stopping.requested() is None:  # never build what is being stopped
+            node = factory()
+        if node is not None and stopping.requested() is None:
+            use_events = events(node) if callable(events) else events
+            executor = _events_executor() if use_events else SingleThreadedExecutor()
+            executor.add_node(node)
+            up = True
+            done = getattr(node, "done", None)  # a threading.Event: the node's work is over
+            while (stopping.requested() is None and rclpy.ok()
+                   and not (done is not None and done.is_set())):
                 executor.spin_once(timeout_sec=0.1)
             if done is not None and done.is_set():
-                done_code.append(int(getattr(node, "exit_code", 0)))
-        else:
-            executor.spin()
+                code = int(getattr(node, "exit_code", 0))
+            elif stopping.requested() is not None:
+                unfinished = getattr(node, "unfinished", None)
+                cut = unfinished() if unfinished is not None else ""
     except (ConfigError, ModelError) as e:
-        name = table.node if table is not None else "node"
         print(f"[FATAL] {name}: invalid parameters: {e}", file=sys.stderr)
         code = 2
     except StartupError as e:
-        name = table.node if table is not None else "node"
         print(f"[FATAL] {name}: {e}", file=sys.stderr)
         code = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        if rclpy.ok():
-            raise
-        # a signal shut the context down while the node was being set up: a normal end
+    except ExternalShutdownException:
+        pass  # the context was shut down by someone else: the end
     finally:
         if node is not None:
             destroy(node)
         rclpy.try_shutdown()
-    return done_code[0] if done_code and code == 0 else code
+    return code, up, cut
 
 
 class NameGuard:
