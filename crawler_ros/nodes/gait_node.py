@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from rclpy.clock import Clock as RclClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
+from rclpy.timer import Timer
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
@@ -30,6 +31,8 @@ from .runner import declare, ros_duration, run_node, watch
 
 #: Longest wait for the simulator to take the last command before exiting.
 ACK_TIMEOUT_S = 2.0
+#: Longest hold of the first answer until the simulator's subscription has matched.
+FIRST_ANSWER_WAIT_S = 5.0
 
 
 class CrawlerGaitNode(Node):
@@ -53,6 +56,9 @@ class CrawlerGaitNode(Node):
         self.commands = 0
         self.tension: dict[int, tuple[float, ...]] = {}  # stamp -> tension, closed loop
         self.pending_clock: int | None = None
+        self.held: int | None = None  # the first answer's time, while it waits (_may_start)
+        self.held_since = 0.0
+        self.hold_timer: Timer | None = None
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.create_subscription(JointState, dialect.SEGMENTS, self._on_state, qos.STATE)
         # latched: N is known as soon as the simulator is matched, so the first clock
@@ -146,11 +152,9 @@ class CrawlerGaitNode(Node):
         if plan is None or self.finished or self.segments is None or self.done.is_set():
             return
         if self.start_ns is None:
+            if not self._may_start(now_ns):
+                return  # held: _release answers it
             self.start_ns = now_ns
-            # the first answer must not be lost before the simulator's subscription matches
-            deadline = time.monotonic() + 5.0
-            while self.pub.get_subscription_count() == 0 and time.monotonic() < deadline:
-                time.sleep(0.01)
         if plan.closed is not None:
             rate, label = self._closed_loop_rate(plan.closed, plan.table.periods, now_ns)
         else:
@@ -166,6 +170,28 @@ class CrawlerGaitNode(Node):
             self.pub_phase.publish(String(data=f"gait={self.values['gait']} {label}"))
         if label == "finished":
             self._finish(now_ns)
+
+    def _may_start(self, now_ns: int) -> bool:
+        """The first answer would be lost before the simulator's subscription matches: it
+        is held (the newest time wins) and a 10 ms timer re-checks, never blocking the
+        executor, for at most FIRST_ANSWER_WAIT_S."""
+        if self.pub.get_subscription_count() > 0 or (
+                self.hold_timer is not None
+                and time.monotonic() - self.held_since >= FIRST_ANSWER_WAIT_S):
+            return True
+        if self.hold_timer is None:
+            self.held_since = time.monotonic()
+            self.hold_timer = self.create_timer(0.01, self._release, clock=_steady())
+        self.held = now_ns
+        return False
+
+    def _release(self) -> None:
+        held, self.held = self.held, None
+        if held is not None and self.start_ns is None:
+            self._answer(held)  # held again if the simulator is still not matched
+        if self.held is None and self.hold_timer is not None:
+            self.destroy_timer(self.hold_timer)
+            self.hold_timer = None
 
     def _finish(self, now_ns: int) -> None:
         """The last command (zero rates) is out: end once it has arrived.
@@ -194,6 +220,16 @@ class CrawlerGaitNode(Node):
               f"{elapsed:.9g} s ({'sim' if self.sim_time else 'wall'} time), "
               f"{self.commands} commands; finished, rates zero", flush=True)
         self.done.set()
+
+    def unfinished(self) -> str:
+        """What a stop signal cut short (run_node's question): a finite gait before its end;
+        nothing for an endless one (periods 0), which a signal ends normally."""
+        periods = int(self.values["periods"])  # type: ignore[call-overload]
+        if self.finished or not periods:
+            return ""
+        where = f"at {self.last_label}" if self.last_label else "before its first command"
+        return (f"{self.values['gait']} ({periods} period(s)) cut short {where}, "
+                f"{self.commands} commands")
 
     def _closed_loop_rate(self, closed: CalibratedGait, periods: int,
                           now_ns: int) -> tuple[tuple[float, ...], str]:
