@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: docs/architecture.md's floors: a module may import from its floor and the ones below.
 FLOORS = {
-    0: ("timebase", "documents", "outputs", "ros_env", "requirements"),
+    0: ("timebase", "documents", "outputs", "ros_env", "stopping", "requirements"),
     1: ("model",),
     2: ("tables", "parameters", "dialect"),
     3: ("sim", "control", "bag", "live", "view", "sweep", "analysis", "apidoc"),
