@@ -14,14 +14,17 @@ import shutil
 import sys
 import textwrap
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import yaml
 
-from ..model import CrawlerParams, ModelError, closed_forms
+from .. import outputs, stopping, timebase
+from ..model import CrawlerParams, ModelError, Step, closed_forms
 from ..model.strategies import GAITS, gait_phases, gait_steps
-from ..ros_env import Domain, localhost_only
+from ..ros_env import Domain, environment_problem, localhost_only
 from ..timebase import to_ns
 from .plot import DPI, dpi_arg
 
@@ -29,6 +32,7 @@ from .plot import DPI, dpi_arg
 RECORDED = ("state/legs", "state/segments", "state/regime", "state/events", "state/model",
             "state/centroid", "/clock", "actuation/eps_rate", "gait/phase")
 
+T = TypeVar("T")
 ALL_GAITS = (*GAITS, "lean")
 #: Bounds that keep a demo a demo (a larger run: crawler-ros simulate, or the nodes).
 MAX_SEGMENTS, MAX_PERIODS = 64, 1000
@@ -215,6 +219,10 @@ def run(args: argparse.Namespace) -> int:
             raise ModelError("--view-port", f"must be 0 to 65535, got {args.view_port}")
         args.real_time = True
     gaits = _check(args)
+    localhost_only()
+    problem = environment_problem()
+    if problem is not None:
+        raise ModelError("ROS environment", problem)
     _node_classes()
     n = args.segments
     phases = [s for g in gaits for s in gait_steps(g, args.amplitude, TAU, n) * args.periods]
@@ -222,26 +230,99 @@ def run(args: argparse.Namespace) -> int:
 
     output: Path = args.output or new_bag_path("runs", "demo")
     _clear_outputs(output, args.force, args.figure_format)
+    made = Made(output, args.figure_format)
+    try:
+        return _run(args, gaits, phases, output, made)
+    except KeyboardInterrupt as e:  # a stop signal outside the run's own loops
+        signum = stopping.signal_of(e)
+        print(made.interrupted(signum), file=sys.stderr)
+        return stopping.exit_status(signum)
+    except BaseException:
+        made.discard()  # a failed demo leaves nothing half-made
+        raise
+
+
+class Made:
+    """What this demo has written so far, to be discarded if it fails: the gait file, the
+    bag (once the recorder may have begun it) and the plot (put in place whole)."""
+
+    def __init__(self, output: Path, figure: str) -> None:
+        self.output = output
+        self.gait = _beside(output, ".gait.yaml")
+        self.figure = _beside(output, f".{figure}")
+        self.paths: list[Path] = []
+        self.states = 0  # crawler states in the finished bag
+        self.reached = 0.0  # the simulation time the run reached
+
+    def discard(self) -> list[Path]:
+        """Remove what was made; the paths removed."""
+        gone = []
+        for path in reversed(self.paths):
+            try:
+                if path.is_dir() and not path.is_symlink():
+                    shutil.rmtree(path)
+                else:
+                    path.unlink()
+            except FileNotFoundError:
+                continue
+            gone.append(path)
+        self.paths.clear()
+        return gone
+
+    def interrupted(self, signum: int) -> str:
+        """Keep a finished bag of a run that had begun (and the gait file beside it), discard
+        the rest; the one line that says what is left."""
+        what = f"crawler-ros demo: interrupted ({stopping.signal_name(signum)})"
+        if self.states and self.output in self.paths:
+            plot = f", the plot {self.figure}" if self.figure.exists() else "; no plot"
+            return (f"{what} at t = {self.reached:.6g} s of the run: kept {self.output} (a "
+                    f"finished, readable bag of the run up to there, {self.states} states) "
+                    f"and {self.gait}{plot}")
+        gone = self.discard()
+        removed = f" (removed {', '.join(map(str, gone))})" if gone else ""
+        return f"{what} before the run began: nothing kept{removed}"
+
+
+def _run(args: argparse.Namespace, gaits: list[str], phases: list[Step], output: Path,
+         made: Made) -> int:
     output.parent.mkdir(parents=True, exist_ok=True)
-    gait_file = _beside(output, ".gait.yaml")
-    with open(gait_file, "x", encoding="utf-8") as f:  # "x": never through a planted file
-        yaml.safe_dump([{"duration": s.duration, "eps_rate": list(s.eps_rate)}
-                        for s in phases], f)
-    localhost_only()
+    text = yaml.safe_dump([{"duration": s.duration, "eps_rate": list(s.eps_rate)}
+                           for s in phases])
+    made.paths.append(made.gait)
+    _writing(made.gait, lambda: outputs.write_new(
+        made.gait, lambda tmp: tmp.write_text(text, encoding="utf-8")))
     domain = None
-    if "ROS_DOMAIN_ID" not in os.environ:
+    if not os.environ.get("ROS_DOMAIN_ID", "").strip():
         domain = Domain()
         os.environ["ROS_DOMAIN_ID"] = str(domain.id)
-    viewer = _viewer(args, n, output) if args.view else None
+    viewer = _viewer(args, args.segments, output) if args.view else None
     try:
         t0 = time.monotonic()
+        made.paths.append(output)  # from here on the recorder may have begun the bag
         try:
-            _play(args, n, gait_file, output, sum(s.duration for s in phases), viewer)
+            played = _play(args, args.segments, made.gait, output,
+                           sum(s.duration for s in phases), viewer)
         finally:
             if domain is not None:
                 domain.close()
+        made.states, made.reached = played.states, played.reached
+        if played.failure is not None:  # a full disk: half a bag is no result
+            e = played.failure
+            gone = ", ".join(map(str, made.discard()))
+            raise OSError(e.errno, f"{e.strerror or e} (the recorder could not write the bag; "
+                                   f"removed {gone})", str(output))
+        if played.signal is not None:
+            print(made.interrupted(played.signal), file=sys.stderr)
+            return stopping.exit_status(played.signal)
         elapsed = time.monotonic() - t0
-        code = _report(args, gaits, output, TAU, elapsed)
+        made.paths.append(made.figure)
+        try:
+            code = _writing(made.figure, lambda: _report(args, gaits, output, TAU, elapsed))
+        except OSError as e:  # a full disk: the bag is whole, only the plot is missing
+            made.paths = [made.figure]
+            raise OSError(e.errno, f"{e.strerror or e}; kept the complete bag {output} and "
+                                   f"{made.gait}, no plot", e.filename) from None
+        made.paths.clear()  # all made: nothing to discard any more
         if viewer is not None:
             from ..view.server import serve_until_stopped
 
@@ -254,6 +335,18 @@ def run(args: argparse.Namespace) -> int:
             viewer.close()
 
 
+def _writing(path: Path, write: Callable[[], T]) -> T:
+    """``write()``; an OSError without a file name (a full disk on write or close) names
+    ``path``."""
+    try:
+        return write()
+    except OSError as e:
+        where = "" if e.filename is None else str(e.filename)
+        if not where or Path(where).parent.name.startswith(f".{path.name[:100]}."):
+            raise OSError(e.errno, e.strerror or str(e), str(path)) from None  # our temp file
+        raise
+
+
 def _viewer(args: argparse.Namespace, n: int, output: Path) -> Any:
     """--view: the browser viewer the run streams to (crawler_ros.nodes.view_bridge)."""
     from ..nodes.view_bridge import LiveViewer
@@ -264,11 +357,25 @@ def _viewer(args: argparse.Namespace, n: int, output: Path) -> Any:
     return viewer
 
 
+@dataclass
+class Played:
+    """How the run went: crawler states in the finished bag, the simulation time reached,
+    the recorder's write error if it had one, the stop signal that cut the run short."""
+
+    states: int = 0
+    reached: float = 0.0
+    failure: OSError | None = None
+    signal: int | None = None
+
+
 def _play(args: argparse.Namespace, n: int, gait_file: Path, output: Path,
-          duration_s: float, viewer: Any = None) -> None:
+          duration_s: float, viewer: Any = None) -> Played:
+    """The three nodes on one executor. Stop signals are only noted from rclpy's init on
+    (the spin loops end at the next callback boundary, never inside a bag write), so that
+    the nodes are torn down whole and the bag is closed, readable."""
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
+    from rclpy.signals import SignalHandlerOptions
 
     from ..nodes.runner import destroy
 
@@ -277,75 +384,104 @@ def _play(args: argparse.Namespace, n: int, gait_file: Path, output: Path,
              Parameter("friction_forward", value=[1.0]),
              Parameter("friction_backward", value=[args.friction_backward])]
     sim_time = Parameter("use_sim_time", value=True)
-    rclpy.init(args=[])
-    nodes = []
-    try:
-        nodes.append(CrawlerRecorderNode(parameter_overrides=[
-            Parameter("output", value=str(output)), sim_time]))
-        nodes.append(CrawlerSimNode(parameter_overrides=[
-            Parameter("clock_mode", value="lockstep"), Parameter("rate", value=100.0),
-            Parameter("real_time_factor", value=1.0 if args.real_time else 0.0),
-            Parameter("command_timeout", value=0.0), Parameter("lockstep_timeout", value=5.0),
-            Parameter("start_paused", value=True), *model]))
-        sim = nodes[-1]
-        gait = CrawlerGaitNode(parameter_overrides=[
-            sim_time, Parameter("gait", value="file"),
-            Parameter("gait_file", value=str(gait_file)), Parameter("periods", value=1),
-            Parameter("segments", value=n), *model])
-        nodes.append(gait)
-        if viewer is not None:  # --view: a subscriber node in this process
-            from rclpy.node import Node
+    played = Played()
+    nodes: list[Any] = []
+    recorder = sim = gait = None
+    with stopping.deferred():
+        rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            recorder = CrawlerRecorderNode(parameter_overrides=[
+                Parameter("output", value=str(output)), sim_time])
+            nodes.append(recorder)
 
-            nodes.append(Node("crawler_viewer"))
-            viewer.attach(nodes[-1])
-        if args.live:
-            from ..nodes.foxglove_node import CrawlerFoxgloveNode
+            def going() -> bool:  # neither a stop signal nor a recorder that cannot write
+                return stopping.requested() is None and not recorder.failed
 
-            viewer = CrawlerFoxgloveNode(parameter_overrides=[
-                Parameter("port", value=args.port)])
-            nodes.append(viewer)
-            print(f"live view: {viewer.bridge.url} (Foxglove: Open connection -> Foxglove "
-                  "WebSocket; layout: docs/foxglove-layout.json)", flush=True)
-        executor = SingleThreadedExecutor()
-        for node in nodes:
-            executor.add_node(node)
-        # nothing moves until the recorder is subscribed to every topic of the run
-        recorder = nodes[0]
-        wanted = {recorder.resolve_topic_name(t) for t in RECORDED}
-        ready = time.monotonic() + 20.0
-        while not wanted <= set(recorder.received) and time.monotonic() < ready:
-            executor.spin_once(timeout_sec=0.02)
-        if args.live:
-            _wait_for_viewer(executor, nodes[-1].bridge)
-        sim.set_paused(False)
-        # bounded in time: real time with room to spare, or at least 500 ticks/s
-        deadline = time.monotonic() + (duration_s * 3 + 60 if args.real_time
-                                       else 120 + duration_s * 100 / 500)
-        while not gait.finished and time.monotonic() < deadline:  # bounded in time
-            executor.spin_once(timeout_sec=0.05)
-        settle = time.monotonic() + 0.5
-        while time.monotonic() < settle:  # the last states reach the recorder
-            executor.spin_once(timeout_sec=0.01)
-        if not gait.finished:
-            print("crawler-ros: warning: the gait did not finish in time", file=sys.stderr)
-    finally:
-        for node in reversed(nodes):
-            destroy(node)
-        rclpy.try_shutdown()
+            if going():
+                sim = CrawlerSimNode(parameter_overrides=[
+                    Parameter("clock_mode", value="lockstep"), Parameter("rate", value=100.0),
+                    Parameter("real_time_factor", value=1.0 if args.real_time else 0.0),
+                    Parameter("command_timeout", value=0.0),
+                    Parameter("lockstep_timeout", value=5.0),
+                    Parameter("start_paused", value=True), *model])
+                nodes.append(sim)
+            if going():
+                gait = CrawlerGaitNode(parameter_overrides=[
+                    sim_time, Parameter("gait", value="file"),
+                    Parameter("gait_file", value=str(gait_file)), Parameter("periods", value=1),
+                    Parameter("segments", value=n), *model])
+                nodes.append(gait)
+            if going() and viewer is not None:  # --view: a subscriber node in this process
+                from rclpy.node import Node
+
+                nodes.append(Node("crawler_viewer"))
+                viewer.attach(nodes[-1])
+            if going() and args.live:
+                from ..nodes.foxglove_node import CrawlerFoxgloveNode
+
+                viewer = CrawlerFoxgloveNode(parameter_overrides=[
+                    Parameter("port", value=args.port)])
+                nodes.append(viewer)
+                print(f"live view: {viewer.bridge.url} (Foxglove: Open connection -> "
+                      "Foxglove WebSocket; layout: docs/foxglove-layout.json)", flush=True)
+            if going():
+                _spin(args, nodes, recorder, sim, gait, duration_s, going)
+        finally:
+            played.signal = stopping.requested()
+            if sim is not None:
+                played.reached = timebase.seconds(sim.engine.node_now_ns())
+            legs = recorder.resolve_topic_name("state/legs") if recorder is not None else ""
+            for node in reversed(nodes):
+                destroy(node)  # the recorder last: it closes the bag
+            rclpy.try_shutdown()
+            if recorder is not None:
+                played.failure = recorder.error
+                played.states = recorder.writer.durable_topics.get(legs, 0)
+    return played
+
+
+def _spin(args: argparse.Namespace, nodes: list[Any], recorder: Any, sim: Any, gait: Any,
+          duration_s: float, going: Callable[[], bool]) -> None:
+    from rclpy.executors import SingleThreadedExecutor
+
+    executor = SingleThreadedExecutor()
+    for node in nodes:
+        executor.add_node(node)
+    # nothing moves until the recorder is subscribed to every topic of the run
+    wanted = {recorder.resolve_topic_name(t) for t in RECORDED}
+    ready = time.monotonic() + 20.0
+    while not wanted <= set(recorder.received) and time.monotonic() < ready and going():
+        executor.spin_once(timeout_sec=0.02)
+    if args.live and going():
+        _wait_for_viewer(executor, nodes[-1].bridge, going)
+    if not going():
+        return
+    sim.set_paused(False)
+    # bounded in time: real time with room to spare, or at least 500 ticks/s
+    deadline = time.monotonic() + (duration_s * 3 + 60 if args.real_time
+                                   else 120 + duration_s * 100 / 500)
+    while not gait.finished and time.monotonic() < deadline and going():  # bounded in time
+        executor.spin_once(timeout_sec=0.05)
+    settle = time.monotonic() + 0.5
+    while time.monotonic() < settle and going():  # the last states reach the recorder
+        executor.spin_once(timeout_sec=0.01)
+    if not gait.finished and going():
+        print("crawler-ros: warning: the gait did not finish in time", file=sys.stderr)
 
 
 #: --live: how long the demo waits for a Foxglove client before it runs anyway.
 VIEWER_WAIT_S = 120.0
 
 
-def _wait_for_viewer(executor: object, bridge: object) -> None:
+def _wait_for_viewer(executor: object, bridge: object, going: Callable[[], bool]) -> None:
     """Hold the (paused) run until a Foxglove client subscribes, at most VIEWER_WAIT_S."""
     print(f"waiting up to {VIEWER_WAIT_S:.0f} s for Foxglove to connect (Ctrl-C to stop)",
           flush=True)
     deadline = time.monotonic() + VIEWER_WAIT_S
-    while not bridge.subscribed.is_set() and time.monotonic() < deadline:  # type: ignore
+    while (not bridge.subscribed.is_set()  # type: ignore[attr-defined]
+           and time.monotonic() < deadline and going()):
         executor.spin_once(timeout_sec=0.05)  # type: ignore[attr-defined]
-    if not bridge.subscribed.is_set():  # type: ignore[attr-defined]
+    if not bridge.subscribed.is_set() and going():  # type: ignore[attr-defined]
         print("no Foxglove client connected: running anyway", flush=True)
 
 

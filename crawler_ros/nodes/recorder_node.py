@@ -8,6 +8,7 @@ with its publishers, and their offered QoS and type hash go into the bag.
 from __future__ import annotations
 
 import re
+import shutil
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -71,6 +72,12 @@ class CrawlerRecorderNode(Node):
                 split_size=int(p["split_size"]),
                 split_duration_ns=timebase.to_ns(float(p["split_duration"])))  # type: ignore
         except (ValueError, OSError) as e:
+            if not isinstance(e, FileExistsError) and output.is_dir() and \
+                    not output.is_symlink():
+                shutil.rmtree(output, ignore_errors=True)  # ours, begun: half a bag
+            if isinstance(e, OSError) and e.strerror:
+                raise ConfigError("output", f"cannot begin the bag {output}: {e.strerror}"
+                                  ) from None
             raise ConfigError("output", str(e)) from None
         self.output = output
         self.fsync = bool(p["fsync"])
@@ -80,6 +87,7 @@ class CrawlerRecorderNode(Node):
             else time.time_ns
         self.paused = False
         self.failed: str | None = None
+        self.error: OSError | None = None  # what made the bag fail
         self.received: dict[str, int] = {}
         self.paused_count = 0  # received while paused: not recorded, on purpose
         self.too_big = 0  # messages above the reader's limit: a bag must stay readable
@@ -186,6 +194,7 @@ class CrawlerRecorderNode(Node):
     def _fail(self, e: OSError) -> None:
         if self.failed:
             return
+        self.error = e
         self.failed = f"{e.strerror or e} ({self.output})"
         self.get_logger().error(
             f"cannot write the bag any more: {self.failed}; recording stopped, the node "
