@@ -13,6 +13,7 @@ import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
+from .. import outputs
 from ..analysis import Run, load_run, resimulate
 from ..bag import BagError, BagReader, repair_bag
 from ..timebase import seconds
@@ -140,13 +141,19 @@ def cell(value: object) -> object:
 
 
 def _write_csv(path: Path, header: Sequence[str], rows: Iterable[Sequence[object]]) -> int:
+    """A new CSV file, put in place whole (a full disk or a stop signal leaves none)."""
     n = 0
-    with open(path, "x", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(header)
-        for row in rows:
-            w.writerow([cell(v) for v in row])
-            n += 1
+
+    def write(tmp: Path) -> None:
+        nonlocal n
+        with open(tmp, "x", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(header)
+            for row in rows:
+                w.writerow([cell(v) for v in row])
+                n += 1
+
+    outputs.write_new(path, write)
     return n
 
 
