@@ -128,8 +128,8 @@ def environment_problem(environ: Mapping[str, str] | None = None) -> str | None:
     peers = env.get("ROS_STATIC_PEERS", "")
     for peer in peers.split(";"):
         if peer and not re.fullmatch(r"[A-Za-z0-9.:\[\]%_-]{1,255}", peer):
-            return (f"ROS_STATIC_PEERS holds {_quoted(peer)}, not an address or host name "
-                    "(entries are separated by ';')")
+            return (f"ROS_STATIC_PEERS={_quoted(peers)}: {_quoted(peer)} is not an address "
+                    "or a host name (entries are separated by ';')")
     rmw = env.get("RMW_IMPLEMENTATION", "")
     if rmw:
         known = installed_rmws(env)

@@ -18,3 +18,18 @@ def read_with_rosbags(path: Path) -> dict[str, int]:
             reader.deserialize(raw, conn.msgtype)
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
     return counts
+
+
+def read_with_mcap_ros2(path: Path) -> dict[str, int]:
+    """Every message of every .mcap file of a bag directory, decoded by mcap_ros2 from the
+    file's own schemas; counts per topic."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    counts: dict[str, int] = {}
+    for f in sorted(path.glob("*.mcap")):
+        with open(f, "rb") as stream:
+            reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+            for _schema, channel, _message, _decoded in reader.iter_decoded_messages():
+                counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    return counts

@@ -390,9 +390,10 @@ def _play(args: argparse.Namespace, n: int, gait_file: Path, output: Path,
     with stopping.deferred():
         rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
         try:
-            recorder = CrawlerRecorderNode(parameter_overrides=[
-                Parameter("output", value=str(output)), sim_time])
-            nodes.append(recorder)
+            if stopping.requested() is None:  # never begin a bag that is being stopped
+                recorder = CrawlerRecorderNode(parameter_overrides=[
+                    Parameter("output", value=str(output)), sim_time])
+                nodes.append(recorder)
 
             def going() -> bool:  # neither a stop signal nor a recorder that cannot write
                 return stopping.requested() is None and not recorder.failed

@@ -61,11 +61,16 @@ def start(node: str, argv: Sequence[str] | None = None) -> int:
 
 
 def _start(node: str, args: list[str]) -> int:
+    from ..ros_env import environment_problem
     from ..tables import TABLES
 
     code = early_exit(TABLES[node], args[1:])
     if code is not None:
         return code
+    problem = environment_problem()  # before rclpy loads: rcl checks RMW_IMPLEMENTATION then
+    if problem is not None:
+        print(f"[FATAL] {node}: bad ROS environment: {problem}", file=sys.stderr)
+        return 2
     if node == "crawler_foxglove" and importlib.util.find_spec("foxglove") is None:
         print(f"crawler_foxglove: needs the Foxglove SDK: {LIVE_HINT}", file=sys.stderr)
         return 2
