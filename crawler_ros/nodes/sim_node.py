@@ -9,6 +9,7 @@ between DDS and the engine. Who calls the engine: in ``wall`` and ``sim`` a work
 
 from __future__ import annotations
 
+import ctypes
 import threading
 from collections.abc import Callable, Sequence
 
@@ -33,6 +34,9 @@ from .state_messages import StatePublisher
 INLINE_WAIT = 0.02
 #: Longest uninterrupted wait of the worker thread (a rate change, a signal: within this).
 SLICE = 0.05
+#: A command refused for its size above this left the DDS reader's memory grown to it: the
+#: reader is made again (``_release_oversized``); below it, the memory kept is bounded.
+RELEASE_ABOVE_BYTES = 1 << 20
 
 
 class CrawlerSimNode(Node):
@@ -52,15 +56,14 @@ class CrawlerSimNode(Node):
         self.out.configure(cfg)
         self._log_notices()
         # raw bytes: the size is checked before anything is deserialised
-        self.commands = [
-            self.create_subscription(kind, topic, self._on_raw(kind, handle), qos.COMMANDS,
-                                     raw=True)
-            for kind, topic, handle in (
-                (Float64MultiArray, dialect.EPS_RATE,
-                 lambda m, at: self.engine.command_rate(m.data, at)),
-                (Float64MultiArray, dialect.EPS_TARGET,
-                 lambda m, at: self.engine.command_target(m.data, at)),
-                (JointTrajectory, dialect.JOINT_TRAJECTORY, self._trajectory))]
+        self._command_specs: list[tuple[type, str, Callable[[object, int | None], None]]] = [
+            (Float64MultiArray, dialect.EPS_RATE,
+             lambda m, at: self.engine.command_rate(m.data, at)),  # type: ignore[attr-defined]
+            (Float64MultiArray, dialect.EPS_TARGET,
+             lambda m, at: self.engine.command_target(m.data, at)),  # type: ignore[attr-defined]
+            (JointTrajectory, dialect.JOINT_TRAJECTORY, self._trajectory)]  # type: ignore
+        self.commands = [self._command_reader(i) for i in range(len(self._command_specs))]
+        self._oversized: set[int] = set()  # readers that held a refused oversized sample
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/pause", self._on_pause)
         self.create_service(Trigger, "~/step", self._on_step)
@@ -91,8 +94,32 @@ class CrawlerSimNode(Node):
             self._log_notices()
             self.lock.notify_all()
 
-    def _on_raw(self, kind: type, handle: Callable[[object, int | None], None]
-                ) -> Callable[..., None]:
+    def _command_reader(self, index: int) -> object:
+        kind, topic, handle = self._command_specs[index]
+        return self.create_subscription(kind, topic, self._on_raw(kind, handle, index),
+                                        qos.COMMANDS, raw=True)
+
+    def _release_oversized(self) -> None:
+        """Give back the memory of a refused oversized command (1 Hz, outside callbacks).
+
+        Fast DDS reassembles a sample into the reader's payload pool, grown to its size and
+        kept for reuse (a refused 400 MB command kept 400 MB); Jazzy's rmw_fastrtps offers
+        no bound on a reader's sample size for unbounded types (docs/simulator.md). The
+        reader is destroyed, which frees its pool, then made again: commands sent while the
+        new one is being matched are lost, as for a late subscriber. Not in lockstep: rclpy's
+        EventsExecutor keeps a destroyed subscription's reader alive (measured: each
+        re-subscription then kept another copy), where the one grown pool is reused."""
+        for index in sorted(self._oversized) if not self.engine.lockstep else ():
+            self.destroy_subscription(self.commands[index])  # first: the pool is per topic
+            self.commands[index] = self._command_reader(index)
+            self.get_logger().warn(
+                f"{self._command_specs[index][1]}: re-subscribed to give back the memory "
+                f"of a refused command above {RELEASE_ABOVE_BYTES} bytes")
+        self._oversized.clear()
+        _trim_heap()  # the copies rmw and rclpy made of it
+
+    def _on_raw(self, kind: type, handle: Callable[[object, int | None], None],
+                index: int) -> Callable[..., None]:
         """A command topic's callback. The latest command to *arrive* wins, on whichever
         topic: wall and sim run on the SingleThreadedExecutor, whose callbacks of different
         subscriptions run in creation order, not arrival order, so each command carries the
@@ -104,6 +131,9 @@ class CrawlerSimNode(Node):
             arrival = info.get("received_timestamp") if info else None
             with self.lock:
                 engine = self.engine
+                if len(raw) > max(RELEASE_ABOVE_BYTES, engine.config.command_bytes(
+                        kind.__name__)):
+                    self._oversized.add(index)  # refused below: its memory is given back
                 try:
                     engine.check_size(kind.__name__, len(raw))
                     try:
@@ -229,6 +259,8 @@ class CrawlerSimNode(Node):
                 log.info(text)
 
     def _publish_diagnostics(self) -> None:
+        if self._oversized:
+            self._release_oversized()
         with self.lock:
             status = self.engine.status()
             self._log_notices()
@@ -245,6 +277,15 @@ class CrawlerSimNode(Node):
         published = ", ".join(f"{t}={n}" for t, n in self.out.count.items())
         print(f"[crawler_sim] {e.ticks} ticks, published {published}, "
               f"commands {e.accepted} accepted / {e.rejected} rejected", flush=True)
+
+
+def _trim_heap() -> None:
+    """Hand freed heap memory back to the system (glibc keeps freed blocks below its
+    mmap threshold, up to 32 MiB, for reuse); nothing where there is no malloc_trim."""
+    try:
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):
+        pass
 
 
 def main(args: Sequence[str] | None = None) -> int:
