@@ -74,6 +74,10 @@ def _start(node: str, args: list[str]) -> int:
     if node == "crawler_foxglove" and importlib.util.find_spec("foxglove") is None:
         print(f"crawler_foxglove: needs the Foxglove SDK: {LIVE_HINT}", file=sys.stderr)
         return 2
+    if node == "crawler_foxglove" and importlib.util.find_spec("websockets") is None:
+        print("crawler_foxglove: needs websockets: pip install 'crawler_ros[live]' "
+              "(websockets)", file=sys.stderr)
+        return 2
     try:
         module = importlib.import_module(NODES[node])
     except ModuleNotFoundError as e:
