@@ -415,17 +415,23 @@ def _node(domain: int, tmp_path: Path, node: str, hook: tuple[str, str],
 ], ids=["importing", "rclpy init", "opening its bag"])
 def test_recorder_stopped_during_start_up(domain: int, tmp_path: Path, hook: tuple[str, str],
                                           sig: int) -> None:
-    """One line, 128 + n; the bag is finished if it was begun, else there is none."""
+    """Before it is built: one line, 128 + n, no bag. While it is being built (its bag being
+    opened): it is finished first, then stopped as a recorder is, its bag closed and
+    readable, its summary the one line, 0."""
     pytest.importorskip("rclpy")
     bag = tmp_path / "bag"
     rec = _node(domain, tmp_path, "crawler_recorder", hook, f"output:={bag}")
     assert rec.reached(), rec.output
-    assert rec.signal_and_go(sig) == 128 + sig, rec.output
-    assert_one_line(rec.output, f"stopped by {signal.Signals(sig).name} during start-up")
+    code = rec.signal_and_go(sig)
     if hook is BAG_OPEN:
+        assert code == 0, rec.output
         assert assert_readable_bag(bag) == {}
-        assert_one_line(rec.output, "[crawler_recorder] recorded 0 of 0")
+        assert_one_line(rec.output, f"[crawler_recorder] recorded 0 of 0 received messages on "
+                                    f"1 topics to {bag}")
+        assert said(rec.output, "stopped by") == []
     else:
+        assert code == 128 + sig, rec.output
+        assert_one_line(rec.output, f"stopped by {signal.Signals(sig).name} during start-up")
         assert not bag.exists()
 
 

@@ -50,11 +50,11 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     (whose handler shuts the context down under the node's feet): from rclpy's init to the
     end they are only noted, and the loop that spins the node stops between two callbacks,
     so that ``destroy`` finishes the node's files (a bag is closed, readable). Exit status:
-    a node stopped while it runs ends normally (0, as launch and service managers expect of
-    a node they stop), unless the signal cut short work that has an end (the node's
-    ``unfinished()`` says what: a finite gait, ...): one line and 128 + the signal's number,
-    as for a signal that came before the node was up (during rclpy's init or the node's
-    construction, which is finished first and then torn down).
+    a node stopped once it is built (a signal during its construction lets it finish
+    first) ends normally (0, as launch and service managers expect of a node they stop),
+    unless the signal cut short work that has an end (the node's ``unfinished()`` says
+    what: a finite gait, ...): one line and 128 + the signal's number, as for a signal
+    that came before the node was built (importing, rclpy's init).
 
     Default executor: rclpy's SingleThreadedExecutor. ``events`` (True, or a predicate on
     the constructed node) selects the EventsExecutor, measured here to keep up with 10k
@@ -102,12 +102,13 @@ def _run(factory: Callable[[], Node], argv: list[str], events: bool | Callable[[
     up, cut = False, ""
     try:
         if stopping.requested() is None:  # never build what is being stopped
+            # built is up, whatever came meanwhile: its threads may already publish
             node = factory()
-        if node is not None and stopping.requested() is None:
+            up = True
+        if node is not None:
             use_events = events(node) if callable(events) else events
             executor = _events_executor() if use_events else SingleThreadedExecutor()
             executor.add_node(node)
-            up = True
             done = getattr(node, "done", None)  # a threading.Event: the node's work is over
             while (stopping.requested() is None and rclpy.ok()
                    and not (done is not None and done.is_set())):
