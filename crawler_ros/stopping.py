@@ -115,5 +115,5 @@ def installed() -> Iterator[None]:
         yield
     finally:
         _state.installed -= 1
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)  # type: ignore[arg-type]
+        for number, handler in previous.items():
+            signal.signal(number, handler)  # type: ignore[arg-type]

@@ -289,8 +289,10 @@ def _run(args: argparse.Namespace, gaits: list[str], phases: list[Step], output:
     text = yaml.safe_dump([{"duration": s.duration, "eps_rate": list(s.eps_rate)}
                            for s in phases])
     made.paths.append(made.gait)
-    _writing(made.gait, lambda: outputs.write_new(
-        made.gait, lambda tmp: tmp.write_text(text, encoding="utf-8")))
+    def write_gait(tmp: Path) -> None:
+        tmp.write_text(text, encoding="utf-8")
+
+    _writing(made.gait, lambda: outputs.write_new(made.gait, write_gait))
     domain = None
     if not os.environ.get("ROS_DOMAIN_ID", "").strip():
         domain = Domain()
@@ -396,7 +398,8 @@ def _play(args: argparse.Namespace, n: int, gait_file: Path, output: Path,
                 nodes.append(recorder)
 
             def going() -> bool:  # neither a stop signal nor a recorder that cannot write
-                return stopping.requested() is None and not recorder.failed
+                return (stopping.requested() is None and recorder is not None
+                        and not recorder.failed)
 
             if going():
                 sim = CrawlerSimNode(parameter_overrides=[

@@ -17,6 +17,7 @@ from rclpy.clock import Clock as RclClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
+from rclpy.subscription import Subscription
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -61,7 +62,7 @@ class CrawlerSimNode(Node):
              lambda m, at: self.engine.command_rate(m.data, at)),  # type: ignore[attr-defined]
             (Float64MultiArray, dialect.EPS_TARGET,
              lambda m, at: self.engine.command_target(m.data, at)),  # type: ignore[attr-defined]
-            (JointTrajectory, dialect.JOINT_TRAJECTORY, self._trajectory)]  # type: ignore
+            (JointTrajectory, dialect.JOINT_TRAJECTORY, self._trajectory)]
         self.commands = [self._command_reader(i) for i in range(len(self._command_specs))]
         self._oversized: set[int] = set()  # readers that held a refused oversized sample
         self.create_service(Trigger, "~/reset", self._on_reset)
@@ -94,7 +95,7 @@ class CrawlerSimNode(Node):
             self._log_notices()
             self.lock.notify_all()
 
-    def _command_reader(self, index: int) -> object:
+    def _command_reader(self, index: int) -> Subscription:
         kind, topic, handle = self._command_specs[index]
         return self.create_subscription(kind, topic, self._on_raw(kind, handle, index),
                                         qos.COMMANDS, raw=True)
