@@ -10,8 +10,9 @@ all three are handled alike. While ``installed()`` is in force:
 - inside ``deferred()`` it is only noted, and a loop that polls ``requested()`` stops at a
   point of its choosing: between two callbacks of an executor, never inside a bag write.
 
-Only the first stop signal acts: later ones are ignored while the process finishes its files
-(SIGKILL remains). A signal that was ignored when the process started (``nohup``, a
+Only the first stop signal asks: the next one ends the process at once (the signal's default
+action), should finishing hang (a bag left unfinished then, as after SIGKILL, is completed by
+``crawler-ros repair``). A signal that was ignored when the process started (``nohup``, a
 background job of a non-interactive shell) stays ignored. No ROS import.
 """
 
@@ -35,23 +36,28 @@ class Interrupted(KeyboardInterrupt):
         self.signum = int(signum)
 
 
-def signal_name(signum: int) -> str:
-    """``SIGTERM`` for 15 (the number itself if the system has no name for it)."""
+def signal_of(stop: int | BaseException) -> int:
+    """The stop signal: a number as it is, an ``Interrupted``'s own, SIGINT for a bare
+    KeyboardInterrupt (Python's own Ctrl-C)."""
+    if isinstance(stop, int):
+        return stop
+    return stop.signum if isinstance(stop, Interrupted) else int(signal.SIGINT)
+
+
+def signal_name(stop: int | BaseException) -> str:
+    """``Ctrl-C`` for SIGINT, ``SIGTERM`` for 15 (the number if the system has no name)."""
+    signum = signal_of(stop)
+    if signum == signal.SIGINT:
+        return "Ctrl-C"
     try:
         return signal.Signals(signum).name
     except ValueError:
         return f"signal {signum}"
 
 
-def signal_of(e: BaseException) -> int:
-    """The stop signal behind ``e``: its own for ``Interrupted``, SIGINT for a bare
-    KeyboardInterrupt (Python's own Ctrl-C)."""
-    return e.signum if isinstance(e, Interrupted) else int(signal.SIGINT)
-
-
-def exit_status(signum: int) -> int:
+def exit_status(stop: int | BaseException) -> int:
     """The exit status of a run that a signal cut short: 128 + its number, as shells say."""
-    return 128 + int(signum)
+    return 128 + signal_of(stop)
 
 
 class _State:
@@ -59,6 +65,7 @@ class _State:
         self.first: int | None = None  # the first stop signal received
         self.deferring = 0  # depth of deferred() sections
         self.installed = 0  # depth of installed() sections
+        self.ours: list[int] = []  # the signals our handler is installed for
 
 
 _state = _State()
@@ -66,8 +73,10 @@ _state = _State()
 
 def _handler(signum: int, _frame: FrameType | None) -> None:
     if _state.first is not None:
-        return  # already stopping: let the files be finished
+        return  # (the handlers are the default ones by now; a signal on its way)
     _state.first = signum
+    for sig in _state.ours:  # the next one ends the process, should finishing hang
+        signal.signal(sig, signal.SIG_DFL)
     if not _state.deferring:
         raise Interrupted(signum)
 
@@ -104,16 +113,19 @@ def installed() -> Iterator[None]:
     outermost = _state.installed == 0
     _state.installed += 1
     if outermost and threading.current_thread() is threading.main_thread():
-        _state.first, _state.deferring = None, 0
+        _state.first, _state.deferring, _state.ours = None, 0, []
         for sig in STOP_SIGNALS:
             current = signal.getsignal(sig)
             if current == signal.SIG_IGN:
                 continue  # nohup, or a background job: the parent wants it ignored
             previous[sig] = signal.SIG_DFL if current is None else current  # set in C
             signal.signal(sig, _handler)
+            _state.ours.append(sig)
     try:
         yield
     finally:
         _state.installed -= 1
         for number, handler in previous.items():
             signal.signal(number, handler)  # type: ignore[arg-type]
+        if previous:
+            _state.ours = []

@@ -63,6 +63,9 @@ SIM = ParamTable(
               "lockstep the handshake begins at the resume", read_only=True),
         Param("marker_rate", D, 20.0, "markers are published at most this often, in wall Hz "
               "(0 = every published tick)", low=0.0, high=1000.0),
+        Param("ros2_control", B, False, "robot_description carries the <ros2_control> block "
+              "(topic_based_ros2_control/TopicBasedSystem on joint_commands / joint_states) "
+              "for a controller_manager"),
     ),
     interfaces=(
         Interface("actuation/eps_rate", "std_msgs/msg/Float64MultiArray", "sub",
@@ -74,6 +77,10 @@ SIM = ParamTable(
                   "joints segment_1..segment_N (a subset keeps the others), positions = eps, "
                   "time_from_start after header.stamp (0 = now); followed piecewise-linearly, "
                   "a new one replaces the rest of the old"),
+        Interface("joint_commands", "sensor_msgs/msg/JointState", "sub",
+                  "topic_based_ros2_control's commands: names segment_i, positions = eps "
+                  "targets approached at eps_rate_limit (velocities then checked, not used); "
+                  "without positions, velocities = rates (as actuation/eps_rate); no effort"),
         Interface("state/legs", "sensor_msgs/msg/JointState", "pub",
                   "leg_1..leg_N+1: position, mean velocity over the tick, friction force"),
         Interface("state/segments", "sensor_msgs/msg/JointState", "pub",
@@ -86,6 +93,22 @@ SIM = ParamTable(
                   "one JSON object per slip event, with its exact time"),
         Interface("state/model", "std_msgs/msg/String", "pub",
                   "latched JSON of the parameters a recording needs to be re-simulated"),
+        Interface("state/calls", "std_msgs/msg/String", "pub",
+                  "one JSON object per service call or action goal that changed the run (or "
+                  "was refused): what, when (node time), the request and the result"),
+        Interface("state/pieces", "std_msgs/msg/String", "pub",
+                  "JSON of a published tick whose rate changed inside it (a target reached, "
+                  "a trajectory knot): its exact constant-rate pieces, for resim"),
+        Interface("joint_states", "sensor_msgs/msg/JointState", "pub",
+                  "every published tick, as state/segments: segment_i, position eps_i, "
+                  "velocity epsdot_i, effort T_i (topic_based_ros2_control reads it)"),
+        Interface("robot_description", "std_msgs/msg/String", "pub",
+                  "latched URDF from the parameters: links leg_1..leg_N+1 (sphere and segment "
+                  "halves), joints segment_i (prismatic, position eps_i); again on a change of "
+                  "rest_length, frame_id, max_eps_rate or ros2_control"),
+        Interface("/tf", "tf2_msgs/msg/TFMessage", "pub",
+                  "every published tick: leg_1..leg_N+1 (prefixed robot1/ in /robot1) as "
+                  "children of frame_id at x = the leg's position, stamped as the state"),
         Interface("markers", "visualization_msgs/msg/MarkerArray", "pub",
                   "body, legs coloured by regime, the stasis polygon (N = 2)"),
         Interface("~/rejected", "std_msgs/msg/String", "pub",
@@ -97,19 +120,45 @@ SIM = ParamTable(
         Interface("~/instance", "std_msgs/msg/String", "pub",
                   "latched: when this node started and its host:pid (a namesake that started "
                   "later refuses to run)"),
-        Interface("~/reset", "std_srvs/srv/Trigger", "service", "back to the initial state"),
-        Interface("~/pause", "std_srvs/srv/SetBool", "service", "pause (true) / resume (false)"),
-        Interface("~/step", "std_srvs/srv/Trigger", "service", "one tick while paused"),
+        Interface("~/get_simulator_features", "simulation_interfaces/srv/"
+                  "GetSimulatorFeatures", "service", "what is implemented (reset, its scopes, "
+                  "state getting/setting/pause, stepping single/multiple/action)"),
+        Interface("~/get_simulation_state", "simulation_interfaces/srv/GetSimulationState",
+                  "service", "PLAYING, PAUSED or STOPPED (paused and reset)"),
+        Interface("~/set_simulation_state", "simulation_interfaces/srv/SetSimulationState",
+                  "service", "play, pause, stop (pause and reset all), quit (the node ends, "
+                  "exit 0)"),
+        Interface("~/reset_simulation", "simulation_interfaces/srv/ResetSimulation", "service",
+                  "scope TIME (clock to 0; sim and lockstep), STATE (eps and legs to the initial "
+                  "state), DEFAULT/ALL"),
+        Interface("~/step_simulation", "simulation_interfaces/srv/StepSimulation", "service",
+                  "while paused: exactly `steps` ticks, answered when done"),
+        Interface("~/simulate_steps", "simulation_interfaces/action/SimulateSteps", "action",
+                  "while paused: `steps` ticks, feedback after each; cancel stops at a tick"),
+        Interface("~/follow_joint_trajectory", "control_msgs/action/FollowJointTrajectory",
+                  "action", "the joint trajectory controller's action on segment_1..N: error "
+                  "codes, tolerances, feedback every tick, preemption, cancel holds eps"),
+        Interface("~/reset", "std_srvs/srv/Trigger", "service",
+                  "back to the initial state, time goes on (= ResetSimulation STATE)"),
+        Interface("~/pause", "std_srvs/srv/SetBool", "service",
+                  "pause (true) / resume (false) (= SetSimulationState PAUSED / PLAYING)"),
+        Interface("~/step", "std_srvs/srv/Trigger", "service",
+                  "one tick while paused (= StepSimulation 1)"),
     ),
-    notes=("Commands: the latest valid command to arrive on any of the three actuation topics\n"
-           "wins; a command larger than the limit is refused before it is deserialised.\n"
-           "Lockstep: the simulator starts as soon as a controller is there (one node subscribed\n"
-           "to /clock and publishing on a command topic), publishes /clock after each tick and\n"
-           "ticks again when the controller answers on any command topic (or after\n"
-           "lockstep_timeout with the last command). Without a controller, time holds and the\n"
-           "node says so once; it goes on when one appears. use_sim_time is refused in wall\n"
-           "mode. Two simulators of the same name and namespace: the newcomer refuses to start\n"
-           "(exit 2)."),
+    notes=("Commands: the latest valid command to arrive on any command topic (actuation/*,\n"
+           "joint_commands) or FollowJointTrajectory goal wins; a command larger than the limit\n"
+           "is refused before it is deserialised. Lockstep: the simulator starts as soon as a\n"
+           "controller is there (one node subscribed to /clock and publishing on a command\n"
+           "topic), publishes /clock after each tick and ticks again when the controller answers\n"
+           "on any command topic (or after lockstep_timeout with the last command). Without a\n"
+           "controller, time holds and the node says so once; it goes on when one appears.\n"
+           "use_sim_time is refused in wall mode. Two simulators of the same name and namespace:\n"
+           "the newcomer refuses to start (exit 2). The services and actions are served by the\n"
+           "node <name>_interfaces beside it (a call that waits for ticks never holds up the\n"
+           "ticks); the standard ones need simulation_interfaces, control_msgs and tf2_msgs\n"
+           "(pip path: crawler-ros build-interfaces). Frames: frame_id, then leg_1..leg_N+1\n"
+           "(prefixed with the namespace: robot1/leg_1); no robot_state_publisher is needed (nor\n"
+           "wanted: friction, not the joints, places the legs)."),
 )
 
 GAIT_NAMES = ("backward", "forward", "both_ways", "both_ways_reverse", "sawtooth", "lean",
@@ -151,8 +200,10 @@ GAIT = ParamTable(
 
 #: Recorded by default; relative names resolve in the recorder's namespace.
 DEFAULT_TOPICS = ["state/legs", "state/segments", "state/centroid", "state/regime",
-                  "state/events", "state/model", "markers", "actuation/eps_rate", "gait/phase",
-                  "crawler_sim/rejected", "/clock", "/diagnostics"]
+                  "state/events", "state/model", "state/calls", "state/pieces", "markers",
+                  "actuation/eps_rate", "actuation/eps", "actuation/joint_trajectory",
+                  "joint_commands", "robot_description", "gait/phase", "crawler_sim/rejected",
+                  "/clock", "/diagnostics"]
 
 RECORDER = ParamTable(
     node="crawler_recorder",
@@ -203,6 +254,8 @@ REPLAY_ACK_TIMEOUT_S = 10.0
 #: every subscriber it shows has matched): the subscribers already running get the head of
 #: the bag.
 REPLAY_DISCOVERY_QUIET_S = 1.0
+#: A play_next or burst gives up once no message has gone out for this long while it waits.
+REPLAY_STEP_TIMEOUT_S = 5.0
 
 REPLAY = ParamTable(
     node="crawler_replay",
@@ -238,21 +291,38 @@ REPLAY = ParamTable(
                   "(playing, paused, ended), time_ns, start_ns, end_ns, rate, played, "
                   "generation (+1 per seek or loop), loop; on every change and 10 Hz while "
                   "playing"),
-        Interface("~/pause", "std_srvs/srv/Trigger", "service", "pause playing"),
-        Interface("~/resume", "std_srvs/srv/Trigger", "service", "resume playing"),
-        Interface("~/toggle_paused", "std_srvs/srv/Trigger", "service", "pause or resume"),
-        Interface("~/play_next", "std_srvs/srv/Trigger", "service", "while paused: publish "
-                  "the next message now (fails when not paused)"),
-        Interface("~/seek", "builtin_interfaces/msg/Time", "sub", "go to this time of the "
-                  "bag (absolute, as the log times; clamped into the bag); /clock follows"),
-        Interface("~/set_rate", "std_msgs/msg/Float64", "sub", "a new speed factor "
-                  "(1e-6..1e6)"),
+        Interface("~/pause", "rosbag2_interfaces/srv/Pause", "service", "pause where it "
+                  "stands"),
+        Interface("~/resume", "rosbag2_interfaces/srv/Resume", "service", "play on from where "
+                  "it stands (no jump, no racing to catch up)"),
+        Interface("~/toggle_paused", "rosbag2_interfaces/srv/TogglePaused", "service",
+                  "pause or resume"),
+        Interface("~/is_paused", "rosbag2_interfaces/srv/IsPaused", "service", "paused (false "
+                  "while playing and at the end)"),
+        Interface("~/play_next", "rosbag2_interfaces/srv/PlayNext", "service", "while paused: "
+                  "publish the next message now and answer once it is out; false when not "
+                  "paused or at the end"),
+        Interface("~/burst", "rosbag2_interfaces/srv/Burst", "service", "while paused: the "
+                  "next num_messages at once (0 = to the end of the bag); actually_burst says "
+                  "how many"),
+        Interface("~/seek", "rosbag2_interfaces/srv/Seek", "service", "go to this time of the "
+                  "bag (absolute, as the log times): the next message is the first at or "
+                  "after it, /clock follows; false outside the bag (nothing changes)"),
+        Interface("~/set_rate", "rosbag2_interfaces/srv/SetRate", "service", "a new speed "
+                  "factor from now on; false unless 1e-6..1e6 (the rate stays)"),
+        Interface("~/get_rate", "rosbag2_interfaces/srv/GetRate", "service", "the speed "
+                  "factor"),
     ),
     notes="Every recorded topic is published under its recorded name (or its remap). A "
           "topic is played only if its type is a message of an installed ROS interface "
           "package (ament index) whose definition matches the bag's schema; others are "
-          "refused by name. Seek and set_rate are topics: no standard service type carries a "
-          "time or a number (rosbag2_interfaces is not on PyPI). Before playing, the player "
+          "refused by name. The controls are rosbag2's player services, named as under "
+          "/rosbag2_player. Without rosbag2_interfaces (built by crawler-ros "
+          "build-interfaces on the pip path) only ~/pause and ~/resume (std_srvs/srv/Trigger) "
+          "and the topics ~/seek (builtin_interfaces/msg/Time) and ~/set_rate "
+          "(std_msgs/msg/Float64) are served, said once. play_next and burst answer once "
+          "their messages are out (after the head wait, if it is still on; giving up after "
+          f"{REPLAY_STEP_TIMEOUT_S:g} s without one). Before playing, the player "
           "waits until the graph shows another node, has not changed for "
           f"{REPLAY_DISCOVERY_QUIET_S:g} s, and every subscriber it shows on a played topic "
           "has matched (at most match_timeout; it says so once). "
@@ -297,12 +367,9 @@ FOXGLOVE = ParamTable(
                   "called for Foxglove clients (JSON requests)"),
         Interface("<replay_node>/progress", "std_msgs/msg/String", "sub", "a replay's state: "
                   "Foxglove's playbackControl with the bag's time range"),
-        Interface("<replay_node>/pause, resume", "std_srvs/srv/Trigger", "service",
-                  "called for Foxglove's play and pause"),
-        Interface("<replay_node>/seek", "builtin_interfaces/msg/Time", "pub",
-                  "Foxglove's seeks"),
-        Interface("<replay_node>/set_rate", "std_msgs/msg/Float64", "pub",
-                  "Foxglove's playback speed"),
+        Interface("<replay_node>/pause, resume, seek, set_rate", "rosbag2_interfaces/srv",
+                  "service", "called for Foxglove's play, pause, seek and speed (without "
+                  "rosbag2_interfaces: the replay's fallback, Trigger services and topics)"),
     ),
     notes="Foxglove channels: every forwarded topic under its full ROS name, live/scene "
           "(foxglove.SceneUpdate) and\nlive/transforms (the frame 'crawler' at the centroid). "

@@ -43,6 +43,7 @@
   <node pkg="crawler_ros" exec="crawler_recorder" name="crawler_recorder" output="screen"
         if="$(var record)">
     <param name="topics" value="['/diagnostics']"/>
-    <param name="regex" value="^/robot[12]/(state|actuation|gait|markers|crawler_sim)(/.*)?$"/>
+    <param name="regex"
+           value="^/robot[12]/(state|actuation|gait|markers|crawler_sim|joint_commands|joint_states|robot_description)(/.*)?$"/>
   </node>
 </launch>

@@ -23,7 +23,8 @@ from typing import Any
 
 from crawler_ros.ros_env import Domain
 
-__all__ = ["BIN", "Client", "Domain", "NodeProcess", "ros_env", "wait_until"]
+__all__ = ["BIN", "Client", "Domain", "NodeProcess", "hide_package", "require_built", "ros_env",
+           "wait_until"]
 
 BIN = Path(sys.executable).parent
 
@@ -75,6 +76,39 @@ class NodeProcess:
                 self.proc.wait(5)
         self._log.close()
         return self.proc.returncode
+
+
+def require_built(*packages: str) -> None:
+    """The interface packages ``crawler-ros build-interfaces`` makes are importable; else
+    fail under make test (CRAWLER_ROS_REQUIRE_INTERFACES=1), skip elsewhere, with the line
+    that builds them."""
+    import importlib
+
+    import pytest
+
+    from crawler_ros.interfaces import ENABLE, missing
+
+    absent = missing(packages)
+    for package in (p for p in packages if p not in absent):
+        try:
+            importlib.import_module(f"{package}.srv")
+        except ImportError:
+            absent.append(package)
+    if absent:
+        hint = f"{', '.join(absent)} not installed: run {ENABLE} (make does it)"
+        if os.environ.get("CRAWLER_ROS_REQUIRE_INTERFACES"):
+            pytest.fail(hint, pytrace=False)
+        pytest.skip(hint)
+
+
+def hide_package(package: str, where: Path, monkeypatch: Any) -> None:
+    """The ROS processes the test starts from now on cannot import ``package`` (an install
+    without it): a package of that name that raises ImportError, first on PYTHONPATH."""
+    shadow = where / "hidden" / package
+    shadow.mkdir(parents=True)
+    (shadow / "__init__.py").write_text(
+        f'raise ImportError("hidden by the test: an install without {package}")\n')
+    monkeypatch.setenv("PYTHONPATH", str(shadow.parent))
 
 
 def wait_until(predicate: Callable[[], bool], timeout: float, interval: float = 0.01) -> bool:
@@ -148,6 +182,36 @@ class Client:
         future = client.call_async(request)
         if not wait_until(future.done, timeout):
             raise TimeoutError(f"service {name} did not answer")
+        return future.result()
+
+    def send_goal(self, action_type: type, name: str, goal: Any,
+                  feedback: list[Any] | None = None, timeout: float = 10.0) -> Any:
+        """Send an action goal, waiting (bounded) for the server and the goal's acceptance;
+        returns the client goal handle. ``feedback`` collects the feedback messages."""
+        from rclpy.action import ActionClient
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+        clients = self.__dict__.setdefault("action_clients", {})
+        if name not in clients:  # deep enough for feedback after every one of many steps
+            clients[name] = ActionClient(self.node, action_type, name,
+                                         feedback_sub_qos_profile=QoSProfile(
+                                             depth=10_000,
+                                             reliability=ReliabilityPolicy.RELIABLE))
+        client = clients[name]
+        if not client.wait_for_server(timeout_sec=timeout):
+            raise TimeoutError(f"action {name} did not appear")
+        box = feedback if feedback is not None else []
+        future = client.send_goal_async(
+            goal, feedback_callback=lambda m: box.append(m.feedback))
+        if not wait_until(future.done, timeout):
+            raise TimeoutError(f"action {name}: the goal was not answered")
+        return future.result()
+
+    def result(self, handle: Any, timeout: float = 30.0) -> Any:
+        """The result of a goal (``.status``, ``.result``), waiting for it (bounded)."""
+        future = handle.get_result_async()
+        if not wait_until(future.done, timeout):
+            raise TimeoutError("the goal's result did not come")
         return future.result()
 
     def set_parameters(self, node_name: str, params: dict[str, Any],

@@ -23,6 +23,7 @@ from pathlib import Path
 import pytest
 
 from crawler_ros.ros_env import environment_problem
+from crawler_ros.stopping import signal_name
 
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable
@@ -247,7 +248,7 @@ def test_simulate_stopped_finishes_its_trace_and_says_so(tmp_path: Path, sig: in
             proc.kill()
             proc.wait(10)
     assert proc.returncode == 128 + sig, err
-    line = assert_one_line(err, "interrupted at t =", signal.Signals(sig).name)
+    line = assert_one_line(err, "interrupted at t =", signal_name(sig))
     assert f"the trace {trace} holds the run up to there" in line
     assert "(interrupted)" in out
     stopped = float(re.search(r"t = (\S+) s", line).group(1))
@@ -282,7 +283,7 @@ def test_demo_stopped_at_every_phase(domain: int, tmp_path: Path, phase: str) ->
     assert run.reached(), run.output
     code = run.signal_and_go(sig)
     output = run.output
-    name = signal.Signals(sig).name
+    name = signal_name(sig)
     assert code == 128 + sig, output
     if left == "none":
         line = assert_one_line(output, f"interrupted ({name})")
@@ -431,7 +432,7 @@ def test_recorder_stopped_during_start_up(domain: int, tmp_path: Path, hook: tup
         assert said(rec.output, "stopped by") == []
     else:
         assert code == 128 + sig, rec.output
-        assert_one_line(rec.output, f"stopped by {signal.Signals(sig).name} during start-up")
+        assert_one_line(rec.output, f"stopped by {signal_name(sig)} during start-up")
         assert not bag.exists()
 
 

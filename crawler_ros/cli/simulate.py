@@ -17,7 +17,7 @@ from .. import stopping
 from ..model import Crawler, CrawlerState, Face, ModelError, Scenario, initial_state, load_scenario
 from ..model.events import write_event_items
 from ..model.polytope import stasis_margin
-from .progress import Progress
+from .progress import Progress, add_option
 
 #: Constant-rate intervals a run may hold: about 3 to 4 minutes at the measured 5M/s.
 MAX_INTERVALS = 1_000_000_000
@@ -39,6 +39,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--force", action="store_true",
                    help="let --trace replace an existing file (never the schedule itself, "
                         "never through a symlink)")
+    add_option(p)
     p.set_defaults(func=run)
 
 
@@ -220,7 +221,7 @@ def run(args: argparse.Namespace) -> int:
     # only the JSON lists every event; the summary needs their count
     crawler = scenario.crawler(record_events=args.json)
     initial_legs = tuple(crawler.legs)
-    progress = Progress(total, "simulate")
+    progress = Progress(total, "simulate", unit="intervals", enabled=args.progress)
     spool = EventSpool(crawler) if args.json else None
     trace = open_trace(args.trace, args.schedule, args.force) if args.trace else None
 
@@ -237,6 +238,7 @@ def run(args: argparse.Namespace) -> int:
         writer = TraceWriter(trace, crawler) if trace is not None else None
         crawler.run(scenario.schedule, on_segment=writer.row if writer is not None else None,
                     on_progress=on_progress)
+        progress.update(total)
     except KeyboardInterrupt as e:  # the solver stops between steps: the state is consistent
         interrupted = stopping.signal_of(e)
     with stopping.deferred():  # the trace is finished whatever comes now
