@@ -16,7 +16,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from .model.params import PARAMETERS
-from .timebase import seconds, to_ns
+from .oneline import cut, line
+from .timebase import MAX_NS, seconds, to_ns
 
 #: Topic names, relative to the crawler's namespace.
 LEGS, SEGMENTS, CENTROID = "state/legs", "state/segments", "state/centroid"
@@ -41,11 +42,16 @@ RESET, PAUSE, STEP = "~/reset", "~/pause", "~/step"
 
 #: Longest ``state/*`` text a reader accepts (a model of 10k segments fits easily).
 MAX_TEXT = 1 << 20
+#: Largest leg number an event may name (the parameter arrays hold at most 10k values).
+MAX_LEGS = 10_001
 
 
 
 class DialectError(ValueError):
-    """A state message that does not follow the dialect (one line)."""
+    """A state message that does not follow the dialect (one bounded line)."""
+
+    def __init__(self, message: str = "") -> None:
+        super().__init__(line(message))
 
 
 def leg_names(segments: int) -> list[str]:
@@ -133,6 +139,8 @@ def parse_event(text: str) -> EventRecord:
                 or not math.isfinite(stamp) or abs(stamp) > 1e10:
             raise DialectError(f"{EVENTS}: no valid stamp")
         ns = to_ns(stamp)
+    if not 0 <= ns <= MAX_NS:  # a time of int64 nanoseconds, as every stamp
+        raise DialectError(f"{EVENTS}: stamp_ns {cut(str(ns), 40)} is not a time")
     if data.get("reset") is True:
         scope, epoch = data.get("scope", "state"), data.get("epoch", 0)
         if scope not in RESET_SCOPES or isinstance(epoch, bool) or not isinstance(epoch, int):
@@ -141,7 +149,7 @@ def parse_event(text: str) -> EventRecord:
         return EventRecord(ns, reset=True, scope=scope, epoch=epoch)
     leg, before, after = data.get("leg"), data.get("from"), data.get("to")
     if isinstance(leg, bool) or not isinstance(leg, int) or leg < 1 \
-            or before not in SLIP_CHARS or after not in SLIP_CHARS:
+            or leg > MAX_LEGS or before not in SLIP_CHARS or after not in SLIP_CHARS:
         raise DialectError(f"{EVENTS}: expected leg (>= 1), from and to (one of +-0)")
     return EventRecord(ns, leg, before, after)
 
@@ -176,6 +184,8 @@ def parse_call(text: str) -> CallRecord:
     if isinstance(ns, bool) or not isinstance(ns, int) or not isinstance(call, str) \
             or not isinstance(req, dict) or not isinstance(res, dict):
         raise DialectError(f"{CALLS}: expected stamp_ns, call, request and result")
+    if not 0 <= ns <= MAX_NS:  # a time of int64 nanoseconds, as every stamp
+        raise DialectError(f"{CALLS}: stamp_ns {cut(str(ns), 40)} is not a time")
     return CallRecord(ns, call[:200], req, res)
 
 
@@ -197,14 +207,16 @@ def parse_pieces(text: str, width: int | None = None
     if isinstance(ns, bool) or not isinstance(ns, int) or isinstance(epoch, bool) \
             or not isinstance(epoch, int) or not isinstance(raw, list) or not raw:
         raise DialectError(f"{PIECES}: expected stamp_ns, epoch and a list of pieces")
+    if not (0 <= ns <= MAX_NS and 0 <= epoch <= MAX_NS):
+        raise DialectError(f"{PIECES}: stamp_ns and epoch are int64 counts")
     out = []
     for piece in raw:
         if not (isinstance(piece, list) and len(piece) == 2 and isinstance(piece[0], list)):
             raise DialectError(f"{PIECES}: a piece is [rates, seconds]")
         rates, dur = piece
         numbers = [*rates, dur]
-        if any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x)
-               for x in numbers) or dur < 0 or (width is not None and len(rates) != width):
+        if not all(_finite(x) for x in numbers) or dur < 0 or \
+                (width is not None and len(rates) != width):
             raise DialectError(f"{PIECES}: a piece needs {width or 'N'} finite rates and a "
                                "duration >= 0")
         out.append(([float(r) for r in rates], float(dur)))
@@ -253,6 +265,15 @@ def parse_regime(text: str) -> RegimeRecord:
         if p.startswith("faces="):
             faces = tuple(f for f in p[len("faces="):].split(",") if f)
     return RegimeRecord(parts[0], faces, "nonunique" not in parts[1:])
+
+
+def _finite(x: object) -> bool:
+    """A finite JSON number (an integer of 400 digits is not: no float holds it)."""
+    if isinstance(x, bool):
+        return False
+    if isinstance(x, int):
+        return abs(x) <= MAX_NS
+    return isinstance(x, float) and math.isfinite(x)
 
 
 def _json(text: object, topic: str) -> object:

@@ -10,11 +10,12 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+import sys
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 from .. import outputs
-from ..analysis import Run, call_summary, load_calls, load_run, resimulate
+from ..analysis import Run, call_summary, load_calls, load_run, resimulate, wrong_types
 from ..bag import BagError, BagReader, repair_bag
 from ..timebase import seconds
 from .progress import Progress, add_option
@@ -113,6 +114,11 @@ def info(args: argparse.Namespace) -> int:
             print(f"  {printable(ns or '/')}  {printable(call_summary(record))}")
         if total > CALLS_SHOWN:
             print(f"  ... {total - CALLS_SHOWN} more")
+    wrong = wrong_types(reader)
+    if wrong:  # listed as they are, but said: plot, resim, export and view refuse them
+        more = f" and {len(wrong) - 3} more" if len(wrong) > 3 else ""
+        print(f"crawler-ros: warning: {'; '.join(wrong[:3])}{more}: the wrong type for a "
+              "crawler topic (plot, resim, export and view refuse it)", file=sys.stderr)
     return 0
 
 

@@ -10,10 +10,10 @@ from functools import cached_property
 
 from ..dialect import segment_names
 from ..model import CrawlerParams, ModelError, initial_state
+from ..oneline import cut
 from ..parameters import ConfigError
 from ..tables import SIM
 from ..timebase import period_ns
-from .notices import cut
 
 #: Largest serialised command a subscription accepts beyond 8 bytes per value (header,
 #: layout, joint names): checked on the raw bytes before anything is deserialised.

@@ -22,6 +22,7 @@ from typing import TypeVar
 
 from .. import dialect
 from ..model import ModelError
+from ..oneline import cut
 from ..timebase import NS, seconds
 from . import control
 from .clock import Clock
@@ -29,7 +30,7 @@ from .config import SimConfig
 from .control import Outcome, Scope, SimState
 from .drives import RateDrive, StepsDrive, target, trajectory
 from .goals import INVALID_GOAL, SUCCESSFUL, GoalError, GoalRequest, TrajectoryGoal
-from .notices import Notices, cut
+from .notices import Notices
 from .pacer import Action, Pacer, RunState
 from .stepper import EventRow, Stepper, TickResult, take_events
 
