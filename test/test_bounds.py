@@ -207,7 +207,9 @@ def test_the_largest_accepted_values_run(client, launch, tmp_path: Path, script:
     assert wait_until(lambda: (READY[script] in node.output and len(heard) > 0)
                       or not node.alive(), 60.0), node.output
     assert node.alive(), node.output
-    assert node.stop() == 0, node.output
+    # a finite gait stopped before its end says so and exits 130 (docs/simulator.md)
+    cut_short = script == "crawler_gait" and any(a.startswith("periods:=") for a in args)
+    assert node.stop() == (130 if cut_short else 0), node.output
     assert "Traceback" not in node.output and "FATAL" not in node.output, node.output
 
 
