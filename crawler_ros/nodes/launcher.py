@@ -1,7 +1,9 @@
 """Console scripts of the nodes: ``--help`` and a missing ROS install, before rclpy loads.
 
 No ROS import here, so ``crawler_sim --help`` works (and a pip install without the ROS wheels
-says in one line what to install) without starting anything.
+says in one line what to install) without starting anything. The stop signals are handled
+from the start (``crawler_ros.stopping``): this module imports little at its top, and a
+signal while the node's module is still being imported is one line, 128 + its number.
 """
 
 from __future__ import annotations
@@ -10,10 +12,12 @@ import importlib
 import importlib.util
 import sys
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
-from .. import __version__
-from ..parameters import ParamTable
-from ..tables import TABLES
+from .. import __version__, stopping
+
+if TYPE_CHECKING:
+    from ..parameters import ParamTable
 
 #: console script -> the module whose ``main(argv)`` runs the node (fixed here, never input)
 NODES = {
@@ -50,17 +54,42 @@ def early_exit(table: ParamTable, argv: Sequence[str]) -> int | None:
 
 def start(node: str, argv: Sequence[str] | None = None) -> int:
     """Run the console script ``node`` with ``argv`` (default: ``sys.argv``)."""
-    args = list(sys.argv if argv is None else argv)
+    with stopping.installed():
+        try:
+            return _start(node, list(sys.argv if argv is None else argv))
+        except KeyboardInterrupt as e:  # before the node's runner took the signals over
+            signum = stopping.signal_of(e)
+            print(f"[{node}] stopped by {stopping.signal_name(signum)} during start-up",
+                  flush=True)
+            return stopping.exit_status(signum)
+
+
+def _start(node: str, args: list[str]) -> int:
+    from ..ros_env import environment_problem
+    from ..tables import TABLES
+
     code = early_exit(TABLES[node], args[1:])
     if code is not None:
         return code
+    problem = environment_problem()  # before rclpy loads: rcl checks RMW_IMPLEMENTATION then
+    if problem is not None:
+        print(f"[FATAL] {node}: bad ROS environment: {problem}", file=sys.stderr)
+        return 2
+    if node == "crawler_foxglove" and importlib.util.find_spec("foxglove") is None:
+        print(f"crawler_foxglove: needs the Foxglove SDK: {LIVE_HINT}", file=sys.stderr)
+        return 2
+    if node == "crawler_foxglove" and importlib.util.find_spec("websockets") is None:
+        print("crawler_foxglove: needs websockets: pip install 'crawler_ros[live]' "
+              "(websockets)", file=sys.stderr)
+        return 2
     try:
         module = importlib.import_module(NODES[node])
     except ModuleNotFoundError as e:
         print(f"{node}: needs the ROS 2 Python packages (module {e.name!r} is missing): "
               f"{ROS_HINT}", file=sys.stderr)
         return 2
-    return int(module.main(args))
+    with stopping.deferred():  # the runner's from here on, to the very end
+        return int(module.main(args))
 
 
 def sim() -> int:
@@ -88,14 +117,4 @@ LIVE_HINT = "pip install 'crawler_ros[live]' (foxglove-sdk)"
 
 def foxglove() -> int:
     """``crawler_foxglove`` (says in one line what to install if foxglove-sdk is missing)."""
-    code = early_exit(TABLES["crawler_foxglove"], sys.argv[1:])
-    if code is not None:
-        return code
-    if importlib.util.find_spec("foxglove") is None:
-        print(f"crawler_foxglove: needs the Foxglove SDK: {LIVE_HINT}", file=sys.stderr)
-        return 2
-    if importlib.util.find_spec("websockets") is None:
-        print("crawler_foxglove: needs websockets: pip install 'crawler_ros[live]' "
-              "(websockets)", file=sys.stderr)
-        return 2
     return start("crawler_foxglove")
