@@ -18,6 +18,7 @@ from typing import Any
 from rclpy.clock import Clock as RclClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy
 from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
 from sensor_msgs.msg import JointState
@@ -221,9 +222,16 @@ class CrawlerSimNode(Node):
             return True
         # an endpoint whose participant is not discovered yet has no node name: unknown is
         # no one (two unknowns are not one node)
-        listeners = {(i.node_name, i.node_namespace)
-                     for i in self.get_subscriptions_info_by_topic("/clock")
+        readers = self.get_subscriptions_info_by_topic("/clock")
+        listeners = {(i.node_name, i.node_namespace) for i in readers
                      if i.node_name != UNKNOWN_NODE}
+        # every /clock reader our publisher can serve must be matched, not just one: a
+        # controller with two (rclpy's use_sim_time reader beside its own) would otherwise
+        # miss t = 0 on the one not matched yet (a volatile publisher does not resend)
+        servable = sum(1 for i in readers
+                       if i.qos_profile.durability != DurabilityPolicy.TRANSIENT_LOCAL)
+        if clock.get_subscription_count() < servable:
+            return False
         return any((i.node_name, i.node_namespace) in listeners
                    for s in self.commands for i in self.get_publishers_info_by_topic(
                        s.topic_name))
