@@ -6,13 +6,17 @@
   discovery, its own domain, logs in a temporary folder;
 - ``NodeProcess`` starts a console script (``crawler_sim`` ...) in a subprocess and stops it;
 - ``Client`` is an in-process rclpy node on its own context and domain, spun in a thread,
-  with bounded waits.
+  with bounded waits;
+- small readers of what the nodes say: ``header_ns`` (a message's stamp in nanoseconds),
+  ``diagnostic`` (the newest value a node reported on /diagnostics), ``received`` (the
+  recorder's count of a topic); ``free_port`` for servers bound to 127.0.0.1.
 """
 
 from __future__ import annotations
 
 import os
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -22,9 +26,10 @@ from pathlib import Path
 from typing import Any
 
 from crawler_ros.ros_env import Domain
+from crawler_ros.timebase import stamp_ns
 
-__all__ = ["BIN", "Client", "Domain", "NodeProcess", "hide_package", "require_built", "ros_env",
-           "wait_until"]
+__all__ = ["BIN", "Client", "Domain", "NodeProcess", "diagnostic", "free_port", "header_ns",
+           "hide_package", "received", "require_built", "ros_env", "wait_until"]
 
 BIN = Path(sys.executable).parent
 
@@ -119,6 +124,37 @@ def wait_until(predicate: Callable[[], bool], timeout: float, interval: float = 
             return True
         time.sleep(interval)
     return predicate()
+
+
+def header_ns(msg: Any) -> int:
+    """The stamp of a message with a ``std_msgs/Header``, in integer nanoseconds."""
+    return stamp_ns(msg.header.stamp)
+
+
+def diagnostic(diags: Sequence[Any], node: str, key: str) -> str | None:
+    """The newest value of ``key`` in a status of ``node`` (a part of its name) among the
+    /diagnostics messages ``diags``; None if it has not said so yet."""
+    for msg in reversed(list(diags)):
+        for status in msg.status:
+            if node in status.name:
+                for kv in status.values:
+                    if kv.key == key:
+                        return str(kv.value)
+    return None
+
+
+def received(diags: Sequence[Any], topic: str) -> int:
+    """The newest count of messages received on ``topic`` that crawler_recorder reported on
+    /diagnostics (-1: none yet)."""
+    value = diagnostic(diags, "crawler_recorder", f"received {topic}")
+    return -1 if value is None else int(value)
+
+
+def free_port() -> int:
+    """A port no one listens on (bound to 0 on 127.0.0.1, then released)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
 
 
 class Client:

@@ -1,29 +1,36 @@
 """The bag layer without ROS: round trips read back by independent readers (mcap's own
 stream reader, mcap_ros2, rosbags), the golden bag, repair of hand-truncated and
-old-dialect bags, and hostile files (bombs, CRC, traversal), all made in tmp_path.
-
-The helpers here (CDR through rosbags' serializer, raw MCAP records) are shared with
-test_hostile.py and test_offline.py.
+old-dialect bags, and hostile files (bombs, CRC, traversal), all made in tmp_path (by the
+makers of cli_helpers.py).
 """
 
 from __future__ import annotations
 
-import functools
-import hashlib
 import os
 import shutil
 import struct
 import subprocess
 import sys
-import zlib
 from pathlib import Path
 
 import pytest
 import yaml
-from mcap.data_stream import RecordBuilder
-from mcap.records import Channel, Chunk, DataEnd, Footer, Header, Message, Schema
-from readers import TYPESTORE as TS
-from readers import read_with_rosbags
+from cli_helpers import (
+    MAGIC,
+    ROOT,
+    bomb_bag,
+    chunk_of,
+    cli,
+    digest,
+    mcap_file,
+    one_line_error,
+    string_bag,
+    string_cdr,
+    string_schema,
+    tmpfs,
+)
+from mcap.records import Channel, DataEnd, Header, Message
+from readers import mcap_stream_count, read_with_rosbags
 
 from crawler_ros.bag import (
     BagError,
@@ -38,110 +45,6 @@ from crawler_ros.bag import (
 from crawler_ros.bag.mcapio import iter_records, read_summary
 
 DATA = Path(__file__).parent / "data"
-MAGIC = b"\x89MCAP0\r\n"
-ROOT = Path(__file__).resolve().parents[1]
-
-
-# -- helpers shared by the bag tests -------------------------------------------------------
-
-def string_cdr(text: str) -> bytes:
-    """std_msgs/String serialized by rosbags (an independent serializer)."""
-    return bytes(TS.serialize_cdr(TS.types["std_msgs/msg/String"](data=text),
-                                  "std_msgs/msg/String"))
-
-
-def joint_cdr(stamp_ns: int, names: list[str], pos: list[float], vel: list[float],
-              eff: list[float]) -> bytes:
-    """sensor_msgs/JointState serialized by rosbags."""
-    import numpy as np
-
-    t = TS.types["builtin_interfaces/msg/Time"](sec=stamp_ns // 10**9,
-                                                 nanosec=stamp_ns % 10**9)
-    m = TS.types["sensor_msgs/msg/JointState"](
-        header=TS.types["std_msgs/msg/Header"](stamp=t, frame_id="world"), name=names,
-        position=np.asarray(pos, float), velocity=np.asarray(vel, float),
-        effort=np.asarray(eff, float))
-    return bytes(TS.serialize_cdr(m, "sensor_msgs/msg/JointState"))
-
-
-def string_bag(path: Path, count: int = 100, compression: str = "zstd",
-               chunk_size: int = 4096, topic: str = "/tick") -> list[bytes]:
-    """A bag of ``count`` String messages on ``topic``, 10 ms apart; returns the payloads."""
-    w = BagWriter(path, compression=compression, chunk_size=chunk_size)
-    w.add_topic(topic, "std_msgs/msg/String", [QosProfile()])
-    sent = [string_cdr(f"m{k}") for k in range(count)]
-    for k, data in enumerate(sent):
-        w.write(topic, data, 1_000_000_000 + k * 10_000_000)
-    w.close()
-    return sent
-
-
-def mcap_file(path: Path, records: list[object]) -> Path:
-    """Raw MCAP: magic, the given records, magic (no summary unless given)."""
-    b = RecordBuilder()
-    for r in records:
-        r.write(b)  # type: ignore[attr-defined]
-    path.write_bytes(MAGIC + b.end() + MAGIC)
-    return path
-
-
-def string_schema() -> Schema:
-    from crawler_ros.bag import message_definition
-
-    return Schema(id=1, name="std_msgs/msg/String", encoding="ros2msg",
-                  data=message_definition("std_msgs/msg/String").encode())
-
-
-def chunk_of(records: list[object], compression: str = "", declared: int | None = None,
-             crc: bool = True) -> Chunk:
-    b = RecordBuilder()
-    for r in records:
-        r.write(b)  # type: ignore[attr-defined]
-    raw = b.end()
-    data = raw
-    if compression == "zstd":
-        import zstandard
-
-        data = zstandard.ZstdCompressor().compress(raw)
-    return Chunk(compression=compression, data=data, message_start_time=0, message_end_time=0,
-                 uncompressed_crc=zlib.crc32(raw) if crc else 0,
-                 uncompressed_size=len(raw) if declared is None else declared)
-
-
-def mcap_stream_count(path: Path) -> int:
-    """Messages the mcap package's own stream reader yields before a file's tail breaks."""
-    from mcap.stream_reader import StreamReader
-
-    n = 0
-    with open(path, "rb") as f:
-        try:
-            for rec in StreamReader(f).records:
-                n += isinstance(rec, Message)
-        except Exception:  # noqa: BLE001 - the truncated tail
-            pass
-    return n
-
-
-
-
-def cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "crawler_ros.cli.main", *args],
-                          capture_output=True, text=True, timeout=120, cwd=cwd or ROOT)
-
-
-def one_line_error(out: subprocess.CompletedProcess[str]) -> str:
-    """The run failed with exit 2 and exactly one line on stderr, no traceback."""
-    assert out.returncode == 2, (out.returncode, out.stdout, out.stderr)
-    assert "Traceback" not in out.stderr + out.stdout, out.stderr
-    lines = out.stderr.strip().splitlines()
-    assert len(lines) == 1, out.stderr
-    return lines[0]
-
-
-def digest(directory: Path) -> dict[str, tuple[str, int]]:
-    """Every file of a directory: content hash and mtime (to prove nothing changed)."""
-    return {p.name: (hashlib.sha256(p.read_bytes()).hexdigest(), p.stat().st_mtime_ns)
-            for p in sorted(directory.iterdir())}
 
 
 # -- round trips ---------------------------------------------------------------------------
@@ -350,17 +253,9 @@ def test_repair_into_another_directory_leaves_the_bag_alone(tmp_path: Path) -> N
     assert "exists" in one_line_error(refused)
 
 
-def _tmpfs(path: Path, size: str) -> bool:
-    path.mkdir()
-    if os.geteuid() != 0 or shutil.which("mount") is None:
-        return False
-    return subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)],
-                          capture_output=True).returncode == 0
-
-
 def test_repair_on_a_full_disk_fails_cleanly_and_can_be_rerun(tmp_path: Path) -> None:
     disk = tmp_path / "disk"
-    if not _tmpfs(disk, "2m"):
+    if not tmpfs(disk, "2m"):
         pytest.skip("needs root and mount -t tmpfs for a small full disk")
     try:
         bag = _killed_bag(disk, count=9000)
@@ -401,43 +296,6 @@ def _peak_rss_mb(*args: str) -> tuple[subprocess.CompletedProcess[str], float]:
     lines = out.stderr.strip().splitlines()
     out.stderr = "\n".join(lines[:-1]) + "\n"
     return out, float(lines[-1])
-
-
-@functools.lru_cache(maxsize=2)
-def _zeros_zstd(size: int) -> bytes:
-    import zstandard
-
-    c = zstandard.ZstdCompressor(level=3).compressobj()
-    parts = [c.compress(b"\0" * (1 << 22)) for _ in range(size >> 22)]
-    parts.append(c.flush())
-    return b"".join(parts)
-
-
-def bomb_bag(tmp_path: Path, declared: int | None, size: int = 1 << 30) -> Path:
-    """A complete bag (with a summary: ``info`` reads it) whose one zstd chunk decompresses
-    to ``size`` bytes (1 GiB of zeros in ~40 KB) while declaring ``declared``."""
-    from mcap.records import Statistics
-
-    chunk = Chunk(compression="zstd", data=_zeros_zstd(size), message_start_time=0,
-                  message_end_time=0, uncompressed_crc=0,
-                  uncompressed_size=size if declared is None else declared)
-    schema, channel = string_schema(), Channel(1, "/state/regime", "cdr", {}, 1)
-    body = RecordBuilder()
-    for r in (Header("ros2", "x"), schema, channel, chunk, DataEnd(0)):
-        r.write(body)
-    data_section = MAGIC + body.end()
-    summary = RecordBuilder()
-    for r in (schema, channel, Statistics(message_count=1, schema_count=1, channel_count=1,
-                                          attachment_count=0, metadata_count=0, chunk_count=1,
-                                          message_start_time=0, message_end_time=0,
-                                          channel_message_counts={1: 1})):
-        r.write(summary)
-    footer = RecordBuilder()
-    Footer(summary_start=len(data_section), summary_offset_start=0, summary_crc=0).write(footer)
-    bag = tmp_path / "bomb"
-    bag.mkdir()
-    (bag / "bomb_0.mcap").write_bytes(data_section + summary.end() + footer.end() + MAGIC)
-    return bag
 
 
 @pytest.mark.parametrize("declared", [1000, 6 << 30, 1 << 40])

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from cli_helpers import ROOT, cli, cli_command
 
 from crawler_ros.model import Crawler, CrawlerParams, gait_schedule
 
@@ -32,16 +33,6 @@ schedule:
           - {duration: 5.0, eps_rate: [1.0, 0.0]}
           - {duration: 2.0, eps_rate: [-1.0, 0.5]}
 """
-
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def cli(*args: str) -> subprocess.CompletedProcess[str]:
-    exe = Path(sys.executable).with_name("crawler-ros")
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "crawler_ros.cli.main"]
-    return subprocess.run([*cmd, *args], capture_output=True, text=True, timeout=60,
-                          cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
-
 
 def test_simulate_json_matches_library(tmp_path: Path) -> None:
     path = tmp_path / "run.yaml"
@@ -269,11 +260,10 @@ def test_ctrl_c_stops_with_a_partial_summary(tmp_path: Path) -> None:
                     "[{duration: 1.0, eps_rate: [3.0, -3.0]}, "
                     "{duration: 1.0, eps_rate: [-3.0, 3.0]}]\n")
     trace = tmp_path / "trace.csv"
-    exe = Path(sys.executable).with_name("crawler-ros")
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "crawler_ros.cli.main"]
+    cmd, env = cli_command()
     proc = subprocess.Popen([*cmd, "simulate", str(path), "--trace", str(trace)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
+                            cwd=ROOT, env=env)
     try:
         deadline = time.monotonic() + 60.0
         while not (trace.exists() and trace.stat().st_size > 10000):

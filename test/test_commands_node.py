@@ -17,19 +17,17 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
 
+from crawler_ros.timebase import stamp_ns  # noqa: E402
+
 RATE = 50.0
 DT_NS = 20_000_000
 END_K = 60  # ticks of the run: 1.2 s
 
 
-def ns_of(stamp: Time) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
-def trajectory(stamp_ns: int, names: list[str], points: list[tuple[float, list[float]]],
+def trajectory(at_ns: int, names: list[str], points: list[tuple[float, list[float]]],
                velocities: list[list[float]] | None = None) -> JointTrajectory:
     msg = JointTrajectory()
-    msg.header.stamp = Time(sec=stamp_ns // 10**9, nanosec=stamp_ns % 10**9)
+    msg.header.stamp = Time(sec=at_ns // 10**9, nanosec=at_ns % 10**9)
     msg.joint_names = names
     for k, (t, pos) in enumerate(points):
         ns = round(t * 1e9)
@@ -76,7 +74,7 @@ class Controller:
         client.subscribe(Clock, "/clock", callback=self.on_clock)
 
     def on_clock(self, msg: Clock) -> None:
-        k = ns_of(msg.clock) // DT_NS
+        k = stamp_ns(msg.clock) // DT_NS
         pub, data = ((self.target, Float64MultiArray(data=[0.3, -0.2])) if k < 20 else
                      (self.traj, self.path) if k < 50 else
                      (self.rate, Float64MultiArray(data=[0.0, 0.0])))
@@ -99,16 +97,16 @@ def test_target_and_trajectory_in_lockstep_are_exact(client, launch, tmp_path: P
 
     assert client.call(SetBool, "/crawler_sim/pause", SetBool.Request(data=False)).success
     end = END_K * DT_NS
-    assert wait_until(lambda: any(ns_of(m.header.stamp) == end for m in list(segs))
-                      and any(ns_of(m.header.stamp) == end for m in list(legs)), 60.0), \
+    assert wait_until(lambda: any(stamp_ns(m.header.stamp) == end for m in list(segs))
+                      and any(stamp_ns(m.header.stamp) == end for m in list(legs)), 60.0), \
         sim.output
-    by_stamp = {ns_of(m.header.stamp): list(m.position) for m in list(segs)}
+    by_stamp = {stamp_ns(m.header.stamp): list(m.position) for m in list(segs)}
     assert sorted(by_stamp) == [k * DT_NS for k in range(END_K + 1)]
     for t_ns, eps in by_stamp.items():
         assert eps == pytest.approx(expected_eps(t_ns * 1e-9), abs=1e-12), t_ns
     want = offline(tmp_path)
-    final = next(m for m in list(legs) if ns_of(m.header.stamp) == end)
-    final_seg = next(m for m in list(segs) if ns_of(m.header.stamp) == end)
+    final = next(m for m in list(legs) if stamp_ns(m.header.stamp) == end)
+    final_seg = next(m for m in list(segs) if stamp_ns(m.header.stamp) == end)
     assert list(final.position) == pytest.approx(want["legs"], abs=1e-12)
     assert list(final_seg.position) == pytest.approx(want["eps"], abs=1e-12)
     assert list(final_seg.effort) == pytest.approx(want["tension"], abs=1e-12)

@@ -11,8 +11,8 @@ import pytest
 
 pytest.importorskip("rclpy")
 
+from readers import doctor, metadata_counts, read_with_rosbags  # noqa: E402
 from ros_helpers import ros_env  # noqa: E402
-from test_recorder import doctor, metadata_counts, read_with_rosbags  # noqa: E402
 
 CRAWLER_ROS = str(Path(sys.executable).with_name("crawler-ros"))
 
@@ -113,7 +113,8 @@ def test_demo_live_waits_for_foxglove_and_serves_the_run(domain: int, tmp_path: 
     subscribes, the client receives the simulator's states, and the demo ends as usual."""
     pytest.importorskip("foxglove")
     pytest.importorskip("websockets")
-    from test_foxglove import FoxgloveClient, free_port
+    from readers import FoxgloveClient
+    from ros_helpers import free_port
 
     port = free_port()
     out = tmp_path / "live"

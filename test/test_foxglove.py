@@ -13,7 +13,6 @@ import base64
 import json
 import socket
 import struct
-import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -27,120 +26,15 @@ pytest.importorskip("websockets")
 
 from mcap.records import Schema  # noqa: E402
 from mcap_ros2.decoder import DecoderFactory  # noqa: E402
-from ros_helpers import BIN, hide_package, require_built, wait_until  # noqa: E402
+from readers import LEGACY, SUBPROTOCOL, FoxgloveClient  # noqa: E402
+from ros_helpers import BIN, free_port, hide_package, require_built, wait_until  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String  # noqa: E402
 from websockets.exceptions import ConnectionClosed, InvalidStatus  # noqa: E402
-from websockets.sync.client import ClientConnection, connect  # noqa: E402
+from websockets.sync.client import connect  # noqa: E402
 
-SUBPROTOCOL = "foxglove.sdk.v1"
-#: The older name, all that Lichtblick before PR #819, PlotJuggler and roslibjs-foxglove offer.
-LEGACY = "foxglove.websocket.v1"
-
-
-class FoxgloveClient:
-    """One connection; ``json``, ``data``, ``times``, ``responses`` and ``states`` fill as
-    messages come, ``events`` holds every message's kind in arrival order."""
-
-    def __init__(self, url: str, timeout: float = 30.0,
-                 subprotocols: tuple[str, ...] = (SUBPROTOCOL,)) -> None:
-        deadline = time.monotonic() + timeout
-        while True:  # the server may still be starting: bounded retries
-            try:
-                # the context-manager form: what every websockets version supports
-                self._connection = connect(url, subprotocols=list(subprotocols),
-                                           open_timeout=5, max_size=1 << 24)
-                self.ws: ClientConnection = self._connection.__enter__()
-                break
-            except (OSError, TimeoutError):
-                if time.monotonic() > deadline:
-                    raise
-                time.sleep(0.1)
-        self.subprotocol = self.ws.subprotocol
-        self.lock = threading.Lock()
-        self.json: list[dict[str, Any]] = []
-        self.data: dict[int, list[tuple[int, bytes]]] = {}
-        self.times: list[int] = []
-        self.responses: dict[int, tuple[int, str, bytes]] = {}
-        self.states: list[dict[str, Any]] = []
-        self.events: list[tuple[str, Any]] = []
-        self.closed = False
-        self._stop = False
-        self._thread = threading.Thread(target=self._read, daemon=True)
-        self._thread.start()
-
-    def _read(self) -> None:
-        while not self._stop:
-            try:
-                msg = self.ws.recv(timeout=0.2)
-            except TimeoutError:
-                continue
-            except ConnectionClosed:
-                self.closed = True
-                return
-            with self.lock:
-                if isinstance(msg, str):
-                    self.json.append(json.loads(msg))
-                    self.events.append((self.json[-1].get("op"), self.json[-1]))
-                    continue
-                op = msg[0]
-                if op == 1:
-                    sub, log_time = struct.unpack_from("<IQ", msg, 1)
-                    self.data.setdefault(sub, []).append((log_time, bytes(msg[13:])))
-                    self.events.append(("data", (sub, log_time)))
-                elif op == 2:
-                    self.times.append(struct.unpack_from("<Q", msg, 1)[0])
-                    self.events.append(("time", self.times[-1]))
-                elif op == 3:
-                    service, call, n = struct.unpack_from("<III", msg, 1)
-                    encoding = msg[13:13 + n].decode()
-                    self.responses[call] = (service, encoding, bytes(msg[13 + n:]))
-                elif op == 5:  # playback state (foxglove-sdk's layout)
-                    status, now, speed, did_seek, n = struct.unpack_from("<BQfBI", msg, 1)
-                    self.states.append({"status": status, "time": now, "speed": speed,
-                                        "did_seek": bool(did_seek),
-                                        "id": bytes(msg[19:19 + n]).decode()})
-                    self.events.append(("state", self.states[-1]))
-
-    def wait(self, predicate: Callable[[], Any], timeout: float = 20.0) -> Any:
-        """The first truthy value of ``predicate`` within ``timeout`` s (None if none)."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            with self.lock:
-                value = predicate()
-            if value:
-                return value
-            time.sleep(0.01)
-        with self.lock:
-            return predicate()
-
-    def ops(self, op: str) -> list[dict[str, Any]]:
-        """Every JSON message of type ``op`` so far (call under ``wait`` or ``lock``)."""
-        return [m for m in self.json if m.get("op") == op]
-
-    def send(self, message: dict[str, Any]) -> None:
-        """A JSON control message."""
-        self.ws.send(json.dumps(message))
-
-    def call(self, service_id: int, call_id: int, payload: bytes,
-             encoding: str = "json") -> None:
-        """A service call request (binary opcode 2)."""
-        enc = encoding.encode()
-        self.ws.send(struct.pack("<BIII", 2, service_id, call_id, len(enc)) + enc + payload)
-
-    def playback(self, play: bool, speed: float, seek_ns: int | None, request_id: str) -> None:
-        """A playback control request (binary opcode 3, foxglove-sdk's layout)."""
-        rid = request_id.encode()
-        self.ws.send(struct.pack("<BBfBQI", 3, 0 if play else 1, speed, seek_ns is not None,
-                                 seek_ns or 0, len(rid)) + rid)
-
-    def close(self) -> None:
-        """Close the connection and stop reading."""
-        self._stop = True
-        self._connection.__exit__(None, None, None)
-        self._thread.join(timeout=5)
-
+from crawler_ros.timebase import stamp_ns  # noqa: E402
 
 # -- helpers -----------------------------------------------------------------------------------
 
@@ -148,13 +42,6 @@ PERIOD_NS = 50_000_000  # rate 20 Hz
 #: K for k = L = 1, F+ = 1, F- = 1.5 (MODEL.md's inequalities, solved by hand), in (T1, T2)
 HEXAGON = {(-1.5, -1.0), (-1.5, -0.5), (0.5, -1.0), (1.0, -0.5), (1.0, 1.5), (0.5, 1.5)}
 FORCE_SCALE, POLYGON_Y = 1.5, -1.5  # the scene draws K in units of max(F+, F-), below the body
-
-
-def free_port() -> int:
-    """A port no one listens on (bound to 0, then released)."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def listening_on(port: int) -> set[str]:
@@ -182,10 +69,6 @@ def start_bridge(launch: Callable[..., Any], *params: str, ns: str = "",
     if (BIN / "crawler_foxglove").exists():
         return launch("crawler_foxglove", *args, name=name)
     return launch("python", "-m", "crawler_ros.nodes.foxglove_node", *args, name=name)
-
-
-def ns_of(stamp: Any) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 def ros_decoder(channel: dict[str, Any]) -> Callable[[bytes], Any]:
@@ -356,8 +239,8 @@ def _check_live_view(fox, bridge, client, legs, segs, regimes, models, clocks, p
     scene_class = protobuf_class(channels["/live/scene"])
 
     def matched(sub: int, box: list[Any]) -> list[tuple[Any, Any]]:
-        ref = {ns_of(m.header.stamp): m for m in list(box)}
-        pairs = [(d, ref.get(ns_of(d.header.stamp)))
+        ref = {stamp_ns(m.header.stamp): m for m in list(box)}
+        pairs = [(d, ref.get(stamp_ns(d.header.stamp)))
                  for d in (decode_legs(p) for _t, p in list(fox.data.get(sub, [])))]
         return [(d, r) for d, r in pairs if r is not None]
 
@@ -385,7 +268,7 @@ def _check_live_view(fox, bridge, client, legs, segs, regimes, models, clocks, p
     scene = scene_class.FromString(fox.data[3][-1][1])
     body = next(e for e in scene.entities if e.id == "crawler/body")
     stamp = body.timestamp.seconds * 1_000_000_000 + body.timestamp.nanos
-    ref = next(m for m in list(legs) if ns_of(m.header.stamp) == stamp)
+    ref = next(m for m in list(legs) if stamp_ns(m.header.stamp) == stamp)
     assert [s.pose.position.x for s in body.spheres] == list(ref.position)
     assert body.frame_id == ref.header.frame_id
     stasis = next(e for e in scene.entities if e.id == "crawler/stasis")
@@ -398,9 +281,9 @@ def _check_live_view(fox, bridge, client, legs, segs, regimes, models, clocks, p
                for m in list(segs))
 
     # the time: /clock, exactly
-    clock_ns = {ns_of(m.clock) for m in list(clocks)}
+    clock_ns = {stamp_ns(m.clock) for m in list(clocks)}
     assert fox.wait(lambda: len(fox.times) >= 5)
-    assert wait_until(lambda: set(fox.times[-5:]) <= {ns_of(m.clock) for m in list(clocks)},
+    assert wait_until(lambda: set(fox.times[-5:]) <= {stamp_ns(m.clock) for m in list(clocks)},
                       5.0), (fox.times[-5:], sorted(clock_ns)[-5:])
     assert fox.times[-5:] == sorted(fox.times[-5:])
 
@@ -416,10 +299,10 @@ def _check_live_view(fox, bridge, client, legs, segs, regimes, models, clocks, p
 
     assert call("/crawler_sim/pause", 1, b'{"data": true}')["success"] is True
     assert settled(legs)
-    count, last = len(legs), ns_of(legs[-1].header.stamp)
+    count, last = len(legs), stamp_ns(legs[-1].header.stamp)
     assert call("/crawler_sim/step", 2, b"{}")["success"] is True
     assert wait_until(lambda: len(legs) == count + 1, 10.0)
-    assert ns_of(legs[-1].header.stamp) == last + PERIOD_NS
+    assert stamp_ns(legs[-1].header.stamp) == last + PERIOD_NS
     assert settled(legs) and len(legs) == count + 1
 
     # parameters: read them all, set one and see it take effect in the simulator
@@ -439,9 +322,9 @@ def _check_live_view(fox, bridge, client, legs, segs, regimes, models, clocks, p
     got = client.call(GetParameters, "/crawler_sim/get_parameters",
                       GetParameters.Request(names=["rate"]))
     assert got.values[0].double_value == 40.0
-    last = ns_of(legs[-1].header.stamp)
+    last = stamp_ns(legs[-1].header.stamp)
     assert call("/crawler_sim/step", 7, b"{}")["success"] is True  # a tick is now 25 ms
-    assert wait_until(lambda: ns_of(legs[-1].header.stamp) == last + PERIOD_NS // 2, 10.0)
+    assert wait_until(lambda: stamp_ns(legs[-1].header.stamp) == last + PERIOD_NS // 2, 10.0)
 
     fox.send({"op": "setParameters", "id": "array", "parameters": [
         {"name": "/crawler_sim.friction_backward", "value": [1.7], "type": "float64_array"}]})
@@ -543,10 +426,10 @@ def test_namespaced_crawler(client, launch) -> None:
         decode = ros_decoder(channel)
 
         def matched() -> list[tuple[Any, Any]]:
-            ref = {ns_of(m.header.stamp): m for m in list(legs)}
+            ref = {stamp_ns(m.header.stamp): m for m in list(legs)}
             got = [decode(p) for _t, p in list(fox.data.get(7, []))]
-            return [(d, ref[ns_of(d.header.stamp)]) for d in got
-                    if ns_of(d.header.stamp) in ref]
+            return [(d, ref[stamp_ns(d.header.stamp)]) for d in got
+                    if stamp_ns(d.header.stamp) in ref]
 
         assert fox.wait(lambda: len(matched()) >= 3), bridge.output
         assert all(list(d.position) == list(r.position) for d, r in matched())
@@ -620,14 +503,14 @@ def _one_generation(fox: FoxgloveClient, offer: tuple[str, ...], legs: list[Any]
     decode = ros_decoder(channel)
 
     def matched() -> list[tuple[Any, Any]]:
-        ref = {ns_of(m.header.stamp): m for m in list(legs)}
+        ref = {stamp_ns(m.header.stamp): m for m in list(legs)}
         got = [decode(p) for _t, p in list(fox.data.get(3, []))]
-        return [(d, ref[ns_of(d.header.stamp)]) for d in got if ns_of(d.header.stamp) in ref]
+        return [(d, ref[stamp_ns(d.header.stamp)]) for d in got if stamp_ns(d.header.stamp) in ref]
 
     assert fox.wait(lambda: len(matched()) >= 3), bridge.output
     assert all(list(d.position) == list(r.position) for d, r in matched())
     assert fox.wait(lambda: len(fox.times) >= 3)
-    assert wait_until(lambda: set(fox.times[-3:]) <= {ns_of(m.clock) for m in list(clocks)},
+    assert wait_until(lambda: set(fox.times[-3:]) <= {stamp_ns(m.clock) for m in list(clocks)},
                       5.0)
     fox.send({"op": "getParameters", "parameterNames": ["/crawler_sim.rate"], "id": "g"})
     assert fox.wait(lambda: values_of(fox, "g")) == {"/crawler_sim.rate": 20.0}
@@ -732,7 +615,7 @@ def test_bridge_serves_a_replay_with_its_playback_bar(client, launch, tmp_path: 
     recorded = {}
     for mcap in bag.glob("*.mcap"):
         for m in read_ros2_messages(str(mcap), topics=["/state/legs"]):
-            recorded[ns_of(m.ros_msg.header.stamp)] = list(m.ros_msg.position)
+            recorded[stamp_ns(m.ros_msg.header.stamp)] = list(m.ros_msg.position)
     assert len(recorded) > 50
     start, end = bag_range(bag)
     progress: list[dict[str, Any]] = []
@@ -763,7 +646,7 @@ def test_bridge_serves_a_replay_with_its_playback_bar(client, launch, tmp_path: 
         assert fox.wait(lambda: len(fox.data.get(1, [])) >= 10), bridge.output
         for _t, payload in list(fox.data[1]):
             d = decode(payload)
-            assert recorded[ns_of(d.header.stamp)] == list(d.position)
+            assert recorded[stamp_ns(d.header.stamp)] == list(d.position)
         assert fox.wait(lambda: len(fox.times) >= 3)
         fox.send({"op": "getParameters", "parameterNames": [], "id": "none"})
         assert fox.wait(lambda: any("not available" in s for s in statuses(fox)))
@@ -779,7 +662,7 @@ def test_bridge_serves_a_replay_with_its_playback_bar(client, launch, tmp_path: 
         assert got and got["did_seek"] and got["time"] == middle and got["status"] == 1, got
         assert wait_until(lambda: progress[-1]["state"] == "paused" and progress[-1][
             "generation"] >= 1 and progress[-1]["time_ns"] == middle, 10.0), progress[-1]
-        assert wait_until(lambda: middle in {ns_of(c.clock) for c in list(clocks)}, 10.0)
+        assert wait_until(lambda: middle in {stamp_ns(c.clock) for c in list(clocks)}, 10.0)
         with fox.lock:
             at = next(i for i, (kind, v) in enumerate(fox.events)
                       if kind == "state" and v["did_seek"])

@@ -9,7 +9,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from ros_helpers import BIN, wait_until  # noqa: E402
+from ros_helpers import BIN, header_ns, wait_until  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 from std_srvs.srv import SetBool  # noqa: E402
@@ -18,10 +18,6 @@ RATE = 100.0
 TICK_NS = 10_000_000
 TAU = 0.1  # 10 ticks per phase
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def ns_of(msg: JointState) -> int:
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
 def array(values: list[float]) -> str:
@@ -50,7 +46,7 @@ def run_gait(client, launch, gait: str, amplitude: float, periods: int, k: list[
     if period_s is None:
         period_s = (2 if gait == "sawtooth" else len(k) + 1 if gait == "lean" else 3) * TAU
     end = round(periods * period_s * 1e9) + TICK_NS
-    assert wait_until(lambda: bool(legs) and ns_of(legs[-1]) >= end, 90.0), sim.output
+    assert wait_until(lambda: bool(legs) and header_ns(legs[-1]) >= end, 90.0), sim.output
     # the handshake started at once (no first answer lost) and never timed out
     assert "no command within" not in sim.output
     return list(legs)
@@ -58,7 +54,7 @@ def run_gait(client, launch, gait: str, amplitude: float, periods: int, k: list[
 
 def per_period(legs: list[JointState], period_ns: int, last: int) -> list[float]:
     """Leg displacement over one period, between period boundaries ``last-1`` and ``last``."""
-    by = {ns_of(m): list(m.position) for m in legs}
+    by = {header_ns(m): list(m.position) for m in legs}
     t1 = min(t for t in by if t >= last * period_ns)
     a, b = by[t1 - period_ns], by[t1]
     return [y - x for x, y in zip(a, b)]
@@ -131,7 +127,7 @@ def test_three_segment_gait_file_and_closed_loop_start_without_segments(
     for _ in range(3):
         for step in phases:
             crawler.advance(step.eps_rate, step.duration)
-    by = {ns_of(m): list(m.position) for m in legs}
+    by = {header_ns(m): list(m.position) for m in legs}
     assert by[round(3 * 4 * TAU * 1e9)] == pytest.approx(crawler.legs, abs=1e-9)
 
 
@@ -201,7 +197,7 @@ def test_a_finite_gait_ends_the_run(client, launch) -> None:
     # the last answer (zero rates) covers [end, end + tick]; on a busy machine the gait's
     # departure can reach the simulator after a lockstep_timeout, which then goes on with
     # that last command: time may pass, the crawler does not move
-    last = [m for m in legs if ns_of(m) >= end]
+    last = [m for m in legs if header_ns(m) >= end]
     assert last and all(list(m.position) == list(last[0].position) for m in last)
     extra = len(last) - 2  # the states at end and end + tick
     assert extra <= sim.output.count("no command within"), sim.output

@@ -10,8 +10,16 @@ from pathlib import Path
 
 import pytest
 import yaml
+from cli_helpers import (
+    ROOT,
+    cli,
+    crawler_bag,
+    mcap_file,
+    one_line_error,
+    string_bag,
+    string_cdr,
+)
 from mcap.records import Channel, DataEnd, Footer, Header, Message, Schema
-from test_bag import ROOT, cli, mcap_file, one_line_error, string_bag, string_cdr
 
 from crawler_ros.bag import BagError, BagReader, MessageDefinitionError, message_definition
 from crawler_ros.bag.msgdefs import check_schema, interface_type
@@ -214,8 +222,6 @@ def test_csv_cells_are_neutralised_against_formulas() -> None:
 
 
 def test_regime_garbage_is_refused_not_exported(tmp_path: Path) -> None:
-    from test_offline import crawler_bag
-
     bag = crawler_bag(tmp_path / "run", regime="=cmd|' /C calc'!A0")
     err = one_line_error(cli("export", str(bag), "--csv", str(tmp_path / "csv")))
     assert "state/regime" in err

@@ -232,9 +232,9 @@ def test_lockstep_launch_runs_as_ros2_launch_would_run_it(client, domain: int,
     """Real nodes over real DDS, started with the launch file's own command lines, paused
     until the recorder listens (the file's recipe for a complete bag): the run plays one
     period, the gait ends it, the bag holds every tick and re-simulates exactly."""
+    from readers import read_with_rosbags
     from ros_helpers import wait_until
     from std_srvs.srv import SetBool
-    from test_recorder import read_with_rosbags
 
     run = Launched(ROOT / "launch" / "lockstep.launch.xml",
                    {"real_time_factor": "0.0", "periods": "1", "start_paused": "true"},
@@ -274,8 +274,8 @@ def test_two_crawlers_launch_walks_both_ways(client, domain: int, tmp_path: Path
     """Both namespaced crawlers run side by side (robot1 backward, robot2 forward) and the
     one recorder records both."""
     from geometry_msgs.msg import PointStamped
+    from readers import read_with_rosbags
     from ros_helpers import wait_until
-    from test_recorder import read_with_rosbags
 
     for ns in ("robot1", "robot2"):
         client.subscribe(PointStamped, f"/{ns}/state/centroid")

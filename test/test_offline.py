@@ -8,49 +8,11 @@ import csv
 from pathlib import Path
 
 import pytest
-from test_bag import cli, joint_cdr, one_line_error, string_cdr
+from cli_helpers import MODEL, cli, crawler_bag, joint_cdr, one_line_error, string_cdr
 
 from crawler_ros import dialect
 from crawler_ros.bag import BagWriter, QosProfile
 from crawler_ros.model import Crawler, CrawlerParams
-
-#: Receive (log) times are wall-clock, far from the simulation's stamps: another time base.
-WALL = 1_700_000_000_000_000_000
-MODEL = {"stiffness": [1.0, 1.0], "rest_length": [1.0, 1.0], "friction_forward": [1.0],
-         "friction_backward": [1.5]}
-
-
-def crawler_bag(path: Path, namespaces: tuple[str, ...] = ("",), ticks: int = 30,
-                regime: str | None = None, model: str | None = None,
-                legs_width: int | None = None, log_step_ns: int = 100_000_000) -> Path:
-    """A recording of 2-segment crawlers: ``ticks`` states 10 ms apart in simulated time,
-    received ``log_step_ns`` apart in wall time (a slow lock-step run)."""
-    w = BagWriter(path)
-    topics = ("legs", "segments", "regime", "events", "model")
-    for ns in namespaces:
-        for t in topics:
-            w.add_topic(f"{ns}/state/{t}", "sensor_msgs/msg/JointState" if t in (
-                "legs", "segments") else "std_msgs/msg/String", [QosProfile()])
-    for ns in namespaces:
-        w.write(f"{ns}/state/model", string_cdr(model or dialect.model_text(MODEL)), WALL)
-    crawlers = {ns: Crawler(CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5))
-                for ns in namespaces}
-    for k in range(ticks):
-        stamp, log = k * 10_000_000, WALL + (k + 1) * log_step_ns
-        rate = (0.0, 0.0) if k == 0 else (0.0, -30.0) if k < 15 else (30.0, 0.0)
-        for ns, c in crawlers.items():
-            if k:
-                c.advance(rate, 0.01)
-            legs = list(c.legs)[:legs_width] if legs_width else list(c.legs)
-            w.write(f"{ns}/state/legs", joint_cdr(stamp, dialect.leg_names(2), legs,
-                                                  [0.0] * len(legs), [0.0] * len(legs)), log)
-            w.write(f"{ns}/state/segments", joint_cdr(stamp, dialect.segment_names(2),
-                                                      list(c.eps), list(rate),
-                                                      list(c.tension)), log + 1000)
-            code = c.regime.code if regime is None else regime
-            w.write(f"{ns}/state/regime", string_cdr(code), log + 2000)
-    w.close()
-    return path
 
 
 def rows(path: Path) -> list[list[str]]:
@@ -201,3 +163,25 @@ def test_help_texts(command: str) -> None:
     assert out.returncode == 0
     assert "example" in out.stdout and f"crawler-ros {command} runs/" in out.stdout
     assert len(out.stdout.splitlines()) > 8
+
+
+def test_resim_detects_a_tampered_recording(tmp_path: Path) -> None:
+    """One leg position forged by 1e-6 in a run of the exact solver: resim fails."""
+    crawler = Crawler(CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5))
+    w = BagWriter(tmp_path / "forged")
+    for t in ("/state/legs", "/state/segments"):
+        w.add_topic(t, "sensor_msgs/msg/JointState", [QosProfile()])
+    for k in range(50):
+        ns = k * 10_000_000
+        if k:
+            crawler.advance((0.0, -3.0), 0.01)
+        legs = list(crawler.legs)
+        if k == 40:
+            legs[2] += 1e-6  # a forged leg position
+        for topic, pos, vel, eff in (("/state/legs", legs, [0.0] * 3, [0.0] * 3),
+                                     ("/state/segments", crawler.eps,
+                                      [0.0, -3.0] if k else [0.0, 0.0], crawler.tension)):
+            w.write(topic, joint_cdr(ns, [""] * len(pos), list(pos), vel, list(eff)), ns)
+    w.close()
+    out = cli("resim", str(tmp_path / "forged"))
+    assert out.returncode == 1 and "FAIL" in out.stdout, out.stdout

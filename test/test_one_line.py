@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from cli_helpers import MODEL, cli, string_cdr
 from mcap.writer import Writer
 from readers import TYPESTORE as TS
+from ros_helpers import BIN
 
 from crawler_ros import dialect
 from crawler_ros.analysis import load_run
@@ -24,14 +25,10 @@ from crawler_ros.model import ModelError
 from crawler_ros.oneline import MAX_LINE, MAX_QUOTE, cut, line
 from crawler_ros.parameters import ConfigError
 
-ROOT = Path(__file__).resolve().parents[1]
-BIN = Path(sys.executable).parent
 BIG = "g" * 900_000
 #: Longest error line accepted here: a few bounded parts (crawler-ros: error: FILE: FIELD:
 #: REASON), each at most MAX_LINE.
 LONGEST = 3 * MAX_LINE + 100
-MODEL = {"stiffness": [1.0, 1.0], "rest_length": [1.0, 1.0], "friction_forward": [1.0],
-         "friction_backward": [1.5]}
 
 
 def msgdef(type_name: str) -> str:
@@ -40,10 +37,6 @@ def msgdef(type_name: str) -> str:
 
 def cdr(type_name: str, **fields: object) -> bytes:
     return bytes(TS.serialize_cdr(TS.types[type_name](**fields), type_name))
-
-
-def string(text: str) -> bytes:
-    return cdr("std_msgs/msg/String", data=text)
 
 
 def joint(stamp_ns: int, values: list[float]) -> bytes:
@@ -85,9 +78,9 @@ def good(ns: str = "", legs: list[bytes] | None = None, segments: list[bytes] | 
          legs if legs is not None else [joint(s, [0.0, 1.0, 2.0]) for s in stamps]),
         (f"{ns}/state/segments", js, msgdef(js),
          segments if segments is not None else [joint(s, [0.0, 0.0]) for s in stamps]),
-        (f"{ns}/state/regime", st, msgdef(st), regime or [string("000")] * 3),
+        (f"{ns}/state/regime", st, msgdef(st), regime or [string_cdr("000")] * 3),
         (f"{ns}/state/events", st, msgdef(st), events or []),
-        (f"{ns}/state/model", st, msgdef(st), model or [string(json.dumps(MODEL))]),
+        (f"{ns}/state/model", st, msgdef(st), model or [string_cdr(json.dumps(MODEL))]),
     ]
 
 
@@ -122,7 +115,7 @@ FORGED_JS, FORGED_MSG = forged_joint_state()
 #: name -> (topics, words of the one line)
 BAD_BAGS: dict[str, tuple[list[Topic], list[str]]] = {
     "a String on state/legs": (
-        replace(good(), "/state/legs", ("/state/legs", ST, msgdef(ST), [string("x")] * 3)),
+        replace(good(), "/state/legs", ("/state/legs", ST, msgdef(ST), [string_cdr("x")] * 3)),
         ["/state/legs", "std_msgs/msg/String", "not sensor_msgs/msg/JointState",
          "wrong type"]),
     "a JointState on state/regime": (
@@ -130,7 +123,7 @@ BAD_BAGS: dict[str, tuple[list[Topic], list[str]]] = {
                                           [joint(1_000_000_000, [1.0])])),
         ["/state/regime", "not std_msgs/msg/String", "wrong type"]),
     "a String schema named JointState": (
-        replace(good(), "/state/legs", ("/state/legs", JS, msgdef(ST), [string("x")] * 3)),
+        replace(good(), "/state/legs", ("/state/legs", JS, msgdef(ST), [string_cdr("x")] * 3)),
         ["/state/legs", "without the fields of sensor_msgs/msg/JointState"]),
     "positions that are strings": (
         replace(good(), "/state/legs", ("/state/legs", JS, FORGED_JS, [FORGED_MSG])),
@@ -140,33 +133,28 @@ BAD_BAGS: dict[str, tuple[list[Topic], list[str]]] = {
                                          [cdr("std_msgs/msg/Int32", data=3)])),
         ["/state/model", "without the text field"]),
     "an event stamp of 4000 digits": (
-        good(events=[string(f'{{"stamp_ns": {HUGE}, "leg": 1, "from": "0", "to": "+"}}')]),
+        good(events=[string_cdr(f'{{"stamp_ns": {HUGE}, "leg": 1, "from": "0", "to": "+"}}')]),
         ["state/events", "not a time"]),
     "an event of leg 10**30": (
-        good(events=[string('{"stamp_ns": 5, "leg": 1000000000000000000000000000000, '
+        good(events=[string_cdr('{"stamp_ns": 5, "leg": 1000000000000000000000000000000, '
                             '"from": "0", "to": "+"}')]),
         ["state/events", "leg"]),
     "a model stiffness of 400 digits": (
-        good(model=[string(json.dumps({**MODEL, "stiffness": [10**400, 1.0]}))]),
+        good(model=[string_cdr(json.dumps({**MODEL, "stiffness": [10**400, 1.0]}))]),
         ["stiffness[0]", "finite"]),
     "a model of 3 segments, states of 2": (
-        good(model=[string(json.dumps({**MODEL, "stiffness": [1.0] * 3,
+        good(model=[string_cdr(json.dumps({**MODEL, "stiffness": [1.0] * 3,
                                        "rest_length": [1.0] * 3}))]),
         ["state/segments", "2 segments", "says 3"]),
     "legs that are not segments + 1": (
         good(legs=[joint(1_000_000_000 + i * 10_000_000, [0.0, 1.0]) for i in range(3)]),
         ["state/legs", "2 legs for 2 segments"]),
-    "a regime text of ~": (good(regime=[string("~~~")] * 3), ["state/regime", "+-0"]),
-    "a model that is a list": (good(model=[string("[1, 2]")]), ["state/model", "object"]),
+    "a regime text of ~": (good(regime=[string_cdr("~~~")] * 3), ["state/regime", "+-0"]),
+    "a model that is a list": (good(model=[string_cdr("[1, 2]")]), ["state/model", "object"]),
 }
 
 COMMANDS = [["resim"], ["export", "--csv", "{out}/csv"], ["plot", "-o", "{out}/fig.png"],
             ["view", "--save", "{out}/run.rrd"]]
-
-
-def cli(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "crawler_ros.cli.main", *args],
-                          capture_output=True, text=True, timeout=120, cwd=ROOT)
 
 
 def one_line(out: subprocess.CompletedProcess[str], code: int = 2) -> str:
@@ -220,7 +208,7 @@ def test_the_good_bag_passes_every_tool(tmp_path: Path) -> None:
 def test_info_lists_a_wrong_type_and_says_so_in_one_line(tmp_path: Path) -> None:
     topics, _ = BAD_BAGS["a String on state/legs"]
     bag = mcap_bag(tmp_path / "run.mcap", replace(topics, "/state/segments", (
-        "/robot1/state/segments", ST, msgdef(ST), [string("x")])))
+        "/robot1/state/segments", ST, msgdef(ST), [string_cdr("x")])))
     out = cli("info", str(bag))
     assert out.returncode == 0 and "/state/legs" in out.stdout, out
     text = one_line(out, code=0)
@@ -303,7 +291,7 @@ def test_a_huge_name_in_a_bag(tmp_path: Path) -> None:
     """A 900 kB namespace (the topic name in the bag) and a 900 kB type name."""
     ns = "/" + "n" * 900_000
     topics = replace(good(ns), f"{ns}/state/legs", (f"{ns}/state/legs", "pkg/msg/" + BIG,
-                                                    msgdef(ST), [string("x")]))
+                                                    msgdef(ST), [string_cdr("x")]))
     bag = mcap_bag(tmp_path / "run.mcap", topics)
     for command in (["resim"], ["plot", "-o", str(tmp_path / "f.png")]):
         text = one_line(cli(command[0], str(bag), *command[1:]))

@@ -17,7 +17,7 @@ import pytest
 pytest.importorskip("rclpy")
 
 from readers import read_with_rosbags  # noqa: E402
-from ros_helpers import wait_until  # noqa: E402
+from ros_helpers import received, wait_until  # noqa: E402
 
 from crawler_ros.analysis import load_run, resimulate  # noqa: E402
 from crawler_ros.cli.bagtools import RESIM_TOLERANCE  # noqa: E402
@@ -39,14 +39,6 @@ def _trajectory() -> object:
         msg.points.append(JointTrajectoryPoint(
             positions=pos, time_from_start=Duration(sec=ns // 10**9, nanosec=ns % 10**9)))
     return msg
-
-
-def received(diags: list, topic: str) -> int:
-    """The newest count of messages on ``topic`` the recorder reported (-1: none yet)."""
-    values = [int(kv.value) for m in list(diags) for st in m.status
-              if "crawler_recorder" in st.name for kv in st.values
-              if kv.key == f"received {topic}"]
-    return values[-1] if values else -1
 
 
 @pytest.mark.parametrize("command", ["target", "trajectory"])

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import os
 import re
-import shutil
 import signal
 import subprocess
 import sys
@@ -15,46 +13,21 @@ import pytest
 pytest.importorskip("rclpy")
 
 import yaml  # noqa: E402
-from readers import TYPESTORE, read_with_rosbags  # noqa: E402
-from ros_helpers import wait_until  # noqa: E402
+from cli_helpers import bomb_bag, cli, tmpfs  # noqa: E402
+from readers import (  # noqa: E402
+    TYPESTORE,
+    decode_with_mcap_ros2,
+    doctor,
+    metadata_counts,
+    read_with_rosbags,
+)
+from ros_helpers import BIN, diagnostic, received, ros_env, wait_until  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
 from crawler_ros.bag import BagReader  # noqa: E402
-
-BIN = Path(sys.executable).parent
-
-
-def cli(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([str(BIN / "crawler-ros"), *args], capture_output=True, text=True,
-                          timeout=120)
-
-
-
-
-def metadata_counts(bag: Path) -> dict[str, int]:
-    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    return {t["topic_metadata"]["name"]: t["message_count"]
-            for t in meta["topics_with_message_count"]}
-
-
-def decode_with_mcap_ros2(path: Path) -> int:
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
-
-    n = 0
-    for f in sorted(path.glob("*.mcap")):
-        with open(f, "rb") as stream:
-            for _s, _c, _m, _obj in make_reader(
-                    stream, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
-                n += 1
-    return n
-
-
-def doctor(mcap: Path) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([str(BIN / "pymcap-cli"), "doctor", str(mcap)], capture_output=True,
-                          text=True, timeout=120)
+from crawler_ros.timebase import stamp_ns  # noqa: E402
 
 
 def drive(client, seconds_of_commands: int = 100) -> None:
@@ -136,18 +109,9 @@ def test_signal_finishes_the_bag_cleanly(client, launch, tmp_path: Path, sig: in
     assert doctor(bag / "run_0.mcap").returncode == 0
 
 
-def _received(diags: list, topic: str, name: str = "crawler_recorder") -> int:
-    """The newest count of messages received on ``topic`` the recorder reported."""
-    values = [int(kv.value) for m in list(diags) for s in m.status if name in s.name
-              for kv in s.values if kv.key == f"received {topic}"]
-    return values[-1] if values else -1
-
-
-def _flushed(diags: list, name: str = "crawler_recorder") -> int:
+def flushed(diags: list) -> int:
     """The newest ``messages_flushed`` the recorder reported on /diagnostics (0 if none)."""
-    values = [int(kv.value) for m in list(diags) for s in m.status if name in s.name
-              for kv in s.values if kv.key == "messages_flushed"]
-    return values[-1] if values else 0
+    return int(diagnostic(diags, "crawler_recorder", "messages_flushed") or 0)
 
 
 def test_sigkill_loses_only_what_was_not_flushed_and_repair_completes(client, launch,
@@ -161,8 +125,8 @@ def test_sigkill_loses_only_what_was_not_flushed_and_repair_completes(client, la
     bag = tmp_path / "run"
     diags = client.subscribe(DiagnosticArray, "/diagnostics")
     rec, sim, legs = start_run(client, launch, bag, 1000.0, "-p", "flush_period:=0.5")
-    assert wait_until(lambda: _flushed(diags) > 2000, 60.0)
-    flushed = _flushed(diags)
+    assert wait_until(lambda: flushed(diags) > 2000, 60.0)
+    reported = flushed(diags)
     rec.proc.send_signal(signal.SIGKILL)
     rec.proc.wait(10)
     sim.stop()
@@ -174,17 +138,9 @@ def test_sigkill_loses_only_what_was_not_flushed_and_repair_completes(client, la
     assert out.returncode == 0, out.stderr
     assert (bag / "run_0.mcap.broken").exists()  # the original is kept
     counts = read_with_rosbags(bag)
-    assert sum(counts.values()) >= flushed, (counts, flushed)
+    assert sum(counts.values()) >= reported, (counts, reported)
     assert metadata_counts(bag)["/state/legs"] == counts["/state/legs"]
     assert doctor(bag / "run_0.mcap").returncode == 0
-
-
-def _tmpfs(path: Path, size: str) -> bool:
-    path.mkdir()
-    if os.geteuid() != 0 or shutil.which("mount") is None:
-        return False
-    return subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)],
-                          capture_output=True).returncode == 0
 
 
 def test_full_disk_stops_recording_but_not_the_node(client, launch, tmp_path: Path) -> None:
@@ -193,7 +149,7 @@ def test_full_disk_stops_recording_but_not_the_node(client, launch, tmp_path: Pa
     from diagnostic_msgs.msg import DiagnosticArray
 
     disk = tmp_path / "disk"
-    if not _tmpfs(disk, "1m"):
+    if not tmpfs(disk, "1m"):
         pytest.skip("needs root and mount -t tmpfs for a small full disk")
     try:
         bag = disk / "run"
@@ -282,8 +238,8 @@ def test_replay_of_a_bag_written_by_rosbags_and_rerecorded(client, launch,
     # the recorder subscribes once it sees the publishers; replay waits for it
     assert play.proc.wait(60) == 0, play.output
     assert "replay finished: 120 messages" in play.output
-    assert wait_until(lambda: _received(diags, "/replayed/legs") == 60
-                      and _received(diags, "/state/regime") == 60, 20.0)
+    assert wait_until(lambda: received(diags, "/replayed/legs") == 60
+                      and received(diags, "/state/regime") == 60, 20.0)
     assert rec.stop() == 0
     # same messages: rosbags' serializer pads the CDR to 4 bytes, DDS hands the exact size
     # on, so compare what the bytes say (decoded by rosbags), not the padding
@@ -318,46 +274,13 @@ def test_replayed_run_rerecorded_gives_the_same_bytes(client, launch, tmp_path: 
                   "-p", "wait_for_subscribers:=20.0")
     assert play.proc.wait(60) == 0, play.output
     want = metadata_counts(first)
-    assert wait_until(lambda: all(_received(diags, t) == want[t] for t in want), 20.0)
+    assert wait_until(lambda: all(received(diags, t) == want[t] for t in want), 20.0)
     assert rec2.stop() == 0
     for topic in ("/state/legs", "/state/segments", "/state/regime"):
         a = [m.data for m in BagReader(first).messages([topic])]
         b = [m.data for m in BagReader(again).messages([topic])]
         assert len(a) > 100 and a == b, topic  # exact bytes, in order
     assert cli("resim", str(again)).returncode == 0
-
-
-def test_resim_detects_a_tampered_recording(tmp_path: Path) -> None:
-    from crawler_ros.bag import BagWriter, QosProfile
-    from crawler_ros.model import Crawler, CrawlerParams
-
-    js = TYPESTORE.types["sensor_msgs/msg/JointState"]
-    header, stamp = TYPESTORE.types["std_msgs/msg/Header"], TYPESTORE.types[
-        "builtin_interfaces/msg/Time"]
-    crawler = Crawler(CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5))
-    w = BagWriter(tmp_path / "forged")
-    for t in ("/state/legs", "/state/segments"):
-        w.add_topic(t, "sensor_msgs/msg/JointState", [QosProfile()])
-    for k in range(50):
-        ns = k * 10_000_000
-        if k:
-            crawler.advance((0.0, -3.0), 0.01)
-        legs = list(crawler.legs)
-        if k == 40:
-            legs[2] += 1e-6  # a forged leg position
-        h = header(stamp=stamp(sec=0, nanosec=ns), frame_id="world")
-        for topic, pos, vel, eff in (("/state/legs", legs, [0.0] * 3, [0.0] * 3),
-                                     ("/state/segments", crawler.eps,
-                                      [0.0, -3.0] if k else [0.0, 0.0], crawler.tension)):
-            m = js(header=h, name=[""] * len(pos), position=np.asarray(pos, float),
-                   velocity=np.asarray(vel, float), effort=np.asarray(eff, float))
-            w.write(topic, bytes(TYPESTORE.serialize_cdr(m, "sensor_msgs/msg/JointState")), ns)
-    w.close()
-    out = cli("resim", str(tmp_path / "forged"))
-    assert out.returncode == 1 and "FAIL" in out.stdout, out.stdout
-
-
-np = pytest.importorskip("numpy")
 
 
 def test_replay_start_offset_clock_and_loop(client, launch, tmp_path: Path) -> None:
@@ -384,7 +307,7 @@ def test_replay_start_offset_clock_and_loop(client, launch, tmp_path: Path) -> N
     assert play.proc.wait(30) == 0, play.output
     assert wait_until(lambda: len(ticks) >= 10 and len(clocks) >= 10, 10.0)
     assert [m.data for m in ticks] == [f"m{k}" for k in range(10, 20)]  # from 0.5 s in
-    stamps = [c.clock.sec * 1_000_000_000 + c.clock.nanosec for c in clocks]
+    stamps = [stamp_ns(c.clock) for c in clocks]
     assert stamps[0] == 5_500_000_000 and stamps[-1] == 5_950_000_000  # recorded log times
     loop = launch("crawler_replay", "--ros-args", "-p", f"bag:={src}", "-p", "loop:=true",
                   "-p", "rate:=10.0", name="loop")
@@ -418,8 +341,6 @@ def test_replay_delivers_the_tail_under_load(client, launch, tmp_path: Path) -> 
 
 def _node_run(script: str, args: list[str], domain: int, tmp_path: Path,
               cwd: Path | None = None, module: bool = False) -> subprocess.CompletedProcess:
-    from ros_helpers import ros_env
-
     cmd = [sys.executable, "-m", f"crawler_ros.nodes.{script}"] if module else \
         [str(BIN / script)]
     return subprocess.run([*cmd, *args], capture_output=True, text=True, timeout=60,
@@ -522,9 +443,6 @@ def test_replay_failure_exits_non_zero_cleanly(domain, tmp_path: Path) -> None:
 
 def test_replay_of_a_decompression_bomb_is_bounded(domain, tmp_path: Path) -> None:
     """A 50 KB bag whose chunk inflates to 1 GiB: refused while playing, in bounded memory."""
-    from ros_helpers import ros_env
-    from test_bag import bomb_bag
-
     bag = bomb_bag(tmp_path, 1000)
     code = ("import resource, subprocess, sys; "
             "p = subprocess.run(sys.argv[1:], capture_output=True, text=True, timeout=60); "

@@ -13,13 +13,14 @@ import pytest
 
 pytest.importorskip("rclpy")
 
+from cli_helpers import cli  # noqa: E402
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
-from ros_helpers import wait_until  # noqa: E402
+from readers import metadata_counts, read_with_rosbags  # noqa: E402
+from ros_helpers import header_ns, wait_until  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String  # noqa: E402
 from std_srvs.srv import SetBool  # noqa: E402
-from test_recorder import cli, metadata_counts, read_with_rosbags  # noqa: E402
 
 from crawler_ros.model import CrawlerParams, StasisDomain  # noqa: E402
 
@@ -138,7 +139,7 @@ def test_command_flood_latest_wins(client, launch) -> None:
     pub.publish(Float64MultiArray(data=fresh))
     assert wait_until(lambda: list(segs[-1].velocity) == fresh, 10.0), sim.output[-2000:]
     first = next(m for m in list(segs) if list(m.velocity) == fresh)
-    delay = (first.header.stamp.sec * 10**9 + first.header.stamp.nanosec - sent_ns) / 1e9
+    delay = (header_ns(first) - sent_ns) / 1e9
     print(f"fresh command applied {delay * 1e3:.1f} ms after it was sent")
     assert delay < 2.0, delay  # not a backlog of stale commands (23 s before the fix)
     assert sim.alive() and DOMAIN.contains(list(segs[-1].effort), 1e-9), sim.output[-2000:]

@@ -23,6 +23,7 @@ from std_srvs.srv import Trigger  # noqa: E402
 
 from crawler_ros.bag import BagWriter  # noqa: E402
 from crawler_ros.nodes import player_controls  # noqa: E402
+from crawler_ros.timebase import stamp_ns  # noqa: E402
 
 T0 = 7_000_000_000  # the bags' first log time (ns)
 STEP = 100_000_000  # 100 ms between messages
@@ -38,10 +39,6 @@ def tick_bag(path: Path, count: int, step: int = STEP) -> list[str]:
             data=text), "std_msgs/msg/String")), T0 + k * step)
     w.close()
     return texts
-
-
-def ns_of(stamp: Any) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 def test_subscribers_already_running_get_the_head_of_the_bag(client, launch,
@@ -151,10 +148,10 @@ def test_rosbag2_player_services(client, launch, tmp_path: Path) -> None:
     assert call("seek", time=stamp(between)).success is True
     assert wait_until(lambda: progress.now().get("generation") == 1, 10.0), progress.now()
     assert progress.now()["time_ns"] == between and progress.now()["state"] == "paused"
-    assert wait_until(lambda: clocks and ns_of(clocks[-1].clock) == between, 10.0)
+    assert wait_until(lambda: clocks and stamp_ns(clocks[-1].clock) == between, 10.0)
     assert call("play_next").success is True
     assert wait_until(lambda: len(ticks) == 6, 10.0) and ticks[-1].data == "m51"
-    assert wait_until(lambda: ns_of(clocks[-1].clock) == T0 + 51 * STEP, 10.0)
+    assert wait_until(lambda: stamp_ns(clocks[-1].clock) == T0 + 51 * STEP, 10.0)
 
     # set_rate: <= 0 refused (the rate stays), then a slow pace
     for bad in (0.0, -1.0, float("nan")):
@@ -218,7 +215,7 @@ def test_without_rosbag2_interfaces_the_fallback_controls(client, launch, tmp_pa
                       and rate.get_subscription_count() > 0, 10.0)
     seek.publish(stamp(T0 + 50 * STEP))
     assert wait_until(lambda: progress.now().get("generation") == 1, 10.0), progress.now()
-    assert wait_until(lambda: clocks and ns_of(clocks[-1].clock) == T0 + 50 * STEP, 10.0)
+    assert wait_until(lambda: clocks and stamp_ns(clocks[-1].clock) == T0 + 50 * STEP, 10.0)
     seek.publish(stamp(T0 - 1))  # outside: refused, said
     assert wait_until(lambda: "seek refused" in play.output, 10.0), play.output
     rate.publish(Float64(data=-1.0))

@@ -24,7 +24,7 @@ from action_msgs.msg import GoalStatus  # noqa: E402
 from builtin_interfaces.msg import Duration  # noqa: E402
 from control_msgs.action import FollowJointTrajectory  # noqa: E402
 from control_msgs.msg import JointTolerance  # noqa: E402
-from ros_helpers import BIN, wait_until  # noqa: E402
+from ros_helpers import BIN, header_ns, wait_until  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from simulation_interfaces.action import SimulateSteps  # noqa: E402
@@ -43,18 +43,10 @@ from trajectory_msgs.msg import JointTrajectoryPoint  # noqa: E402
 
 from crawler_ros.model import Crawler, CrawlerParams  # noqa: E402
 from crawler_ros.sim import control as control_codes  # noqa: E402
+from crawler_ros.timebase import stamp_ns  # noqa: E402
 
 PARAMS = CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5)
 SIM = "/crawler_sim"
-
-
-def ns_of(msg: object) -> int:
-    stamp = msg.header.stamp  # type: ignore[attr-defined]
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
-def clock_ns(msg: Clock) -> int:
-    return msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
 
 
 def set_state(client, state: int) -> Result:
@@ -147,8 +139,8 @@ def test_features_states_transitions_and_codes(client, launch) -> None:
     assert set_state(client, s.STATE_STOPPED).result == Result.RESULT_OK
     assert get_state(client) == s.STATE_STOPPED
     assert set_state(client, s.STATE_STOPPED).result == r.ALREADY_IN_TARGET_STATE
-    assert wait_until(lambda: ns_of(legs[-1]) == 0 and list(legs[-1].position) == [0.0, 1.0, 2.0],
-                      10.0)
+    assert wait_until(lambda: header_ns(legs[-1]) == 0
+                      and list(legs[-1].position) == [0.0, 1.0, 2.0], 10.0)
     assert client.call(SetBool, f"{SIM}/pause", SetBool.Request(data=True)).success  # old door
     assert set_state(client, s.STATE_QUITTING).result == Result.RESULT_OK
     assert node.proc.wait(20) == 0, node.output
@@ -168,7 +160,7 @@ class Answering:
             depth=100, reliability=ReliabilityPolicy.RELIABLE))
 
     def on_clock(self, msg: Clock) -> None:
-        k = clock_ns(msg) // self.period_ns
+        k = stamp_ns(msg.clock) // self.period_ns
         wait_until(lambda: self.pub.get_subscription_count() > 0, 10.0)
         self.pub.publish(Float64MultiArray(data=list(self.rates[k % len(self.rates)])))
 
@@ -191,17 +183,17 @@ def test_step_k_makes_exactly_k_ticks(client, launch, mode: str) -> None:
     assert not legs  # start_paused: nothing published before a step
     assert step(client, k).result == Result.RESULT_OK
     assert wait_until(lambda: len(legs) >= k and len(segs) >= k, 20.0)
-    stamps = [ns_of(m) for m in list(legs)]
+    stamps = [header_ns(m) for m in list(legs)]
     first = stamps[0]
     assert stamps == [first + i * period for i in range(k)], stamps
     if mode != "wall":
         assert first == period
         assert wait_until(lambda: len(clock) >= k, 10.0)
-        assert [clock_ns(m) for m in list(clock)] == stamps  # k /clock, one per tick
+        assert [stamp_ns(m.clock) for m in list(clock)] == stamps  # k /clock, one per tick
     assert get_state(client) == SimulationState.STATE_PAUSED
     assert step(client, 1).result == Result.RESULT_OK  # nothing ticked in between
     assert wait_until(lambda: len(legs) == k + 1, 10.0)
-    assert ns_of(legs[-1]) == first + k * period
+    assert header_ns(legs[-1]) == first + k * period
     if mode == "lockstep":  # each step took the controller's answer to the last /clock
         c = Crawler(PARAMS)
         c.advance((0.0, 0.0), period * 1e-9)  # tick 1: no /clock asked yet, zero rates
@@ -245,7 +237,7 @@ def test_simulate_steps_feedback_and_cancel_at_a_tick(client, launch) -> None:
     assert 0 < made < big
     assert step(client, 1).result == Result.RESULT_OK  # stopped exactly at a tick boundary
     assert wait_until(lambda: len(legs) == 50 + made + 1, 20.0)
-    assert ns_of(legs[-1]) == (50 + made + 1) * period
+    assert header_ns(legs[-1]) == (50 + made + 1) * period
     assert node.alive()
 
 
@@ -277,23 +269,23 @@ def test_reset_scopes(client, launch, mode: str) -> None:
             break
     n = steps(20)
     assert list(legs[-1].position) != initial.legs
-    stamp, moved = ns_of(legs[-1]), list(legs[-1].position)
+    stamp, moved = header_ns(legs[-1]), list(legs[-1].position)
     assert reset(client, ResetSimulation.Request.SCOPE_STATE).result == Result.RESULT_OK
     assert wait_until(lambda: len(legs) == n + 1 and len(segs) >= n + 1, 10.0)
-    assert ns_of(legs[-1]) == stamp  # time goes on
+    assert header_ns(legs[-1]) == stamp  # time goes on
     assert list(legs[-1].position) == initial.legs and list(segs[-1].position) == initial.eps
     assert list(segs[-1].effort) == initial.tension  # exactly the initial state
     c0 = len(clock)
     assert reset(client, ResetSimulation.Request.SCOPE_TIME).result == Result.RESULT_OK
     assert wait_until(lambda: len(legs) == n + 2, 10.0)
-    assert ns_of(legs[-1]) == 0 and list(legs[-1].position) == initial.legs
-    assert wait_until(lambda: len(clock) > c0 and clock_ns(clock[-1]) == 0, 10.0)
+    assert header_ns(legs[-1]) == 0 and list(legs[-1].position) == initial.legs
+    assert wait_until(lambda: len(clock) > c0 and stamp_ns(clock[-1].clock) == 0, 10.0)
     assert step(client, 2).result == Result.RESULT_OK
     assert wait_until(lambda: len(legs) == n + 4, 10.0)
-    assert [ns_of(m) for m in list(legs)[-2:]] == [period, 2 * period]
+    assert [header_ns(m) for m in list(legs)[-2:]] == [period, 2 * period]
     assert reset(client, ResetSimulation.Request.SCOPE_DEFAULT).result == Result.RESULT_OK
     assert wait_until(lambda: len(legs) == n + 5, 10.0)
-    assert ns_of(legs[-1]) == 0 and list(legs[-1].position) == initial.legs
+    assert header_ns(legs[-1]) == 0 and list(legs[-1].position) == initial.legs
     assert get_state(client) == SimulationState.STATE_STOPPED
     assert moved != initial.legs and node.alive()
 
@@ -320,7 +312,7 @@ def test_follow_joint_trajectory_exact_at_every_tick(client, launch) -> None:
                                       "start_paused:=true")
     assert step(client, 3).result == Result.RESULT_OK
     assert wait_until(lambda: len(segs) == 3, 10.0)
-    origin, eps0 = ns_of(segs[-1]), list(segs[-1].position)
+    origin, eps0 = header_ns(segs[-1]), list(segs[-1].position)
     # knots at 0.13 s and 0.31 s fall inside ticks; segment_2 is named first
     points = [(0.13, [0.2, -0.1]), (0.31, [0.0, 0.05])]
     topic = f"{FJT}/_action/feedback"  # all of it (the ActionClient drops what comes late)
@@ -335,23 +327,23 @@ def test_follow_joint_trajectory_exact_at_every_tick(client, launch) -> None:
     assert done.result.error_code == FollowJointTrajectory.Result.SUCCESSFUL
     assert wait_until(lambda: len(segs) == 23, 10.0)
     knots = [(0.0, eps0), (0.13, [-0.1, 0.2]), (0.31, [0.05, 0.0])]
-    ticks = [m for m in list(segs) if ns_of(m) > origin]
+    ticks = [m for m in list(segs) if header_ns(m) > origin]
     assert len(ticks) == 20
     for m in ticks:
-        want = interpolation((ns_of(m) - origin) * 1e-9, knots)
-        assert list(m.position) == pytest.approx(want, abs=1e-12), ns_of(m)
+        want = interpolation((header_ns(m) - origin) * 1e-9, knots)
+        assert list(m.position) == pytest.approx(want, abs=1e-12), header_ns(m)
     # feedback at every tick until the goal ended (the first tick at or after 0.31 s)
     assert wait_until(lambda: len(raw) == 16, 10.0)
     fb = [m.feedback for m in raw]
-    by_stamp = {ns_of(m): m for m in ticks}
+    by_stamp = {header_ns(m): m for m in ticks}
     for f in fb:
-        s = ns_of(f)
+        s = header_ns(f)
         assert list(f.joint_names) == ["segment_1", "segment_2"]
         assert list(f.actual.positions) == list(by_stamp[s].position)
         assert max(map(abs, f.error.positions)) <= 1e-12
         assert f.desired.time_from_start.sec * 10**9 + f.desired.time_from_start.nanosec == \
             s - origin
-    assert ns_of(fb[-1]) == origin + 16 * period
+    assert header_ns(fb[-1]) == origin + 16 * period
     assert node.alive()
 
 
@@ -463,11 +455,11 @@ def test_topic_based_ros2_control_contract(client, launch) -> None:
     assert list(m.name) == ["segment_1", "segment_2"]
     cmd.publish(JointState(name=["segment_2", "segment_1"], position=[-0.1, 0.05]))
     assert wait_until(lambda: list(got[-1].position) == [0.05, -0.1], 20.0)  # at the limit
-    seg_at = {ns_of(s): s for s in list(segs)}
+    seg_at = {header_ns(s): s for s in list(segs)}
     for js in list(got)[-20:]:
-        if ns_of(js) in seg_at:
-            assert list(js.position) == list(seg_at[ns_of(js)].position)
-            assert list(js.velocity) == list(seg_at[ns_of(js)].velocity)
+        if header_ns(js) in seg_at:
+            assert list(js.position) == list(seg_at[header_ns(js)].position)
+            assert list(js.velocity) == list(seg_at[header_ns(js)].velocity)
     cmd.publish(JointState(name=["segment_1"], velocity=[0.25]))  # velocities alone: rates
     assert wait_until(lambda: list(got[-1].velocity) == [0.25, 0.0], 20.0)
     cmd.publish(JointState(name=["segment_1"], position=[0.1], effort=[1.0]))
@@ -505,10 +497,10 @@ def test_robot_description_and_tf(client, launch) -> None:
     assert "topic_based_ros2_control/TopicBasedSystem" in urdfs[0].data
     assert "<param name=\"joint_commands_topic\">/robot3/joint_commands</param>" in urdfs[0].data
     # /tf: one transform per leg, the state's stamps and positions exactly
-    by_stamp = {ns_of(m): list(m.position) for m in list(legs)}
+    by_stamp = {header_ns(m): list(m.position) for m in list(legs)}
     matched = 0
     for msg in list(tf):
-        stamps = {ns_of(t) for t in msg.transforms}
+        stamps = {header_ns(t) for t in msg.transforms}
         assert len(stamps) == 1 and len(msg.transforms) == 3
         (stamp,) = stamps
         if stamp in by_stamp:

@@ -12,7 +12,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from ros_helpers import BIN, simulate_json, wait_until  # noqa: E402
+from ros_helpers import BIN, header_ns, simulate_json, wait_until  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String  # noqa: E402
@@ -20,13 +20,10 @@ from std_srvs.srv import SetBool, Trigger  # noqa: E402
 
 from crawler_ros.model import Crawler, CrawlerParams, StasisDomain  # noqa: E402
 from crawler_ros.model.strategies import gait_steps  # noqa: E402
+from crawler_ros.timebase import stamp_ns  # noqa: E402
 
 PARAMS = CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5)
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def ns_of(msg: JointState) -> int:
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
 def command(values: list[float]) -> Float64MultiArray:
@@ -69,7 +66,7 @@ class LockstepController:
         client.subscribe(Clock, "/clock", callback=self.on_clock)
 
     def on_clock(self, msg: Clock) -> None:
-        t = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        t = stamp_ns(msg.clock)
         self.clocks.append(t)
         k = t // self.period_ns
         if k < len(self.seq):
@@ -91,10 +88,10 @@ def test_lockstep_run_equals_offline_simulation(client, launch, tmp_path: Path,
                   "-p", f"rate:={rate}", "-p", f"real_time_factor:={rtf}",
                   "-p", "lockstep_timeout:=20.0", "-p", "command_timeout:=0.0")
     end = len(seq) * period_ns
-    assert wait_until(lambda: any(ns_of(m) == end for m in list(legs))
-                      and any(ns_of(m) == end for m in list(segs)), 60.0), node.output
-    final = next(m for m in list(legs) if ns_of(m) == end)
-    final_seg = next(m for m in list(segs) if ns_of(m) == end)
+    assert wait_until(lambda: any(header_ns(m) == end for m in list(legs))
+                      and any(header_ns(m) == end for m in list(segs)), 60.0), node.output
+    final = next(m for m in list(legs) if header_ns(m) == end)
+    final_seg = next(m for m in list(segs) if header_ns(m) == end)
     want = offline(seq, period_ns * 1e-9, tmp_path)
     assert list(final.position) == pytest.approx(want["legs"], abs=1e-12)
     assert list(final_seg.position) == pytest.approx(want["eps"], abs=1e-12)
@@ -118,18 +115,18 @@ def test_segments_recording_determines_run(client, launch) -> None:
         wait_until(lambda: False, 0.01)
     n = len(segs)
     assert wait_until(lambda: len(legs) >= n + 5, 10.0)
-    by_stamp = {ns_of(m): m for m in list(legs)}
-    recorded = [m for m in list(segs) if ns_of(m) in by_stamp]
-    stamps = [ns_of(m) for m in recorded]
+    by_stamp = {header_ns(m): m for m in list(legs)}
+    recorded = [m for m in list(segs) if header_ns(m) in by_stamp]
+    stamps = [header_ns(m) for m in recorded]
     assert len(recorded) > 200 and stamps == sorted(stamps)
     first = recorded[0]
     crawler = Crawler(PARAMS, eps=list(first.position), legs=list(by_stamp[stamps[0]].position))
     worst = 0.0
     moved = False
     for prev, msg in zip(recorded, recorded[1:]):
-        assert ns_of(msg) - ns_of(prev) > 0
-        crawler.advance(tuple(msg.velocity), (ns_of(msg) - ns_of(prev)) * 1e-9)
-        want = by_stamp[ns_of(msg)].position
+        assert header_ns(msg) - header_ns(prev) > 0
+        crawler.advance(tuple(msg.velocity), (header_ns(msg) - header_ns(prev)) * 1e-9)
+        want = by_stamp[header_ns(msg)].position
         worst = max(worst, max(abs(a - b) for a, b in zip(crawler.legs, want)))
         moved = moved or any(msg.velocity)
     assert moved and worst <= 1e-12, worst
@@ -142,9 +139,9 @@ def test_watchdog_zeroes_rates_and_rearms(client, launch) -> None:
                                 more_than=3)
     pub.publish(command([0.5, 0.0]))
     assert wait_until(lambda: list(segs[-1].velocity) == [0.5, 0.0], 5.0)
-    moving_from = ns_of(segs[-1])
+    moving_from = header_ns(segs[-1])
     assert wait_until(lambda: list(segs[-1].velocity) == [0.0, 0.0], 5.0)
-    stopped_at = ns_of(next(m for m in list(segs) if ns_of(m) > moving_from
+    stopped_at = header_ns(next(m for m in list(segs) if header_ns(m) > moving_from
                             and list(m.velocity) == [0.0, 0.0]))
     assert 0.25e9 <= stopped_at - moving_from <= 0.6e9
     assert wait_until(lambda: "no valid command for 0.3 s" in node.output, 5.0)
@@ -165,14 +162,14 @@ def test_pause_step_reset(client, launch) -> None:
     assert client.call(Trigger, "/crawler_sim/step", Trigger.Request()).success is False
     assert client.call(SetBool, "/crawler_sim/pause", SetBool.Request(data=True)).success
     wait_until(lambda: False, 0.3)
-    count, last = len(legs), ns_of(legs[-1])
+    count, last = len(legs), header_ns(legs[-1])
     wait_until(lambda: False, 0.5)
     assert len(legs) == count  # paused: no ticks, sim time frozen
     res = client.call(Trigger, "/crawler_sim/step", Trigger.Request())
     assert res.success
     assert wait_until(lambda: len(legs) == count + 1, 5.0)
     wait_until(lambda: False, 0.3)
-    assert len(legs) == count + 1 and ns_of(legs[-1]) == last + 50_000_000
+    assert len(legs) == count + 1 and header_ns(legs[-1]) == last + 50_000_000
     assert client.call(Trigger, "/crawler_sim/reset", Trigger.Request()).success
     assert wait_until(lambda: list(legs[-1].position) == [0.0, 1.0, 2.0], 5.0)
     assert list(segs[-1].position) == [0.0, 0.0]
@@ -192,12 +189,12 @@ def test_lockstep_services_and_parameters(client, launch) -> None:
     assert wait_until(lambda: len(clock) > 5, 30.0), node.output  # ticks on the timeout
     assert client.call(SetBool, "/crawler_sim/pause", SetBool.Request(data=True)).success
     wait_until(lambda: False, 0.3)
-    count, last = len(legs), ns_of(legs[-1])
+    count, last = len(legs), header_ns(legs[-1])
     wait_until(lambda: False, 0.3)
     assert len(legs) == count  # paused
     assert client.call(Trigger, "/crawler_sim/step", Trigger.Request()).success
     assert wait_until(lambda: len(legs) == count + 1, 5.0)
-    assert ns_of(legs[-1]) == last + 10_000_000
+    assert header_ns(legs[-1]) == last + 10_000_000
     (bad,) = client.set_parameters("/crawler_sim", {"friction_forward": [0.0]})
     assert not bad.successful and "must be > 0" in bad.reason
     (ok,) = client.set_parameters("/crawler_sim", {"friction_backward": [1.8]})
