@@ -7,9 +7,10 @@
 - ``NodeProcess`` starts a console script (``crawler_sim`` ...) in a subprocess and stops it;
 - ``Client`` is an in-process rclpy node on its own context and domain, spun in a thread,
   with bounded waits;
-- small readers of what the nodes say: ``header_ns`` (a message's stamp in nanoseconds),
-  ``diagnostic`` (the newest value a node reported on /diagnostics), ``received`` (the
-  recorder's count of a topic); ``free_port`` for servers bound to 127.0.0.1.
+- small readers of what the nodes say: ``header_ns`` (a message's stamp in nanoseconds);
+  on /diagnostics ``reports`` (a node's reports), ``diagnostic`` (the newest value of one),
+  ``next_reports`` (wait for more: time passed there), ``received`` (the recorder's count
+  of a topic); ``free_port`` for servers bound to 127.0.0.1.
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ from crawler_ros.ros_env import Domain
 from crawler_ros.timebase import stamp_ns
 
 __all__ = ["BIN", "Client", "Domain", "NodeProcess", "diagnostic", "free_port", "header_ns",
-           "hide_package", "received", "require_built", "ros_env", "wait_until"]
+           "hide_package", "next_reports", "received", "reports", "require_built", "ros_env",
+           "wait_until"]
 
 BIN = Path(sys.executable).parent
 
@@ -131,16 +133,26 @@ def header_ns(msg: Any) -> int:
     return stamp_ns(msg.header.stamp)
 
 
+def reports(diags: Sequence[Any], node: str) -> list[dict[str, str]]:
+    """The key/values of every status of ``node`` (a part of its name) among the
+    /diagnostics messages ``diags``, oldest first: our nodes report once a second."""
+    return [{kv.key: kv.value for kv in s.values} for m in list(diags) for s in m.status
+            if node in s.name]
+
+
 def diagnostic(diags: Sequence[Any], node: str, key: str) -> str | None:
-    """The newest value of ``key`` in a status of ``node`` (a part of its name) among the
-    /diagnostics messages ``diags``; None if it has not said so yet."""
-    for msg in reversed(list(diags)):
-        for status in msg.status:
-            if node in status.name:
-                for kv in status.values:
-                    if kv.key == key:
-                        return str(kv.value)
-    return None
+    """The newest value of ``key`` that ``node`` reported on /diagnostics (None: not yet)."""
+    return next((r[key] for r in reversed(reports(diags, node)) if key in r), None)
+
+
+def next_reports(diags: Sequence[Any], node: str, count: int,
+                 timeout: float = 30.0) -> list[dict[str, str]]:
+    """Wait (bounded) for ``count`` more reports of ``node`` than there are now and return
+    them (fewer if the time runs out): the sign that time passed on the node's side, one
+    report a second of its own clock, however slow this process is."""
+    seen = len(reports(diags, node))
+    wait_until(lambda: len(reports(diags, node)) >= seen + count, timeout)
+    return reports(diags, node)[seen:seen + count]
 
 
 def received(diags: Sequence[Any], topic: str) -> int:

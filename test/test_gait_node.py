@@ -9,7 +9,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from ros_helpers import BIN, header_ns, wait_until  # noqa: E402
+from ros_helpers import BIN, header_ns, next_reports, wait_until  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 from std_srvs.srv import SetBool  # noqa: E402
@@ -172,7 +172,10 @@ def test_invalid_gait_parameters_are_rejected(client, launch) -> None:
 def test_a_finite_gait_ends_the_run(client, launch) -> None:
     """Lock-step: the gait answers its last clock with zero rates and exits 0 with a summary;
     the simulator then holds time and says so once."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
     legs = client.subscribe(JointState, "state/legs")
+    diags = client.subscribe(DiagnosticArray, "/diagnostics")
     sim = launch("crawler_sim", "--ros-args", "-p", "clock_mode:=lockstep",
                  "-p", f"rate:={RATE}", "-p", "real_time_factor:=0.0",
                  "-p", "command_timeout:=0.0", "-p", "lockstep_timeout:=10.0")
@@ -186,7 +189,8 @@ def test_a_finite_gait_ends_the_run(client, launch) -> None:
     end = round(2 * 3 * TAU * 1e9)
     assert wait_until(lambda: "waiting for a controller" in sim.output, 10.0), sim.output
     count = len(legs)
-    wait_until(lambda: False, 2.5)  # two lockstep timeouts: still no tick, said once
+    # three more seconds of the simulator's own clock (its reports): still no tick, said once
+    assert len(next_reports(diags, "crawler_sim", 3)) == 3
     assert len(legs) == count
     holds = [line for line in sim.output.splitlines() if "waiting for a controller" in line]
     # said once before the gait came (t=0), once after it left

@@ -21,7 +21,14 @@ from readers import (  # noqa: E402
     metadata_counts,
     read_with_rosbags,
 )
-from ros_helpers import BIN, diagnostic, received, ros_env, wait_until  # noqa: E402
+from ros_helpers import (  # noqa: E402
+    BIN,
+    diagnostic,
+    header_ns,
+    received,
+    ros_env,
+    wait_until,
+)
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
@@ -30,13 +37,15 @@ from crawler_ros.bag import BagReader  # noqa: E402
 from crawler_ros.timebase import stamp_ns  # noqa: E402
 
 
-def drive(client, seconds_of_commands: int = 100) -> None:
-    """Publish a few changing commands (the simulator then has events to report)."""
+def drive(client, commands: int = 100) -> None:
+    """Publish a few changing commands, each held for two ticks of the simulator (the
+    states on state/legs, which ``start_run`` subscribed): it then has events to report."""
     pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
     assert wait_until(lambda: pub.get_subscription_count() > 0, 20.0)
-    for k in range(seconds_of_commands):
+    for k in range(commands):
         pub.publish(Float64MultiArray(data=[[0.0, -4.0], [4.0, 0.0], [-4.0, 4.0]][k // 20 % 3]))
-        wait_until(lambda: False, 0.01)
+        ticks = client.count("state/legs")
+        assert wait_until(lambda ticks=ticks: client.count("state/legs") >= ticks + 2, 10.0)
 
 
 def start_run(client, launch, bag: Path, rate: float = 200.0, *rec_args: str,
@@ -98,9 +107,13 @@ def test_existing_output_is_refused(launch, tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_signal_finishes_the_bag_cleanly(client, launch, tmp_path: Path, sig: int) -> None:
+    from diagnostic_msgs.msg import DiagnosticArray
+
     bag = tmp_path / "run"
+    diags = client.subscribe(DiagnosticArray, "/diagnostics")
     rec, sim, legs = start_run(client, launch, bag, 1000.0)
-    assert wait_until(lambda: len(legs) > 1500, 60.0)
+    # the recorder's own count (ours says nothing of how far it has got on a busy machine)
+    assert wait_until(lambda: received(diags, "/state/legs") > 1500, 60.0)
     assert rec.stop(sig) == 0
     sim.stop()
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
@@ -184,7 +197,10 @@ def test_split_pause_resume_services(client, launch, tmp_path: Path) -> None:
     seen = len(legs)
     assert wait_until(lambda: len(legs) > seen + 50, 30.0)  # states for the second file
     assert client.call(Trigger, "/crawler_recorder/pause", Trigger.Request()).success
-    wait_until(lambda: False, 0.5)  # the pause itself: a gap of wall time in the bag
+    # the pause itself: a gap of wall time in the bag, 0.5 s by the simulator's stamps (wall
+    # mode: its wall clock), however slowly they reach this process
+    paused = header_ns(legs[-1])
+    assert wait_until(lambda: header_ns(legs[-1]) >= paused + 500_000_000, 30.0)
     assert client.call(Trigger, "/crawler_recorder/resume", Trigger.Request()).success
     seen = len(legs)
     assert wait_until(lambda: len(legs) > seen + 50, 30.0)

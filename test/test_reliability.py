@@ -17,7 +17,13 @@ from cli_helpers import cli  # noqa: E402
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 from readers import metadata_counts, read_with_rosbags  # noqa: E402
-from ros_helpers import header_ns, wait_until  # noqa: E402
+from ros_helpers import (  # noqa: E402
+    diagnostic,
+    header_ns,
+    next_reports,
+    received,
+    wait_until,
+)
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String  # noqa: E402
 from std_srvs.srv import SetBool  # noqa: E402
@@ -26,6 +32,7 @@ from crawler_ros.model import CrawlerParams, StasisDomain  # noqa: E402
 
 #: 20 s in the suite; CRAWLER_SOAK_S=600 for a long soak (same assertions)
 SOAK_S = float(os.environ.get("CRAWLER_SOAK_S", "20"))
+PROGRAMS = Path(__file__).parent / "programs"
 DOMAIN = StasisDomain(CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5))
 
 
@@ -44,10 +51,23 @@ def published(output: str) -> dict[str, int]:
             (item.split("=") for item in m.group(1).split(", "))}
 
 
+def recorder_listens(client, diags: list, topics: tuple[str, ...]) -> bool:
+    """The recorder's readers of ``topics`` are in the graph and it has received the latched
+    state/model: the simulator and the recorder have matched each other's endpoints."""
+    return (all(any(i.node_name == "crawler_recorder"
+                    for i in client.node.get_subscriptions_info_by_topic(t)) for t in topics)
+            and received(diags, "/state/model") >= 1)
+
+
+@pytest.mark.slow
 def test_soak_at_1khz_with_recorder(client, launch, tmp_path: Path) -> None:
     """Zero lost messages, flat memory, exact re-simulation."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
     bag = tmp_path / "soak"
     legs = client.subscribe(JointState, "state/legs")
+    diags = client.subscribe(DiagnosticArray, "/diagnostics")
+    states = ("/state/legs", "/state/segments", "/state/regime")
     rec = launch("crawler_recorder", "--ros-args", "-p", f"output:={bag}", "-p",
                  "topics:=['state/legs', 'state/segments', 'state/regime', 'state/model']")
     sim = launch("crawler_sim", "--ros-args", "-p", "rate:=1000.0",
@@ -55,7 +75,10 @@ def test_soak_at_1khz_with_recorder(client, launch, tmp_path: Path) -> None:
     assert wait_until(lambda: "recording /state/segments" in rec.output
                       and "recording /state/legs" in rec.output
                       and "recording /state/regime" in rec.output, 30.0), rec.output
-    wait_until(lambda: False, 0.5)  # the recorder's subscriptions match
+    # the recorder's subscriptions match the simulator's publishers; then one more report
+    # of the simulator, a second of its own time to take the last of them in
+    assert wait_until(lambda: recorder_listens(client, diags, states), 30.0), rec.output
+    assert len(next_reports(diags, "crawler_sim", 1)) == 1
     assert client.call(SetBool, "/crawler_sim/pause", SetBool.Request(data=False)).success
     pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
     assert wait_until(lambda: pub.get_subscription_count() > 0, 20.0)
@@ -72,7 +95,9 @@ def test_soak_at_1khz_with_recorder(client, launch, tmp_path: Path) -> None:
     assert sim.stop() == 0
     sent_per_topic = published(sim.output)
     sent = sent_per_topic["/state/legs"]
-    wait_until(lambda: False, 1.0)
+    # the recorder has received all it will: what it reports equals what was sent, or it
+    # no longer changes (then the counts below say what was lost)
+    wait_until(lambda: all(received(diags, t) == sent_per_topic[t] for t in states), 30.0)
     assert rec.stop() == 0
     recorded = metadata_counts(bag)
     for topic in ("/state/legs", "/state/segments", "/state/regime"):
@@ -86,33 +111,6 @@ def test_soak_at_1khz_with_recorder(client, launch, tmp_path: Path) -> None:
     print(f"soak: {sent} states sent, {recorded['/state/legs']} recorded; RSS sim "
           f"{rss['sim'][0][1]:.1f}->{rss['sim'][-1][1]:.1f} MB, recorder "
           f"{rss['recorder'][0][1]:.1f}->{rss['recorder'][-1][1]:.1f} MB; {len(legs)} seen")
-
-
-FLOOD = """
-import math, sys, time
-import rclpy
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from std_msgs.msg import Float64MultiArray
-rclpy.init()
-node = rclpy.create_node("flooder")
-pub = node.create_publisher(Float64MultiArray, "actuation/eps_rate",
-                            QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
-deadline = time.monotonic() + 30.0
-while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
-    time.sleep(0.01)
-bad = [[math.nan, 0.0], [1.0], [0.0, 50.0], [math.inf, 1.0], [1.0, 2.0, 3.0]]
-count, stop = int(sys.argv[1]), time.monotonic() + float(sys.argv[2])
-k = 0
-while k < count and time.monotonic() < stop:  # bounded in count and in time
-    pub.publish(Float64MultiArray(data=bad[k % 5] if k % 3 == 2 else [0.001 * (k % 7), -0.5]))
-    k += 1
-# every message delivered (or 20 s) before the publisher goes: a loaded machine lags behind
-from rclpy.duration import Duration
-pub.wait_for_all_acked(Duration(seconds=20))
-print(f"sent {k}", flush=True)
-node.destroy_node()
-rclpy.shutdown()
-"""
 
 
 def test_command_flood_latest_wins(client, launch) -> None:
@@ -129,8 +127,8 @@ def test_command_flood_latest_wins(client, launch) -> None:
     pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
     assert wait_until(lambda: pub.get_subscription_count() > 0 and len(segs) > 5, 30.0)
     log_dir = Path(sim.log_path).parent
-    flood = subprocess.run([sys.executable, "-c", FLOOD, "20000", "5.0"],
-                           env=ros_env(int(__import__("os").environ["ROS_DOMAIN_ID"]), log_dir),
+    flood = subprocess.run([sys.executable, str(PROGRAMS / "flood.py"), "20000", "5.0"],
+                           env=ros_env(int(os.environ["ROS_DOMAIN_ID"]), log_dir),
                            capture_output=True, text=True, timeout=60)
     assert flood.returncode == 0 and flood.stdout.startswith("sent "), flood.stderr
     assert int(flood.stdout.split()[1]) > 1000
@@ -166,12 +164,18 @@ def test_huge_command_refused_before_it_is_read(client, launch) -> None:
 
 
 def test_rate_changes_and_use_sim_time_never_freeze_the_node(client, launch) -> None:
+    from diagnostic_msgs.msg import DiagnosticArray
+
     segs = client.subscribe(JointState, "state/segments")
+    diags = client.subscribe(DiagnosticArray, "/diagnostics")
     sim = launch("crawler_sim", "--ros-args", "-p", "command_timeout:=0.0")
     assert wait_until(lambda: len(segs) > 2, 30.0)
     (ok,) = client.set_parameters("/crawler_sim", {"rate": 1e-3})
     assert ok.successful, ok.reason
-    wait_until(lambda: False, 0.5)
+    # the worker waits for the next tick, 1000 s away: seconds of the node's clock (its
+    # reports), the last two without a tick between them
+    quiet = next_reports(diags, "crawler_sim", 3)
+    assert len(quiet) == 3 and quiet[1]["ticks"] == quiet[2]["ticks"], quiet
     (ok,) = client.set_parameters("/crawler_sim", {"rate": 100.0})
     n = len(segs)
     t0 = time.monotonic()
@@ -185,16 +189,20 @@ def test_rate_changes_and_use_sim_time_never_freeze_the_node(client, launch) -> 
 
 def test_slow_lockstep_answers_services_and_signals_at_once(client, launch) -> None:
     """0.025 Hz at real time: a tick every 40 s; services and SIGTERM still within a second."""
+    from diagnostic_msgs.msg import DiagnosticArray
     from rosgraph_msgs.msg import Clock
 
     pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
     client.subscribe(Clock, "/clock", callback=lambda _m: pub.publish(
         Float64MultiArray(data=[0.0, 0.0])))
     legs = client.subscribe(JointState, "state/legs")
+    diags = client.subscribe(DiagnosticArray, "/diagnostics")
     sim = launch("crawler_sim", "--ros-args", "-p", "clock_mode:=lockstep", "-p",
                  "rate:=0.025", "-p", "real_time_factor:=1.0", "-p", "command_timeout:=0.0")
     assert wait_until(lambda: len(legs) >= 1, 30.0), sim.output  # t = 0 is out
-    wait_until(lambda: False, 0.5)  # the answer is in; the next tick is 40 s away
+    # the answer is in (the simulator reports it accepted); the next tick is 40 s away
+    assert wait_until(lambda: int(diagnostic(diags, "crawler_sim", "commands_accepted")
+                                  or 0) >= 1, 30.0), sim.output
     for paused in (True, False):
         t0 = time.monotonic()
         assert client.call(SetBool, "/crawler_sim/pause", SetBool.Request(data=paused)).success
@@ -208,9 +216,15 @@ def test_slow_lockstep_answers_services_and_signals_at_once(client, launch) -> N
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_slow_wall_clock_ends_at_once(client, launch, sig: int) -> None:
     """rate 1e-3 Hz in wall mode: the next tick is 1000 s away; a signal ends it at once."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    diags = client.subscribe(DiagnosticArray, "/diagnostics")
     sim = launch("crawler_sim", "--ros-args", "-p", "rate:=0.001")
     assert wait_until(lambda: "crawler_sim: N=2" in sim.output, 30.0), sim.output
-    wait_until(lambda: False, 0.5)  # the worker waits for the next tick, 1000 s away
+    # the worker has started (it reports running: t = 0 is out) and waits for the next
+    # tick, 1000 s away
+    assert wait_until(lambda: diagnostic(diags, "crawler_sim", "state") == "running", 30.0), \
+        sim.output
     t0 = time.monotonic()
     assert sim.stop(sig) == 0
     assert time.monotonic() - t0 < 1.5, sim.output
@@ -262,10 +276,14 @@ def test_fuzz_commands(client, fuzz_target) -> None:
 
     one()
     assert DOMAIN.contains(list(segs[-1].effort), 1e-9)
-    # every rejection logged: one by one, or (beyond 20 a second) in a per-second count
-    wait_until(lambda: False, 1.5)
-    counted = sum(int(n) for n in re.findall(r"rejected (\d+) more commands", sim.output))
-    assert sim.output.count("rejected command:") + counted == len(rejected)
+    # every rejection logged: one by one, or (beyond 20 a second) in a per-second count,
+    # which the node writes with its next report
+    def logged() -> int:
+        counted = sum(int(n) for n in re.findall(r"rejected (\d+) more commands", sim.output))
+        return sim.output.count("rejected command:") + counted
+
+    assert wait_until(lambda: logged() >= len(rejected), 10.0)
+    assert logged() == len(rejected)
 
 
 def test_fuzz_parameter_updates(client, fuzz_target) -> None:
@@ -302,7 +320,8 @@ def test_fuzz_parameter_updates(client, fuzz_target) -> None:
 
     one()
     assert refused[0] > 10
-    wait_until(lambda: False, 0.5)
+    assert wait_until(lambda: sim.output.count("rejected parameter change") >= refused[0],
+                      10.0), reasons
     assert sim.output.count("rejected parameter change") == refused[0], reasons
 
 
@@ -317,10 +336,21 @@ NODES = {  # test id: (console script, arguments)
 }
 
 
+def signs_of_life(client, script: str) -> list:
+    """What ``script`` publishes once it runs: our box of it."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    if script == "crawler_gait":  # on wall time: its commands, at command_rate
+        return client.subscribe(Float64MultiArray, "actuation/eps_rate")
+    if script == "crawler_replay":  # the bag's /x
+        return client.subscribe(String, "/x")
+    return client.subscribe(DiagnosticArray, "/diagnostics")  # a report a second
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 @pytest.mark.parametrize("script,args", NODES.values(), ids=NODES.keys())
-def test_every_node_shuts_down_cleanly(launch, tmp_path: Path, script: str, args: list[str],
-                                       sig: int) -> None:
+def test_every_node_shuts_down_cleanly(client, launch, tmp_path: Path, script: str,
+                                       args: list[str], sig: int) -> None:
     extra = list(args)
     if script == "crawler_recorder":
         extra += ["-p", f"output:={tmp_path / 'bag'}"]
@@ -334,11 +364,13 @@ def test_every_node_shuts_down_cleanly(launch, tmp_path: Path, script: str, args
             w.write("/x", b"\x00\x01\x00\x00\x02\x00\x00\x00a\x00", k * 100_000_000)
         w.close()
         extra += ["-p", f"bag:={bag}"]
+    alive = signs_of_life(client, script)
     node = launch(script, "--ros-args", *extra)
     marker = {"crawler_sim": "crawler_sim:", "crawler_gait": "crawler_gait:",
               "crawler_recorder": "recording to", "crawler_replay": "playing"}[script]
     assert wait_until(lambda: marker in node.output, 30.0), node.output
-    wait_until(lambda: False, 0.5)
+    # in its stride: it has published since (the signal does not land in its start-up)
+    assert wait_until(lambda: len(alive) >= 1, 30.0), node.output
     # a replay stopped before the end of its bag says so, and is not "finished" (rc 0)
     cut_short = {signal.SIGINT: 130, signal.SIGTERM: 143}[sig] if script == "crawler_replay" \
         else 0

@@ -12,7 +12,15 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from ros_helpers import BIN, header_ns, simulate_json, wait_until  # noqa: E402
+from ros_helpers import (  # noqa: E402
+    BIN,
+    diagnostic,
+    header_ns,
+    next_reports,
+    reports,
+    simulate_json,
+    wait_until,
+)
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String  # noqa: E402
@@ -20,7 +28,7 @@ from std_srvs.srv import SetBool, Trigger  # noqa: E402
 
 from crawler_ros.model import Crawler, CrawlerParams, StasisDomain  # noqa: E402
 from crawler_ros.model.strategies import gait_steps  # noqa: E402
-from crawler_ros.timebase import stamp_ns  # noqa: E402
+from crawler_ros.timebase import stamp_ns, to_ns  # noqa: E402
 
 PARAMS = CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5)
 ROOT = Path(__file__).resolve().parents[1]
@@ -109,10 +117,11 @@ def test_segments_recording_determines_run(client, launch) -> None:
     pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
     launch("crawler_sim", "--ros-args", "-p", "rate:=200.0", "-p", "clock_mode:=wall")
     assert wait_until(lambda: len(legs) > 5, 30.0)
-    for k in range(150):  # ~1.5 s of changing commands, including gait-like reversals
+    for k in range(150):  # 1.5 s of changing commands, including gait-like reversals
         phase = (k // 25) % 3
         pub.publish(command([[0.0, -4.0], [4.0, 0.0], [-4.0, 4.0]][phase]))
-        wait_until(lambda: False, 0.01)
+        ticks = len(legs)  # each command held for two ticks (10 ms at 200 Hz)
+        assert wait_until(lambda ticks=ticks: len(legs) >= ticks + 2, 10.0)
     n = len(segs)
     assert wait_until(lambda: len(legs) >= n + 5, 10.0)
     by_stamp = {header_ns(m): m for m in list(legs)}
@@ -145,30 +154,42 @@ def test_watchdog_zeroes_rates_and_rearms(client, launch) -> None:
                             and list(m.velocity) == [0.0, 0.0]))
     assert 0.25e9 <= stopped_at - moving_from <= 0.6e9
     assert wait_until(lambda: "no valid command for 0.3 s" in node.output, 5.0)
-    wait_until(lambda: False, 0.5)
+    ticks = len(segs)  # half a second more of the simulator's ticks (100 Hz)
+    assert wait_until(lambda: len(segs) >= ticks + 50, 10.0)
     assert node.output.count("no valid command for 0.3 s") == 1  # said once
     pub.publish(command([0.0, 0.5]))
     assert wait_until(lambda: list(segs[-1].velocity) == [0.0, 0.5], 5.0)
     assert wait_until(lambda: "watchdog re-armed" in node.output, 5.0)
 
 
+def paused(client, diags: list, legs: list) -> tuple[int, int]:
+    """Pause crawler_sim; once it reports so, and its last state (at the simulated time of
+    that report) is in: (states received, stamp of the last)."""
+    assert client.call(SetBool, "/crawler_sim/pause", SetBool.Request(data=True)).success
+    assert wait_until(lambda: diagnostic(diags, "crawler_sim", "paused") == "true", 10.0)
+    at = to_ns(float(reports(diags, "crawler_sim")[-1]["sim_time"]))
+    assert wait_until(lambda: header_ns(legs[-1]) == at, 10.0), (header_ns(legs[-1]), at)
+    return len(legs), at
+
+
 def test_pause_step_reset(client, launch) -> None:
+    from diagnostic_msgs.msg import DiagnosticArray
+
     legs = client.subscribe(JointState, "state/legs")
     segs = client.subscribe(JointState, "state/segments")
+    diags = client.subscribe(DiagnosticArray, "/diagnostics")
     _node, pub = start_commanded(client, launch, legs, "clock_mode:=sim", "rate:=20.0",
                                  "command_timeout:=0.0")
     pub.publish(command([0.0, -2.0]))
     assert wait_until(lambda: list(segs[-1].velocity) == [0.0, -2.0], 5.0)
     assert client.call(Trigger, "/crawler_sim/step", Trigger.Request()).success is False
-    assert client.call(SetBool, "/crawler_sim/pause", SetBool.Request(data=True)).success
-    wait_until(lambda: False, 0.3)
-    count, last = len(legs), header_ns(legs[-1])
-    wait_until(lambda: False, 0.5)
+    count, last = paused(client, diags, legs)
+    assert len(next_reports(diags, "crawler_sim", 2)) == 2  # two seconds of the node's clock
     assert len(legs) == count  # paused: no ticks, sim time frozen
     res = client.call(Trigger, "/crawler_sim/step", Trigger.Request())
     assert res.success
     assert wait_until(lambda: len(legs) == count + 1, 5.0)
-    wait_until(lambda: False, 0.3)
+    assert len(next_reports(diags, "crawler_sim", 1)) == 1
     assert len(legs) == count + 1 and header_ns(legs[-1]) == last + 50_000_000
     assert client.call(Trigger, "/crawler_sim/reset", Trigger.Request()).success
     assert wait_until(lambda: list(legs[-1].position) == [0.0, 1.0, 2.0], 5.0)
@@ -180,17 +201,18 @@ def test_pause_step_reset(client, launch) -> None:
 def test_lockstep_services_and_parameters(client, launch) -> None:
     """In lockstep the executor (the EventsExecutor) runs every tick: services and parameter
     changes must still be answered between ticks."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
     legs = client.subscribe(JointState, "state/legs")
     clock = client.subscribe(Clock, "/clock")
+    diags = client.subscribe(DiagnosticArray, "/diagnostics")
     client.publisher(Float64MultiArray, "actuation/eps_rate")  # a controller that is silent
     node = launch("crawler_sim", "--ros-args", "-p", "clock_mode:=lockstep",
                   "-p", "rate:=100.0", "-p", "lockstep_timeout:=0.02",
                   "-p", "command_timeout:=0.0")
     assert wait_until(lambda: len(clock) > 5, 30.0), node.output  # ticks on the timeout
-    assert client.call(SetBool, "/crawler_sim/pause", SetBool.Request(data=True)).success
-    wait_until(lambda: False, 0.3)
-    count, last = len(legs), header_ns(legs[-1])
-    wait_until(lambda: False, 0.3)
+    count, last = paused(client, diags, legs)
+    assert len(next_reports(diags, "crawler_sim", 1)) == 1  # a second of the node's clock
     assert len(legs) == count  # paused
     assert client.call(Trigger, "/crawler_sim/step", Trigger.Request()).success
     assert wait_until(lambda: len(legs) == count + 1, 5.0)
@@ -244,8 +266,8 @@ def test_bad_commands_are_rejected_and_node_survives(client, launch) -> None:
         pub.publish(msg)
         assert wait_until(lambda k=k: len(rejected) == k + 1, 5.0), node.output
         assert reason in rejected[-1].data
-    wait_until(lambda: False, 0.2)
-    assert node.alive()
+    ticks = len(segs)  # the node survived the last one: it goes on ticking
+    assert wait_until(lambda: len(segs) > ticks + 2, 10.0) and node.alive()
     domain = StasisDomain(PARAMS)
     assert all(list(m.velocity) in ([0.0, 0.0], [0.5, 0.5]) for m in list(segs))
     assert domain.contains(list(segs[-1].effort), 1e-9)
