@@ -47,12 +47,13 @@ test: $(STAMP)
 	$(VENV)/bin/ruff check crawler_ros test bench
 	$(ROS_ENV) $(PY) -m pytest -q -n 2 --durations=10 test
 
+# the benchmarks are modules of the package bench/ (python -m bench.NAME, from here)
 bench: $(STAMP)
-	$(PY) bench/solver.py
-	$(ROS_ENV) $(PY) bench/node.py
-	$(ROS_ENV) $(PY) bench/recorder.py
-	$(PY) bench/gaits.py
-	$(PY) bench/sweep.py
+	$(PY) -m bench.solver
+	$(ROS_ENV) $(PY) -m bench.node
+	$(ROS_ENV) $(PY) -m bench.recorder
+	$(PY) -m bench.gaits
+	$(PY) -m bench.sweep
 
 clean-venv:
 	rm -rf $(VENV)

@@ -3,20 +3,20 @@
 Runs every gait offline with the exact solver at tick resolution (dt = 10 ms, as the nodes
 in lock-step at 100 Hz), for three amplitudes, on the paper's crawler (k = L = 1, F+ = 1,
 F- = 1.5). The stroke is the total variation of eps actually applied, measured per period
-once the motion is periodic. ``python bench/gaits.py [--markdown]``.
+once the motion is periodic. ``python -m bench.gaits [--markdown]`` from the repository
+root; ``--smoke``: one amplitude.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from crawler_ros.control import CalibratedGait, PhaseTable
+from crawler_ros.model import Crawler, CrawlerParams
+from crawler_ros.model.strategies import gait_steps
 
-from crawler_ros.control import CalibratedGait, PhaseTable  # noqa: E402
-from crawler_ros.model import Crawler, CrawlerParams  # noqa: E402
-from crawler_ros.model.strategies import gait_steps  # noqa: E402
+from .measure import measured
 
 PARAMS = CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5)
 TAU = 0.5
@@ -63,15 +63,17 @@ def closed_loop(gait: str, amplitude: float) -> tuple[float, float]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--markdown", action="store_true")
+    parser.add_argument("--smoke", action="store_true", help="one amplitude (8)")
     args = parser.parse_args()
     rows = []
-    for amplitude in (5.0, 8.0, 12.0):
+    for amplitude in (8.0,) if args.smoke else (5.0, 8.0, 12.0):
         for gait in ("backward", "forward", "both_ways", "both_ways_reverse", "lean"):
             d, s = open_loop(gait, amplitude)
-            rows.append((gait, "open", amplitude, d, s))
+            rows.append((gait, "open", amplitude, d, measured(s, f"the stroke of {gait}")))
         for gait in ("backward", "forward"):
             d, s = closed_loop(gait, amplitude)
-            rows.append((gait, "closed (calibrated)", amplitude, d, s))
+            rows.append((gait, "closed (calibrated)", amplitude, d,
+                         measured(s, f"the closed-loop stroke of {gait}")))
     if args.markdown:
         print("| gait | loop | amplitude | displacement / period | stroke / period "
               "| displacement / stroke |")

@@ -10,8 +10,9 @@ directory and reading one chunk (the baseline: interpreter, pyarrow, one chunk),
 size of the results as an Arrow table in memory (what a merge holding every chunk at once
 would need at the least).
 
-Run: ``python bench/merge.py --points 50000000`` (about 10 min and 2 GB of disk here);
-``--quick`` for 300k points (a smoke run of a few seconds, checked by the tests).
+Run: ``python -m bench.merge --points 50000000`` from the repository root (about 10 min and
+2 GB of disk here); ``--smoke`` (or ``--quick``) for 300k points, a few seconds, checked by
+the tests.
 """
 
 from __future__ import annotations
@@ -27,13 +28,15 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import numpy as np
 
-import numpy as np  # noqa: E402
+from crawler_ros.sweep import SweepDir, sweep_from_dict
+from crawler_ros.sweep.spec import parse_yaml
+from crawler_ros.sweep.store import schema
 
-from crawler_ros.sweep import SweepDir, sweep_from_dict  # noqa: E402
-from crawler_ros.sweep.spec import parse_yaml  # noqa: E402
-from crawler_ros.sweep.store import schema  # noqa: E402
+from .measure import NoMeasurement, measured
+
+ROOT = Path(__file__).resolve().parents[1]
 
 SPEC = """crawler: {stiffness: 1.0, rest_length: 1.0, friction_forward: 1.0,
           friction_backward: 1.5}
@@ -70,7 +73,7 @@ def synthetic(sweep, chunk: int, rng: np.random.Generator) -> dict:  # noqa: ANN
         elif pa.types.is_boolean(f.type):
             values = rng.random(n) < 0.9
         else:
-            raise SystemExit(f"bench/merge.py: no synthetic values for {f.name}: {f.type}")
+            raise NoMeasurement("the merge", f"no synthetic values for {f.name}: {f.type}")
         columns[f.name] = np.ma.masked_array(values, mask=rng.random(n) < 0.05) \
             if f.nullable else values
     return columns
@@ -119,17 +122,17 @@ def measure(out: Path, what: str) -> dict:
 
 
 def child(out: Path, what: str) -> dict:
-    r = subprocess.run([sys.executable, __file__, "--child", what, str(out)],
-                       capture_output=True, text=True, check=False)
+    r = subprocess.run([sys.executable, "-m", "bench.merge", "--child", what, str(out)],
+                       capture_output=True, text=True, check=False, cwd=ROOT)
     if r.returncode != 0:
-        raise SystemExit(f"bench/merge.py: the {what} process failed: {r.stderr.strip()}")
+        raise NoMeasurement(f"the {what}", f"its process failed: {r.stderr.strip()[-300:]}")
     return json.loads(r.stdout)
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--points", type=int, default=50_000_000)
-    ap.add_argument("--quick", action="store_true", help="300k points: a smoke run")
+    ap.add_argument("--smoke", "--quick", action="store_true", help="300k points: seconds")
     ap.add_argument("--dir", type=Path, default=None, help="where to write (default: a temp "
                                                            "directory, removed after)")
     ap.add_argument("--child", nargs=2, metavar=("WHAT", "DIR"), help=argparse.SUPPRESS)
@@ -137,7 +140,7 @@ def main() -> int:
     if args.child:
         print(json.dumps(measure(Path(args.child[1]), args.child[0])))
         return 0
-    points = 300_000 if args.quick else args.points
+    points = 300_000 if args.smoke else args.points
     base = Path(tempfile.mkdtemp(prefix="crawler-merge-", dir=args.dir))
     try:
         out = base / "sweep"
@@ -146,7 +149,9 @@ def main() -> int:
         baseline = child(out, "open")
         merged = child(out, "merge")
         if merged["rows"] != total:
-            raise SystemExit(f"bench/merge.py: merged {merged['rows']} rows of {total}")
+            raise NoMeasurement("the merge", f"merged {merged['rows']} rows of {total}")
+        for figures, what in ((baseline, "opening"), (merged, "the merge")):
+            measured(figures["peak_mb"], f"the peak memory of {what}")
         print(f"peak RSS opening the directory and reading one chunk: "
               f"{baseline['peak_mb']:.0f} MB")
         print(f"peak RSS of the merge: {merged['peak_mb']:.0f} MB ({merged['seconds']:.1f} s; "

@@ -13,10 +13,16 @@ rclpy ping-pong with an echo process (the ceiling of any Python lock-step handsh
 latency, the machine's own timer jitter (a bare 1 kHz sleep loop, no ROS) and a bare rclpy
 relay (a timer that republishes the last command as ``state/segments``: the least any Python
 node that ticks can do), measured the same way as the simulator.
-Run: ``python bench/node.py`` (``--seconds`` per measurement, default 5).
+Run: ``python -m bench.node`` from the repository root (``--seconds`` per measurement,
+default 5; ``--smoke``: a second each, the tests run it; ``--only sim`` one group).
 ``--against DIR`` compares with another source tree of the package (e.g. ``git archive`` of
 an older commit, its kernel built in place): sim and lock-step ticks/s of both trees,
 interleaved round by round on the same machine, and their ratio.
+
+The sim figures are the node's own: the ``tick_rate_hz`` of the reports crawler_sim
+publishes on /diagnostics once a second (the first one, whose window holds the start-up, is
+left out). A figure that cannot be measured (the node never reports, no command comes back)
+stops the run with exit 1 and one line (``bench.measure``), never a printed 0.
 """
 
 from __future__ import annotations
@@ -24,24 +30,35 @@ from __future__ import annotations
 import argparse
 import os
 import random
+import shlex
+import signal
+import subprocess
 import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(HERE / "test"))
-sys.path.insert(0, str(HERE))
+from crawler_ros.model import Crawler, CrawlerParams
+
+from .measure import NoMeasurement, measured, samples
+from .testing import load
+
+_ros = load("ros_helpers")  # the tests' own: a node process, a client, bounded waits
+Client, Domain, NodeProcess, ros_env, wait_until = (
+    _ros.Client, _ros.Domain, _ros.NodeProcess, _ros.ros_env, _ros.wait_until)
+
+HERE = Path(__file__).resolve().parent
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-
-import subprocess  # noqa: E402
-from collections.abc import Callable, Iterator  # noqa: E402
-from contextlib import contextmanager  # noqa: E402
-
-from ros_helpers import Client, Domain, NodeProcess, ros_env, wait_until  # noqa: E402
-
-from crawler_ros.model import Crawler, CrawlerParams  # noqa: E402
+#: How long a node may take to start on a busy machine, and then to send its first report.
+START_S = 60.0
+FIRST_REPORT_S = 15.0
+#: Events counted before a rate is measured (the handshake is in its stride).
+WARM_UP = 100
+#: Extra ``--ros-args`` for every crawler_sim started (``--node-args``).
+NODE_ARGS: list[str] = []
 
 
 def bare_solver_ticks_per_second(seconds: float) -> float:
@@ -55,9 +72,33 @@ def bare_solver_ticks_per_second(seconds: float) -> float:
     return ticks / (time.perf_counter() - t0)
 
 
+Process = NodeProcess | subprocess.Popen  # type: ignore[type-arg]
+
+
+def ended(proc: Process) -> str | None:
+    """Why ``proc`` is no longer running (its exit status and last line), or None."""
+    if isinstance(proc, NodeProcess):
+        if proc.alive():
+            return None
+        lines = proc.output.strip().splitlines()
+        return f"exited with {proc.proc.returncode}" + (f": {lines[-1]}" if lines else "")
+    return None if proc.poll() is None else f"exited with {proc.returncode}"
+
+
+def wait_for(what: str, predicate: Callable[[], bool], timeout: float, proc: Process,
+             why: str) -> None:
+    """Wait (bounded) until ``predicate`` holds; stop the run naming ``what`` if it does not
+    within ``timeout`` s (``why``) or if ``proc`` ends first."""
+    wait_until(lambda: predicate() or ended(proc) is not None, timeout)
+    if predicate():
+        return
+    gone = ended(proc)
+    raise NoMeasurement(what, f"the node {gone}" if gone else f"{why} within {timeout:g} s")
+
+
 @contextmanager
-def session(client_name: str, start: Callable[[int], NodeProcess | subprocess.Popen],
-            ) -> Iterator[tuple[Client, NodeProcess | subprocess.Popen]]:
+def session(client_name: str, start: Callable[[int], Process],
+            ) -> Iterator[tuple[Client, Process]]:
     """A domain of its own, the process ``start(domain_id)`` runs in it, and a client; all
     torn down at the end."""
     domain = Domain()
@@ -70,30 +111,41 @@ def session(client_name: str, start: Callable[[int], NodeProcess | subprocess.Po
         if isinstance(proc, NodeProcess):
             proc.stop()
         else:
-            proc.terminate()
-            proc.wait(10)
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(5)
         domain.close()
 
 
 def sim_node(args: list[str], log_dir: Path, label: str) -> Callable[[int], NodeProcess]:
-    """A ``session`` starter for ``crawler_sim --ros-args -p ARG ...``."""
+    """A ``session`` starter for ``crawler_sim --ros-args -p ARG ... NODE_ARGS``."""
     params = [x for a in args for x in ("-p", a)]
-    return lambda domain: NodeProcess("crawler_sim", ["--ros-args", *params], domain, log_dir,
-                                      label)
+    return lambda domain: NodeProcess("crawler_sim", ["--ros-args", *params, *NODE_ARGS],
+                                      domain, log_dir, label)
 
 
-def python_process(code: str, log_dir: Path, *argv: str) -> Callable[[int], subprocess.Popen]:
-    """A ``session`` starter for a bare rclpy script."""
-    return lambda domain: subprocess.Popen([sys.executable, "-c", code, *argv],
+def sim_up(node: Process, what: str) -> None:
+    """Wait (bounded) until crawler_sim says it runs."""
+    wait_for(what, lambda: "crawler_sim: N=" in getattr(node, "output", ""), START_S, node,
+             "crawler_sim did not start")
+
+
+def python_program(name: str, log_dir: Path, *argv: str) -> Callable[[int], subprocess.Popen]:
+    """A ``session`` starter for one of the bare rclpy programs beside this file."""
+    return lambda domain: subprocess.Popen([sys.executable, str(HERE / name), *argv],
                                            env=ros_env(domain, log_dir))
 
 
-def counted_rate(count: Callable[[], int], seconds: float) -> float:
-    """Increments of ``count()`` per second over ``seconds``, after a 1 s warm-up."""
-    wait_until(lambda: False, 1.0)
+def counted_rate(count: Callable[[], int], seconds: float, what: str, proc: Process) -> float:
+    """Increments of ``count()`` per second over ``seconds``, after WARM_UP of them."""
+    wait_for(what, lambda: count() >= WARM_UP, 30.0, proc, f"not {WARM_UP} events")
     c0, t0 = count(), time.perf_counter()
-    wait_until(lambda: False, seconds)
-    return (count() - c0) / (time.perf_counter() - t0)
+    time.sleep(seconds)  # the window of the measurement: a rate is a count over time
+    return measured((count() - c0) / (time.perf_counter() - t0), what,
+                    f"nothing counted in {seconds:g} s")
 
 
 def percentile(values: list[float], q: float) -> float:
@@ -115,33 +167,6 @@ def timer_jitter(seconds: float, rate: float = 1000.0) -> list[float]:
     return late
 
 
-RELAY = """
-import sys
-import rclpy
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
-rclpy.init()
-node = rclpy.create_node("bench_relay")
-qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-pub = node.create_publisher(JointState, "state/segments", qos)
-last = [0.0, 0.0]
-def on_command(msg):
-    last[:] = msg.data
-def tick():
-    out = JointState(name=["segment_1", "segment_2"], position=[0.0, 0.0],
-                     velocity=list(last), effort=[0.0, 0.0])
-    out.header.stamp = node.get_clock().now().to_msg()
-    pub.publish(out)
-node.create_subscription(Float64MultiArray, "actuation/eps_rate", on_command, qos)
-node.create_timer(1.0 / float(sys.argv[1]), tick)
-try:
-    rclpy.spin(node)
-except BaseException:
-    pass
-"""
-
-
 def latency(rate: float, seconds: float, log_dir: Path,
             relay: bool = False) -> tuple[list[float], int]:
     """Command-to-state latencies (ms) of the commands seen in ``state/segments``; sent.
@@ -151,9 +176,10 @@ def latency(rate: float, seconds: float, log_dir: Path,
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    start = (python_process(RELAY, log_dir, str(rate)) if relay else
+    start = (python_program("_relay.py", log_dir, str(rate)) if relay else
              sim_node([f"rate:={rate}", "command_timeout:=0.0", "max_eps_rate:=1e6"], log_dir,
                       f"latency_{rate:g}"))
+    what = f"{'the rclpy relay' if relay else 'crawler_sim'}'s latency at {rate:g} Hz"
     sent: dict[float, int] = {}
     seen: dict[float, int] = {}
 
@@ -162,11 +188,13 @@ def latency(rate: float, seconds: float, log_dir: Path,
         if v in sent and v not in seen:
             seen[v] = time.perf_counter_ns()
 
-    with session("bench_latency", start) as (client, _node):
+    with session("bench_latency", start) as (client, node):
         client.subscribe(JointState, "state/segments", callback=on_state)
         pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
-        assert wait_until(lambda: client.count("state/segments") > 5, 30.0), "no state"
-        assert wait_until(lambda: pub.get_subscription_count() > 0, 10.0)
+        wait_for(what, lambda: client.count("state/segments") > 5, START_S, node,
+                 "no state/segments")
+        wait_for(what, lambda: pub.get_subscription_count() > 0, 10.0, node,
+                 "the command topic did not match")
         rng = random.Random(1)
         deadline = time.monotonic() + seconds
         k = 0
@@ -177,29 +205,38 @@ def latency(rate: float, seconds: float, log_dir: Path,
             pub.publish(Float64MultiArray(data=[value, 0.0]))
             # 1.5 to 3.5 ticks apart: each command gets a tick of its own (none overwritten)
             time.sleep(rng.uniform(1.5, 3.5) / rate)
-        wait_until(lambda: len(seen) >= len(sent), 2.0)
-    return [(seen[v] - sent[v]) * 1e-6 for v in seen], len(sent)
+        wait_until(lambda: len(seen) >= len(sent), 2.0)  # the last ones may be on their way
+    lat = [(seen[v] - sent[v]) * 1e-6 for v in seen]
+    samples(lat, what, f"none of the {len(sent)} commands came back in state/segments")
+    return lat, len(sent)
 
 
-def diagnostics_rate(client: Client, seconds: float) -> float:
+def diagnostics_rate(client: Client, node: Process, reports: int, what: str) -> float:
+    """The mean ``tick_rate_hz`` of ``reports`` of crawler_sim's /diagnostics reports, after
+    its first (whose window holds the start-up)."""
     from diagnostic_msgs.msg import DiagnosticArray
 
     box = client.subscribe(DiagnosticArray, "/diagnostics")
-    wait_until(lambda: len(box) >= 2, 10.0)  # skip the start-up window
-    start = len(box)
-    wait_until(lambda: False, seconds)
-    ticks = []
-    for msg in list(box)[start:]:
-        values = {kv.key: kv.value for kv in msg.status[0].values}
-        ticks.append(float(values["tick_rate_hz"]))
-    return sum(ticks) / max(len(ticks), 1)
+
+    def rates() -> list[float]:
+        return [float(kv.value) for m in list(box) for s in m.status if "crawler_sim" in s.name
+                for kv in s.values if kv.key == "tick_rate_hz"]
+
+    sim_up(node, what)
+    wait_for(what, lambda: len(rates()) >= 1, FIRST_REPORT_S, node,
+             "crawler_sim runs but no report of it came on /diagnostics")
+    wait_for(what, lambda: len(rates()) >= 1 + reports, 3.0 * reports + FIRST_REPORT_S, node,
+             f"fewer than {reports} more reports on /diagnostics")
+    window = samples(rates()[1:1 + reports], what)
+    return measured(sum(window) / len(window), what, f"crawler_sim reported {window}")
 
 
 def sim_rate(seconds: float, every: int, log_dir: Path) -> float:
     start = sim_node(["clock_mode:=sim", "real_time_factor:=0.0", "rate:=1000.0",
                       f"publish_every:={every}"], log_dir, f"sim_{every}")
-    with session("bench_sim", start) as (client, _node):
-        return diagnostics_rate(client, seconds)
+    with session("bench_sim", start) as (client, node):
+        return diagnostics_rate(client, node, max(1, round(seconds)),
+                                f"sim ticks/s at publish_every {every}")
 
 
 def lockstep_rate(seconds: float, log_dir: Path) -> float:
@@ -208,6 +245,7 @@ def lockstep_rate(seconds: float, log_dir: Path) -> float:
 
     start = sim_node(["clock_mode:=lockstep", "real_time_factor:=0.0", "rate:=1000.0",
                       "command_timeout:=0.0"], log_dir, "lockstep")
+    what = "lock-step ticks/s"
     with session("bench_lockstep", start) as (client, node):
         pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
         answered = [0]
@@ -222,31 +260,16 @@ def lockstep_rate(seconds: float, log_dir: Path) -> float:
             answered[0] += 1
 
         client.subscribe(Clock, "/clock", callback=on_clock)
-        assert wait_until(ready.is_set, 30.0), node.output
-        return counted_rate(lambda: answered[0], seconds)
-
-
-ECHO = """
-import rclpy
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from std_msgs.msg import Float64MultiArray
-rclpy.init()
-node = rclpy.create_node("bench_echo")
-qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-pub = node.create_publisher(Float64MultiArray, "pong", qos)
-node.create_subscription(Float64MultiArray, "ping", pub.publish, qos)
-try:
-    rclpy.spin(node)
-except BaseException:
-    pass
-"""
+        wait_for(what, ready.is_set, START_S, node, "no /clock from crawler_sim")
+        return counted_rate(lambda: answered[0], seconds, what, node)
 
 
 def ping_pong_rate(seconds: float, log_dir: Path) -> float:
     """Round trips per second between this process and a bare rclpy echo process."""
     from std_msgs.msg import Float64MultiArray
 
-    with session("bench_ping", python_process(ECHO, log_dir)) as (client, _echo):
+    what = "rclpy ping-pong round trips/s"
+    with session("bench_ping", python_program("_echo.py", log_dir)) as (client, echo):
         pub = client.publisher(Float64MultiArray, "ping")
         count = [0]
         msg = Float64MultiArray(data=[0.0, -1.0])
@@ -256,11 +279,11 @@ def ping_pong_rate(seconds: float, log_dir: Path) -> float:
             pub.publish(msg)
 
         client.subscribe(Float64MultiArray, "pong", callback=on_pong)
-        assert wait_until(lambda: pub.get_subscription_count() > 0, 30.0)
-        wait_until(lambda: False, 1.0)
+        # both ways matched: the one ping that starts the chain is not lost
+        wait_for(what, lambda: pub.get_subscription_count() > 0 and client.matched("pong"),
+                 START_S, echo, "the echo did not match")
         pub.publish(msg)
-        assert wait_until(lambda: count[0] > 0, 10.0)
-        return counted_rate(lambda: count[0], seconds)
+        return counted_rate(lambda: count[0], seconds, what, echo)
 
 
 @contextmanager
@@ -301,40 +324,59 @@ def compare(other: str, seconds: float, rounds: int, log_dir: Path) -> int:
     return 0
 
 
+GROUPS = ("latency", "sim", "lockstep")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=5.0)
+    parser.add_argument("--seconds", type=float, default=5.0,
+                        help="per measurement (default 5)")
+    parser.add_argument("--smoke", action="store_true",
+                        help="a second per measurement; latency at 1 kHz, sim at "
+                             "publish_every 1 only")
+    parser.add_argument("--only", choices=GROUPS, action="append",
+                        help="measure this group only (with its baselines); repeatable")
+    parser.add_argument("--node-args", default="", metavar="ARGS",
+                        help="more --ros-args for every crawler_sim, e.g. '-r __ns:=/x'")
     parser.add_argument("--against", metavar="DIR", help="another source tree to compare")
     parser.add_argument("--rounds", type=int, default=3, choices=range(1, 11))
     args = parser.parse_args()
+    seconds = 1.0 if args.smoke else args.seconds
+    groups = set(args.only or GROUPS)
+    NODE_ARGS[:] = shlex.split(args.node_args)
     log_dir = Path(tempfile.mkdtemp(prefix="crawler_bench_"))
     os.environ.setdefault("ROS_LOG_DIR", str(log_dir))
     if args.against:
-        return compare(str(Path(args.against).resolve()), args.seconds, args.rounds, log_dir)
-    base = bare_solver_ticks_per_second(min(args.seconds, 3.0))
+        return compare(str(Path(args.against).resolve()), seconds, args.rounds, log_dir)
+    base = measured(bare_solver_ticks_per_second(min(seconds, 3.0)), "the bare solver")
     print(f"baseline: bare solver {base:,.0f} ticks/s (Crawler.advance, this process)")
-    print(f"{'measurement':<52}{'result':>22}{'vs baseline':>14}")
-    late = timer_jitter(min(args.seconds, 3.0))
-    print(f"{'baseline: 1 kHz sleep loop, lateness':<52}"
-          f"{f'{percentile(late, 0.5):.2f} / {percentile(late, 0.99):.2f} ms':>22}"
-          f"{'':>14}  (p99.9 {percentile(late, 0.999):.2f}, max {max(late):.2f} ms)")
-    for rate in (100.0, 1000.0):
-        for relay in (True, False):
-            lat, sent = latency(rate, args.seconds, log_dir, relay)
-            p50, p99, p999 = (percentile(lat, q) for q in (0.5, 0.99, 0.999))
-            what = "baseline: rclpy relay" if relay else "crawler_sim wall"
-            print(f"{f'{what} {rate:g} Hz latency p50 / p99 ({len(lat)}/{sent})':<52}"
-                  f"{f'{p50:.2f} / {p99:.2f} ms':>22}{f'tick {1e3 / rate:g} ms':>14}"
-                  f"  (p99.9 {p999:.2f}, max {max(lat):.2f} ms)")
-    for every in (1, 10):
-        r = sim_rate(args.seconds, every, log_dir)
-        print(f"{f'sim rtf 0, publish_every {every}':<52}{f'{r:,.0f} ticks/s':>22}"
-              f"{r / base:>13.3f}x")
-    ping = ping_pong_rate(args.seconds, log_dir)
-    print(f"{'baseline: rclpy ping-pong, two processes':<52}{f'{ping:,.0f} round trips/s':>22}")
-    r = lockstep_rate(args.seconds, log_dir)
-    print(f"{'lockstep, Python controller':<52}{f'{r:,.0f} ticks/s':>22}{r / base:>13.3f}x"
-          f"  ({r / ping:.2f}x ping-pong)")
+    print(f"{'measurement':<52}{'result':>22}{'vs baseline':>14}", flush=True)
+    if "latency" in groups:
+        late = timer_jitter(min(seconds, 3.0))
+        print(f"{'baseline: 1 kHz sleep loop, lateness':<52}"
+              f"{f'{percentile(late, 0.5):.2f} / {percentile(late, 0.99):.2f} ms':>22}"
+              f"{'':>14}  (p99.9 {percentile(late, 0.999):.2f}, max {max(late):.2f} ms)",
+              flush=True)
+        for rate in (1000.0,) if args.smoke else (100.0, 1000.0):
+            for relay in (True, False):
+                lat, sent = latency(rate, seconds, log_dir, relay)
+                p50, p99, p999 = (percentile(lat, q) for q in (0.5, 0.99, 0.999))
+                what = "baseline: rclpy relay" if relay else "crawler_sim wall"
+                print(f"{f'{what} {rate:g} Hz latency p50 / p99 ({len(lat)}/{sent})':<52}"
+                      f"{f'{p50:.2f} / {p99:.2f} ms':>22}{f'tick {1e3 / rate:g} ms':>14}"
+                      f"  (p99.9 {p999:.2f}, max {max(lat):.2f} ms)", flush=True)
+    if "sim" in groups:
+        for every in (1,) if args.smoke else (1, 10):
+            r = sim_rate(seconds, every, log_dir)
+            print(f"{f'sim rtf 0, publish_every {every}':<52}{f'{r:,.0f} ticks/s':>22}"
+                  f"{r / base:>13.3f}x", flush=True)
+    if "lockstep" in groups:
+        ping = ping_pong_rate(seconds, log_dir)
+        print(f"{'baseline: rclpy ping-pong, two processes':<52}"
+              f"{f'{ping:,.0f} round trips/s':>22}", flush=True)
+        r = lockstep_rate(seconds, log_dir)
+        print(f"{'lockstep, Python controller':<52}{f'{r:,.0f} ticks/s':>22}"
+              f"{r / base:>13.3f}x  ({r / ping:.2f}x ping-pong)", flush=True)
     return 0
 
 

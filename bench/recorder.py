@@ -1,17 +1,19 @@
 """Benchmark the recorder: loss over loopback DDS, and write-only throughput.
 
-1. A sender process publishes JointState messages on ``/bench`` at 1k, 5k, 10k and 20k msg/s
-   for ``--seconds`` each; ``crawler_recorder`` records them; sent vs recorded counts. The
-   sender's history is 10k deep: a keep-last writer overwrites what a briefly lagging reader
-   has not acknowledged (measured: with depth 1000, 0.03% lost at 10k msg/s).
-   The recorder gets ``DRAIN_S`` seconds after the last message before it is stopped.
+1. A sender process (``bench/_sender.py``) publishes JointState messages on ``/bench`` at
+   1k, 5k, 10k and 20k msg/s for ``--seconds`` each; ``crawler_recorder`` records them; sent
+   vs recorded counts. The sender's history is 10k deep: a keep-last writer overwrites what a
+   briefly lagging reader has not acknowledged (measured: with depth 1000, 0.03% lost at 10k
+   msg/s). The recorder is stopped once it reports (on /diagnostics) every message received,
+   or two reports in a row with the same count (what it lost stays lost).
 2. Write-only: ``BagWriter.write`` of pre-serialized messages against the plain ``mcap``
    writer's ``add_message`` (zstd, same chunk size), same process, same run.
 3. Read-only: ``BagReader.messages`` (bounded, CRC-checked: ``crawler_ros.bag.mcapio``)
    against the ``mcap`` package's own reader (``iter_messages``, log-time order) on the
    same file, same run.
 
-Run: ``python bench/recorder.py`` (``--seconds 10`` is the default).
+Run: ``python -m bench.recorder`` from the repository root (``--seconds 10`` is the
+default; ``--smoke``: 20k messages, 1k msg/s for a second, the tests run it).
 """
 
 from __future__ import annotations
@@ -25,71 +27,59 @@ import tempfile
 import time
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(HERE / "test"))
-sys.path.insert(0, str(HERE))
+from .measure import NoMeasurement, measured
+from .testing import load
+
+_ros = load("ros_helpers")  # the tests' own: a node process, a client, bounded waits
+Client, Domain, NodeProcess, received, ros_env, wait_until = (
+    _ros.Client, _ros.Domain, _ros.NodeProcess, _ros.received, _ros.ros_env, _ros.wait_until)
+
+HERE = Path(__file__).resolve().parent
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-
-from ros_helpers import Domain, NodeProcess, ros_env, wait_until  # noqa: E402
-
-SENDER = r"""
-import sys, time, rclpy
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.serialization import serialize_message
-from sensor_msgs.msg import JointState
-rate, seconds = float(sys.argv[1]), float(sys.argv[2])
-rclpy.init()
-node = rclpy.create_node("bench_sender")
-pub = node.create_publisher(JointState, "/bench",
-                            QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE))
-msg = JointState(name=["leg_1", "leg_2", "leg_3"], position=[0.0, 1.0, 2.0],
-                 velocity=[0.0] * 3, effort=[0.0] * 3)
-data = serialize_message(msg)
-deadline = time.monotonic() + 20.0
-while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
-    time.sleep(0.01)
-time.sleep(0.5)
-sent, t0 = 0, time.monotonic()
-batch = max(1, int(rate / 1000))
-while True:
-    now = time.monotonic() - t0
-    if now >= seconds:
-        break
-    due = int(now * rate)
-    while sent < due:
-        for _ in range(min(batch, due - sent)):
-            pub.publish(data)
-            sent += 1
-    time.sleep(0.0005)
-elapsed = time.monotonic() - t0
-time.sleep(3.0)  # stay up until a lagging reader has everything (reliable delivery)
-print(sent, elapsed, flush=True)
-"""
-
-
-DRAIN_S = 3.0
 
 
 def loss(rate: float, seconds: float, log_dir: Path) -> tuple[int, int, float]:
+    """(sent, recorded, seconds of sending) at ``rate`` msg/s."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
     from crawler_ros.bag import BagReader
 
+    what = f"the recorder at {rate:g} msg/s"
     domain = Domain()
+    client = Client(domain.id, "bench_recorder")
+    diags = client.subscribe(DiagnosticArray, "/diagnostics")
     bag = log_dir / f"bench_{int(rate)}"
     rec = NodeProcess("crawler_recorder", ["--ros-args", "-p", f"output:={bag}",
                                            "-p", "topics:=['/bench']"], domain.id, log_dir,
                       f"rec_{int(rate)}")
     try:
-        wait_until(lambda: "recording to" in rec.output, 30.0)
-        out = subprocess.run([sys.executable, "-c", SENDER, str(rate), str(seconds)],
-                             env=ros_env(domain.id, log_dir), capture_output=True, text=True,
-                             timeout=seconds + 60)
-        sent, elapsed = out.stdout.split()
-        wait_until(lambda: False, DRAIN_S)  # the recorder's queue may still hold a backlog
+        if not wait_until(lambda: "recording to" in rec.output, 60.0):
+            raise NoMeasurement(what, f"crawler_recorder did not start: {rec.output[-300:]}")
+        out = subprocess.run([sys.executable, str(HERE / "_sender.py"), str(rate),
+                              str(seconds)], env=ros_env(domain.id, log_dir),
+                             capture_output=True, text=True, timeout=seconds + 60)
+        if out.returncode != 0:
+            raise NoMeasurement(what, f"the sender failed: {out.stderr.strip()[-300:]}")
+        sent, elapsed = int(out.stdout.split()[0]), float(out.stdout.split()[1])
+        # the recorder's queue may still hold a backlog: wait until it has received every
+        # message, or two of its reports from now on say the same (what it lost stays lost)
+        after = len(diags)
+
+        def drained() -> bool:
+            counts = [int(kv.value) for m in list(diags)[after:] for s in m.status
+                      if "crawler_recorder" in s.name for kv in s.values
+                      if kv.key == "received /bench"]
+            return bool(counts) and (counts[-1] >= sent or counts[-2:] == [counts[-1]] * 2)
+
+        if not wait_until(drained, 60.0):
+            raise NoMeasurement(what, f"no report from crawler_recorder (received "
+                                      f"{received(diags, '/bench')} of {sent})")
         rec.stop(signal.SIGINT)
         recorded = BagReader(bag).topics()["/bench"].count
-        return int(sent), recorded, float(elapsed)
+        return sent, recorded, elapsed
     finally:
         rec.stop()
+        client.close()
         domain.close()
 
 
@@ -138,22 +128,31 @@ def read_only(log_dir: Path) -> tuple[float, float, int]:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--seconds", type=float, default=10.0, help="per rate (default 10)")
     parser.add_argument("--rates", default="1000,5000,10000,20000")
+    parser.add_argument("--smoke", action="store_true",
+                        help="20k messages written and read, 1k msg/s for a second")
     args = parser.parse_args()
+    count, seconds, rates = ((20_000, 1.0, "1000") if args.smoke else
+                             (200_000, args.seconds, args.rates))
     log_dir = Path(tempfile.mkdtemp(prefix="crawler_bench_rec_"))
     os.environ.setdefault("ROS_LOG_DIR", str(log_dir))
-    ours, plain = write_only(200_000, log_dir)
-    print(f"write-only, 200k messages: BagWriter {ours:,.0f} msg/s, plain mcap writer "
-          f"{plain:,.0f} msg/s, ratio {plain / ours:.2f}x (target <= 2x)")
+    ours, plain = (measured(r, f"{w} writes/s") for r, w in
+                   zip(write_only(count, log_dir), ("BagWriter", "the mcap writer")))
+    print(f"write-only, {count // 1000}k messages: BagWriter {ours:,.0f} msg/s, plain mcap "
+          f"writer {plain:,.0f} msg/s, ratio {plain / ours:.2f}x (target <= 2x)", flush=True)
     r_ours, r_plain, n = read_only(log_dir)
+    measured(r_ours, "BagReader reads/s")
+    measured(r_plain, "mcap reader reads/s")
     print(f"read-only, {n // 1000}k messages: BagReader (bounded, CRC-checked) {r_ours:,.0f} "
-          f"msg/s, mcap's reader {r_plain:,.0f} msg/s, ratio {r_plain / r_ours:.2f}x")
+          f"msg/s, mcap's reader {r_plain:,.0f} msg/s, ratio {r_plain / r_ours:.2f}x",
+          flush=True)
     print(f"{'offered msg/s':>14}{'sent':>10}{'recorded':>10}{'lost':>8}{'achieved msg/s':>16}")
-    for rate in (float(r) for r in args.rates.split(",")):
-        sent, recorded, elapsed = loss(rate, args.seconds, log_dir)
+    for rate in (float(r) for r in rates.split(",")):
+        sent, recorded, elapsed = loss(rate, seconds, log_dir)
+        achieved = measured(sent / elapsed if elapsed > 0 else 0.0, f"sending at {rate:g} msg/s")
         print(f"{rate:>14,.0f}{sent:>10}{recorded:>10}{sent - recorded:>8}"
-              f"{sent / max(elapsed, 1e-9):>16,.0f}")
+              f"{achieved:>16,.0f}", flush=True)
     return 0
 
 

@@ -293,8 +293,8 @@ def test_a_complete_directory_is_checked_then_reported_complete(
 
 
 def _merge_figures(points: int) -> dict[str, float]:
-    r = subprocess.run([sys.executable, str(ROOT / "bench" / "merge.py"), "--points",
-                        str(points)], capture_output=True, text=True, timeout=600, check=False)
+    r = subprocess.run([sys.executable, "-m", "bench.merge", "--points", str(points)],
+                       capture_output=True, text=True, timeout=600, check=False, cwd=ROOT)
     assert r.returncode == 0, r.stderr
     peak = re.search(r"peak RSS of the merge: (\d+) MB \([\d.]+ s; (\d+) row groups", r.stdout)
     table = re.search(r"(\d+) MB as an Arrow table", r.stdout)
@@ -304,7 +304,7 @@ def _merge_figures(points: int) -> dict[str, float]:
 
 
 def test_merge_memory_does_not_grow_with_the_sweep() -> None:
-    """bench/merge.py at 600k and 2.4M synthetic points (both past one row group): the
+    """bench.merge at 600k and 2.4M synthetic points (both past one row group): the
     results grow by about 160 MB as an Arrow table, the merge's peak memory by a small part
     of it. A merge that holds every chunk at once grows by the table at the least (and twice
     that to combine them: the cause of the 9.4 GB at 50M points)."""
@@ -312,18 +312,6 @@ def test_merge_memory_does_not_grow_with_the_sweep() -> None:
     grown = large["table"] - small["table"]
     assert grown > 120 and large["row_groups"] > small["row_groups"], (small, large)
     assert large["peak"] - small["peak"] < grown / 4, (small, large)
-
-
-def test_merge_bench_quick_mode_prints_every_figure() -> None:
-    r = subprocess.run([sys.executable, str(ROOT / "bench" / "merge.py"), "--quick"],
-                       capture_output=True, text=True, timeout=300, check=False)
-    assert r.returncode == 0, r.stderr
-    figures = {k: float(v) for k, v in (
-        ("baseline", re.search(r"reading one chunk: (\d+) MB", r.stdout).group(1)),
-        ("merge", re.search(r"peak RSS of the merge: (\d+) MB", r.stdout).group(1)),
-        ("points", re.search(r"wrote ([\d,]+) points", r.stdout).group(1).replace(",", "")))}
-    assert 20 < figures["baseline"] <= figures["merge"] < 4000, r.stdout
-    assert 250_000 <= figures["points"] <= 300_000
 
 
 # -- the atlas -------------------------------------------------------------------------------

@@ -1,0 +1,162 @@
+"""Every benchmark measures: its smoke mode (``python -m bench.NAME --smoke``, from the
+repository root, a real process) prints each of its figures, and each is plausible
+(positive, finite, ratios that are the ratios of the figures beside them, in a sane range);
+a benchmark that cannot measure exits non-zero with one line and prints no figure.
+
+The figures themselves are not asserted against speeds: speed is measured, not tested."""
+
+from __future__ import annotations
+
+import math
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from cli_helpers import ROOT
+from ros_helpers import ros_env
+
+NUMBER = r"[-+]?[\d,]*\.?\d+"
+
+
+def bench(name: str, *args: str, env: dict[str, str] | None = None,
+          timeout: float = 300) -> subprocess.CompletedProcess[str]:
+    """``python -m bench.NAME --smoke ARGS`` from the repository root."""
+    return subprocess.run([sys.executable, "-m", f"bench.{name}", "--smoke", *args],
+                          capture_output=True, text=True, timeout=timeout, cwd=ROOT, env=env)
+
+
+def ok(out: subprocess.CompletedProcess[str]) -> str:
+    """The run ended with 0 and wrote nothing on stderr but warnings; its stdout."""
+    assert out.returncode == 0, (out.returncode, out.stdout[-3000:], out.stderr[-3000:])
+    assert "Traceback" not in out.stderr, out.stderr[-3000:]
+    return out.stdout
+
+
+def figures(line: str) -> list[float]:
+    """Every number of a line, in order (thousands separators dropped; the names of
+    percentiles, ``p50`` ``p99.9``, are words, not figures)."""
+    words = re.sub(r"\bp\d+(\.\d+)?\b", "", line)
+    return [float(x.replace(",", "")) for x in re.findall(NUMBER, words)]
+
+
+def line_of(stdout: str, pattern: str) -> list[float]:
+    """The numbers of the one line that matches ``pattern`` (a regular expression, from
+    the line's start); the line must be there."""
+    found = [line for line in stdout.splitlines() if re.match(pattern, line)]
+    assert len(found) == 1, (pattern, stdout)
+    return figures(found[0])
+
+
+def positive(*values: float) -> None:
+    for v in values:
+        assert math.isfinite(v) and v > 0, values
+
+
+def ratio(shown: float, a: float, b: float, digits: int) -> None:
+    """``shown`` is a / b as printed with ``digits`` decimals."""
+    assert abs(shown - a / b) <= 0.6 * 10**-digits + 1e-9 * abs(a / b), (shown, a, b)
+
+
+def latencies(values: list[float]) -> None:
+    """p50 <= p99 <= p99.9 <= max, all positive and below a second."""
+    positive(*values)
+    assert values == sorted(values) and values[-1] < 1000.0, values
+
+
+# -- ROS-free benches ------------------------------------------------------------------------
+
+def test_gaits_bench_smoke() -> None:
+    out = ok(bench("gaits"))
+    rows = [line.split() for line in out.splitlines()[1:]]
+    assert [(r[0], r[1]) for r in rows] == [
+        ("backward", "open"), ("forward", "open"), ("both_ways", "open"),
+        ("both_ways_reverse", "open"), ("lean", "open"), ("backward", "closed"),
+        ("forward", "closed")], out
+    for r in rows:
+        amplitude, disp, stroke, per = (float(x) for x in r[-4:])
+        assert amplitude == 8.0
+        positive(stroke)
+        ratio(per, disp, stroke, 4)
+        assert abs(per) <= 1.0  # a displacement of more than the stroke: impossible
+        if r[0] in ("backward", "forward"):  # the direction of the gait
+            assert (disp < 0) == (r[0] == "backward") and disp != 0, r
+
+
+def test_merge_bench_smoke() -> None:
+    out = ok(bench("merge"))
+    (points,) = line_of(out, r"wrote [\d,]+ points of synthetic chunks in")[:1]
+    (baseline,) = line_of(out, r"peak RSS opening the directory")
+    merge = line_of(out, r"peak RSS of the merge: ")
+    above = line_of(out, r"merge above baseline: ")
+    assert 250_000 <= points <= 300_000, out
+    assert 20 < baseline <= merge[0] < 4000, out
+    positive(merge[1], merge[2], merge[4])  # seconds, row groups, Arrow MB (disk MB may be 0)
+    assert abs(above[0] - (merge[0] - baseline)) <= 1 and above[1] == points, out
+
+
+def test_gate_bench_smoke() -> None:
+    pytest.importorskip("foxglove")
+    pytest.importorskip("websockets")
+    out = ok(bench("gate", timeout=120))
+    rows = [figures(line) for line in out.splitlines()[1:]]
+    assert [(r[0], r[1]) for r in rows] == [(200, 1000), (20000, 1000)], out
+    for _size, _rate, d_n, count, d_s, g_n, count2, g_s, per in rows:
+        assert count == count2 == 200 and 0 < d_n <= count and 0 < g_n <= count, out
+        positive(d_s, g_s)
+        assert d_s < 60 and g_s < 60
+        ratio(per, g_n, d_n, 3)
+
+
+# -- benches over DDS ------------------------------------------------------------------------
+
+def test_recorder_bench_smoke(domain: int, tmp_path: Path) -> None:
+    pytest.importorskip("rclpy")
+    out = ok(bench("recorder", env=ros_env(domain, tmp_path)))
+    count, ours, plain, shown = line_of(out, r"write-only, ")[:4]
+    assert count == 20
+    positive(ours, plain)
+    ratio(shown, plain, ours, 2)
+    count, ours, plain, shown = line_of(out, r"read-only, ")[:4]
+    assert count == 20
+    positive(ours, plain)
+    ratio(shown, plain, ours, 2)
+    rate, sent, recorded, lost, achieved = line_of(out, r"\s+1,000\s")
+    assert rate == 1000 and 0 < recorded <= sent and lost == sent - recorded, out
+    assert 0.2 * rate < achieved < 1.2 * rate, out  # paced by the sender: about the offer
+
+
+def test_node_bench_smoke(domain: int, tmp_path: Path) -> None:
+    pytest.importorskip("rclpy")
+    out = ok(bench("node", env=ros_env(domain, tmp_path)))
+    (base,) = line_of(out, r"baseline: bare solver ")
+    positive(base)
+    late = line_of(out, r"baseline: 1 kHz sleep loop, lateness")[1:]
+    assert all(math.isfinite(v) and v >= 0 for v in late) and late == sorted(late), out
+    for who in ("baseline: rclpy relay", "crawler_sim wall"):
+        rate, got, sent, p50, p99, tick, p999, top = line_of(out, who + " 1000 Hz latency")
+        assert rate == 1000 and 0 < got <= sent and tick == 1, out
+        latencies([p50, p99, p999, top])
+    _rtf, _every, ticks, shown = line_of(out, r"sim rtf 0, publish_every 1 ")
+    positive(ticks)
+    ratio(shown, ticks, base, 3)
+    assert ticks < 1.5 * base, out  # the node cannot tick faster than the bare solver
+    (ping,) = line_of(out, r"baseline: rclpy ping-pong, two processes")
+    ticks, shown, to_ping = line_of(out, r"lockstep, Python controller")
+    positive(ping, ticks)
+    ratio(shown, ticks, base, 3)
+    ratio(to_ping, ticks, ping, 2)
+
+
+def test_a_node_bench_that_reads_nothing_fails_loudly(domain: int, tmp_path: Path) -> None:
+    """The simulator's reports sent elsewhere (a remap): the bench cannot measure its ticks
+    and says so in one line, exit 1, instead of printing ``0 ticks/s``."""
+    pytest.importorskip("rclpy")
+    out = bench("node", "--only", "sim", "--node-args", "-r /diagnostics:=/elsewhere",
+                env=ros_env(domain, tmp_path))
+    assert out.returncode == 1, (out.stdout, out.stderr)
+    assert out.stderr.strip() == ("bench.node: no measurement of sim ticks/s at publish_every "
+                                  "1: crawler_sim runs but no report of it came on /diagnostics "
+                                  "within 15 s"), out.stderr
+    assert "sim rtf" not in out.stdout and " 0 ticks/s" not in out.stdout, out.stdout
