@@ -133,9 +133,9 @@ def sim_up(node: Process, what: str) -> None:
              "crawler_sim did not start")
 
 
-def python_program(name: str, log_dir: Path, *argv: str) -> Callable[[int], subprocess.Popen]:
-    """A ``session`` starter for one of the bare rclpy programs beside this file."""
-    return lambda domain: subprocess.Popen([sys.executable, str(HERE / name), *argv],
+def python_program(log_dir: Path, *argv: str) -> Callable[[int], subprocess.Popen]:
+    """A ``session`` starter for a bare rclpy peer (``bench/_peers.py ARGV``)."""
+    return lambda domain: subprocess.Popen([sys.executable, str(HERE / "_peers.py"), *argv],
                                            env=ros_env(domain, log_dir))
 
 
@@ -176,7 +176,7 @@ def latency(rate: float, seconds: float, log_dir: Path,
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    start = (python_program("_relay.py", log_dir, str(rate)) if relay else
+    start = (python_program(log_dir, "relay", str(rate)) if relay else
              sim_node([f"rate:={rate}", "command_timeout:=0.0", "max_eps_rate:=1e6"], log_dir,
                       f"latency_{rate:g}"))
     what = f"{'the rclpy relay' if relay else 'crawler_sim'}'s latency at {rate:g} Hz"
@@ -269,7 +269,7 @@ def ping_pong_rate(seconds: float, log_dir: Path) -> float:
     from std_msgs.msg import Float64MultiArray
 
     what = "rclpy ping-pong round trips/s"
-    with session("bench_ping", python_program("_echo.py", log_dir)) as (client, echo):
+    with session("bench_ping", python_program(log_dir, "echo")) as (client, echo):
         pub = client.publisher(Float64MultiArray, "ping")
         count = [0]
         msg = Float64MultiArray(data=[0.0, -1.0])
