@@ -20,7 +20,9 @@ there), each in its own process, interleaved round by round so that the machine'
 both alike, and prints the medians and their ratio.
 
 Everything is single-threaded; run it from the repository root with ``python -m
-bench.solver`` (``--quick`` for a shorter run, ``--paths`` for the default paths only).
+bench.solver`` (``--quick`` for a shorter run, ``--smoke`` for every figure in seconds, tiny
+sizes, the stepper's ladder cut after a second: the tests run it; ``--paths`` for the
+default paths only). A figure that cannot be measured stops the run (exit 1, one line).
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ from crawler_ros.model import Crawler, CrawlerParams, Step, gait_schedule  # noq
 from crawler_ros.model.periodic import run_periodic, run_periodic_batch  # noqa: E402
 from crawler_ros.model.strategies import gait_steps  # noqa: E402
 
+from .measure import measured  # noqa: E402
 from .testing import load  # noqa: E402
 
 OracleCrawler = load("oracle").OracleCrawler
@@ -57,6 +60,13 @@ ROOT = Path(__file__).resolve().parents[1]
 ACCURACY = 1e-6
 STEP_LADDER = (1.0, 0.5, 0.25, 0.1, 0.05, 0.02, 0.01, 0.005, 0.002, 0.001)
 STEPPER_BUDGET_S = 20.0  # per workload: the ladder stops when this is spent
+#: How big the run is: "full", "quick" or "smoke" (``--quick``, ``--smoke``).
+SIZE = ["full"]
+
+
+def size(full: float, quick: float, smoke: float) -> float:
+    """The figure for this run's size."""
+    return {"full": full, "quick": quick, "smoke": smoke}[SIZE[0]]
 
 
 def random_steps(n: int, count: int, seed: int) -> list[Step]:
@@ -106,7 +116,7 @@ def time_stepper(params: CrawlerParams, steps: list[Step]) -> tuple[float, float
         spent += elapsed
         error = max(abs(a - b) for a, b in zip(ref.x, exact.legs))
         result = (elapsed / len(steps), dt, error, error <= ACCURACY)
-        if error <= ACCURACY or spent > STEPPER_BUDGET_S:
+        if error <= ACCURACY or spent > size(STEPPER_BUDGET_S, STEPPER_BUDGET_S, 1.0):
             break
     return result
 
@@ -121,16 +131,17 @@ def best_of(fn, repeats: int = 3) -> float:  # type: ignore[no-untyped-def]
     return best
 
 
-def default_paths(quick: bool) -> None:
+def default_paths() -> None:
     """The default paths, each beside its baseline of the same run."""
     two = CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5)
-    periods = 10_000 if quick else 100_000
+    periods = int(size(100_000, 10_000, 1_000))
+    best = int(size(7, 7, 2))
     steps = gait_steps("backward", 8.0, 1.0) * periods
     schedule = gait_schedule("backward", 8.0, 1.0, periods)
     count = len(steps)
 
     def rate(fn) -> float:  # type: ignore[no-untyped-def]
-        return count / best_of(fn, 7)  # short runs on a shared machine: best of 7
+        return measured(count / best_of(fn, best), "intervals/s")  # short runs: best of 7
 
     def ours(what, events: bool):  # type: ignore[no-untyped-def]
         return lambda: Crawler(two, record_events=events).run(what)
@@ -151,9 +162,9 @@ def default_paths(quick: bool) -> None:
         for s in ticks:
             advance(s.eps_rate, s.duration, None)
 
-    tick_new = best_of(per_tick, 5) / len(ticks)
-    call_new = best_of(per_call, 5) / len(ticks)
-    print(f"\ndefault paths, N=2 backward gait, {count:,} intervals (best of 7)")
+    tick_new = measured(best_of(per_tick, 5) / len(ticks), "a tick's time")
+    call_new = measured(best_of(per_call, 5) / len(ticks), "a solver call's time")
+    print(f"\ndefault paths, N=2 backward gait, {count:,} intervals (best of {best})")
     for name, r in rows:
         print(f"  {name:<50}{r:>14,.0f} int/s")
     print(f"  events cost (list):      {rows[0][1] / rows[1][1]:.2f}x   (goal <= 2x)")
@@ -168,7 +179,7 @@ def default_paths(quick: bool) -> None:
         gait = Path(tmp) / "gait.yaml"
         gait.write_text("crawler: {stiffness: [1.0, 1.0], rest_length: [1.0, 1.0], "
                         "friction_forward: 1.0, friction_backward: 1.5}\n"
-                        "gait: {name: backward, amplitude: 8.0, periods: 100000}\n")
+                        f"gait: {{name: backward, amplitude: 8.0, periods: {periods}}}\n")
         out = Path(tmp) / "out.json"
 
         def simulate_json() -> None:
@@ -176,10 +187,11 @@ def default_paths(quick: bool) -> None:
                 subprocess.run([*cmd, "simulate", str(gait), "--json"], stdout=f, check=True,
                                timeout=600)
 
-        seconds = best_of(simulate_json, 1)
-        print(f"\ncrawler-ros simulate --json, 1,000,001 events ({out.stat().st_size / 1e6:.0f} "
-              f"MB): {seconds:.2f} s (the previous CLI: 14.8 s, issue 11)")
-        flat = 20_000 if quick else 100_000
+        seconds = measured(best_of(simulate_json, 1), "simulate --json")
+        events = json.loads(out.read_text())["event_count"]
+        print(f"\ncrawler-ros simulate --json, {events:,} events ({out.stat().st_size / 1e6:.0f} "
+              f"MB): {seconds:.2f} s (the previous CLI: 14.8 s for 1,000,001, issue 11)")
+        flat = int(size(100_000, 20_000, 2_000))
         header = ("crawler: {stiffness: [1.0], rest_length: [1.0], friction_forward: 1.0, "
                   "friction_backward: 1.5}\nschedule:\n")
         body = [f"  - {{duration: 0.1, eps_rate: [{(-1) ** i}.5]}}\n" for i in range(flat)]
@@ -187,17 +199,19 @@ def default_paths(quick: bool) -> None:
         big.write_text(header + "".join(body))
         from crawler_ros.model import load_scenario
 
-        ours_s = best_of(lambda: load_scenario(big), 1)
+        ours_s = measured(best_of(lambda: load_scenario(big), 1), "load_scenario")
         import yaml
 
         fifth = header + "".join(body[: flat // 5])
-        pure_s = best_of(lambda: yaml.load(fifth, Loader=yaml.SafeLoader), 1)  # noqa: S506
+        pure_s = measured(best_of(lambda: yaml.load(fifth, Loader=yaml.SafeLoader), 1),  # noqa: S506
+                          "PyYAML's loader")
         print(f"YAML schedule of {flat:,} flat steps: load_scenario {ours_s:.2f} s; PyYAML's "
               f"pure-Python SafeLoader on {flat // 5:,} of them {pure_s:.2f} s "
               f"(x5 = {5 * pure_s:.1f} s)")
-    points = 300
+    points = int(size(300, 300, 30))
     period = gait_steps("backward", 8.0, 1.0)
-    per_point = best_of(lambda: [run_periodic(two, period, 50) for _ in range(points)], 1)
+    per_point = measured(best_of(lambda: [run_periodic(two, period, 50)
+                                          for _ in range(points)], 1), "run_periodic")
     print(f"run_periodic (backward gait, periodic after 2 periods): "
           f"{per_point / points * 1e6:.0f} us per point")
 
@@ -291,12 +305,14 @@ def compare(other: Path, rounds: int, quick: bool) -> None:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a tenth of the intervals")
+    parser.add_argument("--smoke", action="store_true", help="every figure, in seconds")
     parser.add_argument("--paths", action="store_true", help="only the default paths")
     parser.add_argument("--against", type=Path, metavar="DIR",
                         help="another source tree (extension built in place) to compare")
     parser.add_argument("--rounds", type=int, default=3, choices=range(1, 11))
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    SIZE[0] = "smoke" if args.smoke else "quick" if args.quick else "full"
     if args.worker:  # one side of --against: JSON on stdout
         import crawler_ros
 
@@ -306,16 +322,16 @@ def main() -> int:
         compare(args.against.resolve(), args.rounds, args.quick)
         return 0
     if args.paths:
-        default_paths(args.quick)
+        default_paths()
         return 0
-    scale = 1 if not args.quick else 0
     rows = []
-    for name, params, steps, prefix in workloads(max(scale, 1)):
-        if args.quick:
-            steps = steps[: max(prefix, len(steps) // 10)]
-        exact_s = time_exact(params, steps, compiled=True)
-        python_s = time_exact(params, steps[: max(prefix, len(steps) // 4)], compiled=False)
+    for name, params, steps, prefix in workloads(1):
+        steps = steps[: max(prefix, int(len(steps) // size(1, 10, 100)))]
+        exact_s = measured(time_exact(params, steps, compiled=True), f"{name}, exact")
+        python_s = measured(time_exact(params, steps[: max(prefix, len(steps) // 4)],
+                                       compiled=False), f"{name}, python")
         stepper_s, dt, error, reached = time_stepper(params, steps[:prefix])
+        measured(stepper_s, f"{name}, the time-stepper")
         rows.append((name, len(steps), 1.0 / exact_s, 1.0 / python_s, stepper_s / exact_s, dt,
                      error, reached))
     print(f"exact solver vs incremental time-stepper (L-BFGS-B), accuracy target {ACCURACY:g}")
@@ -327,7 +343,7 @@ def main() -> int:
               f"{ratio:>10,.0f}{mark}")
     print("exact = the compiled solver; python = the pure-Python oracle of test/oracle")
     print("ratio = stepper seconds per interval / exact seconds per interval, same run")
-    default_paths(args.quick)
+    default_paths()
     return 0
 
 

@@ -26,8 +26,10 @@
    bands of the paper atlas and on the atlas itself.
 
 Run from the repository root: ``python -m bench.sweep`` (a minute or two on 2 cores);
-``--quick`` for a shorter run, ``--parts 3`` for one part. The load average is printed before
-each part: the machine is shared, and a busy core halves parts 2-4.
+``--quick`` for a shorter run, ``--smoke`` for every part in seconds (tiny sweeps, one round:
+the tests run it), ``--parts 3`` for one part. The load average is printed before each part:
+the machine is shared, and a busy core halves parts 2-4. A figure that cannot be measured
+stops the run (exit 1, one line), never printed as 0.
 """
 
 from __future__ import annotations
@@ -48,6 +50,16 @@ from crawler_ros.model import Crawler, CrawlerParams, gait_schedule
 from crawler_ros.model.strategies import gait_phases
 from crawler_ros.sweep import SweepDir, default_workers, run_sweep, sweep_from_dict
 from crawler_ros.sweep.spec import parse_yaml
+
+from .measure import measured
+
+#: How big the run is: "full", "quick" or "smoke" (``--quick``, ``--smoke``).
+SIZE = ["full"]
+
+
+def size(full: int, quick: int, smoke: int) -> int:
+    """The count for this run's size."""
+    return {"full": full, "quick": quick, "smoke": smoke}[SIZE[0]]
 
 BASE = """crawler: {stiffness: 1.0, rest_length: 1.0, friction_forward: 1.0,
           friction_backward: 1.5}
@@ -130,17 +142,17 @@ def median_events_point(per_interval: dict[int, float]) -> int:
 
 
 def single_crawler_rate(sweep: object, index: int) -> tuple[float, float]:
-    """(intervals/s, events per interval) of one long compiled run (300k intervals, events
-    counted, not recorded) of the sweep's point ``index``; best of 3."""
+    """(intervals/s, events per interval) of one long compiled run (300k intervals, 30k in
+    a smoke run; events counted, not recorded) of the sweep's point ``index``; best of 3."""
     point = sweep.point(index, sweep.values(range(index, index + 1))[0])  # type: ignore[attr-defined]
-    steps = list(point.steps) * (300_000 // len(point.steps))
+    steps = list(point.steps) * (size(300_000, 300_000, 30_000) // len(point.steps))
     best = float("inf")
     for _ in range(3):
         c = Crawler(point.params, record_events=False)
         t0 = time.perf_counter()
         c.run(steps)
         best = min(best, time.perf_counter() - t0)
-    return len(steps) / best, c.event_count / len(steps)
+    return measured(len(steps) / best, "a long run's intervals/s"), c.event_count / len(steps)
 
 
 def plain_loop_rate(data: dict[str, list], periods: int, sample: int) -> float:
@@ -150,7 +162,7 @@ def plain_loop_rate(data: dict[str, list], periods: int, sample: int) -> float:
     for i in idx:
         params = CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, data["friction_backward"][i])
         Crawler(params).run(gait_schedule(data["gait"][i], data["amplitude"][i], 1.0, periods))
-    return len(idx) / (time.perf_counter() - t0)
+    return measured(len(idx) / (time.perf_counter() - t0), "the plain loop's points/s")
 
 
 def dask_scaling(text: str) -> tuple[float, float]:
@@ -162,46 +174,49 @@ def dask_scaling(text: str) -> tuple[float, float]:
         with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
                           dashboard_address=None) as cluster:
             times.append(min(timed_sweep(text, scheduler=cluster.scheduler_address)[0]
-                             for _ in range(2)))  # best of 2: the machine is shared
+                             for _ in range(size(2, 2, 1))))  # best of 2: a shared machine
     return times[0], times[1]
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--quick", action="store_true", help="smaller sweeps")
+    parser.add_argument("--smoke", action="store_true", help="tiny sweeps, one round")
     parser.add_argument("--parts", default="12345", help="which parts to run, e.g. 3 or 14")
     args = parser.parse_args()
+    SIZE[0] = "smoke" if args.smoke else "quick" if args.quick else "full"
     cores = default_workers()
     print(f"cores: {cores}, load average: {os.getloadavg()[0]:.2f}")
     timed_sweep(BASE + "periods: 3\nvary: {amplitude: [1.0, 2.0]}\n", workers=1)  # imports
     for part in sorted(set(args.parts) & set(PARTS)):
         print(f"\n[load average {os.getloadavg()[0]:.2f}]")
-        PARTS[part](args.quick, cores)
+        PARTS[part](cores)
     return 0
 
 
-def part_solver(quick: bool, cores: int) -> None:
+def part_solver(cores: int) -> None:
     """Part 1."""
     print("1. solver throughput per core: sweep (1 process, files included) vs one long run")
-    print("   (300k intervals, compiled, events not recorded) of the sweep's median point by")
+    print(f"   ({size(300, 300, 30)}k intervals, compiled, events not recorded) of the sweep's "
+          "median point by")
     print("   events per interval (goal >= 0.5); in [ ]: vs the old baseline, the grid's middle")
     print("   point (events/interval: in the sweep's last period, in the long run)")
-    for name, text in (("atlas", ATLAS % (20 if quick else 50)),
-                       ("atlas", ATLAS % (100 if quick else 500)),
-                       ("settling", SETTLING % (100 if quick else 1000)),
-                       ("lean N=8", LEAN8 % (25 if quick else 200))):
+    for name, text in (("atlas", ATLAS % size(50, 20, 2)),
+                       ("atlas", ATLAS % size(500, 100, 4)),
+                       ("settling", SETTLING % size(1000, 100, 5)),
+                       ("lean N=8", LEAN8 % size(200, 25, 2))):
         sweep = sweep_of(text)[0]
         t1, data = timed_sweep(text, workers=1)
         played = intervals(sweep, data)
         per_interval = events_per_interval(sweep, data)
         med, mid = median_events_point(per_interval), sweep.total // 2
         best, best_mid = (0.0, 0.0), (0.0, 0.0)
-        for _ in range(3):  # interleaved, best of each: the machine's load hits both alike
+        for _ in range(size(3, 3, 1)):  # interleaved, best of each: load hits both alike
             t1 = min(t1, timed_sweep(text, workers=1)[0])
             best = max(best, single_crawler_rate(sweep, med))
             best_mid = max(best_mid, single_crawler_rate(sweep, mid))
         (single, ev), (single_mid, ev_mid) = best, best_mid
-        rate = played / t1
+        rate = measured(played / t1, f"the {name} sweep's intervals/s")
         print(f"   {name:9s} {len(data['point']):6d} points, {played / len(data['point']):6.1f} "
               f"intervals/point: {rate / 1e6:.2f} M intervals/s "
               f"({t1 / len(data['point']) * 1e6:.1f} us/point)")
@@ -211,35 +226,37 @@ def part_solver(quick: bool, cores: int) -> None:
               f"{single_mid / 1e6:.2f} M = {rate / single_mid:.2f}x]")
 
 
-def part_points(quick: bool, cores: int) -> None:
+def part_points(cores: int) -> None:
     """Part 2."""
     print("2. points/s, sweep (all cores) vs plain Crawler(...).run loop (goal >= 20x)")
-    text = ATLAS % (100 if quick else 500)  # 20k / 100k points: pool start-up amortised
+    text = ATLAS % size(500, 100, 4)  # 100k / 20k points: pool start-up amortised
     t_all, data = timed_sweep(text)
-    sweep_rate = len(data["point"]) / t_all
-    loop_rate = plain_loop_rate(data, 60, 100 if quick else 300)
+    sweep_rate = measured(len(data["point"]) / t_all, "the sweep's points/s")
+    loop_rate = plain_loop_rate(data, 60, size(300, 100, 20))
     print(f"   sweep {sweep_rate:,.0f} points/s on {cores} cores; loop {loop_rate:,.0f} "
           f"points/s (60 periods, events recorded): {sweep_rate / loop_rate:.0f}x")
 
 
-def part_dask(quick: bool, cores: int) -> None:
+def part_dask(cores: int) -> None:
     """Part 3: sweeps that keep one worker busy for seconds. Two kinds: the N = 8 lean gait,
     where the solver's work dominates, and the 1M-point atlas, where a point costs ~3 us
     and the parent's share (chunk files, merge) competes with the workers for the cores."""
     print("3. local Dask cluster, 1 vs 2 workers (goal >= 0.8)")
-    for name, text in (("lean N=8", LEAN8 % (250 if quick else 1000)),  # 5k / 20k points
-                       ("atlas", ATLAS % (1000 if quick else 5000))):  # 200k / 1M points
-        t1, t2 = dask_scaling(text)
+    kinds = (("lean N=8", LEAN8 % size(1000, 250, 5)),  # 20k / 5k points
+             ("atlas", ATLAS % size(5000, 1000, 10)))  # 1M / 200k points
+    for name, text in kinds[:1] if SIZE[0] == "smoke" else kinds:
+        t1, t2 = (measured(s, f"the {name} sweep on Dask") for s in dask_scaling(text))
         print(f"   {name:9s} {sweep_of(text)[0].total:8d} points: 1 worker {t1:.2f} s, "
               f"2 workers {t2:.2f} s: efficiency {t1 / (2 * t2):.2f}")
 
 
-def part_million(quick: bool, cores: int) -> None:
+def part_million(cores: int) -> None:
     """Part 4."""
     print("4. one million points (atlas spec, local, all cores)")
-    count = 1000 if quick else 5000  # 200k or 1M points
+    count = size(5000, 1000, 10)  # 1M, 200k or 2k points
     t, data = timed_sweep(ATLAS % count)
     n = len(data["point"])
+    measured(n / t, "a large sweep's points/s")
     verb = "measured" if n == 1_000_000 else f"extrapolated from {n:,} points measured"
     print(f"   {n:,} points in {t:.1f} s ({n / t:,.0f} points/s); 1M points: "
           f"{t * 1e6 / n:.1f} s ({verb})")
@@ -268,17 +285,17 @@ def iteration_only() -> Iterator[None]:
         setattr(compute, "run_periodic_batch", exact)  # noqa: B010
 
 
-def part_orbits(quick: bool, cores: int) -> None:
+def part_orbits(cores: int) -> None:
     """Part 5: the exact limit cycles against the iteration they replace, the same sweeps in
     one process (files included), interleaved, best of 3."""
     print("5. exact orbits vs the iteration (the previous sweep), 1 process, best of 3:")
     print("   points/s, periods played per point, the largest |d| of points that do not move")
-    for name, text in (("settling (forward below threshold)", SETTLING % (100 if quick else 1000)),
+    for name, text in (("settling (forward below threshold)", SETTLING % size(1000, 100, 5)),
                        ("settling (both ways, small amplitude)",
-                        BOTH_WAYS_SMALL % (50 if quick else 500)),
-                       ("paper atlas", ATLAS % (100 if quick else 500))):
+                        BOTH_WAYS_SMALL % size(500, 50, 5)),
+                       ("paper atlas", ATLAS % size(500, 100, 4))):
         runs: dict[str, tuple[float, dict[str, list[Any]]]] = {}
-        for _ in range(3):
+        for _ in range(size(3, 3, 1)):
             for mode in ("iteration", "exact"):
                 with iteration_only() if mode == "iteration" else nullcontext():
                     t, data = timed_sweep(text, workers=1)
@@ -287,6 +304,8 @@ def part_orbits(quick: bool, cores: int) -> None:
         (ti, di), (te, de) = runs["iteration"], runs["exact"]
         n = len(de["point"])
         pi, pe = (sum(d["periods_run"]) / n for d in (di, de))
+        measured(n / ti, f"the iteration's points/s ({name})")
+        measured(n / te, f"the exact orbits' points/s ({name})")
         print(f"   {name}: {n:,} points")
         print(f"     iteration {n / ti:>10,.0f} points/s, {pi:6.2f} periods/point")
         print(f"     exact     {n / te:>10,.0f} points/s, {pe:6.2f} periods/point: "

@@ -84,6 +84,71 @@ def test_gaits_bench_smoke() -> None:
             assert (disp < 0) == (r[0] == "backward") and disp != 0, r
 
 
+def test_solver_bench_smoke() -> None:
+    out = ok(bench("solver", timeout=300))
+    rows = re.findall(r"^(N=\d \S+(?: \S+)?)\s+(\d+)\s+([\d,]+)\s+([\d,]+)\s+(\S+)\s+(\S+)"
+                      r"\s+([\d,]+)( \(>\))?$", out, re.M)
+    assert [r[0] for r in rows] == ["N=2 backward", "N=2 random", "N=5 lean (backward)",
+                                    "N=5 random"], out
+    for _name, count, exact, python, dt, error, ratio_, lower in rows:
+        exact_rate, python_rate = (float(x.replace(",", "")) for x in (exact, python))
+        positive(int(count), exact_rate, python_rate, float(dt), float(ratio_.replace(",", "")))
+        assert exact_rate > python_rate, out  # the compiled kernel against pure Python
+        assert float(dt) in (1.0, 0.5, 0.25, 0.1, 0.05, 0.02, 0.01, 0.005, 0.002, 0.001)
+        assert 0 <= float(error) and (lower or float(error) <= 1e-6), out
+    paths = [line_of(out, rf"  Crawler.run\({what}\), {ev}")[-1] for what, ev in (
+        ("list", "no events"), ("list", "events"), ("Schedule with repeat", "no events"),
+        ("Schedule with repeat", "events"))]
+    positive(*paths)
+    ratio(line_of(out, r"  events cost \(list\)")[0], paths[0], paths[1], 2)
+    ratio(line_of(out, r"  events cost \(Schedule\)")[0], paths[2], paths[3], 2)
+    ratio(line_of(out, r"  repeat vs flat list")[0], paths[2], paths[0], 2)
+    _one, tick, call = line_of(out, r"  one 1 ms tick")
+    assert tick > call > 0, out
+    events, megabytes, seconds, *_old = line_of(out, r"crawler-ros simulate --json, ")
+    assert events == 10_001 and megabytes >= 0, out  # 1,000 periods of the backward gait
+    positive(seconds)
+    flat, ours, fifth, pure, _x5, five = line_of(out, r"YAML schedule of ")
+    assert (flat, fifth) == (2000, 400), out
+    positive(ours, pure)
+    assert abs(five - 5 * pure) <= 0.051, out
+    _two, per_point = line_of(out, r"run_periodic \(backward gait")
+    positive(per_point)
+
+
+def test_sweep_bench_smoke() -> None:
+    pytest.importorskip("pyarrow")
+    pytest.importorskip("distributed")
+    out = ok(bench("sweep", timeout=300))
+    sweeps = re.findall(r"^   (atlas|settling|lean N=8)\s+(\d+) points,\s+([\d.]+) "
+                        r"intervals/point: ([\d.]+) M intervals/s \(([\d.]+) us/point\)$",
+                        out, re.M)
+    assert [s[0] for s in sweeps] == ["atlas", "atlas", "settling", "lean N=8"], out
+    for _name, points, per, rate, us in sweeps:
+        positive(float(points), float(per), float(rate), float(us))
+    for kind in (r"     vs median point #\d+", r"     \[old: middle point #\d+"):
+        lines = [figures(line) for line in out.splitlines() if re.match(kind, line)]
+        assert len(lines) == 4, out
+        for (*_counts, single, shown), (_n, _p, _per, rate, _us) in zip(lines, sweeps):
+            positive(single)
+            assert abs(shown - float(rate) / single) <= 0.01 + 0.02 * shown, (shown, rate)
+    swept, _cores, loop, _periods, shown = line_of(out, r"   sweep [\d,]+ points/s on ")
+    positive(swept, loop)
+    assert abs(shown - swept / loop) <= 0.51, out
+    _n, _points, _one, t1, _two, t2, efficiency = line_of(out, r"   lean N=8 +\d+ points: 1 ")
+    positive(t1, t2)
+    assert 0 < efficiency <= 1.5 and abs(efficiency - t1 / (2 * t2)) <= 0.05, out
+    _points, seconds, rate, _m, extrapolated, _from = line_of(out, r"   2,000 points in ")
+    positive(rate, extrapolated)
+    assert seconds >= 0, out  # printed to 0.1 s
+    orbits = [figures(line) for line in out.splitlines()
+              if re.match(r"     (iteration|exact) ", line)]
+    assert len(orbits) == 6, out  # three sweeps, both ways
+    for iteration, exact in zip(orbits[::2], orbits[1::2]):
+        positive(*iteration[:2], *exact)
+        assert abs(exact[2] - exact[0] / iteration[0]) <= 0.01 + 0.01 * exact[2], out
+
+
 def test_merge_bench_smoke() -> None:
     out = ok(bench("merge"))
     (points,) = line_of(out, r"wrote [\d,]+ points of synthetic chunks in")[:1]
