@@ -1,4 +1,8 @@
-"""An independent reference: time-stepped incremental energy minimisation.
+"""Independent references the tests compare with: time-stepped incremental energy
+minimisation (``IncrementalStepper``), and the piecewise-linear interpolation of trajectory
+knots (``interpolation``).
+
+The stepper:
 
 Each step solves  min_du  E(u + du, eps_{k+1}) + R(du)  with
 R(du) = sum_j F+_j max(du_j, 0) + F-_j max(-du_j, 0), written as a bound-constrained smooth
@@ -67,3 +71,12 @@ class IncrementalStepper:
         """Play ``(duration, eps_rate)`` pairs."""
         for duration, rate in steps:
             self.advance(rate, duration, dt)
+
+
+def interpolation(t: float, knots: list[tuple[float, list[float]]]) -> list[float]:
+    """Piecewise-linear interpolation of (time, positions) knots at ``t`` (the last knot's
+    positions after it): what a joint trajectory's eps must follow, computed here alone."""
+    for (t0, p0), (t1, p1) in zip(knots, knots[1:]):
+        if t <= t1:
+            return [a + (b - a) * (t - t0) / (t1 - t0) for a, b in zip(p0, p1)]
+    return list(knots[-1][1])

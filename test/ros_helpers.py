@@ -10,7 +10,8 @@
 - small readers of what the nodes say: ``header_ns`` (a message's stamp in nanoseconds);
   on /diagnostics ``reports`` (a node's reports), ``diagnostic`` (the newest value of one),
   ``next_reports`` (wait for more: time passed there), ``received`` (the recorder's count
-  of a topic); ``free_port`` for servers bound to 127.0.0.1.
+  of a topic); ``fatal_line`` (the one line of a node that refused to start); ``free_port``
+  for servers bound to 127.0.0.1.
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ from typing import Any
 from crawler_ros.ros_env import Domain
 from crawler_ros.timebase import stamp_ns
 
-__all__ = ["BIN", "Client", "Domain", "NodeProcess", "diagnostic", "free_port", "header_ns",
+__all__ = ["BIN", "Client", "Domain", "NodeProcess", "diagnostic", "fatal_line", "free_port",
+           "header_ns",
            "hide_package", "next_reports", "received", "reports", "require_built", "ros_env",
            "wait_until"]
 
@@ -160,6 +162,14 @@ def received(diags: Sequence[Any], topic: str) -> int:
     /diagnostics (-1: none yet)."""
     value = diagnostic(diags, "crawler_recorder", f"received {topic}")
     return -1 if value is None else int(value)
+
+
+def fatal_line(output: str) -> str:
+    """The one [FATAL] line of a node that refused to start (asserted: exactly one such
+    line, and no traceback anywhere in its output)."""
+    lines = [line for line in output.splitlines() if "FATAL" in line]
+    assert len(lines) == 1 and "Traceback" not in output, output[-3000:]
+    return lines[0]
 
 
 def free_port() -> int:

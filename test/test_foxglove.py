@@ -27,7 +27,7 @@ pytest.importorskip("websockets")
 from mcap.records import Schema  # noqa: E402
 from mcap_ros2.decoder import DecoderFactory  # noqa: E402
 from readers import LEGACY, SUBPROTOCOL, FoxgloveClient  # noqa: E402
-from ros_helpers import BIN, free_port, hide_package, require_built, wait_until  # noqa: E402
+from ros_helpers import BIN, fatal_line, free_port, hide_package, require_built, wait_until  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String  # noqa: E402
@@ -452,9 +452,7 @@ def test_bad_start_is_one_line(launch) -> None:
         assert busy.proc.wait(30) == 2 and bad.proc.wait(30) == 2
     for proc, words in ((busy, f"cannot listen on 127.0.0.1:{port}"),
                         (bad, "not a ROS namespace")):
-        lines = [line for line in proc.output.splitlines() if "FATAL" in line]
-        assert len(lines) == 1 and words in lines[0], proc.output
-        assert "Traceback" not in proc.output
+        assert words in fatal_line(proc.output), proc.output
 
 
 def test_bridge_on_a_node_of_ours(client, launch) -> None:

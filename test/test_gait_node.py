@@ -9,7 +9,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from ros_helpers import BIN, header_ns, next_reports, wait_until  # noqa: E402
+from ros_helpers import BIN, fatal_line, header_ns, next_reports, wait_until  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 from std_srvs.srv import SetBool  # noqa: E402
@@ -143,8 +143,7 @@ def test_a_two_segment_gait_on_a_three_segment_crawler_ends_in_one_line(client,
            "-p", "rest_length:=[1.0,1.0,1.0]")
     gait = launch("crawler_gait", "--ros-args", "-p", "gait:=backward")
     assert gait.proc.wait(60) == 2
-    fatal = [line for line in gait.output.splitlines() if "[FATAL]" in line]
-    assert len(fatal) == 1 and "3 segments" in fatal[0] and "Traceback" not in gait.output
+    assert "[FATAL]" in fatal_line(gait.output) and "3 segments" in fatal_line(gait.output)
 
 
 def test_invalid_gait_parameters_are_rejected(client, launch) -> None:
@@ -220,9 +219,7 @@ def test_help_and_parameter_types(launch) -> None:
                       ("command_rate:=abc", "parameter 'command_rate': expected a double")]:
         node = launch("crawler_gait", "--ros-args", "-p", arg, name=arg.split(":")[0])
         assert node.proc.wait(30) == 2, node.output
-        fatal = [line for line in node.output.splitlines() if "FATAL" in line]
-        assert len(fatal) == 1 and text in fatal[0], node.output
-        assert "Traceback" not in node.output
+        assert text in fatal_line(node.output), node.output
     node = launch("crawler_gait", "--ros-args", "-p", "amplitude:=6", "-p", "segments:=2",
                   name="ints")
     assert wait_until(lambda: "crawler_gait: backward" in node.output, 30.0), node.output

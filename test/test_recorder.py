@@ -24,6 +24,7 @@ from readers import (  # noqa: E402
 from ros_helpers import (  # noqa: E402
     BIN,
     diagnostic,
+    fatal_line,
     header_ns,
     received,
     ros_env,
@@ -387,9 +388,8 @@ def test_bad_parameters_exit_2_in_one_line_before_anything(domain, tmp_path: Pat
     out = _node_run(script, ["--ros-args", *extra, "-p", param], domain, tmp_path)
     assert out.returncode == 2, (out.stdout, out.stderr)
     text = out.stdout + out.stderr
-    assert "Traceback" not in text
-    fatal = [line for line in text.splitlines() if "[FATAL]" in line]
-    assert len(fatal) == 1 and param.split(":=")[0] in fatal[0], text
+    fatal = fatal_line(text)
+    assert "[FATAL]" in fatal and param.split(":=")[0] in fatal, text
     assert not bag.exists()  # validated before the bag was created
 
 

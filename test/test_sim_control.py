@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 
 import pytest
+from reference import interpolation
 
 from crawler_ros.model import Crawler, CrawlerParams, ModelError
 from crawler_ros.sim import Engine, ManualClock, SimConfig
@@ -243,14 +244,6 @@ def test_unsupported_scopes(scope: int, text: str) -> None:
 def request(names=("segment_1", "segment_2"), points=((300 * MS, [0.3, -0.3], [], [], []),),
             **kw: object) -> G.GoalRequest:
     return G.GoalRequest(tuple(names), tuple(points), **kw)  # type: ignore[arg-type]
-
-
-def interpolation(t: float, knots: list[tuple[float, list[float]]]) -> list[float]:
-    """Piecewise-linear interpolation from (0, eps0): the test's own."""
-    for (t0, p0), (t1, p1) in zip(knots, knots[1:]):
-        if t <= t1:
-            return [a + (b - a) * (t - t0) / (t1 - t0) for a, b in zip(p0, p1)]
-    return list(knots[-1][1])
 
 
 def test_goal_followed_exactly_with_feedback_every_tick() -> None:

@@ -24,6 +24,7 @@ from action_msgs.msg import GoalStatus  # noqa: E402
 from builtin_interfaces.msg import Duration  # noqa: E402
 from control_msgs.action import FollowJointTrajectory  # noqa: E402
 from control_msgs.msg import JointTolerance  # noqa: E402
+from reference import interpolation  # noqa: E402
 from ros_helpers import BIN, header_ns, wait_until  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
@@ -94,14 +95,6 @@ def trajectory_goal(names: list[str], points: list[tuple[float, list[float]]],
         goal.trajectory.points.append(JointTrajectoryPoint(
             positions=pos, time_from_start=Duration(sec=ns // 10**9, nanosec=ns % 10**9)))
     return goal
-
-
-def interpolation(t: float, knots: list[tuple[float, list[float]]]) -> list[float]:
-    """Piecewise-linear interpolation of (time, positions) knots: the test's own."""
-    for (t0, p0), (t1, p1) in zip(knots, knots[1:]):
-        if t <= t1:
-            return [a + (b - a) * (t - t0) / (t1 - t0) for a, b in zip(p0, p1)]
-    return list(knots[-1][1])
 
 
 # -- simulation_interfaces ---------------------------------------------------------------------

@@ -15,6 +15,7 @@ pytest.importorskip("rclpy")
 from ros_helpers import (  # noqa: E402
     BIN,
     diagnostic,
+    fatal_line,
     header_ns,
     next_reports,
     reports,
@@ -373,9 +374,7 @@ def test_invalid_startup_parameters_exit_2_with_one_line(launch, arg: str, messa
     """Wrong values and wrong types alike: exit 2 and one [FATAL] line naming the parameter."""
     node = launch("crawler_sim", "--ros-args", "-p", arg)
     assert node.proc.wait(30) == 2
-    fatal = [line for line in node.output.splitlines() if "FATAL" in line]
-    assert len(fatal) == 1 and message in fatal[0], node.output
-    assert "Traceback" not in node.output
+    assert message in fatal_line(node.output), node.output
 
 
 def test_integers_accepted_for_doubles(client, launch) -> None:
@@ -391,8 +390,7 @@ def test_name_clash_refused(client, launch) -> None:
     assert wait_until(lambda: len(segs) > 2, 30.0), first.output
     second = launch("crawler_sim", "--ros-args", name="second")
     assert second.proc.wait(45) == 2, second.output
-    fatal = [line for line in second.output.splitlines() if "FATAL" in line]
-    assert len(fatal) == 1 and "another node named /crawler_sim" in fatal[0], second.output
+    assert "another node named /crawler_sim" in fatal_line(second.output), second.output
     n = len(segs)
     assert wait_until(lambda: len(segs) > n + 50, 10.0)  # the first one goes on, untroubled
     assert first.alive() and "FATAL" not in first.output, first.output
