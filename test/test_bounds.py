@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import pytest
+from ros_helpers import BIN
 
 from crawler_ros import __version__, timebase
 from crawler_ros.control.open_loop import PhaseTable
@@ -25,7 +26,6 @@ from crawler_ros.tables import GAIT, SIM, TABLES
 if TYPE_CHECKING:
     from ros_helpers import Client, NodeProcess
 
-BIN = Path(sys.executable).parent
 CONVERT = {Unit.SECONDS: timebase.to_ns, Unit.HERTZ: timebase.period_ns}
 NUMBERS = [(t.node, p) for t in TABLES.values() for p in t
            if p.kind in (Kind.DOUBLE, Kind.INTEGER)]
