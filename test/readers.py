@@ -2,7 +2,7 @@
 output with.
 
 - bags: ``rosbags`` (``read_with_rosbags``), ``mcap``'s own stream reader
-  (``mcap_stream_count``), ``mcap_ros2``'s decoder (``decode_with_mcap_ros2``), ``pymcap-cli
+  (``mcap_stream_count``), ``mcap_ros2``'s decoder (``read_with_mcap_ros2``), ``pymcap-cli
   doctor`` (``doctor``), and the counts ``metadata.yaml`` declares (``metadata_counts``);
 - the live view: ``FoxgloveClient``, a Foxglove WebSocket client on ``websockets``, written
   from the protocol specification (github.com/foxglove/ws-protocol docs/spec.md).
@@ -37,25 +37,26 @@ def read_with_rosbags(path: Path) -> dict[str, int]:
     return counts
 
 
+def read_with_mcap_ros2(path: Path) -> dict[str, int]:
+    """Every message of every .mcap file of a bag directory, decoded by mcap_ros2 from the
+    file's own schemas; counts per topic."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    counts: dict[str, int] = {}
+    for f in sorted(path.glob("*.mcap")):
+        with open(f, "rb") as stream:
+            reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+            for _schema, channel, _message, _decoded in reader.iter_decoded_messages():
+                counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    return counts
+
+
 def metadata_counts(bag: Path) -> dict[str, int]:
     """Messages per topic as the bag's metadata.yaml declares them."""
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     return {t["topic_metadata"]["name"]: t["message_count"]
             for t in meta["topics_with_message_count"]}
-
-
-def decode_with_mcap_ros2(path: Path) -> int:
-    """How many messages of a bag directory mcap_ros2's decoder decodes."""
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
-
-    n = 0
-    for f in sorted(path.glob("*.mcap")):
-        with open(f, "rb") as stream:
-            for _s, _c, _m, _obj in make_reader(
-                    stream, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
-                n += 1
-    return n
 
 
 def mcap_stream_count(path: Path) -> int:

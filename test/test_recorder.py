@@ -16,9 +16,9 @@ import yaml  # noqa: E402
 from cli_helpers import bomb_bag, cli, tmpfs  # noqa: E402
 from readers import (  # noqa: E402
     TYPESTORE,
-    decode_with_mcap_ros2,
     doctor,
     metadata_counts,
+    read_with_mcap_ros2,
     read_with_rosbags,
 )
 from ros_helpers import (  # noqa: E402
@@ -73,7 +73,7 @@ def test_bag_is_read_by_independent_readers(client, launch, tmp_path: Path) -> N
     for path in (bag, bag / "run_0.mcap"):  # the bag directory and the bare file
         counts = read_with_rosbags(path)
         assert counts == {t: n for t, n in declared.items() if n}, path
-    assert decode_with_mcap_ros2(bag) == sum(declared.values())
+    assert sum(read_with_mcap_ros2(bag).values()) == sum(declared.values())
     out = doctor(bag / "run_0.mcap")
     assert out.returncode == 0 and "passed" in out.stdout, out.stdout
     assert "error" not in out.stdout.lower().replace("errors", "")

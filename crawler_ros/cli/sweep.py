@@ -6,8 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from .. import stopping
 from .progress import Progress, add_option
-from .signals import exit_status, signal_name, stop_signals
 
 #: The most points the maps are drawn for: drawing reads the whole results table and makes
 #: arrays per point (measured: 2.1 GB peak, 39 s, for 5,000,000 points of the paper atlas's
@@ -81,7 +81,7 @@ def check_atlas(path: Path, force: bool) -> None:
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``crawler-ros sweep``: SIGTERM and SIGHUP act as Ctrl-C throughout
     (before the points are computed, main's one line; while, the sweep's own)."""
-    with stop_signals():
+    with stopping.installed():  # (main installs them already; run() may be called alone)
         return _run(args)
 
 
@@ -168,9 +168,9 @@ def _run(args: argparse.Namespace) -> int:
             else:
                 then = (f"{count[0]:,} of {sweep.total:,} points are stored in {out.path}"
                         + (" (not yet merged)" if doing == "merging" else ""))
-            print(f"crawler-ros: sweep interrupted ({signal_name(e)}) while {doing}: "
+            print(f"crawler-ros: sweep interrupted ({stopping.signal_name(e)}) while {doing}: "
                   f"{then}; run the same command again to resume", file=sys.stderr)
-            return exit_status(e)
+            return stopping.exit_status(e)
     finally:
         out.close()
         if client is not None:
