@@ -4,7 +4,9 @@ Starts the simulator (wall clock, then lock-step), publishes one Float64MultiArr
 ``--mb`` MiB at ``actuation/eps_rate`` from this process, waits until the simulator has
 refused it and published its diagnostics again, and prints its resident memory before, at
 the peak (VmHWM) and after (VmRSS), from ``/proc/PID/status``. ``--smoke``: 16 MiB, a quick
-check that every figure is there. ``python bench/command_memory.py [--mb 400]``.
+check that every figure is there (the tests run it). From the repository root:
+``python -m bench.command_memory [--mb 400]``. A figure that cannot be measured stops the
+run with exit 1 and one line.
 """
 
 from __future__ import annotations
@@ -15,14 +17,14 @@ import os
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "test"))
+from .measure import NoMeasurement, measured
+from .testing import load
 
-from ros_helpers import BIN, Client, Domain, ros_env, wait_until  # noqa: E402
+_ros = load("ros_helpers")  # the tests' own: a client, a domain, bounded waits
+BIN, Client, Domain, ros_env, wait_until = (
+    _ros.BIN, _ros.Client, _ros.Domain, _ros.ros_env, _ros.wait_until)
 
 
 def memory_mb(pid: int) -> dict[str, float]:
@@ -36,7 +38,8 @@ def memory_mb(pid: int) -> dict[str, float]:
 
 
 def measure(mode: str, mb: int, logs: Path) -> dict[str, float]:
-    """Before, peak and after for one simulator in ``mode``; raises if it cannot measure."""
+    """Before, peak and after for one simulator in ``mode``; stops the run (NoMeasurement)
+    if it cannot measure."""
     from diagnostic_msgs.msg import DiagnosticArray
     from std_msgs.msg import Float64MultiArray
 
@@ -54,18 +57,20 @@ def measure(mode: str, mb: int, logs: Path) -> dict[str, float]:
             pub = client.publisher(Float64MultiArray, "actuation/eps_rate", depth=1)
             if not wait_until(lambda: pub.get_subscription_count() > 0
                               and client.count("/diagnostics") >= 2, 60.0):
-                raise RuntimeError(f"{mode}: the simulator did not come up ({log_path})")
+                raise NoMeasurement(f"{mode} memory", f"the simulator did not come up "
+                                                      f"({log_path})")
             before = memory_mb(proc.pid)["VmRSS"]
             msg = Float64MultiArray()
             msg.data = array.array("d", bytes(mb << 20))
             pub.publish(msg)
             del msg
             if not wait_until(lambda: "larger than the limit" in log_path.read_text(), 300.0):
-                raise RuntimeError(f"{mode}: the command was not refused ({log_path})")
+                raise NoMeasurement(f"{mode} memory", f"the command was not refused "
+                                                      f"({log_path})")
+            # the heap settles: three more reports (seconds of the node's own clock)
             seen = client.count("/diagnostics")
-            if not wait_until(lambda: client.count("/diagnostics") >= seen + 2, 30.0):
-                raise RuntimeError(f"{mode}: no diagnostics after the refusal")
-            time.sleep(0.5)  # a measurement, not a test: the heap settles
+            if not wait_until(lambda: client.count("/diagnostics") >= seen + 3, 30.0):
+                raise NoMeasurement(f"{mode} memory", "no diagnostics after the refusal")
             after = memory_mb(proc.pid)
             return {"before": before, "peak": after["VmHWM"], "after": after["VmRSS"]}
         finally:
@@ -86,8 +91,10 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for mode in ("wall", "lockstep"):
             m = measure(mode, mb, Path(tmp))
-            if not m["peak"] > m["before"] > 0:
-                raise RuntimeError(f"{mode}: implausible figures {m}")
+            for key in ("before", "peak", "after"):
+                measured(m[key], f"the {mode} simulator's RSS {key}")
+            if not m["peak"] > m["before"]:
+                raise NoMeasurement(f"{mode} memory", f"no peak above the start: {m}")
             print(f"crawler_sim {mode:<8} refusing a {mb} MiB command: RSS before "
                   f"{m['before']:.0f} MiB, peak {m['peak']:.0f} MiB, after "
                   f"{m['after']:.0f} MiB (kept {m['after'] - m['before']:+.0f} MiB)",

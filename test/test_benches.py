@@ -214,6 +214,16 @@ def test_node_bench_smoke(domain: int, tmp_path: Path) -> None:
     ratio(to_ping, ticks, ping, 2)
 
 
+def test_command_memory_bench_smoke(domain: int, tmp_path: Path) -> None:
+    pytest.importorskip("rclpy")
+    out = ok(bench("command_memory", env=ros_env(domain, tmp_path)))
+    for mode in ("wall", "lockstep"):
+        mb, before, peak, after, kept = line_of(out, rf"crawler_sim {mode} +refusing a ")
+        assert mb == 16, out
+        positive(before, peak, after)
+        assert peak > before and abs(kept - (after - before)) <= 1, out
+
+
 def test_a_node_bench_that_reads_nothing_fails_loudly(domain: int, tmp_path: Path) -> None:
     """The simulator's reports sent elsewhere (a remap): the bench cannot measure its ticks
     and says so in one line, exit 1, instead of printing ``0 ticks/s``."""
