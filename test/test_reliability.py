@@ -158,8 +158,17 @@ def test_huge_command_refused_before_it_is_read(client, launch) -> None:
     assert wait_until(lambda: len(rejected) == 1, 30.0), sim.output
     assert "larger than the limit" in rejected[0].data
     assert rss_mb(sim.proc.pid) - before < 200.0  # the bytes, not 8M Python floats (~700 MB)
-    pub.publish(Float64MultiArray(data=[0.5, 0.5]))
-    assert wait_until(lambda: list(segs[-1].velocity) == [0.5, 0.5], 10.0)
+    # the simulator makes its command reader again to give the memory back (wall mode):
+    # what is sent before the new reader has matched is lost, as for a late subscriber, so
+    # the fresh command is sent until it is applied (latest wins: the same command again)
+    assert wait_until(lambda: "re-subscribed to give back the memory" in sim.output, 10.0), \
+        sim.output
+
+    def applied() -> bool:
+        pub.publish(Float64MultiArray(data=[0.5, 0.5]))
+        return wait_until(lambda: list(segs[-1].velocity) == [0.5, 0.5], 0.5)
+
+    assert wait_until(applied, 10.0), sim.output[-2000:]
     assert sim.alive()
 
 
