@@ -6,13 +6,19 @@
   discovery, its own domain, logs in a temporary folder;
 - ``NodeProcess`` starts a console script (``crawler_sim`` ...) in a subprocess and stops it;
 - ``Client`` is an in-process rclpy node on its own context and domain, spun in a thread,
-  with bounded waits.
+  with bounded waits;
+- small readers of what the nodes say: ``header_ns`` (a message's stamp in nanoseconds);
+  on /diagnostics ``reports`` (a node's reports), ``diagnostic`` (the newest value of one),
+  ``next_reports`` (wait for more: time passed there), ``received`` (the recorder's count
+  of a topic); ``fatal_line`` (the one line of a node that refused to start); ``free_port``
+  for servers bound to 127.0.0.1.
 """
 
 from __future__ import annotations
 
 import os
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -22,8 +28,11 @@ from pathlib import Path
 from typing import Any
 
 from crawler_ros.ros_env import Domain
+from crawler_ros.timebase import stamp_ns
 
-__all__ = ["BIN", "Client", "Domain", "NodeProcess", "hide_package", "require_built", "ros_env",
+__all__ = ["BIN", "Client", "Domain", "NodeProcess", "diagnostic", "fatal_line", "free_port",
+           "header_ns",
+           "hide_package", "next_reports", "received", "reports", "require_built", "ros_env",
            "wait_until"]
 
 BIN = Path(sys.executable).parent
@@ -119,6 +128,55 @@ def wait_until(predicate: Callable[[], bool], timeout: float, interval: float = 
             return True
         time.sleep(interval)
     return predicate()
+
+
+def header_ns(msg: Any) -> int:
+    """The stamp of a message with a ``std_msgs/Header``, in integer nanoseconds."""
+    return stamp_ns(msg.header.stamp)
+
+
+def reports(diags: Sequence[Any], node: str) -> list[dict[str, str]]:
+    """The key/values of every status of ``node`` (a part of its name) among the
+    /diagnostics messages ``diags``, oldest first: our nodes report once a second."""
+    return [{kv.key: kv.value for kv in s.values} for m in list(diags) for s in m.status
+            if node in s.name]
+
+
+def diagnostic(diags: Sequence[Any], node: str, key: str) -> str | None:
+    """The newest value of ``key`` that ``node`` reported on /diagnostics (None: not yet)."""
+    return next((r[key] for r in reversed(reports(diags, node)) if key in r), None)
+
+
+def next_reports(diags: Sequence[Any], node: str, count: int,
+                 timeout: float = 30.0) -> list[dict[str, str]]:
+    """Wait (bounded) for ``count`` more reports of ``node`` than there are now and return
+    them (fewer if the time runs out): the sign that time passed on the node's side, one
+    report a second of its own clock, however slow this process is."""
+    seen = len(reports(diags, node))
+    wait_until(lambda: len(reports(diags, node)) >= seen + count, timeout)
+    return reports(diags, node)[seen:seen + count]
+
+
+def received(diags: Sequence[Any], topic: str) -> int:
+    """The newest count of messages received on ``topic`` that crawler_recorder reported on
+    /diagnostics (-1: none yet)."""
+    value = diagnostic(diags, "crawler_recorder", f"received {topic}")
+    return -1 if value is None else int(value)
+
+
+def fatal_line(output: str) -> str:
+    """The one [FATAL] line of a node that refused to start (asserted: exactly one such
+    line, and no traceback anywhere in its output)."""
+    lines = [line for line in output.splitlines() if "FATAL" in line]
+    assert len(lines) == 1 and "Traceback" not in output, output[-3000:]
+    return lines[0]
+
+
+def free_port() -> int:
+    """A port no one listens on (bound to 0 on 127.0.0.1, then released)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
 
 
 class Client:

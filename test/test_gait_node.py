@@ -9,7 +9,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from ros_helpers import BIN, wait_until  # noqa: E402
+from ros_helpers import BIN, fatal_line, header_ns, next_reports, wait_until  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 from std_srvs.srv import SetBool  # noqa: E402
@@ -18,10 +18,6 @@ RATE = 100.0
 TICK_NS = 10_000_000
 TAU = 0.1  # 10 ticks per phase
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def ns_of(msg: JointState) -> int:
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
 def array(values: list[float]) -> str:
@@ -50,7 +46,7 @@ def run_gait(client, launch, gait: str, amplitude: float, periods: int, k: list[
     if period_s is None:
         period_s = (2 if gait == "sawtooth" else len(k) + 1 if gait == "lean" else 3) * TAU
     end = round(periods * period_s * 1e9) + TICK_NS
-    assert wait_until(lambda: bool(legs) and ns_of(legs[-1]) >= end, 90.0), sim.output
+    assert wait_until(lambda: bool(legs) and header_ns(legs[-1]) >= end, 90.0), sim.output
     # the handshake started at once (no first answer lost) and never timed out
     assert "no command within" not in sim.output
     return list(legs)
@@ -58,7 +54,7 @@ def run_gait(client, launch, gait: str, amplitude: float, periods: int, k: list[
 
 def per_period(legs: list[JointState], period_ns: int, last: int) -> list[float]:
     """Leg displacement over one period, between period boundaries ``last-1`` and ``last``."""
-    by = {ns_of(m): list(m.position) for m in legs}
+    by = {header_ns(m): list(m.position) for m in legs}
     t1 = min(t for t in by if t >= last * period_ns)
     a, b = by[t1 - period_ns], by[t1]
     return [y - x for x, y in zip(a, b)]
@@ -131,7 +127,7 @@ def test_three_segment_gait_file_and_closed_loop_start_without_segments(
     for _ in range(3):
         for step in phases:
             crawler.advance(step.eps_rate, step.duration)
-    by = {ns_of(m): list(m.position) for m in legs}
+    by = {header_ns(m): list(m.position) for m in legs}
     assert by[round(3 * 4 * TAU * 1e9)] == pytest.approx(crawler.legs, abs=1e-9)
 
 
@@ -147,8 +143,7 @@ def test_a_two_segment_gait_on_a_three_segment_crawler_ends_in_one_line(client,
            "-p", "rest_length:=[1.0,1.0,1.0]")
     gait = launch("crawler_gait", "--ros-args", "-p", "gait:=backward")
     assert gait.proc.wait(60) == 2
-    fatal = [line for line in gait.output.splitlines() if "[FATAL]" in line]
-    assert len(fatal) == 1 and "3 segments" in fatal[0] and "Traceback" not in gait.output
+    assert "[FATAL]" in fatal_line(gait.output) and "3 segments" in fatal_line(gait.output)
 
 
 def test_invalid_gait_parameters_are_rejected(client, launch) -> None:
@@ -176,7 +171,10 @@ def test_invalid_gait_parameters_are_rejected(client, launch) -> None:
 def test_a_finite_gait_ends_the_run(client, launch) -> None:
     """Lock-step: the gait answers its last clock with zero rates and exits 0 with a summary;
     the simulator then holds time and says so once."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
     legs = client.subscribe(JointState, "state/legs")
+    diags = client.subscribe(DiagnosticArray, "/diagnostics")
     sim = launch("crawler_sim", "--ros-args", "-p", "clock_mode:=lockstep",
                  "-p", f"rate:={RATE}", "-p", "real_time_factor:=0.0",
                  "-p", "command_timeout:=0.0", "-p", "lockstep_timeout:=10.0")
@@ -190,7 +188,8 @@ def test_a_finite_gait_ends_the_run(client, launch) -> None:
     end = round(2 * 3 * TAU * 1e9)
     assert wait_until(lambda: "waiting for a controller" in sim.output, 10.0), sim.output
     count = len(legs)
-    wait_until(lambda: False, 2.5)  # two lockstep timeouts: still no tick, said once
+    # three more seconds of the simulator's own clock (its reports): still no tick, said once
+    assert len(next_reports(diags, "crawler_sim", 3)) == 3
     assert len(legs) == count
     holds = [line for line in sim.output.splitlines() if "waiting for a controller" in line]
     # said once before the gait came (t=0), once after it left
@@ -201,7 +200,7 @@ def test_a_finite_gait_ends_the_run(client, launch) -> None:
     # the last answer (zero rates) covers [end, end + tick]; on a busy machine the gait's
     # departure can reach the simulator after a lockstep_timeout, which then goes on with
     # that last command: time may pass, the crawler does not move
-    last = [m for m in legs if ns_of(m) >= end]
+    last = [m for m in legs if header_ns(m) >= end]
     assert last and all(list(m.position) == list(last[0].position) for m in last)
     extra = len(last) - 2  # the states at end and end + tick
     assert extra <= sim.output.count("no command within"), sim.output
@@ -220,9 +219,7 @@ def test_help_and_parameter_types(launch) -> None:
                       ("command_rate:=abc", "parameter 'command_rate': expected a double")]:
         node = launch("crawler_gait", "--ros-args", "-p", arg, name=arg.split(":")[0])
         assert node.proc.wait(30) == 2, node.output
-        fatal = [line for line in node.output.splitlines() if "FATAL" in line]
-        assert len(fatal) == 1 and text in fatal[0], node.output
-        assert "Traceback" not in node.output
+        assert text in fatal_line(node.output), node.output
     node = launch("crawler_gait", "--ros-args", "-p", "amplitude:=6", "-p", "segments:=2",
                   name="ints")
     assert wait_until(lambda: "crawler_gait: backward" in node.output, 30.0), node.output

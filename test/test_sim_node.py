@@ -12,7 +12,16 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from ros_helpers import BIN, simulate_json, wait_until  # noqa: E402
+from ros_helpers import (  # noqa: E402
+    BIN,
+    diagnostic,
+    fatal_line,
+    header_ns,
+    next_reports,
+    reports,
+    simulate_json,
+    wait_until,
+)
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String  # noqa: E402
@@ -20,13 +29,10 @@ from std_srvs.srv import SetBool, Trigger  # noqa: E402
 
 from crawler_ros.model import Crawler, CrawlerParams, StasisDomain  # noqa: E402
 from crawler_ros.model.strategies import gait_steps  # noqa: E402
+from crawler_ros.timebase import stamp_ns, to_ns  # noqa: E402
 
 PARAMS = CrawlerParams([1.0, 1.0], [1.0, 1.0], 1.0, 1.5)
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def ns_of(msg: JointState) -> int:
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
 def command(values: list[float]) -> Float64MultiArray:
@@ -69,7 +75,7 @@ class LockstepController:
         client.subscribe(Clock, "/clock", callback=self.on_clock)
 
     def on_clock(self, msg: Clock) -> None:
-        t = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        t = stamp_ns(msg.clock)
         self.clocks.append(t)
         k = t // self.period_ns
         if k < len(self.seq):
@@ -91,10 +97,10 @@ def test_lockstep_run_equals_offline_simulation(client, launch, tmp_path: Path,
                   "-p", f"rate:={rate}", "-p", f"real_time_factor:={rtf}",
                   "-p", "lockstep_timeout:=20.0", "-p", "command_timeout:=0.0")
     end = len(seq) * period_ns
-    assert wait_until(lambda: any(ns_of(m) == end for m in list(legs))
-                      and any(ns_of(m) == end for m in list(segs)), 60.0), node.output
-    final = next(m for m in list(legs) if ns_of(m) == end)
-    final_seg = next(m for m in list(segs) if ns_of(m) == end)
+    assert wait_until(lambda: any(header_ns(m) == end for m in list(legs))
+                      and any(header_ns(m) == end for m in list(segs)), 60.0), node.output
+    final = next(m for m in list(legs) if header_ns(m) == end)
+    final_seg = next(m for m in list(segs) if header_ns(m) == end)
     want = offline(seq, period_ns * 1e-9, tmp_path)
     assert list(final.position) == pytest.approx(want["legs"], abs=1e-12)
     assert list(final_seg.position) == pytest.approx(want["eps"], abs=1e-12)
@@ -112,24 +118,25 @@ def test_segments_recording_determines_run(client, launch) -> None:
     pub = client.publisher(Float64MultiArray, "actuation/eps_rate")
     launch("crawler_sim", "--ros-args", "-p", "rate:=200.0", "-p", "clock_mode:=wall")
     assert wait_until(lambda: len(legs) > 5, 30.0)
-    for k in range(150):  # ~1.5 s of changing commands, including gait-like reversals
+    for k in range(150):  # 1.5 s of changing commands, including gait-like reversals
         phase = (k // 25) % 3
         pub.publish(command([[0.0, -4.0], [4.0, 0.0], [-4.0, 4.0]][phase]))
-        wait_until(lambda: False, 0.01)
+        ticks = len(legs)  # each command held for two ticks (10 ms at 200 Hz)
+        assert wait_until(lambda ticks=ticks: len(legs) >= ticks + 2, 10.0)
     n = len(segs)
     assert wait_until(lambda: len(legs) >= n + 5, 10.0)
-    by_stamp = {ns_of(m): m for m in list(legs)}
-    recorded = [m for m in list(segs) if ns_of(m) in by_stamp]
-    stamps = [ns_of(m) for m in recorded]
+    by_stamp = {header_ns(m): m for m in list(legs)}
+    recorded = [m for m in list(segs) if header_ns(m) in by_stamp]
+    stamps = [header_ns(m) for m in recorded]
     assert len(recorded) > 200 and stamps == sorted(stamps)
     first = recorded[0]
     crawler = Crawler(PARAMS, eps=list(first.position), legs=list(by_stamp[stamps[0]].position))
     worst = 0.0
     moved = False
     for prev, msg in zip(recorded, recorded[1:]):
-        assert ns_of(msg) - ns_of(prev) > 0
-        crawler.advance(tuple(msg.velocity), (ns_of(msg) - ns_of(prev)) * 1e-9)
-        want = by_stamp[ns_of(msg)].position
+        assert header_ns(msg) - header_ns(prev) > 0
+        crawler.advance(tuple(msg.velocity), (header_ns(msg) - header_ns(prev)) * 1e-9)
+        want = by_stamp[header_ns(msg)].position
         worst = max(worst, max(abs(a - b) for a, b in zip(crawler.legs, want)))
         moved = moved or any(msg.velocity)
     assert moved and worst <= 1e-12, worst
@@ -142,37 +149,49 @@ def test_watchdog_zeroes_rates_and_rearms(client, launch) -> None:
                                 more_than=3)
     pub.publish(command([0.5, 0.0]))
     assert wait_until(lambda: list(segs[-1].velocity) == [0.5, 0.0], 5.0)
-    moving_from = ns_of(segs[-1])
+    moving_from = header_ns(segs[-1])
     assert wait_until(lambda: list(segs[-1].velocity) == [0.0, 0.0], 5.0)
-    stopped_at = ns_of(next(m for m in list(segs) if ns_of(m) > moving_from
+    stopped_at = header_ns(next(m for m in list(segs) if header_ns(m) > moving_from
                             and list(m.velocity) == [0.0, 0.0]))
     assert 0.25e9 <= stopped_at - moving_from <= 0.6e9
     assert wait_until(lambda: "no valid command for 0.3 s" in node.output, 5.0)
-    wait_until(lambda: False, 0.5)
+    ticks = len(segs)  # half a second more of the simulator's ticks (100 Hz)
+    assert wait_until(lambda: len(segs) >= ticks + 50, 10.0)
     assert node.output.count("no valid command for 0.3 s") == 1  # said once
     pub.publish(command([0.0, 0.5]))
     assert wait_until(lambda: list(segs[-1].velocity) == [0.0, 0.5], 5.0)
     assert wait_until(lambda: "watchdog re-armed" in node.output, 5.0)
 
 
+def paused(client, diags: list, legs: list) -> tuple[int, int]:
+    """Pause crawler_sim; once it reports so, and its last state (at the simulated time of
+    that report) is in: (states received, stamp of the last)."""
+    assert client.call(SetBool, "/crawler_sim/pause", SetBool.Request(data=True)).success
+    assert wait_until(lambda: diagnostic(diags, "crawler_sim", "paused") == "true", 10.0)
+    at = to_ns(float(reports(diags, "crawler_sim")[-1]["sim_time"]))
+    assert wait_until(lambda: header_ns(legs[-1]) == at, 10.0), (header_ns(legs[-1]), at)
+    return len(legs), at
+
+
 def test_pause_step_reset(client, launch) -> None:
+    from diagnostic_msgs.msg import DiagnosticArray
+
     legs = client.subscribe(JointState, "state/legs")
     segs = client.subscribe(JointState, "state/segments")
+    diags = client.subscribe(DiagnosticArray, "/diagnostics")
     _node, pub = start_commanded(client, launch, legs, "clock_mode:=sim", "rate:=20.0",
                                  "command_timeout:=0.0")
     pub.publish(command([0.0, -2.0]))
     assert wait_until(lambda: list(segs[-1].velocity) == [0.0, -2.0], 5.0)
     assert client.call(Trigger, "/crawler_sim/step", Trigger.Request()).success is False
-    assert client.call(SetBool, "/crawler_sim/pause", SetBool.Request(data=True)).success
-    wait_until(lambda: False, 0.3)
-    count, last = len(legs), ns_of(legs[-1])
-    wait_until(lambda: False, 0.5)
+    count, last = paused(client, diags, legs)
+    assert len(next_reports(diags, "crawler_sim", 2)) == 2  # two seconds of the node's clock
     assert len(legs) == count  # paused: no ticks, sim time frozen
     res = client.call(Trigger, "/crawler_sim/step", Trigger.Request())
     assert res.success
     assert wait_until(lambda: len(legs) == count + 1, 5.0)
-    wait_until(lambda: False, 0.3)
-    assert len(legs) == count + 1 and ns_of(legs[-1]) == last + 50_000_000
+    assert len(next_reports(diags, "crawler_sim", 1)) == 1
+    assert len(legs) == count + 1 and header_ns(legs[-1]) == last + 50_000_000
     assert client.call(Trigger, "/crawler_sim/reset", Trigger.Request()).success
     assert wait_until(lambda: list(legs[-1].position) == [0.0, 1.0, 2.0], 5.0)
     assert list(segs[-1].position) == [0.0, 0.0]
@@ -183,21 +202,22 @@ def test_pause_step_reset(client, launch) -> None:
 def test_lockstep_services_and_parameters(client, launch) -> None:
     """In lockstep the executor (the EventsExecutor) runs every tick: services and parameter
     changes must still be answered between ticks."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
     legs = client.subscribe(JointState, "state/legs")
     clock = client.subscribe(Clock, "/clock")
+    diags = client.subscribe(DiagnosticArray, "/diagnostics")
     client.publisher(Float64MultiArray, "actuation/eps_rate")  # a controller that is silent
     node = launch("crawler_sim", "--ros-args", "-p", "clock_mode:=lockstep",
                   "-p", "rate:=100.0", "-p", "lockstep_timeout:=0.02",
                   "-p", "command_timeout:=0.0")
     assert wait_until(lambda: len(clock) > 5, 30.0), node.output  # ticks on the timeout
-    assert client.call(SetBool, "/crawler_sim/pause", SetBool.Request(data=True)).success
-    wait_until(lambda: False, 0.3)
-    count, last = len(legs), ns_of(legs[-1])
-    wait_until(lambda: False, 0.3)
+    count, last = paused(client, diags, legs)
+    assert len(next_reports(diags, "crawler_sim", 1)) == 1  # a second of the node's clock
     assert len(legs) == count  # paused
     assert client.call(Trigger, "/crawler_sim/step", Trigger.Request()).success
     assert wait_until(lambda: len(legs) == count + 1, 5.0)
-    assert ns_of(legs[-1]) == last + 10_000_000
+    assert header_ns(legs[-1]) == last + 10_000_000
     (bad,) = client.set_parameters("/crawler_sim", {"friction_forward": [0.0]})
     assert not bad.successful and "must be > 0" in bad.reason
     (ok,) = client.set_parameters("/crawler_sim", {"friction_backward": [1.8]})
@@ -247,8 +267,8 @@ def test_bad_commands_are_rejected_and_node_survives(client, launch) -> None:
         pub.publish(msg)
         assert wait_until(lambda k=k: len(rejected) == k + 1, 5.0), node.output
         assert reason in rejected[-1].data
-    wait_until(lambda: False, 0.2)
-    assert node.alive()
+    ticks = len(segs)  # the node survived the last one: it goes on ticking
+    assert wait_until(lambda: len(segs) > ticks + 2, 10.0) and node.alive()
     domain = StasisDomain(PARAMS)
     assert all(list(m.velocity) in ([0.0, 0.0], [0.5, 0.5]) for m in list(segs))
     assert domain.contains(list(segs[-1].effort), 1e-9)
@@ -354,9 +374,7 @@ def test_invalid_startup_parameters_exit_2_with_one_line(launch, arg: str, messa
     """Wrong values and wrong types alike: exit 2 and one [FATAL] line naming the parameter."""
     node = launch("crawler_sim", "--ros-args", "-p", arg)
     assert node.proc.wait(30) == 2
-    fatal = [line for line in node.output.splitlines() if "FATAL" in line]
-    assert len(fatal) == 1 and message in fatal[0], node.output
-    assert "Traceback" not in node.output
+    assert message in fatal_line(node.output), node.output
 
 
 def test_integers_accepted_for_doubles(client, launch) -> None:
@@ -372,8 +390,7 @@ def test_name_clash_refused(client, launch) -> None:
     assert wait_until(lambda: len(segs) > 2, 30.0), first.output
     second = launch("crawler_sim", "--ros-args", name="second")
     assert second.proc.wait(45) == 2, second.output
-    fatal = [line for line in second.output.splitlines() if "FATAL" in line]
-    assert len(fatal) == 1 and "another node named /crawler_sim" in fatal[0], second.output
+    assert "another node named /crawler_sim" in fatal_line(second.output), second.output
     n = len(segs)
     assert wait_until(lambda: len(segs) > n + 50, 10.0)  # the first one goes on, untroubled
     assert first.alive() and "FATAL" not in first.output, first.output
