@@ -14,6 +14,7 @@ import math
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
+from typing import TypeVar, cast
 
 from . import timebase
 from .oneline import FieldError
@@ -241,6 +242,50 @@ class Interface:
     description: str
 
 
+_T = TypeVar("_T")
+
+
+class Values(dict[str, object]):
+    """A table's checked values by name (``ParamTable.check``), with typed access.
+
+    Each accessor returns the value as the type its table entry's kind gives it (``number``
+    for a double, ``integer``, ``flag``, ``text``, ``numbers`` for a double array, ``texts``)
+    and raises TypeError if it is another: the table checked it, so that is a caller asking
+    for the wrong kind. Indexing gives the plain value (``object``).
+    """
+
+    def _of(self, name: str, kind: type[_T]) -> _T:
+        value = self[name]
+        if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
+            raise TypeError(f"parameter '{name}' is {type(value).__name__}, "
+                            f"not {kind.__name__}")
+        return value
+
+    def number(self, name: str) -> float:
+        """A double parameter."""
+        return self._of(name, float)
+
+    def integer(self, name: str) -> int:
+        """An integer parameter."""
+        return self._of(name, int)
+
+    def flag(self, name: str) -> bool:
+        """A bool parameter."""
+        return self._of(name, bool)
+
+    def text(self, name: str) -> str:
+        """A string parameter."""
+        return self._of(name, str)
+
+    def numbers(self, name: str) -> list[float]:
+        """A double array parameter (its elements checked by the table)."""
+        return cast(list[float], self._of(name, list))
+
+    def texts(self, name: str) -> list[str]:
+        """A string array parameter (its elements checked by the table)."""
+        return cast(list[str], self._of(name, list))
+
+
 @dataclass(frozen=True)
 class ParamTable:
     """Every parameter of one node, with the node's name, summary and interfaces."""
@@ -271,12 +316,12 @@ class ParamTable:
         """Parameter names in table order."""
         return [p.name for p in self.params]
 
-    def check(self, values: Mapping[str, object]) -> dict[str, object]:
+    def check(self, values: Mapping[str, object]) -> Values:
         """Every parameter of the table, type- and range-checked; missing ones at default.
 
         Names the table does not know are left out (``use_sim_time`` and other rclpy ones).
         """
-        return {p.name: p.check(values.get(p.name, p.default)) for p in self.params}
+        return Values((p.name, p.check(values.get(p.name, p.default))) for p in self.params)
 
     def help(self, usage: Sequence[str] = ()) -> str:
         """The ``--help`` text: what the node does, its parameters, topics and services."""

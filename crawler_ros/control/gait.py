@@ -9,21 +9,19 @@ the closed loop's crawler parameters (their stiffness list); otherwise from the 
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from pathlib import Path
 
 from ..model import CrawlerParams, ModelError, Step
 from ..model.params import PARAMETERS
 from ..model.scenario import load_schedule_file
 from ..model.strategies import gait_steps
+from ..parameters import Values
 from .calibrated import CalibratedGait, calibrated_for
 from .open_loop import PhaseTable
 
-Values = Mapping[str, object]
-
 
 def _gait_file(values: Values) -> Path:
-    path = str(values["gait_file"])
+    path = values.text("gait_file")
     if not path:
         raise ModelError("gait_file", "gait is 'file' but gait_file is empty")
     return Path(path)
@@ -32,24 +30,23 @@ def _gait_file(values: Values) -> Path:
 def known_segments(values: Values) -> int | None:
     """N from the parameters alone (see the module docstring), or None until the crawler
     says it. A gait file is read (and checked) here: ModelError if it is unusable."""
-    n = int(values["segments"])  # type: ignore[call-overload]  # checked by the table
+    n = values.integer("segments")
     if n:
         return n
-    if values["gait"] == "file":
+    if values.text("gait") == "file":
         return len(load_schedule_file(_gait_file(values))[0].eps_rate)
-    stiffness = values["stiffness"]
-    if values["closed_loop"] and isinstance(stiffness, list):  # a checked double array
-        return len(stiffness)
+    if values.flag("closed_loop"):
+        return len(values.numbers("stiffness"))
     return None
 
 
 def phases_for(values: Values, segments: int) -> list[Step]:
     """One period of the configured open-loop gait for ``segments`` segments."""
-    name = str(values["gait"])
+    name = values.text("gait")
     if name == "file":
         return load_schedule_file(_gait_file(values), segments)
-    return gait_steps(name, float(values["amplitude"]),  # type: ignore[arg-type]
-                      float(values["phase_duration"]), segments)  # type: ignore[arg-type]
+    return gait_steps(name, values.number("amplitude"), values.number("phase_duration"),
+                      segments)
 
 
 def calibrated(values: Values, phases: list[Step], n: int) -> CalibratedGait:
@@ -58,7 +55,7 @@ def calibrated(values: Values, phases: list[Step], n: int) -> CalibratedGait:
     if params.segments != n:
         raise ModelError("stiffness", f"the closed loop model has {params.segments} "
                                       f"segments, the crawler {n}")
-    return calibrated_for(str(values["gait"]), params, phases)
+    return calibrated_for(values.text("gait"), params, phases)
 
 
 class GaitPlan:
@@ -68,8 +65,8 @@ class GaitPlan:
         phases = phases_for(values, segments)
         self.values = values
         self.segments = segments
-        self.table = PhaseTable(phases, int(values["periods"]))  # type: ignore[call-overload]
-        self.closed = calibrated(values, phases, segments) if values["closed_loop"] else None
+        self.table = PhaseTable(phases, values.integer("periods"))
+        self.closed = calibrated(values, phases, segments) if values.flag("closed_loop") else None
 
 
 def plan_if_known(values: Values) -> GaitPlan | None:

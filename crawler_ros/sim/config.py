@@ -50,16 +50,15 @@ class SimConfig:
         if values.get("use_sim_time") is True and v["clock_mode"] == "wall":
             raise ConfigError("use_sim_time", "clock_mode wall runs on wall time: use "
                                               "clock_mode:=sim (or lockstep) for simulated time")
-        k, length = v["stiffness"], v["rest_length"]
-        assert isinstance(k, list) and isinstance(length, list)
+        k, length = v.numbers("stiffness"), v.numbers("rest_length")
         if len(k) != len(length):
             raise ConfigError("stiffness", f"stiffness and rest_length need one value per "
                                            f"segment each: got {len(k)} and {len(length)}")
-        params = CrawlerParams(k, length, v["friction_forward"],  # type: ignore[arg-type]
-                               v["friction_backward"])  # type: ignore[arg-type]
+        params = CrawlerParams(k, length, v.numbers("friction_forward"),
+                               v.numbers("friction_backward"))
         n = params.segments
-        eps = tuple(v["initial_eps"])  # type: ignore[arg-type]
-        legs = tuple(v["initial_legs"])  # type: ignore[arg-type]
+        eps = tuple(v.numbers("initial_eps"))
+        legs = tuple(v.numbers("initial_legs"))
         if eps and len(eps) != n:
             raise ConfigError("initial_eps", f"expected {n} values (or none), got {len(eps)}")
         if legs and len(legs) != n + 1:
@@ -69,23 +68,20 @@ class SimConfig:
             initial_state(params, eps or None, legs or None)
         except ModelError as e:
             raise ConfigError("initial_legs" if legs else "initial_eps", e.reason) from None
-        limit, top = float(v["eps_rate_limit"]), float(v["max_eps_rate"])  # type: ignore
+        limit, top = v.number("eps_rate_limit"), v.number("max_eps_rate")
         if limit > top:
             raise ConfigError("eps_rate_limit", f"must be <= max_eps_rate {top:g}, "
                                                 f"got {limit:g}")
-        if not v["frame_id"]:
+        if not v.text("frame_id"):
             raise ConfigError("frame_id", "must not be empty")
         return cls(
             params=params, initial_eps=eps or None, initial_legs=legs or None,
-            rate=float(v["rate"]), command_timeout=float(v["command_timeout"]),  # type: ignore
-            max_eps_rate=float(v["max_eps_rate"]),  # type: ignore[arg-type]
-            eps_rate_limit=float(v["eps_rate_limit"]),  # type: ignore[arg-type]
-            clock_mode=str(v["clock_mode"]),
-            real_time_factor=float(v["real_time_factor"]),  # type: ignore[arg-type]
-            lockstep_timeout=float(v["lockstep_timeout"]),  # type: ignore[arg-type]
-            frame_id=str(v["frame_id"]), publish_every=int(v["publish_every"]),  # type: ignore
-            marker_rate=float(v["marker_rate"]),  # type: ignore[arg-type]
-            start_paused=bool(v["start_paused"]), ros2_control=bool(v["ros2_control"]))
+            rate=v.number("rate"), command_timeout=v.number("command_timeout"),
+            max_eps_rate=top, eps_rate_limit=limit, clock_mode=v.text("clock_mode"),
+            real_time_factor=v.number("real_time_factor"),
+            lockstep_timeout=v.number("lockstep_timeout"), frame_id=v.text("frame_id"),
+            publish_every=v.integer("publish_every"), marker_rate=v.number("marker_rate"),
+            start_paused=v.flag("start_paused"), ros2_control=v.flag("ros2_control"))
 
     @property
     def segments(self) -> int:
