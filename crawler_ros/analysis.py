@@ -21,6 +21,7 @@ from collections import defaultdict, deque
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import SimpleNamespace
 
 from . import dialect, timebase
 from .bag import BagError, BagReader
@@ -129,12 +130,12 @@ def find_namespace(reader: BagReader, namespace: str | None = None) -> str:
     return found[0]
 
 
-def _row(msg: object, width: int | None, topic: str) -> Row:
+def _row(msg: SimpleNamespace, width: int | None, topic: str) -> Row:
     try:
-        pos = _floats(msg.position)  # type: ignore[attr-defined]
-        vel = _floats(msg.velocity)  # type: ignore[attr-defined]
-        eff = _floats(msg.effort)  # type: ignore[attr-defined]
-        stamp = msg.header.stamp  # type: ignore[attr-defined]
+        pos = _floats(msg.position)
+        vel = _floats(msg.velocity)
+        eff = _floats(msg.effort)
+        stamp = msg.header.stamp
         sec, nanosec = stamp.sec, stamp.nanosec
     except (AttributeError, TypeError) as e:
         raise dialect.DialectError(f"{_shown(topic)}: a message without the fields of "
@@ -165,7 +166,7 @@ def _not_a_number(value: object) -> float:
     raise TypeError(f"{type(value).__name__} where a float64 belongs")
 
 
-def _text(msg: object, topic: str) -> str:
+def _text(msg: SimpleNamespace, topic: str) -> str:
     """The ``data`` of a std_msgs/String message; DialectError if it has none."""
     data = getattr(msg, "data", None)
     if not isinstance(data, str):

@@ -67,8 +67,10 @@ def _annotation(text: object) -> str:
 def _signature(name: str, obj: object) -> str:
     if inspect.isclass(obj) and issubclass(obj, enum.Enum):
         return f"{name}: " + ", ".join(f"{m.name} = {m.value!r}" for m in obj)
+    if not callable(obj):  # inspect.signature would refuse it (TypeError)
+        return name
     try:
-        sig = inspect.signature(obj)  # type: ignore[arg-type]
+        sig = inspect.signature(obj)
     except (TypeError, ValueError):
         return name
     parts = []

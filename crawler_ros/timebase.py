@@ -8,6 +8,8 @@ and its re-simulation convert alike, so they agree bit for bit.
 
 from __future__ import annotations
 
+from typing import Protocol
+
 NS = 1_000_000_000
 
 #: The largest integer nanosecond count (int64: the stamps of ROS and of the bag).
@@ -42,7 +44,17 @@ def split_ns(ns: int) -> tuple[int, int]:
     return ns // NS, ns % NS
 
 
-def stamp_ns(stamp: object) -> int:
+class Stamp(Protocol):
+    """A ``builtin_interfaces/Time`` or ``Duration``: anything with ``sec`` and ``nanosec``."""
+
+    @property
+    def sec(self) -> int: ...
+
+    @property
+    def nanosec(self) -> int: ...
+
+
+def stamp_ns(stamp: Stamp) -> int:
     """A ``builtin_interfaces/Time`` or ``Duration`` (anything with ``sec`` and ``nanosec``)
     -> nanoseconds."""
-    return int(stamp.sec) * NS + int(stamp.nanosec)  # type: ignore[attr-defined]
+    return int(stamp.sec) * NS + int(stamp.nanosec)

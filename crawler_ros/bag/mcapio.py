@@ -17,7 +17,7 @@ import io
 import os
 import struct
 import zlib
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO
@@ -100,20 +100,25 @@ class _Body:
 
 
 #: How each record kind this reader uses is parsed (a message also needs its body's length).
-_READERS = {Opcode.SCHEMA: Schema.read, Opcode.CHANNEL: Channel.read, Opcode.CHUNK: Chunk.read,
-            Opcode.HEADER: Header.read, Opcode.FOOTER: Footer.read,
-            Opcode.DATA_END: DataEnd.read, Opcode.METADATA: Metadata.read,
-            Opcode.STATISTICS: Statistics.read, Opcode.CHUNK_INDEX: ChunkIndex.read}
+#: mcap's ``read`` methods have no return annotation: the type is said here.
+_READERS: dict[int, Callable[[ReadDataStream], McapRecord]] = {
+    Opcode.SCHEMA: Schema.read, Opcode.CHANNEL: Channel.read, Opcode.CHUNK: Chunk.read,
+    Opcode.HEADER: Header.read, Opcode.FOOTER: Footer.read, Opcode.DATA_END: DataEnd.read,
+    Opcode.METADATA: Metadata.read, Opcode.STATISTICS: Statistics.read,
+    Opcode.CHUNK_INDEX: ChunkIndex.read}
 
 
 def _parse(opcode: int, body: bytes, where: str) -> McapRecord | None:
     """One record from its body, or None for record kinds that readers here skip."""
-    read = _READERS.get(opcode)  # type: ignore[call-overload]
+    read = _READERS.get(opcode)
     if read is None and opcode != Opcode.MESSAGE:
         return None
     s = _Body(body).stream
     try:
-        return Message.read(s, len(body)) if read is None else read(s)
+        if read is None:
+            message: Message = Message.read(s, len(body))
+            return message
+        return read(s)
     except _CORRUPT as e:
         raise BagError(f"{where}: a corrupt {_name(opcode)} record ({_why(e)})") from None
 

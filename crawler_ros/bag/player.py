@@ -21,11 +21,13 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from typing import TypeVar
 
 from .. import timebase
 
 PLAYING, PAUSED, ENDED = "playing", "paused", "ended"
 STATES = (PLAYING, PAUSED, ENDED)
+_T = TypeVar("_T")
 #: Playback rates accepted (as the ``rate`` parameter).
 MIN_RATE, MAX_RATE = 1e-6, 1e6
 #: Longest progress message parsed (a bag name and a dozen numbers).
@@ -76,7 +78,7 @@ class Progress:
         if not isinstance(data, dict):
             raise PlayerError("progress is not a JSON object")
 
-        def field(name: str, kind: type | tuple[type, ...]) -> object:
+        def field(name: str, kind: type[_T] | tuple[type[_T], ...]) -> _T:
             value = data.get(name)
             if not isinstance(value, kind) or isinstance(value, bool) and kind is not bool:
                 raise PlayerError(f"progress: field {name!r} missing or of another type")
@@ -84,19 +86,18 @@ class Progress:
 
         times = {k: field(k, int) for k in ("time_ns", "start_ns", "end_ns", "played",
                                               "generation")}
-        if any(not 0 <= int(v) <= MAX_NS for v in times.values()):  # type: ignore[call-overload]
+        if any(not 0 <= v <= MAX_NS for v in times.values()):
             raise PlayerError("progress: a time or count out of range")
         state = field("state", str)
         if state not in STATES:
             raise PlayerError("progress: unknown state")
-        rate = float(field("rate", (int, float)))  # type: ignore[arg-type]
+        rate = float(field("rate", (int, float)))
         if not MIN_RATE <= rate <= MAX_RATE:
             raise PlayerError("progress: rate out of range")
-        if times["start_ns"] > times["end_ns"]:  # type: ignore[operator]
+        if times["start_ns"] > times["end_ns"]:
             raise PlayerError("progress: start after end")
-        return cls(bag=str(field("bag", str))[:200], state=str(state),
-                   rate=rate, loop=bool(field("loop", bool)),
-                   **{k: int(v) for k, v in times.items()})  # type: ignore[call-overload]
+        return cls(bag=field("bag", str)[:200], state=state, rate=rate,
+                   loop=field("loop", bool), **times)
 
 
 def check_rate(rate: object) -> float:

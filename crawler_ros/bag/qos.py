@@ -94,6 +94,11 @@ def parse_offered_qos(value: object) -> list[QosProfile]:
     return [_profile(q) for q in value]
 
 
+def _count(x: object) -> int | None:
+    """A non-negative integer from the document (a bool is none), else None."""
+    return x if isinstance(x, int) and not isinstance(x, bool) and x >= 0 else None
+
+
 def _profile(q: object) -> QosProfile:
     if not isinstance(q, dict):
         raise QosError("offered_qos_profiles: a profile is not a mapping")
@@ -116,9 +121,8 @@ def _profile(q: object) -> QosProfile:
         if v is None:
             return INFINITE_NS
         if isinstance(v, dict):
-            sec, nsec = v.get("sec", 0), v.get("nsec", 0)
-            if all(isinstance(x, int) and not isinstance(x, bool) and x >= 0
-                   for x in (sec, nsec)):
+            sec, nsec = _count(v.get("sec", 0)), _count(v.get("nsec", 0))
+            if sec is not None and nsec is not None:
                 return min(sec * NS + nsec, INFINITE_NS)
         raise QosError(f"offered_qos_profiles: {name} is not a {{sec, nsec}} duration")
 

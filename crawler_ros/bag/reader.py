@@ -9,9 +9,10 @@ says how to complete it.
 from __future__ import annotations
 
 import re
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from types import SimpleNamespace
 
 from mcap.records import Channel, Message, Schema
 
@@ -154,8 +155,12 @@ class BagReader:
             yield BagMessage(channel.topic, schema.name if schema else "", msg.data,
                              msg.log_time, msg.publish_time, msg.sequence)
 
-    def decoded(self, topics: Iterable[str] | None = None) -> Iterator[tuple[BagMessage, object]]:
+    def decoded(self, topics: Iterable[str] | None = None
+                ) -> Iterator[tuple[BagMessage, SimpleNamespace]]:
         """Messages with their decoded form (mcap_ros2's decoder, from the bag's schemas).
+
+        A decoded message is a ``SimpleNamespace`` with the fields the bag's own schema names:
+        whatever the bag says, so every field a caller reads is to be checked.
 
         BagError naming the topic if a message or its schema cannot be decoded.
         """
@@ -163,7 +168,7 @@ class BagReader:
 
         # schema ids are per file, and mcap_ros2 caches by id: one factory per schema record,
         # kept with the record (an identity key is only valid while the record lives)
-        decoders: dict[int, tuple[Schema, object]] = {}
+        decoders: dict[int, tuple[Schema, Callable[[bytes], SimpleNamespace]]] = {}
         for schema, channel, msg in self.records(topics):
             have = decoders.get(id(schema))
             if have is not None and have[0] is schema:
@@ -174,13 +179,15 @@ class BagReader:
                     raise BagError(f"{self.path}: {channel.topic} is not CDR with a ros2msg "
                                    "schema; it cannot be decoded")
                 try:
-                    decoder = DecoderFactory().decoder_for("cdr", schema)
+                    made = DecoderFactory().decoder_for("cdr", schema)
                 except Exception as e:  # noqa: BLE001 - a hostile schema: any parse error
                     raise BagError(f"{self.path}: the schema of {channel.topic} "
                                    f"({schema.name[:60]}) cannot be parsed ({_why(e)})") from None
+                assert made is not None  # None only for another encoding, refused above
+                decoder = made
                 decoders[id(schema)] = (schema, decoder)
             try:
-                obj = decoder(msg.data)  # type: ignore[operator]
+                obj = decoder(msg.data)
             except Exception as e:  # noqa: BLE001 - hostile bytes: any decoding error
                 raise BagError(f"{self.path}: a message on {channel.topic} at log time "
                                f"{msg.log_time} cannot be decoded ({_why(e)})") from None

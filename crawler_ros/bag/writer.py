@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import BinaryIO
 
 from mcap.writer import CompressionType, IndexType, Writer
 
@@ -66,7 +67,7 @@ class BagWriter:
         self._channels: dict[str, int] = {}
         self._schemas: dict[str, int] = {}
         self._writer: Writer | None = None
-        self._stream = None
+        self._stream: BinaryIO | None = None
         self._file: FileRecord | None = None
         self._since_check = 0
         #: messages in finished files, and in the current file up to its last flush
@@ -153,7 +154,8 @@ class BagWriter:
             self._since_check += 1
             if self._since_check >= 256:
                 self._since_check = 0
-                if self._stream.tell() >= self.split_size:  # type: ignore[union-attr]
+                assert self._stream is not None  # open as long as the writer is
+                if self._stream.tell() >= self.split_size:
                     self.split()
 
     def flush(self, fsync: bool = False) -> None:

@@ -30,7 +30,7 @@ NAMESPACE_HELP = ("crawler namespace, e.g. /robot1 (default: the bag's only craw
                   "with several lists them)")
 
 
-def add_parsers(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Register the bag sub-commands."""
     p = sub.add_parser(
         "info", help="topics, types, counts, duration, compression of a run",

@@ -10,7 +10,7 @@ import textwrap
 from ..interfaces import PACKAGES
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Register the ``build-interfaces`` sub-command."""
     names = ", ".join(PACKAGES)
     p = sub.add_parser(

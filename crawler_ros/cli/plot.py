@@ -20,7 +20,7 @@ from ..timebase import seconds
 COLOURS = {"+": "#1f5fff", "-": "#e8331a", "0": "#bbbbbb"}
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Register ``plot``."""
     p = sub.add_parser(
         "plot", help="plot a run or a schedule: legs, tension path in K, regime timeline",

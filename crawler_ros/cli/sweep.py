@@ -16,7 +16,7 @@ MAX_ATLAS_POINTS = 5_000_000
 ATLAS_BYTES_PER_POINT = 434
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Register the ``sweep`` sub-command."""
     from ..sweep.execute import CONNECT_SECONDS
 

@@ -18,7 +18,7 @@ if TYPE_CHECKING:
 DEFAULT_PORT = 9090  # Rerun's own web viewer port
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Register ``view``."""
     p = sub.add_parser(
         "view", help="show a run in the browser (Rerun's web viewer, offline, 127.0.0.1)",

@@ -74,16 +74,37 @@ class ParameterMap:
 
 
 def to_foxglove(name: str, param: Param, value: object) -> FoxgloveParameter:
-    """A parameter value as Foxglove shows it; doubles keep their type (``1.0`` is not 1)."""
+    """A parameter value as Foxglove shows it; doubles keep their type (``1.0`` is not 1).
+
+    ``value`` is what the simulator's parameter events said: TypeError or ValueError if it
+    is not of the table's type (the caller leaves it out).
+    """
     if param.kind is Kind.DOUBLE:
-        return FoxgloveParameter(name, value=float(value),  # type: ignore[arg-type]
-                                 type=ParameterType.Float64)
+        return FoxgloveParameter(name, value=_float(value), type=ParameterType.Float64)
     if param.kind is Kind.DOUBLE_ARRAY:
-        return FoxgloveParameter(name, value=[float(v) for v in value or []],  # type: ignore
+        return FoxgloveParameter(name, value=[_float(v) for v in _items(value)],
                                  type=ParameterType.Float64Array)
     if param.kind is Kind.STRING_ARRAY:
-        return FoxgloveParameter(name, value=[str(v) for v in value or []])  # type: ignore
-    return FoxgloveParameter(name, value=value)  # type: ignore[arg-type]
+        return FoxgloveParameter(name, value=[str(v) for v in _items(value)])
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return FoxgloveParameter(name, value=value)
+    raise TypeError(f"{type(value).__name__} where a {param.type_name} belongs")
+
+
+def _float(x: object) -> float:
+    """``float(x)`` of a scalar (TypeError for anything else, ValueError for a bad text)."""
+    if isinstance(x, (int, float, str)):
+        return float(x)
+    raise TypeError(f"{type(x).__name__} is not a number")
+
+
+def _items(value: object) -> Iterable[object]:
+    """The elements of an array value (none for an unset or empty one); TypeError if it is
+    no array."""
+    items = value or []
+    if not isinstance(items, Iterable):
+        raise TypeError(f"{type(value).__name__} is not an array")
+    return items
 
 
 #: Rejection reasons reported per set request (the rest are counted in one more line).

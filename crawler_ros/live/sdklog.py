@@ -12,6 +12,7 @@ from __future__ import annotations
 import logging
 import sys
 import time
+from typing import TextIO
 
 #: The SDK's loggers, and the gate's (``websockets`` and its own).
 SDK_LOGGERS = ("foxglove", "tungstenite", "websockets", "crawler_ros.live.gate")
@@ -49,16 +50,23 @@ class BoundedLines(logging.Filter):
         return True
 
 
+class _Handler(logging.StreamHandler[TextIO]):
+    """stderr through a BoundedLines filter (``bounded``, by which it is found again)."""
+
+    def __init__(self) -> None:
+        super().__init__(sys.stderr)
+        self.bounded = BoundedLines()
+        self.addFilter(self.bounded)
+
+
 def install(node_name: str = "crawler_foxglove") -> logging.Handler:
     """Route the SDK's warnings and errors to stderr, bounded (once per process)."""
     for name in SDK_LOGGERS:
         for h in logging.getLogger(name).handlers:
             if isinstance(getattr(h, "bounded", None), BoundedLines):
                 return h
-    handler = logging.StreamHandler(sys.stderr)
+    handler = _Handler()
     handler.setFormatter(logging.Formatter(f"[%(levelname)s] [{node_name}.sdk]: %(message)s"))
-    handler.bounded = BoundedLines()  # type: ignore[attr-defined]
-    handler.addFilter(handler.bounded)  # type: ignore[attr-defined]
     handler.setLevel(logging.WARNING)
     for name in SDK_LOGGERS:
         logger = logging.getLogger(name)

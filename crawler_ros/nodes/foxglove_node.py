@@ -25,7 +25,7 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, Unpack
 
 import foxglove
 from builtin_interfaces.msg import Time
@@ -82,7 +82,7 @@ from ..tables import FOXGLOVE
 from . import player_controls
 from .message_types import message_class, service_class
 from .qos import COMMANDS, LATCHED, PARAMETER_EVENTS, VIEW
-from .runner import declare, run_node
+from .runner import NodeOptions, declare, run_node
 
 _ROS_TYPE = {Kind.DOUBLE: Parameter.Type.DOUBLE, Kind.INTEGER: Parameter.Type.INTEGER,
              Kind.BOOL: Parameter.Type.BOOL, Kind.STRING: Parameter.Type.STRING,
@@ -320,9 +320,9 @@ class SimServices:
 
     def __init__(self, node: Node, sim: str, call_timeout: float) -> None:
         self.sim, self.call_timeout = sim, call_timeout
-        self.clients = {name: node.create_client(service_class(kind.type_name),
-                                                 f"{sim}/{name}")
-                        for name, kind in SIM_SERVICES.items()}
+        self.types = {name: service_class(kind.type_name) for name, kind in SIM_SERVICES.items()}
+        self.clients = {name: node.create_client(srv, f"{sim}/{name}")
+                        for name, srv in self.types.items()}
 
     def foxglove_services(self) -> list[Service]:
         """The services as the server advertises them."""
@@ -340,8 +340,7 @@ class SimServices:
         if not client.service_is_ready():
             raise ServiceCallError(f"{self.sim}/{name}: not available (is the simulator "
                                    "running?)")
-        # rclpy types srv_type as a protocol without its Request class
-        req = client.srv_type.Request()  # type: ignore[attr-defined]
+        req = self.types[name].Request()  # (rclpy types client.srv_type as a bare TypeVar)
         for field, value in fields.items():
             setattr(req, field, value)
         res = wait_future(client.call_async(req), self.call_timeout)
@@ -647,11 +646,15 @@ class LiveBridge:
 class CrawlerFoxgloveNode(Node):
     """The ``crawler_foxglove`` node: its parameters (FOXGLOVE table), one LiveBridge."""
 
-    def __init__(self, **kwargs: object) -> None:
-        super().__init__("crawler_foxglove", **kwargs)  # type: ignore[arg-type]
+    def __init__(self, **kwargs: Unpack[NodeOptions]) -> None:
+        super().__init__("crawler_foxglove", **kwargs)
         values = declare(self, FOXGLOVE)
         self.bridge: LiveBridge | None = None
-        self.bridge = LiveBridge(self, **values)  # type: ignore[arg-type]
+        self.bridge = LiveBridge(
+            self, namespace=values.text("namespace"), host=values.text("host"),
+            port=values.integer("port"), scene_rate=values.number("scene_rate"),
+            sim_node=values.text("sim_node"), call_timeout=values.number("call_timeout"),
+            replay_node=values.text("replay_node"))
         self.get_logger().info(
             f"serving {self.bridge.namespace} (simulator {self.bridge.sim}) on "
             f"{self.bridge.url}: in Foxglove, Open connection -> Foxglove WebSocket -> "

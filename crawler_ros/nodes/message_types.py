@@ -15,7 +15,7 @@ import importlib
 import importlib.util
 import re
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol, cast
 
 from ..bag.msgdefs import MessageDefinitionError, check_schema, interface_type, prefixes
 
@@ -54,7 +54,14 @@ def message_class(type_name: str, schema: str | None = None) -> type:
     return cls
 
 
-def service_class(type_name: str) -> type:
+class ServiceType(Protocol):
+    """A ROS service class (rosidl's, ``std_srvs.srv.Trigger``): its message classes."""
+
+    Request: type
+    Response: type
+
+
+def service_class(type_name: str) -> ServiceType:
     """The Python class of the ROS service type ``type_name`` (``pkg/srv/Type``)."""
     m = _SERVICE_NAME.match(type_name)
     if not m:
@@ -64,4 +71,4 @@ def service_class(type_name: str) -> type:
     cls = getattr(_interface_module(type_name, package, "srv"), name, None)
     if not isinstance(cls, type) or not hasattr(cls, "Request"):
         raise MessageDefinitionError(f"{type_name}: {package}.srv has no service class {name}")
-    return cls
+    return cast(ServiceType, cls)  # a class with Request (checked): rosidl's, untyped

@@ -13,6 +13,7 @@ from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
     LivelinessPolicy,
+    QoSPolicyEnum,
     QoSProfile,
     ReliabilityPolicy,
     qos_profile_parameter_events,
@@ -40,7 +41,7 @@ TF = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 #: of 10 drops feedback when steps come faster than a client reads them).
 FEEDBACK = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
-_NAMES = {
+_NAMES: dict[str, dict[QoSPolicyEnum, str]] = {
     "history": {HistoryPolicy.KEEP_LAST: "keep_last", HistoryPolicy.KEEP_ALL: "keep_all"},
     "reliability": {ReliabilityPolicy.RELIABLE: "reliable",
                     ReliabilityPolicy.BEST_EFFORT: "best_effort"},

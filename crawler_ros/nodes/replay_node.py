@@ -27,7 +27,7 @@ import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Unpack
 
 from builtin_interfaces.msg import Time
 from rclpy.node import Node
@@ -44,7 +44,7 @@ from ..tables import REPLAY, REPLAY_ACK_TIMEOUT_S, REPLAY_DISCOVERY_QUIET_S, REP
 from . import player_controls
 from .message_types import message_class
 from .qos import CLOCK, COMMANDS, LATCHED, from_bag
-from .runner import declare, ros_duration, run_node
+from .runner import NodeOptions, declare, ros_duration, run_node
 
 ACK_TIMEOUT_S = REPLAY_ACK_TIMEOUT_S
 #: Progress while playing goes out at most this often (wall seconds), and at least every
@@ -59,28 +59,27 @@ EXIT_ON_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
 class ReplayNode(Node):
     """The replay node."""
 
-    def __init__(self, **kwargs: object) -> None:
-        super().__init__("crawler_replay", **kwargs)  # type: ignore[arg-type]
+    def __init__(self, **kwargs: Unpack[NodeOptions]) -> None:
+        super().__init__("crawler_replay", **kwargs)
         p = declare(self, REPLAY)
-        if not p["bag"]:
+        bag = p.text("bag")
+        if not bag:
             raise ConfigError("bag", "no bag given (-p bag:=PATH)")
         try:
-            self.reader = BagReader(Path(str(p["bag"])))
+            self.reader = BagReader(Path(bag))
             topics = self.reader.topics()
         except (OSError, ValueError) as e:
             raise ConfigError("bag", str(e)) from None
         remaps = {}
-        remap_list: list[str] = list(p["remap"])  # type: ignore[call-overload]
-        topic_list: list[str] = list(p["topics"])  # type: ignore[call-overload]
-        for r in remap_list:
+        for r in p.texts("remap"):
             if not r:
                 continue
             if ":=" not in r:
                 raise ConfigError("remap", f"expected 'from:=to', got {r!r}")
             a, b = r.split(":=", 1)
             remaps[a] = b
-        wanted = [t for t in topic_list if t]
-        self.publish_clock = bool(p["publish_clock"])
+        wanted = [t for t in p.texts("topics") if t]
+        self.publish_clock = p.flag("publish_clock")
         unknown = sorted(set(wanted) - set(topics))
         if unknown:
             raise ConfigError("topics", f"not in the bag: {', '.join(unknown)}")
@@ -101,19 +100,18 @@ class ReplayNode(Node):
                 raise ConfigError("remap", f"cannot publish {t} as {remaps.get(t, t)!r} "
                                            f"({str(e).splitlines()[0][:80]})") from None
         if not self.pubs:
-            raise ConfigError("bag", f"{p['bag']}: no topic that can be played")
+            raise ConfigError("bag", f"{bag}: no topic that can be played")
         self.total = sum(topics[t].count for t in self.pubs)
         start, end = self._range()
-        self.player = Player(start, end, rate=float(p["rate"]),  # type: ignore[arg-type]
-                             loop=bool(p["loop"]), bag=Path(str(p["bag"])).name,
-                             start_offset_ns=timebase.to_ns(
-                                 float(p["start_offset"])),  # type: ignore[arg-type]
-                             paused=bool(p["start_paused"]))
-        self.hold = bool(p["hold"])
+        self.player = Player(start, end, rate=p.number("rate"), loop=p.flag("loop"),
+                             bag=Path(bag).name,
+                             start_offset_ns=timebase.to_ns(p.number("start_offset")),
+                             paused=p.flag("start_paused"))
+        self.hold = p.flag("hold")
         self.clock_pub = self.create_publisher(Clock, "/clock", CLOCK) if self.publish_clock \
             else None
-        self.wait_s = float(p["wait_for_subscribers"])  # type: ignore[arg-type]
-        self.match_s = float(p["match_timeout"])  # type: ignore[arg-type]
+        self.wait_s = p.number("wait_for_subscribers")
+        self.match_s = p.number("match_timeout")
         self.cond = threading.Condition()
         self.stop = threading.Event()
         #: set when the work is over (played, or failed): the runner stops spinning
@@ -136,7 +134,7 @@ class ReplayNode(Node):
         self.thread.start()
         state = " (paused)" if self.player.state == PAUSED else ""
         self.get_logger().info(
-            f"playing {len(self.pubs)} topics from {p['bag']} at rate {self.player.rate:g}"
+            f"playing {len(self.pubs)} topics from {bag} at rate {self.player.rate:g}"
             f"{' (loop)' if self.player.loop else ''}{state}")
 
     def _range(self) -> tuple[int, int]:

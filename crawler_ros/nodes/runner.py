@@ -14,10 +14,11 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from typing import TypeVar
+from typing import TypedDict, TypeVar
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.context import Context
 from rclpy.duration import Duration
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -28,7 +29,7 @@ from .. import documents, timebase
 from ..documents import DocumentError, Policy
 from ..model import ModelError
 from ..oneline import cut, line
-from ..parameters import ConfigError, ParamTable
+from ..parameters import ConfigError, ParamTable, Values
 from ..tables import TABLES
 from .launcher import early_exit
 
@@ -232,7 +233,17 @@ def parameter_values(node: Node, names: Iterable[str],
     return values
 
 
-def declare(node: Node, table: ParamTable) -> dict[str, object]:
+class NodeOptions(TypedDict, total=False):
+    """The keyword arguments of rclpy's ``Node`` that a crawler_ros node passes on (the demo
+    runs the nodes in one process with ``parameter_overrides``)."""
+
+    context: Context | None
+    cli_args: list[str] | None
+    namespace: str | None
+    parameter_overrides: list[Parameter] | None
+
+
+def declare(node: Node, table: ParamTable) -> Values:
     """Declare every parameter of ``table``; return their start-up values, checked.
 
     Descriptors are dynamically typed so that a value of the wrong type reaches our check
@@ -388,7 +399,7 @@ def _dotted(value: object) -> list[str]:
     return names
 
 
-def watch(node: Node, table: ParamTable, validate: Callable[[dict[str, object]], T],
+def watch(node: Node, table: ParamTable, validate: Callable[[Values], T],
           apply: Callable[[T], None]) -> None:
     """Run-time parameter changes: ``validate`` the whole new set in the on-set callback
     (reject with the reason, logged), ``apply`` its result in the post-set callback.
@@ -405,7 +416,7 @@ def watch(node: Node, table: ParamTable, validate: Callable[[dict[str, object]],
                 if p.name in table and table[p.name].read_only:
                     raise ConfigError(p.name, "is read-only while the node runs")
             values = parameter_values(node, table.names(), changes)
-            checked: dict[str, object] = table.check(values)
+            checked = table.check(values)
             checked.update((p.name, p.value) for p in changes if p.name not in table)
             result = validate(checked)
         except (ConfigError, ModelError) as e:

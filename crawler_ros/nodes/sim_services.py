@@ -141,7 +141,7 @@ class SimServices:
             self._publish_all([self.sim.engine.reset(control.STATE_ONLY)])
             self._record("reset", {}, Outcome(control.OK))
         res.success, res.message = True, "back to the initial state"
-        self.sim.get_logger().info(  # type: ignore[no-untyped-call]  # rclpy: unannotated
+        self.sim.get_logger().info(
             "reset to the initial state")
         return res
 
@@ -178,7 +178,7 @@ class SimServices:
         self._srv(SetSimulationState, dialect.SET_SIMULATION_STATE, self._on_set_state)
         self._srv(ResetSimulation, dialect.RESET_SIMULATION, self._on_reset_simulation)
         self._srv(StepSimulation, dialect.STEP_SIMULATION, self._on_step_simulation)
-        self.steps_server = ActionServer(  # type: ignore[no-untyped-call]  # rclpy: unannotated
+        self.steps_server = ActionServer(
             self.node, SimulateSteps, self._name(dialect.SIMULATE_STEPS), self._simulate_steps,
             goal_callback=lambda _goal: GoalResponse.ACCEPT,
             cancel_callback=self._cancel_steps, callback_group=self.group,
@@ -208,7 +208,7 @@ class SimServices:
             quitting = outcome.ok and sim.engine.quitting
         res.result.result, res.result.error_message = outcome
         if quitting:
-            sim.get_logger().info(  # type: ignore[no-untyped-call]  # rclpy: unannotated
+            sim.get_logger().info(
                 "SetSimulationState QUITTING: the simulator ends")
             # the answer goes out first; then the node ends as on a signal (exit 0)
             threading.Timer(0.5, sim.quit).start()
@@ -290,7 +290,7 @@ class SimServices:
         from control_msgs.action import FollowJointTrajectory
 
         self.cm = FollowJointTrajectory
-        self.fjt_server = ActionServer(  # type: ignore[no-untyped-call]  # rclpy: unannotated
+        self.fjt_server = ActionServer(
             self.node, FollowJointTrajectory, self._name(dialect.FOLLOW_JOINT_TRAJECTORY),
             self._follow, goal_callback=lambda _goal: GoalResponse.ACCEPT,
             cancel_callback=self._cancel_goal, callback_group=self.group,
@@ -388,4 +388,4 @@ class SimServices:
             self.sim.lock.notify_all()
         self.executor.shutdown(timeout_sec=2.0)
         self.thread.join(timeout=5.0)
-        self.node.destroy_node()  # type: ignore[no-untyped-call]  # rclpy: unannotated
+        self.node.destroy_node()

@@ -126,7 +126,9 @@ class MarkerBuilder:
         return m
 
     def build(self, tick: TickResult, stamp: Time) -> MarkerArray:
-        """A full MarkerArray for one tick's state."""
+        """A full MarkerArray for one tick's state (a published one: it has its regime)."""
+        regime = tick.regime
+        assert regime is not None, "markers are built for a published state"
         out = MarkerArray()
         points = [Point(x=x) for x in tick.legs]
         centroid = sum(tick.legs) / len(tick.legs)
@@ -137,13 +139,13 @@ class MarkerBuilder:
         legs = self._marker(1, Marker.SPHERE_LIST, stamp)
         legs.scale.x = legs.scale.y = legs.scale.z = 0.15
         legs.points = points
-        legs.colors = [_SLIP_COLOURS[s] for s in tick.regime.slip]
+        legs.colors = [_SLIP_COLOURS[s] for s in regime.slip]
         label = self._marker(2, Marker.TEXT_VIEW_FACING, stamp)
         label.pose.position.x = centroid
         label.pose.position.z = 0.5
         label.scale.z = 0.2
         label.color = ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0)
-        label.text = regime_text(tick.regime)
+        label.text = regime_text(regime)
         out.markers = [body, legs, label]
         if self.polygon:
             s, y0 = self.scale, self.POLYGON_OFFSET_Y

@@ -100,7 +100,7 @@ def _security(address: str) -> Any:
     scheduler needs (its CA, and this client's certificate and key)."""
     from distributed.security import Security
 
-    security: Any = Security()  # type: ignore[no-untyped-call]  # distributed: untyped
+    security: Any = Security()
     if address.startswith("tls://") and not security.tls_ca_file:
         raise SpecError("--scheduler", "tls:// needs Dask's TLS settings: set "
                         "DASK_DISTRIBUTED__COMM__TLS__CA_FILE, ..._CLIENT__CERT and "
@@ -148,8 +148,8 @@ async def _handshake(address: str, seconds: float, security: Any) -> None:
         if left <= 0:
             raise TimeoutError
         try:
-            comm = await asyncio.wait_for(connect(  # type: ignore[no-untyped-call]  # untyped
-                address, timeout=attempt or left, **args), left)
+            comm = await asyncio.wait_for(connect(address, timeout=attempt or left, **args),
+                                          left)
             break
         except TimeoutError:  # the whole time went: silent, or a firewall drops packets
             raise
@@ -214,8 +214,7 @@ def connect(address: str, seconds: float = CONNECT_SECONDS) -> Any:
     def work() -> Any:
         asyncio.run(_handshake(address, seconds, security))
         left = max(1.0, seconds - (time.monotonic() - start))
-        client: Any = Client(  # type: ignore[no-untyped-call]  # distributed: untyped
-            address, timeout=left, security=security)
+        client: Any = Client(address, timeout=left, security=security)
         try:
             _check_workers(client)
         except BaseException:
@@ -379,8 +378,7 @@ def _on_dask(sweep: Sweep, todo: list[int], scheduler: str | Any, done: Done) ->
 
         def wait_any(fs: set[Any]) -> tuple[set[Any], set[Any]]:
             try:
-                r = dask_wait(  # type: ignore[no-untyped-call]  # distributed: untyped
-                    list(fs), return_when="FIRST_COMPLETED")
+                r = dask_wait(list(fs), return_when="FIRST_COMPLETED")
             except (CancelledError, asyncio.CancelledError, OSError, TimeoutError) as e:
                 raise lost(e) from None
             return set(r.done), set(r.not_done)

@@ -62,6 +62,14 @@ VARIABLE = {
 }
 
 
+#: A checked value of a SPEC parameter (``_value``): a number, a crawler list (one number per
+#: segment or leg), N, a gait name or the closed loop.
+Value = float | int | bool | str | tuple[float, ...]
+#: A column of varied values (``Sweep.value_columns``): numbers on a grid as a numpy array,
+#: anything else as a list.
+Column = np.ndarray | list[Value]
+
+
 class SpecError(ModelError):
     """An invalid SPEC; the message names the field."""
 
@@ -135,7 +143,7 @@ def _per_part(field: str, value: object) -> float | tuple[float, ...]:
     return _positive(field, value)
 
 
-def _value(name: str, field: str, value: object) -> object:
+def _value(name: str, field: str, value: object) -> Value:
     """One value of parameter ``name``, checked and normalised."""
     kind = VARIABLE[name]
     if kind == "float":
@@ -158,7 +166,7 @@ class Axis:
     """One varied parameter: explicit ``values`` or a range ``low..high`` of ``count`` points."""
 
     name: str
-    values: tuple[object, ...] | None
+    values: tuple[Value, ...] | None
     low: float = 0.0
     high: float = 0.0
     count: int = 0
@@ -169,7 +177,7 @@ class Axis:
         """Points along this axis in a grid."""
         return len(self.values) if self.values is not None else self.count
 
-    def at(self, k: int) -> object:
+    def at(self, k: int) -> Value:
         """The ``k``-th grid value (0 <= k < size); the end points are exact."""
         if self.values is not None:
             return self.values[k]
@@ -185,11 +193,11 @@ class Axis:
             return math.exp(lo + f * (math.log(self.high) - lo))
         return self.low + f * (self.high - self.low)
 
-    def grid(self) -> list[object]:
+    def grid(self) -> list[Value]:
         """Every grid value, in order (only for small axes: lists and N)."""
         return [self.at(k) for k in range(self.size)]
 
-    def draw(self, u: np.ndarray) -> list[object]:
+    def draw(self, u: np.ndarray) -> list[Value]:
         """Map uniform draws in [0, 1) to values inside the range (or among the list)."""
         if self.values is not None:
             idx = np.minimum((u * len(self.values)).astype(np.int64), len(self.values) - 1)
@@ -226,13 +234,13 @@ def _axis(name: str, data: object, random: bool) -> Axis:
     if not isinstance(log, bool):
         raise SpecError(f"{field}.log", f"expected true or false, got {log!r}")
     if name == "segments":
-        low = _whole(f"{field}.from", m["from"], 1, MAX_SEGMENTS)
-        high = _whole(f"{field}.to", m["to"], 1, MAX_SEGMENTS)
-        if high < low:
-            raise SpecError(field, f"empty range: from {low} > to {high}")
+        first = _whole(f"{field}.from", m["from"], 1, MAX_SEGMENTS)
+        last = _whole(f"{field}.to", m["to"], 1, MAX_SEGMENTS)
+        if last < first:
+            raise SpecError(field, f"empty range: from {first} > to {last}")
         if "count" in m or log:
             raise SpecError(field, "segments ranges take every N from..to (no count, no log)")
-        return Axis(name, None, low, high, high - low + 1)
+        return Axis(name, None, first, last, last - first + 1)
     low = _positive(f"{field}.from", m["from"])
     high = _positive(f"{field}.to", m["to"])
     if high < low:
@@ -303,8 +311,8 @@ class PointGroup:
 class Sweep:
     """A validated SPEC. Points are made on demand from their index (never all at once)."""
 
-    crawler: Mapping[str, object]
-    gait: Mapping[str, object]
+    crawler: Mapping[str, Value]
+    gait: Mapping[str, Value]
     periods: int
     axes: tuple[Axis, ...]
     random_count: int | None
@@ -334,13 +342,13 @@ class Sweep:
         start = chunk * self.chunk_points
         return range(start, min(start + self.chunk_points, self.total))
 
-    def value_columns(self, indices: range) -> dict[str, Sequence[object]]:
+    def value_columns(self, indices: range) -> Mapping[str, Column]:
         """The varied values of the points ``indices`` (consecutive), one column per name:
         a numpy array for numbers on a grid, else a list."""
         if not indices:
             return {name: [] for name in self.names}
         if self.random_count is None:
-            cols: dict[str, Sequence[object]] = {}
+            cols: dict[str, Column] = {}
             kinds = self.column_types()
             ind = np.arange(indices.start, indices.stop, dtype=np.int64)
             for a in reversed(self.axes):  # the last axis varies fastest
@@ -352,7 +360,7 @@ class Sweep:
                 else:
                     cols[a.name] = [vals[i] for i in inverse]
             return {name: cols[name] for name in self.names}
-        out: dict[str, list[object]] = {name: [] for name in self.names}
+        out: dict[str, list[Value]] = {name: [] for name in self.names}
         first, last = indices[0] // RANDOM_BLOCK, (indices[-1]) // RANDOM_BLOCK
         for block in range(first, last + 1):
             rng = np.random.default_rng([self.seed, block])
@@ -363,18 +371,18 @@ class Sweep:
                 out[a.name].extend(a.draw(u[lo:hi, c]))
         return out
 
-    def values(self, indices: range) -> list[dict[str, object]]:
+    def values(self, indices: range) -> list[dict[str, Value]]:
         """The varied values of the points ``indices`` (consecutive), one dict per point."""
         cols = self.value_columns(indices)
         lists = [c.tolist() if isinstance(c, np.ndarray) else c for c in cols.values()]
         return [dict(zip(cols, row)) for row in zip(*lists)]
 
-    def groups(self, columns: Mapping[str, Sequence[object]], count: int) -> list[PointGroup]:
+    def groups(self, columns: Mapping[str, Column], count: int) -> list[PointGroup]:
         """The ``count`` points of ``columns`` (``value_columns``) as solver columns, grouped
         by N, gait and closed loop (rows in point order within a group)."""
         base = {**self.crawler, **self.gait, "segments": _segments_of(self.crawler)}
 
-        def column(name: str) -> Sequence[object]:
+        def column(name: str) -> Column:
             return columns[name] if name in columns else [base[name]] * count
 
         # one integer code per point from the varied grouping columns
@@ -388,9 +396,9 @@ class Sweep:
         for c in np.unique(code):
             idx = np.flatnonzero(code == c)
             first = int(idx[0])
-            n, name, closed = (column(k)[first] for k in ("segments", "gait" if "gait" in
-                                                           columns else "name", "closed_loop"))
-            n = int(n)  # type: ignore[call-overload]
+            segments, gait, closed = (column(k)[first] for k in (
+                "segments", "gait" if "gait" in columns else "name", "closed_loop"))
+            n = _n(segments)
             rows = idx.tolist()
             parts = {}
             for k in CRAWLER_KEYS:
@@ -403,19 +411,19 @@ class Sweep:
                                         dtype=np.float64).reshape(len(rows), size)
                 else:
                     parts[k] = np.repeat(np.asarray(columns[k], dtype=np.float64)[idx, None],
-                                         size, axis=1)  # type: ignore[call-overload]
+                                         size, axis=1)
             amp, tau = (np.asarray(column(k), dtype=np.float64)[idx]
                         for k in ("amplitude", "phase_duration"))
-            directions = np.array(gait_phases(str(name), n), dtype=np.float64)
+            directions = np.array(gait_phases(str(gait), n), dtype=np.float64)
             eta = amp / tau
             out.append(PointGroup(
-                idx, n, str(name), bool(closed), parts["stiffness"], parts["rest_length"],
+                idx, n, str(gait), bool(closed), parts["stiffness"], parts["rest_length"],
                 parts["friction_forward"], parts["friction_backward"],
                 np.repeat(tau[:, None], len(directions), axis=1),
                 eta[:, None, None] * directions[None, :, :]))
         return out
 
-    def point(self, index: int, values: Mapping[str, object]) -> Point:
+    def point(self, index: int, values: Mapping[str, Value]) -> Point:
         """The crawler and one period of its gait at these varied values."""
         group = self.groups({k: [v] for k, v in values.items()}, 1)[0]
         return Point(index, group.params(0), group.steps(0), group.gait, group.closed_loop)
@@ -432,7 +440,13 @@ class Sweep:
         return out
 
 
-def _segments_of(crawler: Mapping[str, object]) -> int:
+def _n(value: object) -> int:
+    """N as a column holds it: an int (numpy's, from a grid)."""
+    assert isinstance(value, (int, np.integer)), value
+    return int(value)
+
+
+def _segments_of(crawler: Mapping[str, Value]) -> int:
     for key in ("stiffness", "rest_length"):
         v = crawler[key]
         if isinstance(v, tuple):
@@ -449,7 +463,8 @@ def _broadcast(field: str, value: object, size: int) -> tuple[float, ...]:
                             if "friction" in field else
                             f"{len(value)} values do not fit N = {size} segments")
         return value
-    return (float(value),) * size  # type: ignore[arg-type]
+    assert isinstance(value, (int, float)), value  # a checked crawler value
+    return (float(value),) * size
 
 
 def sweep_from_dict(data: object) -> Sweep:
@@ -531,24 +546,24 @@ def _canonical(data: object) -> object:
     return data
 
 
-def _axis_values(axes: Sequence[Axis], name: str, base: object) -> list[object]:
+def _axis_values(axes: Sequence[Axis], name: str, base: Value) -> list[Value]:
     for a in axes:
         if a.name == name:
             return a.grid() if a.values is not None or name == "segments" else [a.low]
     return [base]
 
 
-def _gaits_and_segments(crawler: Mapping[str, object], gait: Mapping[str, object],
+def _gaits_and_segments(crawler: Mapping[str, Value], gait: Mapping[str, Value],
                         axes: Sequence[Axis]) -> list[tuple[str, int]]:
     names = _axis_values(axes, "gait", gait["name"])
     segments = _axis_values(axes, "segments", _segments_of(crawler))
-    return [(str(g), int(n)) for g in names for n in segments]  # type: ignore[call-overload]
+    return [(str(g), _n(n)) for g in names for n in segments]
 
 
-def _check_combinations(crawler: Mapping[str, object], gait: Mapping[str, object],
+def _check_combinations(crawler: Mapping[str, Value], gait: Mapping[str, Value],
                         axes: Sequence[Axis]) -> None:
     """Refuse a SPEC with any (gait, N) pair, list length or closed loop that cannot run."""
-    segments = [int(n) for n in _axis_values(axes, "segments", _segments_of(crawler))]  # type: ignore[call-overload]
+    segments = [_n(n) for n in _axis_values(axes, "segments", _segments_of(crawler))]
     for g, n in _gaits_and_segments(crawler, gait, axes):
         try:
             gait_phases(g, n)
@@ -561,29 +576,30 @@ def _check_combinations(crawler: Mapping[str, object], gait: Mapping[str, object
                            n if key in ("stiffness", "rest_length") else n + 1)
     _check_limits(crawler, axes, segments)
     if any(bool(c) for c in _axis_values(axes, "closed_loop", gait["closed_loop"])):
-        for g in _axis_values(axes, "gait", gait["name"]):
-            if g not in CLOSED_LOOP_GAITS:
+        for name in _axis_values(axes, "gait", gait["name"]):
+            if name not in CLOSED_LOOP_GAITS:
                 raise SpecError("gait.closed_loop", f"the closed loop knows "
-                                f"{', '.join(CLOSED_LOOP_GAITS)}, not {g!r}")
+                                f"{', '.join(CLOSED_LOOP_GAITS)}, not {name!r}")
 
 
 #: At most this many parameter combinations are checked one by one (else their hull is).
 MAX_LIMIT_CHECKS = 4096
 
 
-def _extremes(axes: Sequence[Axis], key: str, base: object) -> list[object]:
-    """The values of ``key`` whose combinations bound every point's: the smallest and the
-    largest number, and each per-part list."""
-    values: list[object] = [base]
+def _extremes(axes: Sequence[Axis], key: str, base: Value
+              ) -> list[float | tuple[float, ...]]:
+    """The values of ``key`` (a number, or a crawler's per-part list) whose combinations bound
+    every point's: the smallest and the largest number, and each per-part list."""
+    values: list[Value] = [base]
     for a in axes:
         if a.name == key:
             values = list(a.values) if a.values is not None else [a.low, a.high]
-    numbers = [v for v in values if not isinstance(v, tuple)]
+    numbers = [v for v in values if isinstance(v, (int, float))]
     lists = list(dict.fromkeys(v for v in values if isinstance(v, tuple)))
-    return ([min(numbers), max(numbers)] if numbers else []) + lists  # type: ignore[type-var]
+    return ([min(numbers), max(numbers)] if numbers else []) + lists
 
 
-def _check_limits(crawler: Mapping[str, object], axes: Sequence[Axis],
+def _check_limits(crawler: Mapping[str, Value], axes: Sequence[Axis],
                   segments: Sequence[int]) -> None:
     """Refuse a SPEC with a point that ``CrawlerParams`` would refuse (its range limits, k/L
     among them): every combination of the extreme values, for every N, is checked by
@@ -600,13 +616,13 @@ def _check_limits(crawler: Mapping[str, object], axes: Sequence[Axis],
             parts = {k: _broadcast(k, v, n if k in ("stiffness", "rest_length") else n + 1)
                      for k, v in zip(CRAWLER_KEYS, combo)}
             try:
-                CrawlerParams(**parts)  # type: ignore[arg-type]
+                CrawlerParams(**parts)
             except ModelError as e:
                 raise SpecError("vary" if varied else "crawler",
                                 f"some points would have {e}") from None
 
 
-def _check_runs(crawler: Mapping[str, object], gait: Mapping[str, object],
+def _check_runs(crawler: Mapping[str, Value], gait: Mapping[str, Value],
                 axes: Sequence[Axis], periods: int) -> None:
     """Refuse a SPEC with a point whose run could leave float64's range, by the schedules'
     own check (``scenario.check_finite``) on ``periods`` periods of each (gait, N) at the
@@ -619,15 +635,16 @@ def _check_runs(crawler: Mapping[str, object], gait: Mapping[str, object],
     def largest(key: str) -> float:
         return max(x for v in _extremes(axes, key, crawler[key] if key in crawler else
                                         gait[key])
-                   for x in (v if isinstance(v, tuple) else (v,)))  # type: ignore[union-attr]
+                   for x in (v if isinstance(v, tuple) else (v,)))
 
     amplitude, k, length = largest("amplitude"), largest("stiffness"), largest("rest_length")
-    taus = _extremes(axes, "phase_duration", gait["phase_duration"])
+    taus = [t for t in _extremes(axes, "phase_duration", gait["phase_duration"])
+            if not isinstance(t, tuple)]  # numbers: phase_duration is one for all
     for name, n in _gaits_and_segments(crawler, gait, axes):
         params = CrawlerParams([k] * n, [length] * n, 1.0, 1.0)  # frictions play no part
-        for tau in (min(taus), max(taus)):  # type: ignore[type-var]
+        for tau in (min(taus), max(taus)):
             try:
-                steps = tuple(gait_steps(name, amplitude, tau, n))  # type: ignore[arg-type]
+                steps = tuple(gait_steps(name, amplitude, tau, n))
                 check_finite(params, Schedule(n, (Repeat(periods, steps),)), "period")
             except ModelError as e:
                 raise SpecError("spec", f"some points would have {e} (gait {name}, N = {n}, "
