@@ -45,6 +45,7 @@ demo: $(STAMP)
 test: export CRAWLER_ROS_REQUIRE_INTERFACES = 1
 test: $(STAMP)
 	$(VENV)/bin/ruff check crawler_ros test bench
+	$(VENV)/bin/mypy
 	$(ROS_ENV) $(PY) -m pytest -q -n 2 --durations=10 test
 
 bench: $(STAMP)

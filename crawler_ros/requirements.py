@@ -74,6 +74,10 @@ TEST: tuple[str, ...] = (
     "hypothesis",
     "scipy",
     "ruff",
+    # make test: strict on crawler_ros/ (pyproject.toml); measured with 2.4.1, and a newer
+    # minor may find new errors, so the minor is pinned
+    "mypy>=2.4,<2.5",
+    "types-PyYAML",  # the stubs mypy needs for yaml (the other libraries ship their own)
     "rosbags",
     "pymcap-cli",
     "playwright",  # drives the system's Chromium in test_view (never downloads a browser)
