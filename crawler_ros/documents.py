@@ -19,9 +19,14 @@ import os
 import stat
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from types import ModuleType
+from typing import TYPE_CHECKING, Any
 
 from .oneline import FieldError
+
+if TYPE_CHECKING:  # yaml is imported when a document is parsed
+    from yaml.constructor import SafeConstructor
+    from yaml.resolver import Resolver
 
 
 class DocumentError(FieldError):
@@ -42,13 +47,13 @@ class Policy:
 #: Integers beyond this magnitude are refused (no count, index or time fits beyond it).
 MAX_INT = 2**63 - 1
 
-_TOOLS: tuple[type, Any, Any] | None = None
+_TOOLS: tuple[type, Resolver, SafeConstructor] | None = None
 _SCALARS = {"tag:yaml.org,2002:" + t for t in ("null", "bool", "int", "float", "str")}
 _STR = "tag:yaml.org,2002:str"
 _NO_KEY = object()
 
 
-def _yaml_tools() -> tuple[type, Any, Any]:
+def _yaml_tools() -> tuple[type, Resolver, SafeConstructor]:
     """(parser class, resolver, constructor): libyaml's parser where built (100x faster).
 
     The resolver reads ``1e5`` and ``1.0e300`` as numbers, as YAML 1.2 and JSON do (YAML 1.1,
@@ -61,12 +66,14 @@ def _yaml_tools() -> tuple[type, Any, Any]:
         import yaml
 
         parser = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
-        resolver_type: Any = type("DocumentResolver", (yaml.resolver.Resolver,), {})
-        resolver_type.add_implicit_resolver(
+        class DocumentResolver(yaml.resolver.Resolver):
+            """PyYAML's resolver, with YAML 1.2's floats."""
+
+        DocumentResolver.add_implicit_resolver(
             "tag:yaml.org,2002:float",
             re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
             list("-+0123456789."))
-        _TOOLS = (parser, resolver_type(), yaml.constructor.SafeConstructor())
+        _TOOLS = (parser, DocumentResolver(), yaml.constructor.SafeConstructor())
     return _TOOLS
 
 
@@ -160,7 +167,7 @@ def parse_yaml(text: str, policy: Policy) -> object:
                             ) from None
 
 
-def _build(yaml: Any, text: str, policy: Policy) -> object:
+def _build(yaml: ModuleType, text: str, policy: Policy) -> object:
     parser, resolver, constructor = _yaml_tools()
     field = policy.field
     anchors: dict[str, tuple[object, int]] = {}

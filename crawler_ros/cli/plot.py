@@ -9,13 +9,16 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from .. import outputs
 from ..analysis import Run, load_run, run_of_scenario
 from ..bag import BagError
 from ..model import StasisDomain, load_scenario
 from ..timebase import seconds
+
+if TYPE_CHECKING:  # matplotlib is the plot extra, imported when a figure is drawn
+    from matplotlib.axes import Axes
 
 COLOURS = {"+": "#1f5fff", "-": "#e8331a", "0": "#bbbbbb"}
 
@@ -156,7 +159,7 @@ def _spans(regime: list[tuple[int, str]], leg: int, t0: int
     return out
 
 
-def _bounds_panel(ax: Any, run: Run, times: list[float]) -> None:
+def _bounds_panel(ax: Axes, run: Run, times: list[float]) -> None:
     """N != 2: K is N-dimensional, so draw where the tension sits in it leg by leg: each
     friction force F_j over its bound (F-_j when pushed forward, F+_j when pulled back), so
     +1 is the backward face, -1 the forward face, and a leg slides only at +-1."""

@@ -33,6 +33,8 @@ from foxglove import Channel, Schema, Service, ServiceRequest
 from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
 from foxglove.websocket import (
     Capability,
+    ChannelView,
+    Client,
     PlaybackControlRequest,
     PlaybackState,
     ServerListener,
@@ -117,15 +119,15 @@ class _Listener(ServerListener):
     def __init__(self, bridge: LiveBridge) -> None:
         self.bridge = bridge
 
-    def on_get_parameters(self, client: Any, param_names: list[str],
+    def on_get_parameters(self, client: Client, param_names: list[str],
                           request_id: str | None = None) -> list[foxglove.Parameter]:
         return self.bridge.get_parameters(param_names)
 
-    def on_set_parameters(self, client: Any, parameters: list[foxglove.Parameter],
+    def on_set_parameters(self, client: Client, parameters: list[foxglove.Parameter],
                           request_id: str | None = None) -> list[foxglove.Parameter]:
         return self.bridge.set_parameters(parameters)
 
-    def on_subscribe(self, client: Any, channel: Any) -> None:
+    def on_subscribe(self, client: Client, channel: ChannelView) -> None:
         self.bridge.on_subscribe(str(channel.topic))
 
     def on_playback_control_request(self, playback_control_request: PlaybackControlRequest

@@ -18,14 +18,14 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
-from rclpy.action.server import ActionServer, CancelResponse, GoalResponse
+from rclpy.action.server import ActionServer, CancelResponse, GoalResponse, ServerGoalHandle
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from std_srvs.srv import SetBool, Trigger
 
 from .. import dialect, interfaces, timebase
-from ..sim import control
+from ..sim import TickResult, control
 from ..sim.control import Outcome
 from ..sim.goals import INVALID_GOAL, SUCCESSFUL, Feedback, GoalRequest
 from . import qos
@@ -68,7 +68,7 @@ class SimServices:
         self.group = ReentrantCallbackGroup()
         self.stopping = False
         self.count = 0
-        self.goal_handles: dict[str, Any] = {}  # goal id -> rclpy ServerGoalHandle
+        self.goal_handles: dict[str, ServerGoalHandle] = {}  # by goal id
         self.canceled: set[str] = set()
         self._srv(Trigger, dialect.RESET, self._on_reset)
         self._srv(SetBool, dialect.PAUSE, self._on_pause)
@@ -112,7 +112,7 @@ class SimServices:
         self.sim.out.call(self.sim.engine.node_now_ns(), call, request,
                           {"status": status, "code": outcome.code, "message": outcome.message})
 
-    def _publish_all(self, ticks: list[Any]) -> None:
+    def _publish_all(self, ticks: list[TickResult]) -> None:
         for tick in ticks:
             self.sim._publish(tick)
         self.sim.lock.notify_all()
@@ -235,7 +235,7 @@ class SimServices:
         res.result.result, res.result.error_message = outcome
         return res
 
-    def _simulate_steps(self, gh: Any) -> Any:
+    def _simulate_steps(self, gh: ServerGoalHandle) -> Any:
         owner = "simulate_steps/" + bytes(gh.goal_id.uuid).hex()
         steps = int(gh.request.steps)
         self.goal_handles[owner] = gh
@@ -251,7 +251,7 @@ class SimServices:
         self._finish(gh, owner, outcome.ok and owner not in self.canceled)
         return result
 
-    def _cancel_steps(self, gh: Any) -> CancelResponse:
+    def _cancel_steps(self, gh: ServerGoalHandle) -> CancelResponse:
         owner = "simulate_steps/" + bytes(gh.goal_id.uuid).hex()
         with self.sim.lock:
             stepping = self.sim.engine.stepping
@@ -262,7 +262,7 @@ class SimServices:
             self.sim.lock.notify_all()
         return CancelResponse.ACCEPT
 
-    def _finish(self, gh: Any, key: str, ok: bool) -> None:
+    def _finish(self, gh: ServerGoalHandle, key: str, ok: bool) -> None:
         """End an action goal: canceled (once rclpy has it canceling), succeeded or aborted."""
         if key in self.canceled:
             self.canceled.discard(key)
@@ -316,7 +316,7 @@ class SimServices:
                            tolerances(goal.path_tolerance), tolerances(goal.goal_tolerance),
                            timebase.stamp_ns(goal.goal_time_tolerance), multi)
 
-    def _follow(self, gh: Any) -> Any:
+    def _follow(self, gh: ServerGoalHandle) -> Any:
         sim = self.sim
         gid = bytes(gh.goal_id.uuid).hex()
         result = self.cm.Result()
@@ -354,7 +354,7 @@ class SimServices:
         self._finish(gh, gid, outcome.code == SUCCESSFUL)
         return result
 
-    def _cancel_goal(self, gh: Any) -> CancelResponse:
+    def _cancel_goal(self, gh: ServerGoalHandle) -> CancelResponse:
         gid = bytes(gh.goal_id.uuid).hex()
         with self.sim.lock:
             arrival = None if self.sim.engine.lockstep else time.time_ns()

@@ -13,6 +13,7 @@ one tick), as the bag reader does.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 from rclpy.node import Node
@@ -67,7 +68,9 @@ class LiveViewer:
         node.create_subscription(String, dialect.EVENTS, self._guard(self.on_event), qos.STATE)
         node.create_subscription(String, dialect.MODEL, self._guard(self.on_model), qos.LATCHED)
 
-    def _guard(self, handle: Any) -> Any:
+    def _guard(self, handle: Callable[[Any], None]) -> Callable[[Any], None]:
+        """``handle`` for a message of a peer (a ROS message: untyped here), a bad one
+        counted and dropped."""
         def on_message(msg: Any) -> None:
             self.received += 1
             try:

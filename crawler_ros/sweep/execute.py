@@ -23,14 +23,26 @@ import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, CancelledError, Future, ProcessPoolExecutor, wait
-from typing import Any
+from multiprocessing.context import BaseContext
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from ..processes import exit_with_parent
 from .compute import compute_chunk
 from .spec import SpecError, Sweep
 from .store import SweepDir
 
-Done = Callable[[int, dict[str, list[Any]]], None]
+if TYPE_CHECKING:  # the sweep extra, imported when a scheduler is given
+    from distributed import Client
+    from distributed import Future as DaskFuture
+    from distributed.security import Security
+
+T = TypeVar("T")
+#: A chunk in flight: a local pool's future or a Dask one.
+F = TypeVar("F")
+
+#: A chunk's columns (``compute_chunk``: numpy arrays by name), and what stores them.
+Columns = dict[str, Any]
+Done = Callable[[int, Columns], None]
 #: Chunks in flight per worker: enough to keep every worker busy, bounded in memory.
 IN_FLIGHT_PER_WORKER = 3
 #: Memory a local worker may take: an interpreter with numpy and the solver (about 50 MB)
@@ -95,13 +107,14 @@ def check_workers(workers: int | None) -> int:
 # -- Dask ----------------------------------------------------------------------------------
 
 
-def _security(address: str) -> Any:
+def _security(address: str) -> Security:
     """Dask's ``Security`` for ``address``: from Dask's configuration, which a tls://
     scheduler needs (its CA, and this client's certificate and key)."""
     from distributed.security import Security
 
-    security: Any = Security()
-    if address.startswith("tls://") and not security.tls_ca_file:
+    security = Security()
+    # (set from Dask's configuration into Security's __slots__, which its class leaves out)
+    if address.startswith("tls://") and not getattr(security, "tls_ca_file", None):
         raise SpecError("--scheduler", "tls:// needs Dask's TLS settings: set "
                         "DASK_DISTRIBUTED__COMM__TLS__CA_FILE, ..._CLIENT__CERT and "
                         "..._CLIENT__KEY (or distributed.comm.tls in a Dask config file; "
@@ -134,7 +147,7 @@ def _not_dask(address: str, e: BaseException) -> SpecError:
                                     f"{' '.join(str(e).split())[:200]})")
 
 
-async def _handshake(address: str, seconds: float, security: Any) -> None:
+async def _handshake(address: str, seconds: float, security: Security) -> None:
     """Connect and complete Dask's handshake, which Dask itself does without a timeout (a
     port that accepts and stays silent would hold it forever). A refused connection fails
     after the first second (Dask retries it until its timeout, for a scheduler starting)."""
@@ -167,10 +180,11 @@ async def _handshake(address: str, seconds: float, security: Any) -> None:
     await comm.close()
 
 
-def _within(seconds: float, work: Callable[[], Any], abandon: Callable[[Any], None]) -> Any:
+def _within(seconds: float, work: Callable[[], T], abandon: Callable[[T], None]) -> T:
     """``work()`` in a daemon thread, given ``seconds``: its result, its exception, or
     TimeoutError (then ``abandon`` gets its result, should it come after all)."""
-    box: dict[str, Any] = {}
+    results: list[T] = []
+    errors: list[BaseException] = []
     gave_up = threading.Event()
     lock = threading.Lock()
 
@@ -178,27 +192,27 @@ def _within(seconds: float, work: Callable[[], Any], abandon: Callable[[Any], No
         try:
             result = work()
         except BaseException as e:  # noqa: BLE001 - handed to the caller's thread
-            box["error"] = e
+            errors.append(e)
             return
         with lock:
             if gave_up.is_set():
                 abandon(result)
             else:
-                box["result"] = result
+                results.append(result)
 
     thread = threading.Thread(target=run, name="dask-connect", daemon=True)
     thread.start()
     thread.join(seconds)
     with lock:
-        if thread.is_alive() or not box:
+        if thread.is_alive() or not (results or errors):
             gave_up.set()
             raise TimeoutError
-    if "error" in box:
-        raise box["error"]
-    return box["result"]
+    if errors:
+        raise errors[0]
+    return results[0]
 
 
-def connect(address: str, seconds: float = CONNECT_SECONDS) -> Any:
+def connect(address: str, seconds: float = CONNECT_SECONDS) -> Client:
     """A Dask client of the scheduler at ``address`` whose workers run this crawler_ros,
     within ``seconds`` in all (connect, handshake, the workers' check); else SpecError in
     one line."""
@@ -211,10 +225,10 @@ def connect(address: str, seconds: float = CONNECT_SECONDS) -> Any:
     security = _security(address)
     start = time.monotonic()
 
-    def work() -> Any:
+    def work() -> Client:
         asyncio.run(_handshake(address, seconds, security))
         left = max(1.0, seconds - (time.monotonic() - start))
-        client: Any = Client(address, timeout=left, security=security)
+        client = Client(address, timeout=left, security=security)
         try:
             _check_workers(client)
         except BaseException:
@@ -243,7 +257,7 @@ def _worker_version() -> str:
     return __version__
 
 
-def _check_workers(client: Any) -> None:
+def _check_workers(client: Client) -> None:
     """Every worker runs this crawler_ros version (else results could differ silently)."""
     try:
         versions = client.run(_worker_version)
@@ -263,7 +277,7 @@ def _check_workers(client: Any) -> None:
 # -- running -------------------------------------------------------------------------------
 
 
-def run_sweep(out: SweepDir, workers: int | None = None, scheduler: str | Any = None,
+def run_sweep(out: SweepDir, workers: int | None = None, scheduler: str | Client | None = None,
               on_chunk: Callable[[int], None] | None = None,
               stored: set[int] | None = None) -> int:
     """Compute and store every chunk not yet stored; return how many were computed.
@@ -278,7 +292,7 @@ def run_sweep(out: SweepDir, workers: int | None = None, scheduler: str | Any = 
         stored = out.done_chunks()
     todo = [k for k in range(sweep.chunks) if k not in stored]
 
-    def done(k: int, columns: dict[str, list[Any]]) -> None:
+    def done(k: int, columns: Columns) -> None:
         out.write_chunk(k, columns)
         if on_chunk is not None:
             on_chunk(len(sweep.chunk_range(k)))
@@ -297,11 +311,11 @@ def run_sweep(out: SweepDir, workers: int | None = None, scheduler: str | Any = 
     return len(todo)
 
 
-def _windowed(submit: Callable[[int], Any], todo: Iterable[int], window: int,
-              wait_any: Callable[[set[Any]], tuple[set[Any], set[Any]]],
-              result: Callable[[Any], dict[str, list[Any]]], done: Done) -> None:
+def _windowed(submit: Callable[[int], F], todo: Iterable[int], window: int,
+              wait_any: Callable[[set[F]], tuple[set[F], set[F]]],
+              result: Callable[[F], Columns], done: Done) -> None:
     """Keep ``window`` chunks in flight; store each as it finishes."""
-    pending: dict[Any, int] = {}
+    pending: dict[F, int] = {}
     it: Iterator[int] = iter(todo)
     for k in it:
         pending[submit(k)] = k
@@ -325,7 +339,7 @@ def _pool_worker(parent: int) -> None:
         signal.signal(s, signal.SIG_DFL)
 
 
-def _pool_context() -> Any:
+def _pool_context() -> BaseContext:
     """Workers forked from this process (Linux: fast, and their parent is this process, which
     the death signal needs); spawned elsewhere."""
     return multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
@@ -358,7 +372,7 @@ def _on_pool(sweep: Sweep, todo: list[int], workers: int, done: Done) -> None:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _on_dask(sweep: Sweep, todo: list[int], scheduler: str | Any, done: Done) -> None:
+def _on_dask(sweep: Sweep, todo: list[int], scheduler: str | Client, done: Done) -> None:
     from distributed import wait as dask_wait
 
     client = connect(scheduler) if isinstance(scheduler, str) else scheduler
@@ -367,7 +381,7 @@ def _on_dask(sweep: Sweep, todo: list[int], scheduler: str | Any, done: Done) ->
         shared = client.scatter(sweep, broadcast=True)  # sent once, not with every task
         prefix = f"crawler-sweep-{sweep.digest[:12]}"
 
-        def submit(k: int) -> Any:
+        def submit(k: int) -> DaskFuture[Columns]:
             return client.submit(compute_chunk, shared, k, key=f"{prefix}-{k}", retries=2)
 
         def lost(e: BaseException) -> SpecError:
@@ -376,16 +390,17 @@ def _on_dask(sweep: Sweep, todo: list[int], scheduler: str | Any, done: Done) ->
                                             f"stored are kept: run the same command again "
                                             f"to resume")
 
-        def wait_any(fs: set[Any]) -> tuple[set[Any], set[Any]]:
+        def wait_any(fs: set[DaskFuture[Columns]]
+                     ) -> tuple[set[DaskFuture[Columns]], set[DaskFuture[Columns]]]:
             try:
                 r = dask_wait(list(fs), return_when="FIRST_COMPLETED")
             except (CancelledError, asyncio.CancelledError, OSError, TimeoutError) as e:
                 raise lost(e) from None
             return set(r.done), set(r.not_done)
 
-        def result(f: Any) -> dict[str, list[Any]]:
+        def result(f: DaskFuture[Columns]) -> Columns:
             try:
-                out: dict[str, list[Any]] = f.result()
+                out: Columns = f.result()
             except (CancelledError, asyncio.CancelledError, OSError, TimeoutError) as e:
                 raise lost(e) from None
             f.release()
