@@ -15,6 +15,12 @@ from setuptools import Extension, find_packages, setup
 PACKAGE = "crawler_ros"
 VERSION = "0.1.0"  # == package.xml and crawler_ros.__version__ (test_packaging checks)
 
+#: The compiled solver: a thin CPython binding (model/_kernel*.c) over the plain-C solver in
+#: model/csrc/ (no Python.h there).
+KERNEL = [f"{PACKAGE}/model/_kernel.c", f"{PACKAGE}/model/_kernel_batch.c",
+          *sorted(glob(f"{PACKAGE}/model/csrc/*.c"))]
+KERNEL_HEADERS = [f"{PACKAGE}/model/_kernel.h", *sorted(glob(f"{PACKAGE}/model/csrc/*.h"))]
+
 
 def _requirements() -> ModuleType:
     """crawler_ros/requirements.py, the one list of dependencies, read before installing."""
@@ -50,7 +56,7 @@ setup(
     ],
     packages=find_packages(exclude=["test", "test.*", "bench"]),
     # the interface definitions crawler-ros build-interfaces builds, and its CMake fix-ups
-    package_data={PACKAGE: ["py.typed"],
+    package_data={PACKAGE: ["py.typed", "model/_kernel.pyi"],
                   f"{PACKAGE}.interfaces": ["cmake/*.cmake", "definitions/COLCON_IGNORE",
                                             "definitions/*/package.xml",
                                             "definitions/*/CMakeLists.txt",
@@ -69,8 +75,9 @@ setup(
     # the compiled solver; optional so that a machine without a C compiler still installs the
     # bag tools (simulating then says in one line what to install)
     ext_modules=[Extension(
-        f"{PACKAGE}.model._kernel", [f"{PACKAGE}/model/_kernel.c"],
-        extra_compile_args=["-O2", "-ffp-contract=off"], optional=True)],
+        f"{PACKAGE}.model._kernel", KERNEL,
+        depends=KERNEL_HEADERS, extra_compile_args=["-O2", "-ffp-contract=off"],
+        optional=True)],
     zip_safe=False,
     entry_points={
         "console_scripts": [

@@ -1,4 +1,8 @@
-"""The compiled solver (``_kernel.c``): the one implementation of projection and evolution.
+"""The compiled solver: the one implementation of projection and evolution.
+
+The algorithm is plain C in ``csrc/`` (``solver.h`` maps it: polytope, projection, evolution,
+events, schedules, periodic runs); ``_kernel.c`` is its CPython binding, typed in
+``_kernel.pyi``.
 
 Building it needs a C compiler and the Python headers at install time. Without them the
 package still imports (parameters, schedules, the stasis domain all work), and the first
@@ -13,14 +17,16 @@ from .events import Slip
 from .params import ModelError
 from .polytope import Bound
 
+_compiled: ModuleType | None
 try:
-    from . import _kernel as _compiled
+    from . import _kernel
 except ImportError:  # built without a C compiler or Python headers
     _compiled = None
 else:
     # the kernel hands back faces and slips as these enum members (values -1, 0, +1)
-    _compiled.members((Bound.BACKWARD, Bound.NONE, Bound.FORWARD),
-                      (Slip.BACKWARD, Slip.STILL, Slip.FORWARD))
+    _kernel.members((Bound.BACKWARD, Bound.NONE, Bound.FORWARD),
+                    (Slip.BACKWARD, Slip.STILL, Slip.FORWARD))
+    _compiled = _kernel
 
 INSTALL_HINT = ("the compiled solver crawler_ros.model._kernel was not built: install a C "
                 "compiler and the Python headers (e.g. `apt install gcc python3-dev`), then "
