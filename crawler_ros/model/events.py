@@ -9,9 +9,14 @@ from __future__ import annotations
 from collections.abc import Iterator
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import Any, NamedTuple, TextIO
+from typing import TYPE_CHECKING, NamedTuple, TextIO
 
 from .polytope import Bound, Face
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from ._kernel import Solver
 
 
 class Slip(IntEnum):
@@ -75,17 +80,17 @@ class EventLog:
     arrays without making any. ``clear()`` drops them (the count in ``event_count`` stays).
     """
 
-    def __init__(self, solver: object) -> None:
+    def __init__(self, solver: Solver) -> None:
         self._solver = solver
 
     def __len__(self) -> int:
-        return self._solver.event_len  # type: ignore[attr-defined, no-any-return]
+        return self._solver.event_len
 
     def __getitem__(self, i: int) -> Event:
-        return Event(*self._solver.event(i))  # type: ignore[attr-defined]
+        return Event(*self._solver.event(i))
 
     def __iter__(self) -> Iterator[Event]:
-        get = self._solver.event  # type: ignore[attr-defined]
+        get = self._solver.event
         return (Event(*get(i)) for i in range(len(self)))
 
     def __eq__(self, other: object) -> bool:
@@ -93,20 +98,20 @@ class EventLog:
             return list(self) == list(other)
         return NotImplemented
 
-    __hash__ = None  # type: ignore[assignment]
+    # (with __eq__ and no __hash__ of its own, an EventLog is unhashable, as a list is)
 
     def __repr__(self) -> str:
         return f"EventLog({len(self)} events)"
 
     def clear(self) -> None:
         """Drop the recorded events."""
-        self._solver.clear_events()  # type: ignore[attr-defined]
+        self._solver.clear_events()
 
     def columns(self) -> EventColumns:
         """``time`` (float64), ``leg`` (int32, 0-based), ``before``/``after`` (int8 slips)."""
         import numpy as np
 
-        t, leg, before, after = self._solver.events()  # type: ignore[attr-defined]
+        t, leg, before, after = self._solver.events()
         return EventColumns(np.frombuffer(t, np.float64), np.frombuffer(leg, np.int32),
                             np.frombuffer(before, np.int8), np.frombuffer(after, np.int8))
 
@@ -114,10 +119,10 @@ class EventLog:
 class EventColumns(NamedTuple):
     """Recorded events as numpy columns (read-only views)."""
 
-    time: Any
-    leg: Any
-    before: Any
-    after: Any
+    time: np.ndarray
+    leg: np.ndarray
+    before: np.ndarray
+    after: np.ndarray
 
 
 #: Events written per chunk by ``write_event_items`` (bounds the memory of one chunk).

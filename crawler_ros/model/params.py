@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Union
 
@@ -32,7 +32,7 @@ def finite_number(field: str, value: object) -> float:
     try:
         x = float(value)
     except OverflowError:  # an integer beyond the largest double (a 400-digit number)
-        raise ModelError(field, f"must be finite, got an integer of {value.bit_length()} "
+        raise ModelError(field, f"must be finite, got an integer of {int(value).bit_length()} "
                                 "bits") from None
     if not math.isfinite(x):
         raise ModelError(field, f"must be finite, got {x!r}")
@@ -41,18 +41,22 @@ def finite_number(field: str, value: object) -> float:
 
 def finite_vector(field: str, values: object, length: int | None = None) -> tuple[float, ...]:
     """Return ``values`` as a tuple of finite floats, optionally of a given length."""
-    if isinstance(values, (str, bytes)):
-        raise ModelError(field, f"expected a list of numbers, got {cut(repr(values))}")
-    if not isinstance(values, Sequence):
-        try:
-            values = list(values)  # numpy arrays and other iterables
-        except TypeError:
-            raise ModelError(field, f"expected a list of numbers, got {cut(repr(values))}"
-                             ) from None
-    out = tuple(finite_number(f"{field}[{i}]", v) for i, v in enumerate(values))
+    out = tuple(finite_number(f"{field}[{i}]", v) for i, v in enumerate(_items(field, values)))
     if length is not None and len(out) != length:
         raise ModelError(field, f"expected {length} values, got {len(out)}")
     return out
+
+
+def _items(field: str, values: object) -> Sequence[object]:
+    """A list's items: a sequence as it is, numpy arrays and other iterables listed."""
+    if isinstance(values, Sequence) and not isinstance(values, (str, bytes)):
+        return values
+    if isinstance(values, Iterable) and not isinstance(values, (str, bytes)):
+        try:
+            return list(values)
+        except TypeError:  # a 0-d numpy array, say
+            pass
+    raise ModelError(field, f"expected a list of numbers, got {cut(repr(values))}")
 
 
 def _positive_vector(field: str, values: object, length: int | None = None) -> tuple[float, ...]:

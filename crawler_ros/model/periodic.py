@@ -497,7 +497,7 @@ def _run_one(params: CrawlerParams, durations: list[float], rates: list[float],
     raw = memoryview(flat).cast("B")
     steps = len(durations)
     widths = {"n": n, "n1": n + 1, 1: 1, "steps": steps, "rates": steps * n}
-    views: dict[str, memoryview] = {}
+    views: dict[str, memoryview[float]] = {}
     at = 0
     for name, width in _ONE:
         size = widths[width]
@@ -545,7 +545,7 @@ def run_periodic_many(items: Sequence[tuple[CrawlerParams, Sequence[Step]]],
     groups: dict[tuple[int, int], list[int]] = {}
     for i, (params, period) in enumerate(items):
         groups.setdefault((params.segments, len(period)), []).append(i)
-    out: list[PeriodicResult | None] = [None] * len(items)
+    out: dict[int, PeriodicResult] = {}
     for (n, _), rows in groups.items():
         periods = [_columns(items[i][1], n) for i in rows]
         cols = _solve(*_params_columns([items[i][0] for i in rows]),  # validated params
@@ -553,5 +553,5 @@ def run_periodic_many(items: Sequence[tuple[CrawlerParams, Sequence[Step]]],
                       max_periods, None, None)
         for j, i in enumerate(rows):
             out[i] = _result(cols, j)
-    return out  # type: ignore[return-value]
+    return [out[i] for i in range(len(items))]
 

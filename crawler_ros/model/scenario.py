@@ -9,11 +9,11 @@ from pathlib import Path
 from .. import documents
 from ..documents import DocumentError, Policy
 from .evolution import Crawler
-from .params import DEFAULTS, LARGEST, CrawlerParams, ModelError, finite_vector
+from .params import DEFAULTS, LARGEST, CrawlerParams, ModelError, finite_number, finite_vector
 from .polytope import initial_state
 from .schedule import MAX_DEPTH, Schedule, parse_schedule, segments_of, stroke
 from .steps import Item, Step
-from .strategies import gait_schedule
+from .strategies import gait_schedule, whole_periods
 
 
 @dataclass(frozen=True)
@@ -68,10 +68,11 @@ def scenario_from_dict(data: object) -> Scenario:
         _reject_unknown("gait", gait, {"name", "amplitude", "phase_duration", "periods"})
         if "name" not in gait or "amplitude" not in gait:
             raise ModelError("gait", "needs at least 'name' and 'amplitude'")
-        schedule = gait_schedule(str(gait["name"]), gait["amplitude"],  # type: ignore[arg-type]
-                                 gait.get("phase_duration", 1.0),  # type: ignore[arg-type]
-                                 gait.get("periods", 1), n)  # type: ignore[arg-type]
-        amplitude = float(gait["amplitude"])  # type: ignore[arg-type]  # gait_schedule checked
+        # checked in gait_schedule's order (periods, then its steps' numbers), for their types
+        periods = whole_periods(gait.get("periods", 1))
+        amplitude = finite_number("amplitude", gait["amplitude"])
+        tau = finite_number("phase_duration", gait.get("phase_duration", 1.0))
+        schedule = gait_schedule(str(gait["name"]), amplitude, tau, periods, n)
     initial_state(params, eps, legs)  # the initial tension is in K
     check_finite(params, schedule)
     return Scenario(params, eps, legs, schedule, amplitude)

@@ -34,7 +34,7 @@ class Schedule:
         return _duration(self.items)
 
     @cached_property
-    def _program(self) -> tuple[array, array, array]:  # type: ignore[type-arg]
+    def _program(self) -> tuple[array[float], array[float], array[int]]:
         durations, rates, ops = array("d"), array("d"), array("q")
 
         def emit(items: Sequence[Item]) -> None:
@@ -55,7 +55,7 @@ class Schedule:
         emit(self.items)
         return durations, rates, ops
 
-    def program(self) -> tuple[array, array, array]:  # type: ignore[type-arg]
+    def program(self) -> tuple[array[float], array[float], array[int]]:
         """The schedule as the solver plays it: columns and a program of repeats.
 
         ``durations`` (float64, one per written step), ``rates`` (float64, N per step) and

@@ -70,10 +70,16 @@ def gait_steps(name: str, amplitude: float, phase_duration: float,
     return [Step(tau, tuple(eta * d for d in p)) for p in gait_phases(name, segments)]
 
 
+def whole_periods(value: object) -> int:
+    """A count of periods: a whole number >= 0 (else ModelError)."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise ModelError("periods", f"expected a whole number >= 0, got {value!r}")
+    return value
+
+
 def gait_schedule(name: str, amplitude: float, phase_duration: float = 1.0,
                   periods: int = 1, segments: int = 2) -> Schedule:
     """``periods`` periods of gait ``name`` as a Schedule."""
-    if isinstance(periods, bool) or not isinstance(periods, int) or periods < 0:
-        raise ModelError("periods", f"expected a whole number >= 0, got {periods!r}")
+    periods = whole_periods(periods)
     body = tuple(gait_steps(name, amplitude, phase_duration, segments))
     return Schedule(segments, (Repeat(periods, body),))

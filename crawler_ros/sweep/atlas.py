@@ -15,9 +15,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..model import closed_forms
-from .spec import SpecError, Sweep
+from .spec import SpecError, Sweep, segments_value
 
 #: |displacement per period| at most this, relative to the longest body of the sweep, is no
 #: motion: the round-off of an exact orbit that does not move (docs/model.md, "Exact limit
@@ -31,18 +32,22 @@ FIXED_RANGE = {"contraction": (0.0, 1.0)}
 #: MAX_PANELS in all; the others are held at their first value).
 MAX_PANEL_VALUES = 6
 MAX_PANELS = 16
+#: pyarrow's table and column types (``pyarrow.Table``, ``ChunkedArray``): pyarrow has no
+#: stubs, so they are Any to the type checker.
+ArrowTable = Any
+ArrowColumn = Any
 DERIVED = {"displacement_per_stroke": ("displacement_per_period", "stroke_per_period")}
 LABELS = {"friction_backward": "F-", "friction_forward": "F+", "amplitude": "amplitude eta tau",
           "stiffness": "k", "rest_length": "L", "segments": "N", "phase_duration": "tau"}
 
 
-def _column(table: Any, column: str) -> np.ndarray:
+def _column(table: ArrowTable, column: str) -> NDArray[np.float64]:
     """A result column as floats (null -> NaN), or a derived one."""
     if column in DERIVED:
         a, b = DERIVED[column]
         with np.errstate(divide="ignore", invalid="ignore"):
             return _column(table, a) / _column(table, b)
-    return table.column(column).to_numpy(zero_copy_only=False).astype(float)
+    return np.array(table.column(column).to_numpy(zero_copy_only=False), dtype=float)
 
 
 def _key(v: object) -> str:
@@ -50,7 +55,7 @@ def _key(v: object) -> str:
     return str(tuple(v)) if isinstance(v, (list, tuple)) else str(v)
 
 
-def _keys(col: Any) -> np.ndarray:
+def _keys(col: ArrowColumn) -> np.ndarray:
     """A column's values as match keys, vectorised where the type allows."""
     import pyarrow as pa
 
@@ -59,7 +64,7 @@ def _keys(col: Any) -> np.ndarray:
     return np.asarray(col.to_numpy(zero_copy_only=False)).astype(str)
 
 
-def _distinct(col: Any, keys: np.ndarray) -> list[object]:
+def _distinct(col: ArrowColumn, keys: np.ndarray) -> list[object]:
     """The distinct values of a column, in sorted order, as Python values."""
     _, first = np.unique(keys, return_index=True)
     out = [col[int(i)].as_py() for i in first]
@@ -70,27 +75,37 @@ def _distinct(col: Any, keys: np.ndarray) -> list[object]:
 def _uniform(v: object) -> float | None:
     if isinstance(v, (tuple, list)):
         return float(v[0]) if len(set(v)) == 1 else None
-    return float(v)  # type: ignore[arg-type]
+    if not isinstance(v, (int, float)):
+        raise TypeError(f"{type(v).__name__} where a crawler value belongs")
+    return float(v)
+
+
+def _n(sweep: Sweep, base: Mapping[str, object]) -> int:
+    """N of a panel: its own, or the sweep's crawler's."""
+    n = base.get("segments")
+    return segments_value(n) if n else _segments(sweep)
 
 
 def _threshold_curve(sweep: Sweep, fixed: Mapping[str, object], x: str, y: str,
-                     xs: Sequence[float], ys: Sequence[float]) -> tuple[list, list, str] | None:
+                     xs: Sequence[float], ys: Sequence[float]
+                     ) -> tuple[list[float], list[float], str] | None:
     """Points (x, y) of the threshold in this panel: one axis must be the amplitude."""
     if "amplitude" not in (x, y) or fixed.get("closed_loop"):
         return None
     other = y if x == "amplitude" else x
     line = np.linspace(min(xs if other == x else ys), max(xs if other == x else ys), 200)
     base = {**sweep.crawler, **sweep.gait, **fixed}
-    n = int(base.get("segments") or _segments(sweep))  # type: ignore[call-overload]
-    px, py, label = [], [], ""
+    n = _n(sweep, base)
+    px: list[float] = []
+    py: list[float] = []
+    label = ""
     for v in line:
         p = {**base, other: float(v)}
         k, length = _uniform(p["stiffness"]), _uniform(p["rest_length"])
         fp, fm = _uniform(p["friction_forward"]), _uniform(p["friction_backward"])
-        if None in (k, length, fp, fm):
+        if k is None or length is None or fp is None or fm is None:
             return None
-        t = closed_forms.threshold(str(p.get("gait", p["name"])), n, k, fp,  # type: ignore[arg-type]
-                                   fm)  # type: ignore[arg-type]
+        t = closed_forms.threshold(str(p.get("gait", p["name"])), n, k, fp, fm)
         amp = math.nan if t is None else t.amplitude
         label = t.formula if t is not None else label
         px.append(amp if x == "amplitude" else v)
@@ -109,7 +124,7 @@ def _lean_bound(sweep: Sweep, fixed: Mapping[str, object], x: str, y: str
     fp = _uniform(base["friction_forward"])
     if fp is None or "friction_forward" in (x, y):
         return None
-    n = int(base.get("segments") or _segments(sweep))  # type: ignore[call-overload]
+    n = _n(sweep, base)
     return ("x" if x == "friction_backward" else "y"), n * fp
 
 
@@ -117,7 +132,8 @@ def _most_segments(sweep: Sweep) -> int:
     """The largest N of the sweep (its body is at most that many of the longest segment)."""
     for a in sweep.axes:
         if a.name == "segments":
-            values = [int(v) for v in a.values] if a.values is not None else [int(a.high)]  # type: ignore[call-overload]  # noqa: E501 - Axis.values holds objects; segments are ints
+            values = ([segments_value(v) for v in a.values] if a.values is not None
+                      else [int(a.high)])
             return max(values)
     return _segments(sweep)
 
@@ -148,7 +164,7 @@ def draw_atlas(sweep: Sweep, results: str | Path, output: str | Path,
     kinds = sweep.column_types()
     numeric = [n for n in sweep.names if kinds[n] in ("float", "int")]
     # maps: a panel per gait and closed-loop setting; lines: a panel per gait, a line each
-    split = [n for n in ("gait", "closed_loop") if n in kinds and (n == "gait" or
+    split: list[str] = [n for n in ("gait", "closed_loop") if n in kinds and (n == "gait" or
                                                                    len(numeric) >= 2)]
     series = [n for n in ("closed_loop",) if n in kinds and n not in split]
     keys = {n: _keys(table.column(n)) for n in sweep.names if n not in numeric[:2]}
@@ -175,11 +191,12 @@ def draw_atlas(sweep: Sweep, results: str | Path, output: str | Path,
     lengths = [sweep.crawler["rest_length"]] + [
         v for a in sweep.axes if a.name == "rest_length" for v in
         (a.values if a.values is not None else (a.low, a.high))]
-    lmax = max(max(v) if isinstance(v, tuple) else v for v in lengths)  # type: ignore[type-var]
-    body = float(lmax) * _most_segments(sweep)  # type: ignore[arg-type]
+    lmax = max(max(v) if isinstance(v, tuple) else v for v in lengths)
+    body = float(lmax) * _most_segments(sweep)
     # no motion: from the displacement itself, whichever motion column is drawn
     still_points = np.abs(_column(table, "displacement_per_period")) <= ROUND_OFF * body
     mappable = None
+    shared: Normalize
     if is_motion:
         shared = TwoSlopeNorm(0.0, -scale - 1e-300, scale + 1e-300)
     elif column in FIXED_RANGE:
@@ -197,7 +214,7 @@ def draw_atlas(sweep: Sweep, results: str | Path, output: str | Path,
         ax.set_title(title, fontsize=9)
         if len(axes_names) < 2:
             x = axes_names[0] if axes_names else None
-            groups = [()] if not series else [(v,) for v in _distinct(
+            groups: list[tuple[object, ...]] = [()] if not series else [(v,) for v in _distinct(
                 table.column(series[0]), keys[series[0]])]
             for g in groups:
                 sel = idx[keys[series[0]][idx] == _key(g[0])] if series else idx

@@ -405,7 +405,7 @@ class Sweep:
             first = int(idx[0])
             segments, gait, closed = (column(k)[first] for k in (
                 "segments", "gait" if "gait" in columns else "name", "closed_loop"))
-            n = _n(segments)
+            n = segments_value(segments)
             rows = idx.tolist()
             parts = {}
             for k in CRAWLER_KEYS:
@@ -447,8 +447,8 @@ class Sweep:
         return out
 
 
-def _n(value: object) -> int:
-    """N as a column holds it: an int (numpy's, from a grid)."""
+def segments_value(value: object) -> int:
+    """N as a column or an axis holds it: an int (numpy's, from a grid)."""
     assert isinstance(value, (int, np.integer)), value
     return int(value)
 
@@ -564,13 +564,13 @@ def _gaits_and_segments(crawler: Mapping[str, Value], gait: Mapping[str, Value],
                         axes: Sequence[Axis]) -> list[tuple[str, int]]:
     names = _axis_values(axes, "gait", gait["name"])
     segments = _axis_values(axes, "segments", _segments_of(crawler))
-    return [(str(g), _n(n)) for g in names for n in segments]
+    return [(str(g), segments_value(n)) for g in names for n in segments]
 
 
 def _check_combinations(crawler: Mapping[str, Value], gait: Mapping[str, Value],
                         axes: Sequence[Axis]) -> None:
     """Refuse a SPEC with any (gait, N) pair, list length or closed loop that cannot run."""
-    segments = [_n(n) for n in _axis_values(axes, "segments", _segments_of(crawler))]
+    segments = [segments_value(n) for n in _axis_values(axes, "segments", _segments_of(crawler))]
     for g, n in _gaits_and_segments(crawler, gait, axes):
         try:
             gait_phases(g, n)
