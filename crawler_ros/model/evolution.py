@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from itertools import islice
-from typing import Any
+from typing import TYPE_CHECKING
 
 from . import kernel
 from .events import EventLog, Regime
@@ -22,6 +22,9 @@ from .params import LARGEST, CrawlerParams, ModelError
 from .polytope import StasisDomain, check_tension, friction_forces, initial_state
 from .schedule import Schedule
 from .steps import Step
+
+if TYPE_CHECKING:
+    from ._kernel import Solver
 
 #: Safety net: a constant-rate interval meets at most this many faces per leg.
 MAX_EVENTS_PER_LEG = 8
@@ -68,15 +71,22 @@ class CrawlerState:
 SegmentCallback = Callable[[float, "Crawler"], None]
 
 
-def solver_model(params: CrawlerParams) -> tuple[Any, ...]:
+#: The arguments of the compiled ``Solver`` (and ``set_model``): a, k, L, F+, F- per segment
+#: or leg, the snap tolerance, the tie break, the contacts per leg.
+SolverModel = tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...], tuple[float, ...],
+                    tuple[float, ...], float, float, int]
+
+
+def solver_model(params: CrawlerParams) -> SolverModel:
     """The arguments of ``_kernel.Solver`` (and ``set_model``) for ``params``."""
     return (params.spring, params.stiffness, params.rest_length, params.friction_forward,
             params.friction_backward, SNAP * params.force_scale, TIE, MAX_EVENTS_PER_LEG)
 
 
-def new_solver(params: CrawlerParams) -> Any:
+def new_solver(params: CrawlerParams) -> Solver:
     """A compiled solver for ``params`` (KernelMissingError if it was not built)."""
-    return kernel.require().Solver(*solver_model(params))
+    kernel.require()
+    return kernel.compiled.Solver(*solver_model(params))
 
 
 class Crawler:

@@ -17,16 +17,18 @@ from .events import Slip
 from .params import ModelError
 from .polytope import Bound
 
-_compiled: ModuleType | None
+# ``compiled`` is the binding, typed by its stub; bound only if it was built (``require()``
+# first: it raises KernelMissingError otherwise)
 try:
     from . import _kernel
 except ImportError:  # built without a C compiler or Python headers
-    _compiled = None
+    _built = False
 else:
+    _built = True
+    compiled = _kernel
     # the kernel hands back faces and slips as these enum members (values -1, 0, +1)
-    _kernel.members((Bound.BACKWARD, Bound.NONE, Bound.FORWARD),
-                    (Slip.BACKWARD, Slip.STILL, Slip.FORWARD))
-    _compiled = _kernel
+    compiled.members((Bound.BACKWARD, Bound.NONE, Bound.FORWARD),
+                     (Slip.BACKWARD, Slip.STILL, Slip.FORWARD))
 
 INSTALL_HINT = ("the compiled solver crawler_ros.model._kernel was not built: install a C "
                 "compiler and the Python headers (e.g. `apt install gcc python3-dev`), then "
@@ -42,11 +44,11 @@ class KernelMissingError(ModelError):
 
 def available() -> bool:
     """True if the compiled solver was built and can be imported."""
-    return _compiled is not None
+    return _built
 
 
 def require() -> ModuleType:
     """The compiled solver module, or KernelMissingError saying what to install."""
-    if _compiled is None:
+    if not _built:
         raise KernelMissingError()
-    return _compiled
+    return compiled

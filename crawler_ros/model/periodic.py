@@ -272,7 +272,8 @@ def _solve(k: np.ndarray, length: np.ndarray, fp: np.ndarray, fm: np.ndarray, d:
     _check_finite(k, length, d, r, max_periods)
     if not m:
         return {name: np.zeros(0, dtype=_DTYPES[c.kind]) for name, c in COLUMNS.items()}
-    out = kernel.require().periodic_batch(
+    kernel.require()
+    out = kernel.compiled.periodic_batch(
         stiffness=k, rest_length=length, friction_forward=fp, friction_backward=fm,
         durations=d, rates=r, max_periods=max_periods, tol=PERIODIC_TOL, tie=TIE,
         max_contacts_per_leg=MAX_EVENTS_PER_LEG, exact=exact,
@@ -505,13 +506,14 @@ def _run_one(params: CrawlerParams, durations: list[float], rates: list[float],
         views[name] = (part.cast("d") if width in (1, "steps") else
                        part.cast("d", (steps, n) if width == "rates" else (1, size)))
         at += size
-    out = kernel.require().periodic_batch(
+    kernel.require()
+    out = kernel.compiled.periodic_batch(
         **views, max_periods=max_periods, tol=PERIODIC_TOL, tie=TIE,
         max_contacts_per_leg=MAX_EVENTS_PER_LEG, exact=exact)
     if out["outside"][0]:
         StasisDomain(params).check(tension, "initial")
         raise ModelError("initial", "tension outside the stasis domain")  # not reached
-    row = {name: view[0] for name, view in out.items()}
+    row: dict[str, object] = {name: view[0] for name, view in out.items()}
     row["stroke_per_period"] = sum(abs(r) * d for i, d in enumerate(durations)
                                    for r in rates[i * n:(i + 1) * n])
     return result_of(row)
