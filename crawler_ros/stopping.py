@@ -21,11 +21,14 @@ from __future__ import annotations
 import contextlib
 import signal
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from types import FrameType
 
 #: The signals that stop a run, in the order they are installed.
 STOP_SIGNALS: tuple[signal.Signals, ...] = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+#: A handler as ``signal.signal`` takes it (``getsignal``'s None, one set in C, is put back as
+#: SIG_DFL).
+Handler = Callable[[int, FrameType | None], object] | int | signal.Handlers
 
 
 class Interrupted(KeyboardInterrupt):
@@ -109,7 +112,7 @@ def installed() -> Iterator[None]:
     back on leaving; nested sections keep the outermost's. Outside the main thread (where
     Python allows no handler) nothing is installed, and stopping is left to whoever owns
     the main thread."""
-    previous: dict[int, object] = {}
+    previous: dict[int, Handler] = {}
     outermost = _state.installed == 0
     _state.installed += 1
     if outermost and threading.current_thread() is threading.main_thread():
@@ -126,6 +129,6 @@ def installed() -> Iterator[None]:
     finally:
         _state.installed -= 1
         for number, handler in previous.items():
-            signal.signal(number, handler)  # type: ignore[arg-type]
+            signal.signal(number, handler)
         if previous:
             _state.ours = []

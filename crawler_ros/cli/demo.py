@@ -17,7 +17,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import yaml
 
@@ -27,6 +27,11 @@ from ..model.strategies import GAITS, gait_phases, gait_steps
 from ..ros_env import Domain, environment_problem, localhost_only
 from ..timebase import to_ns
 from .plot import DPI, dpi_arg
+
+if TYPE_CHECKING:  # the ros extra, imported when the demo runs
+    from rclpy.executors import Executor
+
+    from ..nodes.foxglove_node import LiveBridge
 
 #: The topics the recorder must have subscribed to before the demo starts moving.
 RECORDED = ("state/legs", "state/segments", "state/regime", "state/events", "state/model",
@@ -62,7 +67,7 @@ def gait_segments(gait: str) -> int | None:
 
 def _gait_help() -> str:
     fixed: dict[int, list[str]] = {}
-    anyn = []
+    anyn: list[str] = []
     for g in ALL_GAITS:
         n = gait_segments(g)
         (anyn if n is None else fixed.setdefault(n, [])).append(g)
@@ -85,7 +90,7 @@ them is replaced unless --force is given. Needs the ros and plot extras.
 """
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Register ``demo``."""
     p = sub.add_parser(
         "demo", help="run simulator + gait + recorder; write a bag and a plot",
@@ -477,15 +482,16 @@ def _spin(args: argparse.Namespace, nodes: list[Any], recorder: Any, sim: Any, g
 VIEWER_WAIT_S = 120.0
 
 
-def _wait_for_viewer(executor: object, bridge: object, going: Callable[[], bool]) -> None:
+def _wait_for_viewer(executor: Executor, bridge: LiveBridge, going: Callable[[], bool]
+                     ) -> None:
     """Hold the (paused) run until a Foxglove client subscribes, at most VIEWER_WAIT_S."""
     print(f"waiting up to {VIEWER_WAIT_S:.0f} s for Foxglove to connect (Ctrl-C to stop)",
           flush=True)
     deadline = time.monotonic() + VIEWER_WAIT_S
-    while (not bridge.subscribed.is_set()  # type: ignore[attr-defined]
+    while (not bridge.subscribed.is_set()
            and time.monotonic() < deadline and going()):
-        executor.spin_once(timeout_sec=0.05)  # type: ignore[attr-defined]
-    if not bridge.subscribed.is_set() and going():  # type: ignore[attr-defined]
+        executor.spin_once(timeout_sec=0.05)
+    if not bridge.subscribed.is_set() and going():
         print("no Foxglove client connected: running anyway", flush=True)
 
 
@@ -515,11 +521,11 @@ def _report(args: argparse.Namespace, gaits: list[str], output: Path, tau: float
     for g, period_ns, block in blocks:
         end = block + args.periods * period_ns  # the end of this gait's block ...
         start = end - period_ns  # ... and of its last full period
-        have = min((s for s in stamps if s >= start), default=None), \
-            min((s for s in stamps if s >= end), default=None)
-        if None in have:
+        first = min((s for s in stamps if s >= start), default=None)
+        last = min((s for s in stamps if s >= end), default=None)
+        if first is None or last is None:
             continue
-        a, b = legs[have[0]], legs[have[1]]
+        a, b = legs[first], legs[last]
         measured = sum(y - x for x, y in zip(a, b)) / len(a)
         want = closed_forms.displacement(g, args.amplitude, args.segments,
                                          fm=args.friction_backward)

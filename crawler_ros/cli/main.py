@@ -96,7 +96,7 @@ def _extra_of(module: str | None) -> str | None:
     return next((x for x, (_w, mods) in EXTRAS.items() if top in mods), None)
 
 
-def _register(sub: argparse._SubParsersAction, module: str,  # type: ignore[type-arg]
+def _register(sub: argparse._SubParsersAction[argparse.ArgumentParser], module: str,
               commands: tuple[str, ...]) -> None:
     """Register a sub-command module's commands; if the module cannot import a dependency
     (an extra, or a runtime package a ROS install lacks), stand-ins that take any arguments,

@@ -26,7 +26,7 @@ MAX_INTERVALS = 1_000_000_000
 QUOTED_RATE = 5e6
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Register the ``simulate`` sub-command."""
     p = sub.add_parser("simulate", help="run a schedule file through the exact solver",
                        description="Run a YAML/JSON schedule file through the exact solver. "
@@ -279,8 +279,8 @@ def run(args: argparse.Namespace) -> int:
 
 def print_summary(r: dict[str, object], out: TextIO) -> None:
     """A few readable lines."""
-    e = r["energy"]
-    assert isinstance(e, dict)
+    e, faces = r["energy"], r["faces"]
+    assert isinstance(e, dict) and isinstance(faces, list)
 
     def vec(v: object) -> str:
         assert isinstance(v, list)
@@ -292,13 +292,15 @@ def print_summary(r: dict[str, object], out: TextIO) -> None:
     out.write(f"displacement  {r['displacement']:.6g} (mean over legs)\n")
     out.write(f"eps           {vec(r['eps'])}\n")
     out.write(f"tension       {vec(r['tension'])}\n")
-    out.write(f"regime        {r['regime']}  faces: {', '.join(r['faces']) or 'none'}"  # type: ignore[arg-type]
+    out.write(f"regime        {r['regime']}  faces: {', '.join(faces) or 'none'}"
               f"{'' if r['unique'] else '  (leg motion was not unique at some moment)'}\n")
     out.write(f"events        {r['event_count']}\n")
     out.write(f"energy        stored {e['stored']:.6g}, dissipated {e['dissipated']:.6g}, "
               f"work {e['work']:.6g} (imbalance {e['imbalance']:.2g})\n")
     if "stasis_margin" in r:
-        out.write(f"hint          {margin_text(r['stasis_margin'])}\n")  # type: ignore[arg-type]
+        margin = r["stasis_margin"]
+        assert margin is None or isinstance(margin, dict)
+        out.write(f"hint          {margin_text(margin)}\n")
 
 
 def periodic_dict(scenario: Scenario) -> dict[str, object]:

@@ -9,7 +9,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import TYPE_CHECKING, NamedTuple, TextIO
+from typing import IO, TYPE_CHECKING, NamedTuple
 
 from .polytope import Bound, Face
 
@@ -129,7 +129,7 @@ class EventColumns(NamedTuple):
 JSON_CHUNK = 65536
 
 
-def write_event_items(log: EventLog, stream: TextIO) -> int:
+def write_event_items(log: EventLog, stream: IO[str]) -> int:
     """Write ``log``'s events as ``Event.as_dict()`` JSON objects joined by ``, ``; the count.
 
     The text between the brackets of ``json.dumps([e.as_dict() for e in log])``, streamed

@@ -12,6 +12,7 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
+from typing import Unpack
 
 from rclpy.clock import Clock as RclClock
 from rclpy.clock import ClockType
@@ -25,9 +26,10 @@ from .. import dialect, timebase
 from ..control import CalibratedGait
 from ..control.gait import GaitPlan, known_segments, plan_if_known
 from ..model import ModelError
+from ..parameters import Values
 from ..tables import GAIT
 from . import qos
-from .runner import declare, ros_duration, run_node, watch
+from .runner import NodeOptions, declare, ros_duration, run_node, watch
 
 #: Longest wait for the simulator to take the last command before exiting.
 ACK_TIMEOUT_S = 2.0
@@ -38,8 +40,8 @@ FIRST_ANSWER_WAIT_S = 5.0
 class CrawlerGaitNode(Node):
     """The gait controller; see ``crawler_gait --help``."""
 
-    def __init__(self, **kwargs: object) -> None:
-        super().__init__("crawler_gait", **kwargs)  # type: ignore[arg-type]
+    def __init__(self, **kwargs: Unpack[NodeOptions]) -> None:
+        super().__init__("crawler_gait", **kwargs)
         self.values = declare(self, GAIT)
         # N from segments, the gait file or the closed loop, checked at once; else learnt
         # from the crawler (and checked then)
@@ -67,8 +69,7 @@ class CrawlerGaitNode(Node):
         if self.sim_time:
             self.create_subscription(Clock, "/clock", self._on_clock, qos.CLOCK)
         else:
-            self.create_timer(1.0 / float(self.values["command_rate"]),  # type: ignore[arg-type]
-                              self._on_timer)
+            self.create_timer(1.0 / self.values.number("command_rate"), self._on_timer)
         watch(self, GAIT, self._validate, self._apply)
         self.get_logger().info(
             f"crawler_gait: {self.values['gait']}"
@@ -77,12 +78,11 @@ class CrawlerGaitNode(Node):
 
     # -- configuration ------------------------------------------------------------------
 
-    def _validate(self, values: dict[str, object]) -> tuple[dict[str, object],
-                                                            GaitPlan | None]:
+    def _validate(self, values: Values) -> tuple[Values, GaitPlan | None]:
         n = self.segments or known_segments(values)
         return values, None if n is None else GaitPlan(values, n)
 
-    def _apply(self, checked: tuple[dict[str, object], GaitPlan | None]) -> None:
+    def _apply(self, checked: tuple[Values, GaitPlan | None]) -> None:
         self.values, plan = checked
         if plan is not None:  # restarts the gait at the next clock
             self.plan, self.segments = plan, plan.segments
@@ -94,7 +94,8 @@ class CrawlerGaitNode(Node):
     def _learn_segments(self, n: int) -> None:
         """The crawler's N, from the first state or model message; answers a clock that
         came before it (open loop: the closed loop waits for the state at that time)."""
-        if self.segments is not None or not 1 <= n <= GAIT["segments"].high:  # type: ignore
+        high = GAIT["segments"].high  # the table's bound on N
+        if self.segments is not None or high is None or not 1 <= n <= high:
             return
         try:
             self.plan = GaitPlan(self.values, n)
@@ -224,7 +225,7 @@ class CrawlerGaitNode(Node):
     def unfinished(self) -> str:
         """What a stop signal cut short (run_node's question): a finite gait before its end;
         nothing for an endless one (periods 0), which a signal ends normally."""
-        periods = int(self.values["periods"])  # type: ignore[call-overload]
+        periods = self.values.integer("periods")
         if self.finished or not periods:
             return ""
         where = f"at {self.last_label}" if self.last_label else "before its first command"
@@ -239,7 +240,7 @@ class CrawlerGaitNode(Node):
         if tension is None:  # wall time: the newest state
             tension = self.tension[max(self.tension)] if self.tension else (0.0,) * closed.n
         dt = self._tick_s(now_ns) if self.sim_time else \
-            1.0 / float(self.values["command_rate"])  # type: ignore[arg-type]
+            1.0 / self.values.number("command_rate")
         rate = closed.rate(tension, dt)
         return rate, f"period={closed.period} phase={closed.phase} leg={closed.leg + 1}"
 

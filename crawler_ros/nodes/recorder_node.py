@@ -10,12 +10,14 @@ from __future__ import annotations
 import re
 import shutil
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Unpack
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.topic_endpoint_info import TopicEndpointInfo
 from std_srvs.srv import Trigger
 
 from .. import timebase
@@ -24,7 +26,7 @@ from ..parameters import ConfigError
 from ..tables import RECORDER
 from .message_types import message_class
 from .qos import EVENTUAL, for_recording, to_bag
-from .runner import declare, run_node
+from .runner import NodeOptions, declare, run_node
 
 #: Smallest split sizes: below them a new file every few messages helps nobody.
 MIN_SPLIT_SIZE = 1 << 20
@@ -43,34 +45,34 @@ def _regex(name: str, text: str) -> re.Pattern[str] | None:
 class CrawlerRecorderNode(Node):
     """The recorder."""
 
-    def __init__(self, **kwargs: object) -> None:
-        super().__init__("crawler_recorder", **kwargs)  # type: ignore[arg-type]
+    def __init__(self, **kwargs: Unpack[NodeOptions]) -> None:
+        super().__init__("crawler_recorder", **kwargs)
         p = declare(self, RECORDER)
         # everything is checked before the bag exists: a refused start leaves no file behind
-        self.regex = _regex("regex", str(p["regex"]))
-        self.exclude_regex = _regex("exclude_regex", str(p["exclude_regex"]))
-        self.wanted = self._names("topics", p["topics"])  # type: ignore[arg-type]
-        self.exclude = self._names("exclude", p["exclude"])  # type: ignore[arg-type]
-        if 0 < int(p["split_size"]) < MIN_SPLIT_SIZE:  # type: ignore[arg-type]
+        self.regex = _regex("regex", p.text("regex"))
+        self.exclude_regex = _regex("exclude_regex", p.text("exclude_regex"))
+        self.wanted = self._names("topics", p.texts("topics"))
+        self.exclude = self._names("exclude", p.texts("exclude"))
+        split_size, split_duration = p.integer("split_size"), p.number("split_duration")
+        if 0 < split_size < MIN_SPLIT_SIZE:
             raise ConfigError("split_size", f"must be 0 (never) or >= {MIN_SPLIT_SIZE} bytes, "
-                                            f"got {p['split_size']}")
-        if 0 < float(p["split_duration"]) < MIN_SPLIT_DURATION:  # type: ignore[arg-type]
+                                            f"got {split_size}")
+        if 0 < split_duration < MIN_SPLIT_DURATION:
             raise ConfigError("split_duration", f"must be 0 (never) or >= "
                                                 f"{MIN_SPLIT_DURATION:g} s, got "
-                                                f"{p['split_duration']:g}")
+                                                f"{split_duration:g}")
         if not self.wanted and self.regex is None:
             raise ConfigError("topics", "nothing to record (no topics and no regex)")
         try:
-            output = Path(str(p["output"])) if p["output"] else new_bag_path()
+            output = Path(p.text("output")) if p.text("output") else new_bag_path()
         except BagExistsError as e:
             raise ConfigError("output", str(e)) from None
         if output.exists() or output.is_symlink():
             raise ConfigError("output", f"{output} exists; a recording is never overwritten")
         try:
             self.writer = BagWriter(
-                output, compression=str(p["compression"]), chunk_size=int(p["chunk_size"]),
-                split_size=int(p["split_size"]),
-                split_duration_ns=timebase.to_ns(float(p["split_duration"])))  # type: ignore
+                output, compression=p.text("compression"), chunk_size=p.integer("chunk_size"),
+                split_size=split_size, split_duration_ns=timebase.to_ns(split_duration))
         except (ValueError, OSError) as e:
             if not isinstance(e, FileExistsError) and output.is_dir() and \
                     not output.is_symlink():
@@ -80,11 +82,11 @@ class CrawlerRecorderNode(Node):
                                   ) from None
             raise ConfigError("output", str(e)) from None
         self.output = output
-        self.fsync = bool(p["fsync"])
+        self.fsync = p.flag("fsync")
         # the node clock is system time unless use_sim_time; reading it directly is cheaper
         sim_time = bool(self.get_parameter("use_sim_time").value)
-        self._now_ns = (lambda: self.get_clock().now().nanoseconds) if sim_time \
-            else time.time_ns
+        self._now_ns: Callable[[], int] = (
+            (lambda: self.get_clock().now().nanoseconds) if sim_time else time.time_ns)
         self.paused = False
         self.failed: str | None = None
         self.error: OSError | None = None  # what made the bag fail
@@ -95,9 +97,8 @@ class CrawlerRecorderNode(Node):
         self._subs: dict[str, object] = {}
         self._skipped: set[str] = set()
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(float(p["discovery_period"]), self._discover,  # type: ignore
-                          clock=steady)
-        self.create_timer(float(p["flush_period"]), self._flush, clock=steady)  # type: ignore
+        self.create_timer(p.number("discovery_period"), self._discover, clock=steady)
+        self.create_timer(p.number("flush_period"), self._flush, clock=steady)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", EVENTUAL)
         self.create_service(Trigger, "~/pause", self._on_pause)
@@ -144,9 +145,10 @@ class CrawlerRecorderNode(Node):
         self._skipped.add(topic)
         self.get_logger().warn(f"not recording {topic}: {reason}")
 
-    def _subscribe(self, topic: str, type_name: str, infos: Sequence[object]) -> None:
-        offered = [i.qos_profile for i in infos]  # type: ignore[attr-defined]
-        hashes = {str(_hash(i.topic_type_hash)) for i in infos}  # type: ignore[attr-defined]
+    def _subscribe(self, topic: str, type_name: str,
+                   infos: Sequence[TopicEndpointInfo]) -> None:
+        offered = [i.qos_profile for i in infos]
+        hashes = {str(_hash(i.topic_type_hash)) for i in infos}
         try:
             # a peer's type name is input: only installed interface types (ament index)
             msg_type = message_class(type_name)

@@ -11,9 +11,10 @@ import os
 import socket
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from typing import TypedDict, TypeVar
+from typing import Protocol, TypedDict, TypeVar, runtime_checkable
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -222,12 +223,13 @@ class NameGuard:
         if self.said or not (self.older or self.newer):
             return
         self.said = True
-        done = getattr(self.node, "done", None)
-        if self.older and time.monotonic() - self.started < NAME_WINDOW_S and done is not None:
-            print(f"[FATAL] {self.node.get_name()}: {self._refusal()}", file=sys.stderr,
+        node = self.node
+        if self.older and time.monotonic() - self.started < NAME_WINDOW_S and \
+                isinstance(node, EndingNode):
+            print(f"[FATAL] {node.get_name()}: {self._refusal()}", file=sys.stderr,
                   flush=True)
-            self.node.exit_code = 2  # type: ignore[attr-defined]
-            done.set()
+            node.exit_code = 2
+            node.done.set()
             return
         self.node.get_logger().error(
             f"another node named {self.full} ({self.older or self.newer}) is on this ROS "
@@ -254,6 +256,14 @@ def parameter_values(node: Node, names: Iterable[str],
     for p in changes:
         values[p.name] = p.value
     return values
+
+
+@runtime_checkable
+class EndingNode(Protocol):
+    """A node that can end itself: ``run_node`` returns ``exit_code`` once ``done`` is set."""
+
+    done: threading.Event
+    exit_code: int
 
 
 class NodeOptions(TypedDict, total=False):

@@ -13,7 +13,7 @@ from __future__ import annotations
 import ctypes
 import threading
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, Unpack
 
 from rclpy.clock import Clock as RclClock
 from rclpy.clock import ClockType
@@ -27,10 +27,11 @@ from trajectory_msgs.msg import JointTrajectory
 
 from .. import dialect, timebase
 from ..model import ModelError
+from ..parameters import Values
 from ..sim import Engine, RunState, SimConfig, SystemClock, TickResult
 from ..tables import SIM
 from . import qos
-from .runner import NameGuard, declare, run_node, watch
+from .runner import NameGuard, NodeOptions, declare, run_node, watch
 from .sim_services import ENABLE, STANDARD, SimServices, missing_interfaces
 from .state_messages import StatePublisher
 
@@ -51,8 +52,8 @@ RELEASE_ABOVE_BYTES = 1 << 20
 class CrawlerSimNode(Node):
     """The simulator node; see ``crawler_sim --help``."""
 
-    def __init__(self, **kwargs: object) -> None:
-        super().__init__("crawler_sim", **kwargs)  # type: ignore[arg-type]
+    def __init__(self, **kwargs: Unpack[NodeOptions]) -> None:
+        super().__init__("crawler_sim", **kwargs)
         values = declare(self, SIM)
         values["use_sim_time"] = self.get_parameter("use_sim_time").value
         cfg = SimConfig.from_values(values)
@@ -78,7 +79,7 @@ class CrawlerSimNode(Node):
         self._oversized: set[int] = set()  # readers that held a refused oversized sample
         missing = missing_interfaces()
         if missing:  # said once, in one line
-            self.get_logger().warn(  # type: ignore[no-untyped-call]  # rclpy: unannotated
+            self.get_logger().warn(
                 f"standard interfaces not installed ({', '.join(missing)}: no "
                 f"{', '.join(STANDARD[m] for m in missing)}); to enable them, {ENABLE}")
         self.calls = SimServices(self, missing)
@@ -98,7 +99,7 @@ class CrawlerSimNode(Node):
             + (f", real_time_factor {cfg.real_time_factor:g}" if cfg.clock_mode != "wall"
                else ""))
 
-    def _validate(self, values: dict[str, object]) -> SimConfig:
+    def _validate(self, values: Values) -> SimConfig:
         with self.lock:
             return self.engine.validate(values)
 
@@ -127,7 +128,7 @@ class CrawlerSimNode(Node):
         for index in sorted(self._oversized) if not self.engine.lockstep else ():
             self.destroy_subscription(self.commands[index])  # first: the pool is per topic
             self.commands[index] = self._command_reader(index)
-            self.get_logger().warn(  # type: ignore[no-untyped-call]  # rclpy: unannotated
+            self.get_logger().warn(
                 f"{self._command_specs[index][1]}: re-subscribed to give back the memory "
                 f"of a refused command above {RELEASE_ABOVE_BYTES} bytes")
         self._oversized.clear()
@@ -261,7 +262,7 @@ class CrawlerSimNode(Node):
     def _publish(self, tick: TickResult) -> None:
         self.out.publish(tick)
         if tick.feedback is not None:
-            self.calls.goal_feedback(*tick.feedback)  # type: ignore[misc]
+            self.calls.goal_feedback(*tick.feedback)
         if tick.stepped is not None:
             self.calls.step_feedback(*tick.stepped)
         if tick.feedback is not None or tick.stepped is not None:

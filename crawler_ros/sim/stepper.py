@@ -10,12 +10,16 @@ re-simulation of the recording does, so that both agree bit for bit.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from ..model import Crawler, Regime
 from ..timebase import seconds, to_ns
 from .config import SimConfig
 from .drives import RateDrive, StepsDrive
 from .notices import Notices
+
+if TYPE_CHECKING:
+    from .goals import Feedback
 
 Drive = RateDrive | StepsDrive
 
@@ -52,7 +56,7 @@ class TickResult:
     pieces: list[tuple[tuple[float, ...], float]] | None = None
     epoch: int = 0  # time resets so far (stamps start again at 0 after each)
     stepped: tuple[str, int, int] | None = None  # a step request: (owner, done, total)
-    feedback: object = None  # (goal id, goals.Feedback) of a FollowJointTrajectory goal
+    feedback: tuple[str, Feedback] | None = None  # of a FollowJointTrajectory goal, by id
 
 
 def take_events(crawler: Crawler, base_ns: int, t0: float) -> list[EventRow]:
