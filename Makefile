@@ -46,6 +46,7 @@ demo: $(STAMP)
 test: export CRAWLER_ROS_REQUIRE_INTERFACES = 1
 test: $(STAMP)
 	$(VENV)/bin/ruff check crawler_ros test bench
+	$(VENV)/bin/mypy
 	$(ROS_ENV) $(PY) -m pytest -q -n 2 --durations=10 test
 
 # the benchmarks are modules of the package bench/ (python -m bench.NAME, from here)

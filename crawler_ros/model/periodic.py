@@ -272,7 +272,8 @@ def _solve(k: np.ndarray, length: np.ndarray, fp: np.ndarray, fm: np.ndarray, d:
     _check_finite(k, length, d, r, max_periods)
     if not m:
         return {name: np.zeros(0, dtype=_DTYPES[c.kind]) for name, c in COLUMNS.items()}
-    out = kernel.require().periodic_batch(
+    kernel.require()
+    out = kernel.compiled.periodic_batch(
         stiffness=k, rest_length=length, friction_forward=fp, friction_backward=fm,
         durations=d, rates=r, max_periods=max_periods, tol=PERIODIC_TOL, tie=TIE,
         max_contacts_per_leg=MAX_EVENTS_PER_LEG, exact=exact,
@@ -497,7 +498,7 @@ def _run_one(params: CrawlerParams, durations: list[float], rates: list[float],
     raw = memoryview(flat).cast("B")
     steps = len(durations)
     widths = {"n": n, "n1": n + 1, 1: 1, "steps": steps, "rates": steps * n}
-    views: dict[str, memoryview] = {}
+    views: dict[str, memoryview[float]] = {}
     at = 0
     for name, width in _ONE:
         size = widths[width]
@@ -505,13 +506,14 @@ def _run_one(params: CrawlerParams, durations: list[float], rates: list[float],
         views[name] = (part.cast("d") if width in (1, "steps") else
                        part.cast("d", (steps, n) if width == "rates" else (1, size)))
         at += size
-    out = kernel.require().periodic_batch(
+    kernel.require()
+    out = kernel.compiled.periodic_batch(
         **views, max_periods=max_periods, tol=PERIODIC_TOL, tie=TIE,
         max_contacts_per_leg=MAX_EVENTS_PER_LEG, exact=exact)
     if out["outside"][0]:
         StasisDomain(params).check(tension, "initial")
         raise ModelError("initial", "tension outside the stasis domain")  # not reached
-    row = {name: view[0] for name, view in out.items()}
+    row: dict[str, object] = {name: view[0] for name, view in out.items()}
     row["stroke_per_period"] = sum(abs(r) * d for i, d in enumerate(durations)
                                    for r in rates[i * n:(i + 1) * n])
     return result_of(row)
@@ -545,7 +547,7 @@ def run_periodic_many(items: Sequence[tuple[CrawlerParams, Sequence[Step]]],
     groups: dict[tuple[int, int], list[int]] = {}
     for i, (params, period) in enumerate(items):
         groups.setdefault((params.segments, len(period)), []).append(i)
-    out: list[PeriodicResult | None] = [None] * len(items)
+    out: dict[int, PeriodicResult] = {}
     for (n, _), rows in groups.items():
         periods = [_columns(items[i][1], n) for i in rows]
         cols = _solve(*_params_columns([items[i][0] for i in rows]),  # validated params
@@ -553,5 +555,5 @@ def run_periodic_many(items: Sequence[tuple[CrawlerParams, Sequence[Step]]],
                       max_periods, None, None)
         for j, i in enumerate(rows):
             out[i] = _result(cols, j)
-    return out  # type: ignore[return-value]
+    return [out[i] for i in range(len(items))]
 

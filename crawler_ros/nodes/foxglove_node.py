@@ -25,7 +25,7 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, Unpack
 
 import foxglove
 from builtin_interfaces.msg import Time
@@ -33,6 +33,8 @@ from foxglove import Channel, Schema, Service, ServiceRequest
 from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
 from foxglove.websocket import (
     Capability,
+    ChannelView,
+    Client,
     PlaybackControlRequest,
     PlaybackState,
     ServerListener,
@@ -82,7 +84,7 @@ from ..tables import FOXGLOVE
 from . import player_controls
 from .message_types import message_class, service_class
 from .qos import COMMANDS, LATCHED, PARAMETER_EVENTS, VIEW
-from .runner import declare, run_node
+from .runner import NodeOptions, declare, run_node
 
 _ROS_TYPE = {Kind.DOUBLE: Parameter.Type.DOUBLE, Kind.INTEGER: Parameter.Type.INTEGER,
              Kind.BOOL: Parameter.Type.BOOL, Kind.STRING: Parameter.Type.STRING,
@@ -117,15 +119,15 @@ class _Listener(ServerListener):
     def __init__(self, bridge: LiveBridge) -> None:
         self.bridge = bridge
 
-    def on_get_parameters(self, client: Any, param_names: list[str],
+    def on_get_parameters(self, client: Client, param_names: list[str],
                           request_id: str | None = None) -> list[foxglove.Parameter]:
         return self.bridge.get_parameters(param_names)
 
-    def on_set_parameters(self, client: Any, parameters: list[foxglove.Parameter],
+    def on_set_parameters(self, client: Client, parameters: list[foxglove.Parameter],
                           request_id: str | None = None) -> list[foxglove.Parameter]:
         return self.bridge.set_parameters(parameters)
 
-    def on_subscribe(self, client: Any, channel: Any) -> None:
+    def on_subscribe(self, client: Client, channel: ChannelView) -> None:
         self.bridge.on_subscribe(str(channel.topic))
 
     def on_playback_control_request(self, playback_control_request: PlaybackControlRequest
@@ -320,9 +322,9 @@ class SimServices:
 
     def __init__(self, node: Node, sim: str, call_timeout: float) -> None:
         self.sim, self.call_timeout = sim, call_timeout
-        self.clients = {name: node.create_client(service_class(kind.type_name),
-                                                 f"{sim}/{name}")
-                        for name, kind in SIM_SERVICES.items()}
+        self.types = {name: service_class(kind.type_name) for name, kind in SIM_SERVICES.items()}
+        self.clients = {name: node.create_client(srv, f"{sim}/{name}")
+                        for name, srv in self.types.items()}
 
     def foxglove_services(self) -> list[Service]:
         """The services as the server advertises them."""
@@ -340,8 +342,7 @@ class SimServices:
         if not client.service_is_ready():
             raise ServiceCallError(f"{self.sim}/{name}: not available (is the simulator "
                                    "running?)")
-        # rclpy types srv_type as a protocol without its Request class
-        req = client.srv_type.Request()  # type: ignore[attr-defined]
+        req = self.types[name].Request()  # (rclpy types client.srv_type as a bare TypeVar)
         for field, value in fields.items():
             setattr(req, field, value)
         res = wait_future(client.call_async(req), self.call_timeout)
@@ -647,11 +648,15 @@ class LiveBridge:
 class CrawlerFoxgloveNode(Node):
     """The ``crawler_foxglove`` node: its parameters (FOXGLOVE table), one LiveBridge."""
 
-    def __init__(self, **kwargs: object) -> None:
-        super().__init__("crawler_foxglove", **kwargs)  # type: ignore[arg-type]
+    def __init__(self, **kwargs: Unpack[NodeOptions]) -> None:
+        super().__init__("crawler_foxglove", **kwargs)
         values = declare(self, FOXGLOVE)
         self.bridge: LiveBridge | None = None
-        self.bridge = LiveBridge(self, **values)  # type: ignore[arg-type]
+        self.bridge = LiveBridge(
+            self, namespace=values.text("namespace"), host=values.text("host"),
+            port=values.integer("port"), scene_rate=values.number("scene_rate"),
+            sim_node=values.text("sim_node"), call_timeout=values.number("call_timeout"),
+            replay_node=values.text("replay_node"))
         self.get_logger().info(
             f"serving {self.bridge.namespace} (simulator {self.bridge.sim}) on "
             f"{self.bridge.url}: in Foxglove, Open connection -> Foxglove WebSocket -> "

@@ -18,14 +18,14 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
-from rclpy.action.server import ActionServer, CancelResponse, GoalResponse
+from rclpy.action.server import ActionServer, CancelResponse, GoalResponse, ServerGoalHandle
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from std_srvs.srv import SetBool, Trigger
 
 from .. import dialect, interfaces, timebase
-from ..sim import control
+from ..sim import TickResult, control
 from ..sim.control import Outcome
 from ..sim.goals import INVALID_GOAL, SUCCESSFUL, Feedback, GoalRequest
 from . import qos
@@ -68,7 +68,7 @@ class SimServices:
         self.group = ReentrantCallbackGroup()
         self.stopping = False
         self.count = 0
-        self.goal_handles: dict[str, Any] = {}  # goal id -> rclpy ServerGoalHandle
+        self.goal_handles: dict[str, ServerGoalHandle] = {}  # by goal id
         self.canceled: set[str] = set()
         self._srv(Trigger, dialect.RESET, self._on_reset)
         self._srv(SetBool, dialect.PAUSE, self._on_pause)
@@ -112,7 +112,7 @@ class SimServices:
         self.sim.out.call(self.sim.engine.node_now_ns(), call, request,
                           {"status": status, "code": outcome.code, "message": outcome.message})
 
-    def _publish_all(self, ticks: list[Any]) -> None:
+    def _publish_all(self, ticks: list[TickResult]) -> None:
         for tick in ticks:
             self.sim._publish(tick)
         self.sim.lock.notify_all()
@@ -141,7 +141,7 @@ class SimServices:
             self._publish_all([self.sim.engine.reset(control.STATE_ONLY)])
             self._record("reset", {}, Outcome(control.OK))
         res.success, res.message = True, "back to the initial state"
-        self.sim.get_logger().info(  # type: ignore[no-untyped-call]  # rclpy: unannotated
+        self.sim.get_logger().info(
             "reset to the initial state")
         return res
 
@@ -178,7 +178,7 @@ class SimServices:
         self._srv(SetSimulationState, dialect.SET_SIMULATION_STATE, self._on_set_state)
         self._srv(ResetSimulation, dialect.RESET_SIMULATION, self._on_reset_simulation)
         self._srv(StepSimulation, dialect.STEP_SIMULATION, self._on_step_simulation)
-        self.steps_server = ActionServer(  # type: ignore[no-untyped-call]  # rclpy: unannotated
+        self.steps_server = ActionServer(
             self.node, SimulateSteps, self._name(dialect.SIMULATE_STEPS), self._simulate_steps,
             goal_callback=lambda _goal: GoalResponse.ACCEPT,
             cancel_callback=self._cancel_steps, callback_group=self.group,
@@ -208,7 +208,7 @@ class SimServices:
             quitting = outcome.ok and sim.engine.quitting
         res.result.result, res.result.error_message = outcome
         if quitting:
-            sim.get_logger().info(  # type: ignore[no-untyped-call]  # rclpy: unannotated
+            sim.get_logger().info(
                 "SetSimulationState QUITTING: the simulator ends")
             # the answer goes out first; then the node ends as on a signal (exit 0)
             threading.Timer(0.5, sim.quit).start()
@@ -235,7 +235,7 @@ class SimServices:
         res.result.result, res.result.error_message = outcome
         return res
 
-    def _simulate_steps(self, gh: Any) -> Any:
+    def _simulate_steps(self, gh: ServerGoalHandle) -> Any:
         owner = "simulate_steps/" + bytes(gh.goal_id.uuid).hex()
         steps = int(gh.request.steps)
         self.goal_handles[owner] = gh
@@ -251,7 +251,7 @@ class SimServices:
         self._finish(gh, owner, outcome.ok and owner not in self.canceled)
         return result
 
-    def _cancel_steps(self, gh: Any) -> CancelResponse:
+    def _cancel_steps(self, gh: ServerGoalHandle) -> CancelResponse:
         owner = "simulate_steps/" + bytes(gh.goal_id.uuid).hex()
         with self.sim.lock:
             stepping = self.sim.engine.stepping
@@ -262,7 +262,7 @@ class SimServices:
             self.sim.lock.notify_all()
         return CancelResponse.ACCEPT
 
-    def _finish(self, gh: Any, key: str, ok: bool) -> None:
+    def _finish(self, gh: ServerGoalHandle, key: str, ok: bool) -> None:
         """End an action goal: canceled (once rclpy has it canceling), succeeded or aborted."""
         if key in self.canceled:
             self.canceled.discard(key)
@@ -290,7 +290,7 @@ class SimServices:
         from control_msgs.action import FollowJointTrajectory
 
         self.cm = FollowJointTrajectory
-        self.fjt_server = ActionServer(  # type: ignore[no-untyped-call]  # rclpy: unannotated
+        self.fjt_server = ActionServer(
             self.node, FollowJointTrajectory, self._name(dialect.FOLLOW_JOINT_TRAJECTORY),
             self._follow, goal_callback=lambda _goal: GoalResponse.ACCEPT,
             cancel_callback=self._cancel_goal, callback_group=self.group,
@@ -316,7 +316,7 @@ class SimServices:
                            tolerances(goal.path_tolerance), tolerances(goal.goal_tolerance),
                            timebase.stamp_ns(goal.goal_time_tolerance), multi)
 
-    def _follow(self, gh: Any) -> Any:
+    def _follow(self, gh: ServerGoalHandle) -> Any:
         sim = self.sim
         gid = bytes(gh.goal_id.uuid).hex()
         result = self.cm.Result()
@@ -354,7 +354,7 @@ class SimServices:
         self._finish(gh, gid, outcome.code == SUCCESSFUL)
         return result
 
-    def _cancel_goal(self, gh: Any) -> CancelResponse:
+    def _cancel_goal(self, gh: ServerGoalHandle) -> CancelResponse:
         gid = bytes(gh.goal_id.uuid).hex()
         with self.sim.lock:
             arrival = None if self.sim.engine.lockstep else time.time_ns()
@@ -388,4 +388,4 @@ class SimServices:
             self.sim.lock.notify_all()
         self.executor.shutdown(timeout_sec=2.0)
         self.thread.join(timeout=5.0)
-        self.node.destroy_node()  # type: ignore[no-untyped-call]  # rclpy: unannotated
+        self.node.destroy_node()
