@@ -416,3 +416,38 @@ def test_atlas_of_more_points_than_it_can_draw_is_refused_up_front(
     err = one_line(capsys)
     assert "--atlas: the maps of 6,000,000 points" in err and "pass --no-atlas" in err
     assert not (tmp_path / "big").exists()
+
+
+def test_an_interrupt_inside_a_parquet_write_leaves_nothing_to_say_later(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A signal that lands while pyarrow closes a chunk: the writer it left open closes itself
+    at its ``__del__``; that write goes nowhere (its file was removed), no stderr traceback."""
+    import gc
+
+    import pyarrow.parquet as pq
+
+    spec = tmp_path / "s.yaml"
+    spec.write_text(SPEC)
+    sweep, raw = load_sweep(spec)
+    d = SweepDir(tmp_path / "out", sweep, raw)
+    real_close = pq.ParquetWriter.close
+    calls: list[int] = []
+
+    def interrupted_once(self: pq.ParquetWriter) -> None:
+        calls.append(1)
+        if len(calls) == 1:  # as the stop handler raises it, before the footer is written
+            raise KeyboardInterrupt
+        real_close(self)
+
+    unraisable: list[object] = []
+    monkeypatch.setattr(sys, "unraisablehook", unraisable.append)
+    monkeypatch.setattr(pq.ParquetWriter, "close", interrupted_once)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            d.write_chunk(0, compute_chunk(sweep, 0))
+        gc.collect()  # the abandoned writer's __del__ runs its real close by now
+    finally:
+        d.close()
+    assert len(calls) == 2 and unraisable == []
+    assert not list((tmp_path / "out").rglob("*.parquet")) and not list(
+        (tmp_path / "out").rglob(".part-*"))

@@ -107,12 +107,20 @@ class _Hashing(io.RawIOBase):
         self.sink = sink
         self.sha256 = hashlib.sha256()
         self.size = 0
+        self.abandoned = False
 
     def writable(self) -> bool:
         return True
 
+    def abandon(self) -> None:
+        """Write nothing more: the file is being removed. A Parquet writer an interrupt left
+        open closes itself late (at its ``__del__``) and would write into the closed file."""
+        self.abandoned = True
+
     def write(self, data: Any) -> int:
         view = memoryview(data).cast("B")
+        if self.abandoned:
+            return len(view)
         self.sha256.update(view)
         self.size += len(view)
         self.sink.write(view)
@@ -376,6 +384,7 @@ class SweepDir:
         table = to_table(self.sweep, columns)
         tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
         fd = os.open(tmp, _NEW, 0o644)
+        sink: _Hashing | None = None
         try:
             with os.fdopen(fd, "wb") as f:
                 sink = _Hashing(f)
@@ -388,6 +397,8 @@ class SweepDir:
             self._record(self._name(path), sink.sha256.hexdigest())
             os.replace(tmp, path)
         except BaseException:
+            if sink is not None:
+                sink.abandon()
             tmp.unlink(missing_ok=True)
             raise
         if self.sweep.total <= KEEP_POINTS:
@@ -457,6 +468,7 @@ class SweepDir:
             raise SpecError("--out", f"cannot merge: {len(missing)} chunks missing")
         tmp = self.path / f".{RESULTS}.tmp-{os.getpid()}"
         fd = os.open(tmp, _NEW, 0o644)
+        sink: _Hashing | None = None
         try:
             with os.fdopen(fd, "wb") as f:
                 sink = _Hashing(f)
@@ -482,6 +494,8 @@ class SweepDir:
             os.replace(tmp, self.results)
             _sync_directory(self.path)  # the rename itself, before the chunks go
         except BaseException:
+            if sink is not None:
+                sink.abandon()
             tmp.unlink(missing_ok=True)
             raise
         self._finish_merge()
