@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import tempfile
 from collections.abc import Callable, Iterator
@@ -15,6 +16,15 @@ sys.path.insert(0, str(Path(__file__).parent))
 # every ROS process of the tests, this one included, stays on the loopback interface
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_LOG_DIR", str(Path(tempfile.gettempdir()) / "crawler_ros_logs"))
+
+# The tests stop the programs they start with SIGINT, SIGTERM and SIGHUP, and a program keeps
+# a stop signal ignored when it starts ignored (as nohup wants). A suite started with them
+# ignored (a background job of a script, `nohup make test`, GNU time for SIGINT) would pass
+# that on to every child: the tests' children start with the default dispositions.
+for _sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+    if signal.getsignal(_sig) == signal.SIG_IGN:
+        signal.signal(_sig, signal.default_int_handler if _sig == signal.SIGINT
+                      else signal.SIG_DFL)
 
 
 def pytest_configure(config: pytest.Config) -> None:

@@ -451,3 +451,35 @@ def test_an_interrupt_inside_a_parquet_write_leaves_nothing_to_say_later(
     assert len(calls) == 2 and unraisable == []
     assert not list((tmp_path / "out").rglob("*.parquet")) and not list(
         (tmp_path / "out").rglob(".part-*"))
+
+
+def test_a_signal_just_as_a_chunk_file_is_created_leaves_no_file(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Python runs a signal handler right after a call returns: a stop raised just after
+    ``os.open`` made the chunk's temporary file still removes it."""
+    import os
+
+    spec = tmp_path / "s.yaml"
+    spec.write_text(SPEC)
+    sweep, raw = load_sweep(spec)
+    d = SweepDir(tmp_path / "out", sweep, raw)
+    real_open = os.open
+    made: list[str] = []
+
+    def open_then_interrupted(path: object, flags: int, mode: int = 0o777) -> int:
+        fd = real_open(path, flags, mode)
+        if ".part-" in str(path):
+            made.append(str(path))
+            os.close(fd)
+            raise KeyboardInterrupt  # what the stop handler raises, before fd is stored
+        return fd
+
+    monkeypatch.setattr(os, "open", open_then_interrupted)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            d.write_chunk(0, compute_chunk(sweep, 0))
+    finally:
+        monkeypatch.undo()
+        d.close()
+    assert len(made) == 1 and not Path(made[0]).exists()
+    assert not list((tmp_path / "out" / "chunks").iterdir())

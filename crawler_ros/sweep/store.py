@@ -133,6 +133,36 @@ class _Hashing(io.RawIOBase):
         self.sink.flush()
 
 
+class _NewFile:
+    """A new file (never an existing one) written through a hashing sink, for a caller that
+    renames it into place; ``discard()`` removes it after any failure. Also after a stop
+    signal that raised just as ``os.open`` returned: Python runs a handler right after a
+    call, before its result is stored, so the creation sits inside the caller's ``try``."""
+
+    def __init__(self, tmp: Path) -> None:
+        self.tmp = tmp
+        self.sink: _Hashing | None = None
+        self.taken = False  # the name was another process's (os.open found it): left alone
+
+    def open(self) -> tuple[BinaryIO, _Hashing]:
+        """The file, created, and the sink to write it through."""
+        try:
+            fd = os.open(self.tmp, _NEW, 0o644)
+        except FileExistsError:
+            self.taken = True
+            raise
+        f = os.fdopen(fd, "wb")
+        self.sink = _Hashing(f)
+        return f, self.sink
+
+    def discard(self) -> None:
+        """The file removed, and nothing written into it any more."""
+        if self.sink is not None:
+            self.sink.abandon()
+        if not self.taken:
+            self.tmp.unlink(missing_ok=True)
+
+
 def _one_line(e: BaseException) -> str:
     return " ".join(str(e).split())[:300] or type(e).__name__
 
@@ -382,12 +412,10 @@ class SweepDir:
         if path.exists() or path.is_symlink():
             raise SpecError("--out", f"{path} exists: chunk {chunk} computed twice")
         table = to_table(self.sweep, columns)
-        tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-        fd = os.open(tmp, _NEW, 0o644)
-        sink: _Hashing | None = None
+        new = _NewFile(path.with_name(f".{path.name}.tmp-{os.getpid()}"))
         try:
-            with os.fdopen(fd, "wb") as f:
-                sink = _Hashing(f)
+            f, sink = new.open()
+            with f:
                 # chunks, read once by the merge: the faster snappy
                 pq.write_table(table, sink, compression="snappy",
                                use_dictionary=_dictionary_columns(table.schema))
@@ -395,11 +423,9 @@ class SweepDir:
             # line that did not reach the disk is named on resume (an fsync per chunk was
             # most of a small sweep's time)
             self._record(self._name(path), sink.sha256.hexdigest())
-            os.replace(tmp, path)
+            os.replace(new.tmp, path)
         except BaseException:
-            if sink is not None:
-                sink.abandon()
-            tmp.unlink(missing_ok=True)
+            new.discard()
             raise
         if self.sweep.total <= KEEP_POINTS:
             self._written[chunk] = table
@@ -466,12 +492,10 @@ class SweepDir:
                    if k not in self._written and not self.part_path(k).exists()]
         if missing:  # each chunk is checked as it is read (read once: no swap in between)
             raise SpecError("--out", f"cannot merge: {len(missing)} chunks missing")
-        tmp = self.path / f".{RESULTS}.tmp-{os.getpid()}"
-        fd = os.open(tmp, _NEW, 0o644)
-        sink: _Hashing | None = None
+        new = _NewFile(self.path / f".{RESULTS}.tmp-{os.getpid()}")
         try:
-            with os.fdopen(fd, "wb") as f:
-                sink = _Hashing(f)
+            f, sink = new.open()
+            with f:
                 s = schema(self.sweep)
                 writer = pq.ParquetWriter(sink, s, compression="zstd",
                                           use_dictionary=_dictionary_columns(s))
@@ -491,12 +515,10 @@ class SweepDir:
                 f.flush()
                 os.fsync(f.fileno())
             self._record(RESULTS, sink.sha256.hexdigest(), durable=True)
-            os.replace(tmp, self.results)
+            os.replace(new.tmp, self.results)
             _sync_directory(self.path)  # the rename itself, before the chunks go
         except BaseException:
-            if sink is not None:
-                sink.abandon()
-            tmp.unlink(missing_ok=True)
+            new.discard()
             raise
         self._finish_merge()
         return self.results

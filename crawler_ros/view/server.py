@@ -273,18 +273,14 @@ class ViewerServer:
 
 
 def serve_until_stopped(server: ViewerServer) -> str:
-    """Block until Ctrl-C, SIGTERM or the end of the child; the one line that says which."""
-    import signal
+    """Block until a stop signal (Ctrl-C, SIGTERM, SIGHUP: ``stopping``) or the end of the
+    child; the one line that says which."""
+    from .. import stopping
 
-    def stop(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, stop)
-    try:
-        while server.alive():
-            time.sleep(0.2)
-        return f"the Rerun viewer exited (status {server.proc.returncode})"
-    except KeyboardInterrupt:
-        return "stopped"
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    with stopping.installed():
+        try:
+            while server.alive():
+                time.sleep(0.2)
+            return f"the Rerun viewer exited (status {server.proc.returncode})"
+        except KeyboardInterrupt:
+            return "stopped"
