@@ -368,3 +368,27 @@ def test_atlas_drawn_for_maps_lines_and_lists(vary: str, tmp_path: Path) -> None
     assert cli_main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--workers", "1"]) == 0
     png = (tmp_path / "o" / "atlas.png").read_bytes()
     assert png.startswith(b"\x89PNG") and len(png) < 200_000
+
+
+def _png_size(path: Path) -> tuple[int, int]:
+    """Width and height from a PNG's IHDR chunk (read here, not by the code that wrote it)."""
+    head = path.read_bytes()[:24]
+    assert head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR"
+    return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+
+
+def test_atlas_dpi_scales_the_raster_and_is_bounded(tmp_path: Path,
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    """--dpi 144 draws the maps at twice the pixels of the default 72; out-of-range refused."""
+    pytest.importorskip("matplotlib")
+    spec = tmp_path / "s.yaml"
+    spec.write_text(BASE + "periods: 5\nvary:\n  amplitude: {from: 1, to: 8, count: 4}\n")
+    args = ["sweep", str(spec), "--out", str(tmp_path / "o"), "--workers", "1"]
+    assert cli_main([*args, "--atlas", str(tmp_path / "screen.png")]) == 0
+    assert cli_main([*args, "--atlas", str(tmp_path / "print.png"), "--dpi", "144"]) == 0
+    (w1, h1), (w2, h2) = _png_size(tmp_path / "screen.png"), _png_size(tmp_path / "print.png")
+    assert abs(w2 - 2 * w1) <= 2 and abs(h2 - 2 * h1) <= 2
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as e:
+        cli_main([*args, "--atlas", str(tmp_path / "x.png"), "--dpi", "5000"])
+    assert e.value.code == 2 and "must be in 10..1200" in capsys.readouterr().err

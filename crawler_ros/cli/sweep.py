@@ -18,7 +18,9 @@ ATLAS_BYTES_PER_POINT = 434
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Register the ``sweep`` sub-command."""
+    from ..sweep.atlas import DPI as ATLAS_DPI
     from ..sweep.execute import CONNECT_SECONDS
+    from .plot import dpi_arg
 
     p = sub.add_parser(
         "sweep", help="sweep parameters through the exact solver; results.parquet + atlas.png",
@@ -51,6 +53,9 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     p.add_argument("--atlas", type=Path, default=None, metavar="FIG.png",
                    help="where to draw the maps, by the name given, whose suffix picks the "
                         "format (.png, .pdf or .svg; default: DIR/atlas.png)")
+    p.add_argument("--dpi", type=dpi_arg, default=ATLAS_DPI,
+                   help=f"the maps' resolution, for a raster format (default: {ATLAS_DPI}; "
+                        "300 for print)")
     p.add_argument("--no-atlas", action="store_true", help="do not draw the maps")
     p.add_argument("--force", action="store_true",
                    help="let the maps replace an existing file (a symlink there is replaced "
@@ -157,7 +162,7 @@ def _run(args: argparse.Namespace) -> int:
 
                 try:
                     outputs.write_new(atlas, lambda tmp: draw_atlas(
-                        sweep, out.results, tmp, args.column), args.force)
+                        sweep, out.results, tmp, args.column, args.dpi), args.force)
                 except outputs.OutputError as e:
                     raise SpecError("--atlas", str(e)) from None
         except KeyboardInterrupt as e:  # Ctrl-C, SIGTERM, SIGHUP: say how to go on

@@ -146,9 +146,14 @@ def _segments(sweep: Sweep) -> int:
     return 2
 
 
+#: The atlas's resolution unless asked (``--dpi``): a screen's.
+DPI = 72
+
+
 def draw_atlas(sweep: Sweep, results: str | Path, output: str | Path,
-               column: str = "displacement_per_period") -> None:
-    """Draw the motility maps of ``results`` (the sweep's results.parquet) into ``output``."""
+               column: str = "displacement_per_period", dpi: int = DPI) -> None:
+    """Draw the motility maps of ``results`` (the sweep's results.parquet) into ``output``
+    (its suffix picks the format) at ``dpi``."""
     try:
         import matplotlib
     except ImportError:
@@ -269,5 +274,5 @@ def draw_atlas(sweep: Sweep, results: str | Path, output: str | Path,
         bar = fig.colorbar(mappable, ax=axs, shrink=0.85)
         bar.set_label(column + (" (grey: no motion)" if is_motion else
                                 " (1: a family of orbits)" if column == "contraction" else ""))
-    fig.savefig(output, dpi=72)
+    fig.savefig(output, dpi=dpi)
     plt.close(fig)
