@@ -19,7 +19,7 @@ endef
 # the compiled solver: its binding and the plain-C sources (setup.py lists the same files)
 KERNEL := $(wildcard crawler_ros/model/_kernel*.[ch] crawler_ros/model/csrc/*.[ch])
 # the standard interface packages PyPI lacks, built into the venv by crawler-ros build-interfaces
-INTERFACES := crawler_ros/interfaces/build.py crawler_ros/interfaces/cmake/wheel_fixups.cmake \
+INTERFACES := crawler_ros/interfaces/build.py $(wildcard crawler_ros/interfaces/cmake/*.cmake) \
               $(wildcard crawler_ros/interfaces/definitions/*/*.* crawler_ros/interfaces/definitions/*/*/*)
 
 $(STAMP): setup.py setup.cfg package.xml crawler_ros/requirements.py $(KERNEL) $(INTERFACES)

@@ -46,6 +46,8 @@ from . import PACKAGES
 HERE = Path(__file__).resolve().parent
 DEFINITIONS = HERE / "definitions"
 FIXUPS = HERE / "cmake" / "wheel_fixups.cmake"
+#: The CMake shared by the packages' CMakeLists.txt (interface_package.cmake).
+CMAKE = HERE / "cmake"
 
 #: In the prefix: what build-interfaces installed there, and the lock of a running build.
 STAMP_NAME = ".crawler_ros-interfaces.json"
@@ -218,11 +220,11 @@ def wheel_versions() -> list[str]:
 
 
 def sources_digest() -> str:
-    """SHA-256 of the definitions, the fix-ups and this module (paths and bytes)."""
+    """SHA-256 of the definitions, the shared CMake and this module (paths and bytes)."""
     h = hashlib.sha256()
     files = sorted(p for p in DEFINITIONS.rglob("*") if p.is_file() and "__pycache__" not in
                    p.parts)
-    for path in (*files, FIXUPS, Path(__file__).resolve()):
+    for path in (*files, *sorted(CMAKE.glob("*.cmake")), Path(__file__).resolve()):
         h.update(str(path.relative_to(HERE)).encode() + b"\0")
         h.update(path.read_bytes() + b"\0")
     return h.hexdigest()
@@ -408,7 +410,7 @@ def build_package(package: str, source: Path, build_root: Path, destdir: Path, p
         f"-DCMAKE_INSTALL_PREFIX={prefix}", f"-DCMAKE_PREFIX_PATH={prefix}",
         f"-DCMAKE_BUILD_TYPE={BUILD_TYPE}", "-DBUILD_TESTING=OFF",
         f"-DPython3_EXECUTABLE={sys.executable}",
-        f"-DCMAKE_PROJECT_INCLUDE={FIXUPS}",
+        f"-DCMAKE_PROJECT_INCLUDE={FIXUPS}", f"-DCRAWLER_ROS_CMAKE={CMAKE}",
         f"-DCRAWLER_ROS_PYTHON_INCLUDE={sysconfig.get_paths()['include']}",
         f"-DCRAWLER_ROS_NUMPY_INCLUDE={numpy.get_include()}",
     ]
