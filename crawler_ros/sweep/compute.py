@@ -75,7 +75,7 @@ def compute_chunk(sweep: Sweep, chunk: int) -> dict[str, Any]:
     values = sweep.value_columns(indices)
     count = len(indices)
     out = _empty(count)
-    for group in sweep.groups(values, count):
+    for group in sweep.groups(values, count, sweep.axis_codes(indices)):
         if group.closed_loop:
             _closed_loop(group, sweep.periods, out)
             continue

@@ -40,11 +40,15 @@ RANDOM_BLOCK = 4096
 #: Points per chunk (the unit of work and of resume): at most about CHUNK_SECONDS of one core,
 #: from a cost model measured on the bench (set-up per point in the batched solver + solver
 #: per interval, every point running all ``periods`` periods: most chunks take far less), so
-#: that scheduling and chunk files (a few ms each) cost little; at least 8 chunks.
+#: that scheduling and chunk files (a few ms each) cost little; at least 8 chunks, unless
+#: that makes chunks of fewer than MIN_CHUNK_POINTS: a chunk's fixed cost (its file, its
+#: solver batches' set-up: about 1.5 ms, measured) would then weigh on a small sweep, whose
+#: points mostly settle in a few periods (2-4 us each, where the model assumes all periods).
 CHUNK_SECONDS = 1.0
 POINT_SECONDS = 3e-6
 INTERVAL_SECONDS = 0.2e-6
 MAX_CHUNK_POINTS = 65536
+MIN_CHUNK_POINTS = 4096
 #: At most this many chunks: each is a file and a line of digests, checked on every resume
 #: (a default chunking is made coarser to fit; an explicit ``chunk_points`` is refused).
 MAX_CHUNKS = 100_000
@@ -347,19 +351,20 @@ class Sweep:
         a numpy array for numbers on a grid, else a list."""
         if not indices:
             return {name: [] for name in self.names}
-        if self.random_count is None:
+        codes = self.axis_codes(indices)
+        if codes is not None:
             cols: dict[str, Column] = {}
             kinds = self.column_types()
-            ind = np.arange(indices.start, indices.stop, dtype=np.int64)
-            for a in reversed(self.axes):  # the last axis varies fastest
-                ind, k = np.divmod(ind, a.size)
-                uniq, inverse = np.unique(k, return_inverse=True)
+            for a in self.axes:
+                uniq, inverse = np.unique(codes[a.name], return_inverse=True)
                 vals = [a.at(int(u)) for u in uniq]
                 if kinds[a.name] in ("float", "int"):
                     cols[a.name] = np.asarray(vals)[inverse]
-                else:
-                    cols[a.name] = [vals[i] for i in inverse]
-            return {name: cols[name] for name in self.names}
+                else:  # taken in C from an object array, not point by point in Python
+                    table = np.empty(len(vals), dtype=object)
+                    table[:] = vals
+                    cols[a.name] = table[inverse].tolist()
+            return cols
         out: dict[str, list[Value]] = {name: [] for name in self.names}
         first, last = indices[0] // RANDOM_BLOCK, (indices[-1]) // RANDOM_BLOCK
         for block in range(first, last + 1):
@@ -371,15 +376,29 @@ class Sweep:
                 out[a.name].extend(a.draw(u[lo:hi, c]))
         return out
 
+    def axis_codes(self, indices: range) -> dict[str, np.ndarray] | None:
+        """On a grid, each axis's position (0 .. size - 1) of the points ``indices``, by name
+        in SPEC order; None for random points."""
+        if self.random_count is not None:
+            return None
+        codes = {}
+        ind = np.arange(indices.start, indices.stop, dtype=np.int64)
+        for a in reversed(self.axes):  # the last axis varies fastest
+            ind, codes[a.name] = np.divmod(ind, a.size)
+        return {name: codes[name] for name in self.names}
+
     def values(self, indices: range) -> list[dict[str, Value]]:
         """The varied values of the points ``indices`` (consecutive), one dict per point."""
         cols = self.value_columns(indices)
         lists = [c.tolist() if isinstance(c, np.ndarray) else c for c in cols.values()]
         return [dict(zip(cols, row)) for row in zip(*lists)]
 
-    def groups(self, columns: Mapping[str, Column], count: int) -> list[PointGroup]:
+    def groups(self, columns: Mapping[str, Column], count: int,
+               codes: Mapping[str, np.ndarray] | None = None) -> list[PointGroup]:
         """The ``count`` points of ``columns`` (``value_columns``) as solver columns, grouped
-        by N, gait and closed loop (rows in point order within a group)."""
+        by N, gait and closed loop (rows in point order within a group). ``codes``: the
+        points' ``axis_codes`` if on a grid (then a group is a combination of axis
+        positions, found without looking at the values)."""
         base = {**self.crawler, **self.gait, "segments": _segments_of(self.crawler)}
 
         def column(name: str) -> Column:
@@ -388,7 +407,10 @@ class Sweep:
         # one integer code per point from the varied grouping columns
         code = np.zeros(count, dtype=np.int64)
         for name in GROUP_KEYS:
-            if name in columns:
+            if codes is not None and name in codes:
+                inverse = codes[name]
+                uniq = np.arange(self.axes[self.names.index(name)].size)
+            elif name in columns:
                 values = columns[name]
                 if isinstance(values, np.ndarray):
                     uniq, inverse = np.unique(values, return_inverse=True)
@@ -397,7 +419,9 @@ class Sweep:
                     inverse = np.fromiter((seen.setdefault(v, len(seen)) for v in values),
                                           dtype=np.int64, count=count)
                     uniq = np.arange(len(seen))
-                code = code * len(uniq) + inverse.reshape(-1)
+            else:
+                continue
+            code = code * len(uniq) + inverse.reshape(-1)
         kinds = self.column_types()
         out = []
         for c in np.unique(code):
@@ -529,8 +553,8 @@ def sweep_from_dict(data: object) -> Sweep:
     if chunk is None:
         phases = max(len(gait_phases(g, n)) for g, n in _gaits_and_segments(crawler, gait, axes))
         cost = POINT_SECONDS + periods * phases * INTERVAL_SECONDS
-        chunk = max(1, min(MAX_CHUNK_POINTS, int(CHUNK_SECONDS / cost), -(-total // 8)),
-                    -(-total // MAX_CHUNKS))
+        chunk = max(1, min(MAX_CHUNK_POINTS, int(CHUNK_SECONDS / cost),
+                           max(-(-total // 8), MIN_CHUNK_POINTS)), -(-total // MAX_CHUNKS))
     else:
         chunk = _whole("chunk_points", chunk, 1, MAX_CHUNK_POINTS)
         if -(-total // chunk) > MAX_CHUNKS:
