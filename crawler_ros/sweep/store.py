@@ -376,29 +376,31 @@ class SweepDir:
 
     def write_chunk(self, chunk: int, columns: Mapping[str, Sequence[Any]]) -> None:
         """Store a finished chunk (whole or not at all); never over an existing one."""
+        import pyarrow as pa
         import pyarrow.parquet as pq
 
         path = self.part_path(chunk)
         if path.exists() or path.is_symlink():
             raise SpecError("--out", f"{path} exists: chunk {chunk} computed twice")
         table = to_table(self.sweep, columns)
+        # encoded in memory (a chunk is bounded: MAX_CHUNK_POINTS rows), hashed and written
+        # in one piece; read once, whole, by the merge: snappy, no dictionaries and no
+        # statistics, which cost more than the rest of the encoding and serve no reader
+        buffer = pa.BufferOutputStream()
+        pq.write_table(table, buffer, compression="snappy", use_dictionary=False,
+                       write_statistics=False)
+        data = buffer.getvalue()
         tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
         fd = os.open(tmp, _NEW, 0o644)
-        sink: _Hashing | None = None
         try:
             with os.fdopen(fd, "wb") as f:
-                sink = _Hashing(f)
-                # chunks, read once by the merge: the faster snappy
-                pq.write_table(table, sink, compression="snappy",
-                               use_dictionary=_dictionary_columns(table.schema))
+                f.write(memoryview(data))
             # not synced: a kill loses nothing written; after an OS crash, a chunk or its
             # line that did not reach the disk is named on resume (an fsync per chunk was
             # most of a small sweep's time)
-            self._record(self._name(path), sink.sha256.hexdigest())
+            self._record(self._name(path), hashlib.sha256(data).hexdigest())
             os.replace(tmp, path)
         except BaseException:
-            if sink is not None:
-                sink.abandon()
             tmp.unlink(missing_ok=True)
             raise
         if self.sweep.total <= KEEP_POINTS:
@@ -473,7 +475,9 @@ class SweepDir:
             with os.fdopen(fd, "wb") as f:
                 sink = _Hashing(f)
                 s = schema(self.sweep)
-                writer = pq.ParquetWriter(sink, s, compression="zstd",
+                # snappy, Parquet's usual codec: zstd made files 0.75x the size in 2.3x the
+                # time, the largest cost of the merge (docs/atlas.md, "Speed")
+                writer = pq.ParquetWriter(sink, s, compression="snappy",
                                           use_dictionary=_dictionary_columns(s))
                 try:  # closed before its file is, also on an error (the file is removed)
                     pending: list[Any] = []
