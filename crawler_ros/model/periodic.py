@@ -256,7 +256,11 @@ def _start(k: np.ndarray, length: np.ndarray, fp: np.ndarray, fm: np.ndarray,
             legs[:, i + 1] = legs[:, i] + length[:, i]
     else:
         legs = legs0
-    force = np.maximum(fp.max(axis=1), fm.max(axis=1))  # CrawlerParams.force_scale
+    # CrawlerParams.force_scale, leg by leg: numpy's max along a short axis is slow
+    force = np.maximum(fp[:, 0], fm[:, 0])
+    for j in range(1, n + 1):
+        np.maximum(force, fp[:, j], out=force)
+        np.maximum(force, fm[:, j], out=force)
     return {"spring": spring, "eps0": eps, "legs0": legs,
             "tension0": segment_tension(spring, length, legs[:, 1:] - legs[:, :-1], eps),
             "snap_tol": SNAP * force, "domain_tol": DOMAIN_TOL * force}
@@ -301,7 +305,9 @@ def _check_finite(k: np.ndarray, length: np.ndarray, d: np.ndarray, r: np.ndarra
     if not len(k):
         return
     # the whole batch at once first: the usual case, a few reductions
-    rate, longest = float(np.abs(r).max()), float(d.sum(axis=-1).max()) * max_periods
+    # (the longest period bounded by steps x the longest step: a sum along a short axis is
+    # slow, and the bound only decides whether the rows are looked at)
+    rate, longest = float(np.abs(r).max()), float(d.max()) * d.shape[-1] * max_periods
     if (rate * max(float(k.max()), 1.0) <= big and longest <= big
             and rate * longest * k.shape[1] * max(float(length.max()), 1.0) <= big):
         return

@@ -424,33 +424,39 @@ class Sweep:
             code = code * len(uniq) + inverse.reshape(-1)
         kinds = self.column_types()
         out = []
-        for c in np.unique(code):
+        # (numpy's repeat and tile along a short axis, and its unique, cost more than the
+        # solver's set-up of a point: broadcast assignments and a count instead)
+        present = np.bincount(code) if count and int(code.max()) < 4 * count else None
+        for c in np.unique(code) if present is None else np.flatnonzero(present):
             idx = np.flatnonzero(code == c)
+            m = len(idx)
             first = int(idx[0])
             segments, gait, closed = (column(k)[first] for k in (
                 "segments", "gait" if "gait" in columns else "name", "closed_loop"))
             n = segments_value(segments)
-            rows = idx.tolist()
             parts = {}
             for k in CRAWLER_KEYS:
                 size = n if k in ("stiffness", "rest_length") else n + 1
+                part = np.empty((m, size))
                 if k not in columns:
-                    parts[k] = np.tile(np.asarray(_broadcast(k, base[k], size)), (len(rows), 1))
+                    part[:] = np.asarray(_broadcast(k, base[k], size), dtype=np.float64)
                 elif kinds[k] == "list":
                     col = columns[k]
-                    parts[k] = np.array([_broadcast(k, col[i], size) for i in rows],
-                                        dtype=np.float64).reshape(len(rows), size)
+                    part[:] = np.array([_broadcast(k, col[i], size) for i in idx.tolist()],
+                                       dtype=np.float64).reshape(m, size)
                 else:
-                    parts[k] = np.repeat(np.asarray(columns[k], dtype=np.float64)[idx, None],
-                                         size, axis=1)
-            amp, tau = (np.asarray(column(k), dtype=np.float64)[idx]
+                    part[:] = np.asarray(columns[k], dtype=np.float64)[idx, None]
+                parts[k] = part
+            amp, tau = (np.asarray(columns[k], dtype=np.float64)[idx] if k in columns
+                        else np.full(m, base[k], dtype=np.float64)
                         for k in ("amplitude", "phase_duration"))
             directions = np.array(gait_phases(str(gait), n), dtype=np.float64)
             eta = amp / tau
+            durations = np.empty((m, len(directions)))
+            durations[:] = tau[:, None]
             out.append(PointGroup(
                 idx, n, str(gait), bool(closed), parts["stiffness"], parts["rest_length"],
-                parts["friction_forward"], parts["friction_backward"],
-                np.repeat(tau[:, None], len(directions), axis=1),
+                parts["friction_forward"], parts["friction_backward"], durations,
                 eta[:, None, None] * directions[None, :, :]))
         return out
 
