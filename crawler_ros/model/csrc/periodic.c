@@ -19,6 +19,7 @@
 #include <string.h>
 
 #include "orbit.h"
+#include "polytope.h"
 #include "solver.h"
 
 /* The orbit comes back to itself to this, relative to the largest friction bound. */
