@@ -183,7 +183,8 @@ class SweepDir:
         p.mkdir(parents=True, exist_ok=True)
         self._lock()
         manifest = p / MANIFEST
-        if manifest.exists() or manifest.is_symlink():
+        resumed = manifest.exists() or manifest.is_symlink()
+        if resumed:
             try:
                 old = documents.parse_json(documents.read_text(
                     manifest, MANIFEST_DOCUMENT, follow_symlinks=False), MANIFEST_DOCUMENT)
@@ -215,7 +216,10 @@ class SweepDir:
                       *p.glob(f".{LEDGER}.tmp-*"), *p.glob(f".{MANIFEST}.tmp-*")):
             stale.unlink()  # a killed writer's partial file (unlink never follows a link)
         self._digests = self._read_ledger()
-        self._rewrite_ledger()  # one line a file: what a resume appended twice goes
+        if resumed:
+            self._rewrite_ledger()  # one line a file: what a resume appended twice goes
+        else:  # the empty ledger just written, synced: nothing to rewrite
+            self._open_ledger()
 
     def _lock(self) -> None:
         flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0)
@@ -280,8 +284,13 @@ class SweepDir:
         self._write_new(tmp, "".join(f"{d}  {n}\n" for n, d in sorted(
             self._digests.items())).encode())
         os.replace(tmp, self.path / LEDGER)
+        self._open_ledger()
+
+    def _open_ledger(self) -> None:
+        """The ledger (re)opened for appending."""
         if self._ledger_fd is not None:
             os.close(self._ledger_fd)
+            self._ledger_fd = None
         self._ledger_fd = os.open(self.path / LEDGER, os.O_WRONLY | os.O_APPEND | os.O_NOFOLLOW
                                   | getattr(os, "O_CLOEXEC", 0))
 
