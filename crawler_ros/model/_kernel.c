@@ -432,7 +432,7 @@ static PyObject *Solver_run_steps(Solver *self, PyObject *args)
         return NULL;
     list_source src = {{list_next}, PySequence_Fast_ITEMS(fast), PyTuple_GET_SIZE(fast), 0};
     begin_call(self, on_segment, on_progress);
-    cr_status rc = cr_play_with(&self->sv, &src.base, list_next, -1, every, &played);
+    cr_status rc = cr_play(&self->sv, &src.base, -1, every, &played);
     end_call(self);
     Py_DECREF(fast);
     return play_result(self, rc, played);

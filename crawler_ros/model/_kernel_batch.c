@@ -4,7 +4,6 @@
  * initial state and tolerances; this file only moves columns in and out of the solver.
  */
 #include "_kernel.h"
-#include "csrc/polytope.h"
 
 #include <math.h>
 #include <string.h>

@@ -283,7 +283,7 @@ def _solve(k: np.ndarray, length: np.ndarray, fp: np.ndarray, fm: np.ndarray, d:
         max_contacts_per_leg=MAX_EVENTS_PER_LEG, exact=exact,
         **_start(k, length, fp, fm, eps0, legs0))
     cols = {name: np.asarray(view) for name, view in out.items()}
-    outside = np.flatnonzero(cols["outside"])  # the kernel's check against K (polytope.h)
+    outside = np.flatnonzero(cols["outside"])  # the kernel's check against K (polytope.c)
     if outside.size:
         _refuse_start(int(outside[0]), m, k, length, fp, fm, [eps0, legs0])
     stroke = stroke_columns(d, r)

@@ -3,7 +3,7 @@
 Leg j carries the friction force F_j = T_{j-1} - T_j (T_0 = T_{N+1} = 0). K is
 ``-F+_j <= F_j <= F-_j`` for every leg. On the *forward* face of leg j (F_j = -F+_j) the
 leg may slide forward; on its *backward* face (F_j = F-_j) it may slide backward.
-The solver (``csrc/polytope.h``) holds the same bounds per leg (``cr_model.lower``/``upper``)
+The solver (``csrc/polytope.c``) holds the same bounds per leg (``cr_model.lower``/``upper``)
 and puts a leg on a face it reaches in ``cr_snap()``.
 """
 

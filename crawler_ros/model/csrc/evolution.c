@@ -8,7 +8,6 @@
 
 #include "events.h"
 #include "orbit.h"
-#include "polytope.h"
 #include "solver.h"
 
 static int sign_of(double v) { return (v > 0.0) - (v < 0.0); }
@@ -46,10 +45,8 @@ static double first_contact(cr_solver *sv, const cr_motion *mo, int *nhits)
     return hit_time;
 }
 
-/* Move along the motion `mo` for `step` > 0 seconds: slips, tension, eps, legs, energy;
- * hooks.on_segment(t0) after it when `hooked`. */
-CR_INLINE cr_status move(cr_solver *sv, const cr_motion *mo, const double *rate, double step,
-                         const int hooked)
+/* Move along the motion `mo` for `step` > 0 seconds: slips, tension, eps, legs, energy. */
+static cr_status move(cr_solver *sv, const cr_motion *mo, const double *rate, double step)
 {
     const cr_model *m = &sv->model;
     cr_state *st = &sv->state;
@@ -80,30 +77,30 @@ CR_INLINE cr_status move(cr_solver *sv, const cr_motion *mo, const double *rate,
     st->work += work * step;
     st->dissipated += mo->dissipation * step;
     st->time += step;
-    if (hooked && sv->hooks.on_segment != NULL &&
-        sv->hooks.on_segment(sv->hooks.ctx, st->time - step))
+    if (sv->hooks.on_segment != NULL && sv->hooks.on_segment(sv->hooks.ctx, st->time - step))
         return CR_STOPPED;
     return CR_OK;
 }
 
-/* Hold `rate` for `duration`, exactly. Inlined into cr_advance() twice: `hooked` is 0 in the
- * copy for a run with no callback, no projection cache and no tangent (Crawler.run, advance:
- * the common path, with none of their tests in its loop), 1 in the other. */
-CR_INLINE cr_status walk(cr_solver *sv, const double *rate, double duration, const int hooked)
+/* Hold `rate` for `duration`, exactly. Calls hooks.on_segment(t0) after each stretch. */
+cr_status cr_advance(cr_solver *sv, const double *rate, double duration)
 {
     const cr_model *m = &sv->model;
     const cr_motion *mo = &sv->motion;
     cr_state *st = &sv->state;
     /* loaded once: the stores into the state below could alias them for the compiler */
-    struct cr_orbit *const orbit = hooked ? sv->orbit : NULL;
-    cr_cache *const cache = hooked ? sv->cache : NULL;
+    struct cr_orbit *const orbit = sv->orbit;
+    cr_cache *const cache = sv->cache;
     int n1 = m->n1, nhits;
     cr_status rc;
+    memcpy(st->eps_rate, rate, sizeof(double) * (size_t)m->n);
+    if (duration == 0.0)
+        return CR_OK;
     double remaining = duration;
     for (long it = 0; it < m->max_contacts; it++) {
         rc = cache != NULL ? cr_project_cached(sv, cache, rate, &mo)
                            : cr_project(m, &sv->scratch, st->active, rate, &sv->motion);
-        if (CR_UNLIKELY(rc != CR_OK))
+        if (rc != CR_OK)
             return rc;
         if (orbit != NULL)
             cr_orbit_projected(sv, mo, it == 0);
@@ -111,7 +108,7 @@ CR_INLINE cr_status walk(cr_solver *sv, const double *rate, double duration, con
         double step = (hit_time <= remaining) ? hit_time : remaining;
         if (orbit != NULL && (rc = cr_orbit_stretch(sv, mo, step, hit_time <= remaining)) != CR_OK)
             return rc;
-        if (step > 0.0 && (rc = move(sv, mo, rate, step, hooked)) != CR_OK)
+        if (step > 0.0 && (rc = move(sv, mo, rate, step)) != CR_OK)
             return rc;
         remaining -= step;
         memcpy(st->active, mo->active, sizeof(int) * (size_t)n1);
@@ -124,15 +121,4 @@ CR_INLINE cr_status walk(cr_solver *sv, const double *rate, double duration, con
             return orbit != NULL ? cr_orbit_contact_ends_step(sv, rate) : CR_OK;
     }
     return CR_TOO_MANY_CONTACTS;
-}
-
-/* Hold `rate` for `duration`, exactly. Calls hooks.on_segment(t0) after each stretch. */
-CR_HOT cr_status cr_advance(cr_solver *sv, const double *rate, double duration)
-{
-    memcpy(sv->state.eps_rate, rate, sizeof(double) * (size_t)sv->model.n);
-    if (duration == 0.0)
-        return CR_OK;
-    if (sv->orbit == NULL && sv->cache == NULL && sv->hooks.on_segment == NULL)
-        return walk(sv, rate, duration, 0);
-    return walk(sv, rate, duration, 1);
 }

@@ -19,7 +19,6 @@
 #include <string.h>
 
 #include "orbit.h"
-#include "polytope.h"
 #include "solver.h"
 
 /* The orbit comes back to itself to this, relative to the largest friction bound. */

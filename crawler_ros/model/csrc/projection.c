@@ -15,6 +15,8 @@
 
 #include "solver.h"
 
+long cr_pivot_budget(int active) { return (1L << (active < 30 ? active : 30)) + 2; }
+
 /* Solve M_PP udot_P = -q_P by the Thomas algorithm; P = legs with sliding[j], ascending. */
 static void velocities(const cr_model *m, cr_scratch *s, const int *sliding, double *udot)
 {

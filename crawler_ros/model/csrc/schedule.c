@@ -50,8 +50,8 @@ static cr_status open_repeat(cr_program *p)
     return CR_OK;
 }
 
-CR_INLINE cr_status program_next(cr_source *src, int n, double *duration, double *rate,
-                                 int *have)
+static cr_status program_next(cr_source *src, int n, double *duration, double *rate,
+                              int *have)
 {
     cr_program *p = (cr_program *)src;
     size_t index;
@@ -111,8 +111,24 @@ void cr_program_free(cr_program *p)
 cr_status cr_play(cr_solver *sv, cr_source *src, long long limit, long long every,
                   long long *played)
 {
-    /* a program's steps by a direct call (inlined here), any other source's by its own */
-    if (src->next == program_next)
-        return cr_play_with(sv, src, program_next, limit, every, played);
-    return cr_play_with(sv, src, src->next, limit, every, played);
+    double duration;
+    int have;
+    if (every < 1)
+        every = 1;
+    for (;;) {
+        if (limit >= 0 && *played >= limit)
+            return CR_OK;
+        /* a program's steps by a direct call (inlined here), any other source's by its own */
+        cr_status rc = src->next == program_next
+                           ? program_next(src, sv->model.n, &duration, sv->rate, &have)
+                           : src->next(src, sv->model.n, &duration, sv->rate, &have);
+        if (rc != CR_OK || !have)
+            return rc;
+        if ((rc = cr_advance(sv, sv->rate, duration)) != CR_OK)
+            return rc;
+        ++*played;
+        if (*played % every == 0 && sv->hooks.poll != NULL &&
+            sv->hooks.poll(sv->hooks.ctx, *played))
+            return CR_STOPPED;
+    }
 }

@@ -2,8 +2,7 @@
  * The exact solver of the crawler model, in plain C (no Python.h): the one implementation of
  * the algorithm in the package. Read it as docs/model.md in code, one source per concept:
  *
- *   polytope.h    the stasis domain K: `cr_mark_faces()`, `cr_snap()` (a leg reaches a face;
- *                 inline, as the walk calls them at every contact)
+ *   polytope.c    the stasis domain K: `cr_mark_faces()`, `cr_snap()` (a leg reaches a face)
  *   projection.c  `cr_project()`: the elastic predictor projected onto the tangent cone of K,
  *                 solved as an LCP on the active faces for the leg velocities
  *   evolution.c   `cr_advance()`: the face-to-face walk under a constant rate (exact contact
@@ -29,18 +28,6 @@
 #include <stddef.h>
 #include <stdint.h>
 
-/* Hot paths specialised at compile time: a helper inlined into each of its callers (so that
- * constant arguments select its branches there), and hints for the compiler's layout. */
-#if defined(__GNUC__)
-#define CR_INLINE static inline __attribute__((always_inline))
-#define CR_HOT __attribute__((hot))
-#define CR_UNLIKELY(x) __builtin_expect(!!(x), 0)
-#else
-#define CR_INLINE static inline
-#define CR_HOT
-#define CR_UNLIKELY(x) (x)
-#endif
-
 typedef enum {
     CR_OK = 0,
     CR_NO_MEMORY,         /* an allocation failed */
@@ -57,10 +44,7 @@ typedef enum {
 
 /* Pivots allowed before the exhaustive search: 2^active + 2, capped at 2^30 + 2 (the oracle
  * uses the same rule). Murty's method ends far sooner on the P-matrices of a crawler. */
-static inline long cr_pivot_budget(int active)
-{
-    return (1L << (active < 30 ? active : 30)) + 2;
-}
+long cr_pivot_budget(int active);
 
 typedef struct {
     int n;  /* segments */
@@ -191,6 +175,11 @@ void cr_derive_model(cr_model *m, double snap_tol, double tie, long max_contacts
 /* Time, energy, events, slips and rates cleared: the start of a run from the state set. */
 void cr_fresh_start(cr_solver *sv);
 
+/* polytope.c */
+void cr_mark_faces(const cr_model *m, int *active, const double *tension, double tol);
+void cr_snap(const cr_model *m, int *active, const double *tension);
+int cr_outside(const cr_model *m, const double *tension, double tol);
+
 /* projection.c: the motion on `active` under rate `epsdot`, into `out` */
 cr_status cr_project(const cr_model *m, cr_scratch *s, const int *active, const double *epsdot,
                      cr_motion *out);
@@ -209,13 +198,10 @@ cr_status cr_events_grow(cr_events *ev);
 void cr_events_free(cr_events *ev);
 
 /* schedule.c: where the next step comes from */
-struct cr_source;
-/* The next step into *duration and rate[n]: CR_OK with *have = 1, or *have = 0 at the end;
- * any other status stops the play. */
-typedef cr_status (*cr_next)(struct cr_source *src, int n, double *duration, double *rate,
-                             int *have);
 typedef struct cr_source {
-    cr_next next;
+    /* The next step into *duration and rate[n]: CR_OK with *have = 1, or *have = 0 at the
+     * end; any other status stops the play. */
+    cr_status (*next)(struct cr_source *src, int n, double *duration, double *rate, int *have);
 } cr_source;
 
 /* Steps as columns (durations[count], rates[count * n]) played in order, or by a program of
@@ -238,30 +224,6 @@ cr_status cr_check_durations(const double *d, size_t count);
  * `every` steps. *played counts the steps played. */
 cr_status cr_play(cr_solver *sv, cr_source *src, long long limit, long long every,
                   long long *played);
-
-/* cr_play() with the source's next() given, for the file that defines it: inlined there, it
- * calls next() directly (and the compiler may inline it), not through src->next. */
-CR_INLINE cr_status cr_play_with(cr_solver *sv, cr_source *src, cr_next next, long long limit,
-                                 long long every, long long *played)
-{
-    double duration;
-    int have;
-    if (every < 1)
-        every = 1;
-    for (;;) {
-        if (limit >= 0 && *played >= limit)
-            return CR_OK;
-        cr_status rc = next(src, sv->model.n, &duration, sv->rate, &have);
-        if (rc != CR_OK || !have)
-            return rc;
-        if ((rc = cr_advance(sv, sv->rate, duration)) != CR_OK)
-            return rc;
-        ++*played;
-        if (*played % every == 0 && sv->hooks.poll != NULL &&
-            sv->hooks.poll(sv->hooks.ctx, *played))
-            return CR_STOPPED;
-    }
-}
 
 /* periodic.c */
 typedef struct {

@@ -1,16 +1,11 @@
-/* The stasis domain K = {T : -F+_j <= T_{j-1} - T_j <= F-_j}: legs that have reached a face.
- * Inline: the walk (evolution.c) puts legs on their faces at every contact. */
-#ifndef CRAWLER_POLYTOPE_H
-#define CRAWLER_POLYTOPE_H
-
+/* The stasis domain K = {T : -F+_j <= T_{j-1} - T_j <= F-_j}: legs that have reached a face. */
 #include <math.h>
 
 #include "solver.h"
 
 /* Put on its face every leg not yet on one whose friction force F_j = T_{j-1} - T_j is on a
  * bound within `tol` (the forward bound first, as StasisDomain.active orders them). */
-static inline void cr_mark_faces(const cr_model *m, int *active, const double *tension,
-                                 double tol)
+void cr_mark_faces(const cr_model *m, int *active, const double *tension, double tol)
 {
     double prev = 0.0;
     for (int j = 0; j < m->n1; j++) {
@@ -28,13 +23,13 @@ static inline void cr_mark_faces(const cr_model *m, int *active, const double *t
 
 /* Put on its face every leg whose friction force is on a bound (within snap_tol): contacts
  * that coincide in exact arithmetic arrive a few ulps apart in floating point. */
-static inline void cr_snap(const cr_model *m, int *active, const double *tension)
+void cr_snap(const cr_model *m, int *active, const double *tension)
 {
     cr_mark_faces(m, active, tension, m->snap_tol);
 }
 
 /* The first leg whose friction force lies outside its bounds by more than `tol`, or -1. */
-static inline int cr_outside(const cr_model *m, const double *tension, double tol)
+int cr_outside(const cr_model *m, const double *tension, double tol)
 {
     double prev = 0.0;
     for (int j = 0; j < m->n1; j++) {
@@ -46,5 +41,3 @@ static inline int cr_outside(const cr_model *m, const double *tension, double to
     }
     return -1;
 }
-
-#endif
