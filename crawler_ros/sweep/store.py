@@ -143,13 +143,19 @@ KEEP_POINTS = 2_000_000
 
 
 def _dictionary_columns(table_schema: Any) -> list[str]:
-    """The columns worth dictionary-encoding: text, booleans and lists (numbers rarely
-    repeat, the point index never, and the dictionary attempt costs more than the rest of
-    the write)."""
+    """The columns of the results worth dictionary-encoding: text, booleans, lists and the
+    counts (periods, events: a few values each). Floats rarely repeat, and the dictionary
+    attempt costs more than the rest of their write; the point index is POINT_ENCODING."""
     import pyarrow as pa
 
     return [f.name for f in table_schema if pa.types.is_string(f.type)
-            or pa.types.is_boolean(f.type) or pa.types.is_list(f.type)]
+            or pa.types.is_boolean(f.type) or pa.types.is_list(f.type)
+            or (pa.types.is_integer(f.type) and f.name != "point")]
+
+
+#: The point index, consecutive in a chunk and in the results: stored as deltas (plain, it
+#: was a quarter of the results' bytes).
+POINT_ENCODING = {"point": "DELTA_BINARY_PACKED"}
 
 
 class SweepDir:
@@ -397,7 +403,7 @@ class SweepDir:
         # statistics, which cost more than the rest of the encoding and serve no reader
         buffer = pa.BufferOutputStream()
         pq.write_table(table, buffer, compression="snappy", use_dictionary=False,
-                       write_statistics=False)
+                       write_statistics=False, column_encoding=POINT_ENCODING)
         data = buffer.getvalue()
         tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
         fd = os.open(tmp, _NEW, 0o644)
@@ -484,10 +490,12 @@ class SweepDir:
             with os.fdopen(fd, "wb") as f:
                 sink = _Hashing(f)
                 s = schema(self.sweep)
-                # snappy, Parquet's usual codec: zstd made files 0.75x the size in 2.3x the
-                # time, the largest cost of the merge (docs/atlas.md, "Speed")
+                # snappy, Parquet's usual codec, with the counts as dictionaries and the
+                # point index as deltas: the size of zstd's file (1.08x) in half its time
+                # (zstd was the largest cost of the merge; docs/atlas.md, "Speed")
                 writer = pq.ParquetWriter(sink, s, compression="snappy",
-                                          use_dictionary=_dictionary_columns(s))
+                                          use_dictionary=_dictionary_columns(s),
+                                          column_encoding=POINT_ENCODING)
                 try:  # closed before its file is, also on an error (the file is removed)
                     pending: list[Any] = []
                     rows = 0
