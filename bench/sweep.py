@@ -10,7 +10,7 @@
    one. The old baseline, the grid's middle point (in the atlas: no events after settling,
    the cheapest kind of interval), is measured and printed too. Four sweeps: the paper's
    atlas (points settle in 1-3 periods: the per-point set-up weighs; 10k points, where the
-   fixed cost of a sweep's directory and 8+ chunk files weighs too, and 100k), the slow
+   fixed cost of its chunk files and the merge's fsyncs weighs too, and 100k), the slow
    settler of docs/model.md (forward below threshold; 20k points) and an N = 8 lean gait
    (4k points); best of 3, the sweep and its baseline interleaved.
 2. Points per second of the sweep (local default: one process per core) against a plain
