@@ -362,7 +362,8 @@ class Sweep:
                     cols[a.name] = np.asarray(vals)[inverse]
                 else:  # taken in C from an object array, not point by point in Python
                     table = np.empty(len(vals), dtype=object)
-                    table[:] = vals
+                    for j, v in enumerate(vals):  # one by one: a tuple stays one value
+                        table[j] = v
                     cols[a.name] = table[inverse].tolist()
             return cols
         out: dict[str, list[Value]] = {name: [] for name in self.names}
