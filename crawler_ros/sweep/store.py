@@ -173,13 +173,19 @@ KEEP_POINTS = 2_000_000
 
 
 def _dictionary_columns(table_schema: Any) -> list[str]:
-    """The columns worth dictionary-encoding: text, booleans and lists (numbers rarely
-    repeat, the point index never, and the dictionary attempt costs more than the rest of
-    the write)."""
+    """The columns of the results worth dictionary-encoding: text, booleans, lists and the
+    counts (periods, events: a few values each). Floats rarely repeat, and the dictionary
+    attempt costs more than the rest of their write; the point index is POINT_ENCODING."""
     import pyarrow as pa
 
     return [f.name for f in table_schema if pa.types.is_string(f.type)
-            or pa.types.is_boolean(f.type) or pa.types.is_list(f.type)]
+            or pa.types.is_boolean(f.type) or pa.types.is_list(f.type)
+            or (pa.types.is_integer(f.type) and f.name != "point")]
+
+
+#: The point index, consecutive in a chunk and in the results: stored as deltas (plain, it
+#: was a quarter of the results' bytes).
+POINT_ENCODING = {"point": "DELTA_BINARY_PACKED"}
 
 
 class SweepDir:
@@ -213,7 +219,8 @@ class SweepDir:
         p.mkdir(parents=True, exist_ok=True)
         self._lock()
         manifest = p / MANIFEST
-        if manifest.exists() or manifest.is_symlink():
+        resumed = manifest.exists() or manifest.is_symlink()
+        if resumed:
             try:
                 old = documents.parse_json(documents.read_text(
                     manifest, MANIFEST_DOCUMENT, follow_symlinks=False), MANIFEST_DOCUMENT)
@@ -245,7 +252,10 @@ class SweepDir:
                       *p.glob(f".{LEDGER}.tmp-*"), *p.glob(f".{MANIFEST}.tmp-*")):
             stale.unlink()  # a killed writer's partial file (unlink never follows a link)
         self._digests = self._read_ledger()
-        self._rewrite_ledger()  # one line a file: what a resume appended twice goes
+        if resumed:
+            self._rewrite_ledger()  # one line a file: what a resume appended twice goes
+        else:  # the empty ledger just written, synced: nothing to rewrite
+            self._open_ledger()
 
     def _lock(self) -> None:
         flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0)
@@ -310,8 +320,13 @@ class SweepDir:
         self._write_new(tmp, "".join(f"{d}  {n}\n" for n, d in sorted(
             self._digests.items())).encode())
         os.replace(tmp, self.path / LEDGER)
+        self._open_ledger()
+
+    def _open_ledger(self) -> None:
+        """The ledger (re)opened for appending."""
         if self._ledger_fd is not None:
             os.close(self._ledger_fd)
+            self._ledger_fd = None
         self._ledger_fd = os.open(self.path / LEDGER, os.O_WRONLY | os.O_APPEND | os.O_NOFOLLOW
                                   | getattr(os, "O_CLOEXEC", 0))
 
@@ -406,23 +421,29 @@ class SweepDir:
 
     def write_chunk(self, chunk: int, columns: Mapping[str, Sequence[Any]]) -> None:
         """Store a finished chunk (whole or not at all); never over an existing one."""
+        import pyarrow as pa
         import pyarrow.parquet as pq
 
         path = self.part_path(chunk)
         if path.exists() or path.is_symlink():
             raise SpecError("--out", f"{path} exists: chunk {chunk} computed twice")
         table = to_table(self.sweep, columns)
+        # encoded in memory (a chunk is bounded: MAX_CHUNK_POINTS rows), hashed and written
+        # in one piece; read once, whole, by the merge: snappy, no dictionaries and no
+        # statistics, which cost more than the rest of the encoding and serve no reader
+        buffer = pa.BufferOutputStream()
+        pq.write_table(table, buffer, compression="snappy", use_dictionary=False,
+                       write_statistics=False, column_encoding=POINT_ENCODING)
+        data = buffer.getvalue()
         new = _NewFile(path.with_name(f".{path.name}.tmp-{os.getpid()}"))
         try:
-            f, sink = new.open()
+            f, _sink = new.open()
             with f:
-                # chunks, read once by the merge: the faster snappy
-                pq.write_table(table, sink, compression="snappy",
-                               use_dictionary=_dictionary_columns(table.schema))
+                f.write(memoryview(data))
             # not synced: a kill loses nothing written; after an OS crash, a chunk or its
             # line that did not reach the disk is named on resume (an fsync per chunk was
             # most of a small sweep's time)
-            self._record(self._name(path), sink.sha256.hexdigest())
+            self._record(self._name(path), hashlib.sha256(data).hexdigest())
             os.replace(new.tmp, path)
         except BaseException:
             new.discard()
@@ -497,8 +518,12 @@ class SweepDir:
             f, sink = new.open()
             with f:
                 s = schema(self.sweep)
-                writer = pq.ParquetWriter(sink, s, compression="zstd",
-                                          use_dictionary=_dictionary_columns(s))
+                # snappy, Parquet's usual codec, with the counts as dictionaries and the
+                # point index as deltas: the size of zstd's file (1.08x) in half its time
+                # (zstd was the largest cost of the merge; docs/atlas.md, "Speed")
+                writer = pq.ParquetWriter(sink, s, compression="snappy",
+                                          use_dictionary=_dictionary_columns(s),
+                                          column_encoding=POINT_ENCODING)
                 try:  # closed before its file is, also on an error (the file is removed)
                     pending: list[Any] = []
                     rows = 0
