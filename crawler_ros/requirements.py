@@ -83,4 +83,5 @@ TEST: tuple[str, ...] = (
     "playwright",  # drives the system's Chromium in test_view (never downloads a browser)
     "urdf-parser-py",  # robot_description, read by ROS's own URDF parser
     "xacro",  # config/ros2_control/*.xacro, expanded as a ROS install would
+    "lizard",  # the C kernel's functions held to a cyclomatic complexity (test_kernel)
 )

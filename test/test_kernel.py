@@ -254,3 +254,23 @@ def test_the_batch_takes_keywords_and_refuses_anything_else() -> None:
         batch([[1.0]])
     with pytest.raises(TypeError, match="every argument"):
         batch(spring=[[1.0]])
+
+
+#: The kernel's shape (docs/architecture.md): no C file longer, no function more complex.
+MAX_C_LINES = 900
+MAX_COMPLEXITY = 20
+
+
+def test_the_c_kernel_stays_in_small_files_of_simple_functions() -> None:
+    """Every C file of the kernel (solver and binding) under MAX_C_LINES lines, every
+    function's cyclomatic complexity (lizard's count) at most MAX_COMPLEXITY."""
+    lizard = pytest.importorskip("lizard")
+    model = Path(__file__).resolve().parents[1] / "crawler_ros" / "model"
+    files = sorted([*model.glob("_kernel*.[ch]"), *(model / "csrc").glob("*.[ch]")])
+    assert len(files) >= 8
+    too_long = {f.name: n for f in files if (n := len(f.read_text().splitlines())) > MAX_C_LINES}
+    assert too_long == {}
+    functions = [(f.name, fn.name, fn.cyclomatic_complexity)
+                 for f in files for fn in lizard.analyze_file(str(f)).function_list]
+    assert len(functions) > 50  # lizard read the sources
+    assert [x for x in functions if x[2] > MAX_COMPLEXITY] == []
