@@ -229,8 +229,11 @@ def test_simulate_steps_feedback_and_cancel_at_a_tick(client, launch) -> None:
     made = int(text.split()[2])
     assert 0 < made < big
     assert step(client, 1).result == Result.RESULT_OK  # stopped exactly at a tick boundary
-    assert wait_until(lambda: len(legs) == 50 + made + 1, 20.0)
-    assert header_ns(legs[-1]) == (50 + made + 1) * period
+    # the state of the one step after the cancel is stamped at tick 50 + made + 1 (the ticks
+    # ran as fast as they could: a loaded reader may have missed some of the states between)
+    want = (50 + made + 1) * period
+    assert wait_until(lambda: bool(legs) and header_ns(legs[-1]) == want, 20.0), \
+        (header_ns(legs[-1]) if legs else None, want)
     assert node.alive()
 
 

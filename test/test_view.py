@@ -185,8 +185,11 @@ class Served:
         self.out: list[str] = []
         self.err: list[str] = []
         self._cv = threading.Condition()
-        for stream, lines in ((self.proc.stdout, self.out), (self.proc.stderr, self.err)):
-            threading.Thread(target=self._drain, args=(stream, lines), daemon=True).start()
+        self._drains = [threading.Thread(target=self._drain, args=(stream, lines), daemon=True)
+                        for stream, lines in ((self.proc.stdout, self.out),
+                                              (self.proc.stderr, self.err))]
+        for t in self._drains:
+            t.start()
 
     def _drain(self, stream: Any, lines: list[str]) -> None:
         for line in stream:
@@ -222,11 +225,14 @@ class Served:
         if self.proc.poll() is None:
             self.proc.send_signal(sig)
         try:
-            return self.proc.wait(timeout)
+            status = self.proc.wait(timeout)
         except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.wait(10)
             raise
+        for t in self._drains:  # its last lines read (the process may end before they are)
+            t.join(timeout)
+        return status
 
     def close(self) -> None:
         """Make sure it has ended."""
