@@ -26,7 +26,7 @@ from ..model import CrawlerParams, ModelError, Step, closed_forms
 from ..model.strategies import GAITS, gait_phases, gait_steps
 from ..ros_env import Domain, environment_problem, localhost_only
 from ..timebase import to_ns
-from .plot import DPI, dpi_arg
+from .figure import DPI, dpi_arg
 
 if TYPE_CHECKING:  # the ros extra, imported when the demo runs
     from rclpy.executors import Executor

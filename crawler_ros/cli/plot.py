@@ -16,6 +16,7 @@ from ..analysis import Run, load_run, run_of_scenario
 from ..bag import BagError
 from ..model import StasisDomain, load_scenario
 from ..timebase import seconds
+from .figure import DPI, FORMATS, dpi_arg
 
 if TYPE_CHECKING:  # matplotlib is the plot extra, imported when a figure is drawn
     from matplotlib.axes import Axes
@@ -50,24 +51,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     p.set_defaults(func=main)
 
 
-#: Resolution of a PNG figure unless asked otherwise, and the accepted range.
-DPI = 110
-MAX_DPI = 1200
-#: Figure formats by suffix (what matplotlib writes without extra packages).
-FORMATS = (".png", ".pdf", ".svg")
 SCHEDULE_SUFFIXES = (".yaml", ".yml", ".json")
-
-
-def dpi_arg(text: str) -> int:
-    """``--dpi``: a whole number in 10..MAX_DPI (argparse says why not)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text[:40]!r}"
-                                         ) from None
-    if not 10 <= value <= MAX_DPI:
-        raise argparse.ArgumentTypeError(f"must be in 10..{MAX_DPI}, got {value}")
-    return value
 
 
 def plot_run(run: Run, output: Path, title: str = "", marks: Sequence[tuple[int, str]] = (),

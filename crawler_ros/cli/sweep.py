@@ -20,7 +20,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     """Register the ``sweep`` sub-command."""
     from ..sweep.atlas import DPI as ATLAS_DPI
     from ..sweep.execute import CONNECT_SECONDS
-    from .plot import dpi_arg
+    from .figure import dpi_arg
 
     p = sub.add_parser(
         "sweep", help="sweep parameters through the exact solver; results.parquet + atlas.png",
@@ -72,7 +72,7 @@ def check_atlas(path: Path, force: bool) -> None:
 
     from .. import outputs
     from ..sweep import SpecError
-    from .plot import FORMATS
+    from .figure import FORMATS
 
     if importlib.util.find_spec("matplotlib") is None:
         raise SpecError("--atlas", "needs matplotlib: pip install 'crawler_ros[plot]' "
