@@ -9,6 +9,7 @@ import pytest
 pytest.importorskip("rclpy")
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from rclpy.duration import Duration  # noqa: E402
 from ros_helpers import Client, wait_until  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
@@ -36,7 +37,10 @@ def test_a_rate_sent_right_after_a_target_wins(client, launch, mode: str) -> Non
     for r in range(ROUNDS):
         want = (0.01 * (r + 1), -0.02 * (r + 1))
         # a target far away (it would move eps at +-eps_rate_limit = 1/s), then at once a rate
+        # (once the target is received: DDS orders the samples of one writer only; the
+        # acknowledgement takes milliseconds, so both wait in the same 20 ms tick)
         target.publish(Float64MultiArray(data=[5.0 + r, -5.0 - r]))
+        assert target.wait_for_all_acked(Duration(seconds=30))
         rate.publish(Float64MultiArray(data=list(want)))
         seen = client.count("state/segments")
         assert wait_until(lambda want=want, seen=seen: tuple(
@@ -59,9 +63,13 @@ def test_a_rate_after_a_target_flood_wins_and_a_target_after_a_rate_too(client,
     assert wait_until(lambda: rate.get_subscription_count() > 0
                       and target.get_subscription_count() > 0
                       and client.count("state/segments") > 2, 30.0)
+    # Arrival at the simulator decides, and DDS orders the samples of one writer only: each
+    # command is sent once the one before it is acknowledged (received, with its reception
+    # stamp), which takes milliseconds, well within a 20 ms tick: both wait in the same tick.
     for r in range(3):
         for k in range(50):  # a burst: more than the command queue holds
             target.publish(Float64MultiArray(data=[0.5 + 0.01 * k, -0.5]))
+        assert target.wait_for_all_acked(Duration(seconds=30))
         want = (0.03 * (r + 1), 0.0)
         rate.publish(Float64MultiArray(data=list(want)))
         assert wait_until(lambda want=want: tuple(client.last("state/segments").velocity)
@@ -71,12 +79,18 @@ def test_a_rate_after_a_target_flood_wins_and_a_target_after_a_rate_too(client,
         assert tuple(client.last("state/segments").velocity) == want
     # the other way round: a rate, then a target at once: the target wins (eps moves to it)
     rate.publish(Float64MultiArray(data=[0.5, 0.5]))
+    assert rate.wait_for_all_acked(Duration(seconds=30))
     target.publish(Float64MultiArray(data=[0.0, 0.0]))
-    assert wait_until(lambda: list(client.last("state/segments").position) == [0.0, 0.0]
-                      and list(client.last("state/segments").velocity) == [0.0, 0.0], 30.0)
+    # (eps arrives by rates summed over ticks: at the target to rounding, then it holds)
+    def at_target() -> bool:
+        last = client.last("state/segments")
+        return (list(last.velocity) == [0.0, 0.0]
+                and list(last.position) == pytest.approx([0.0, 0.0], abs=1e-12))
+
+    assert wait_until(at_target, 30.0), client.last("state/segments")
     count = client.count("state/segments")
     assert _after(client, "state/segments", count, 3)
-    assert list(client.last("state/segments").position) == [0.0, 0.0]
+    assert at_target()
 
 
 def test_lockstep_waits_for_a_node_that_listens_and_commands(domain: int, launch) -> None:
