@@ -70,7 +70,7 @@ TEST: tuple[str, ...] = (
     "websockets",
     "protobuf",  # the live view's scene, decoded in the tests
     "pytest",
-    "pytest-xdist",  # make test: two workers (most node tests wait on DDS)
+    "pytest-xdist",  # make test: four workers on two cores (most node tests wait on DDS)
     "hypothesis",
     "scipy",
     "ruff",
