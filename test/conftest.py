@@ -13,6 +13,11 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 
+# Four test workers share two cores: a BLAS thread pool in each test process and each
+# program it starts would only compete with them (set before numpy is imported)
+for _threads in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_threads, "1")
+
 # every ROS process of the tests, this one included, stays on the loopback interface
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_LOG_DIR", str(Path(tempfile.gettempdir()) / "crawler_ros_logs"))

@@ -37,10 +37,7 @@ def test_a_rate_sent_right_after_a_target_wins(client, launch, mode: str) -> Non
     for r in range(ROUNDS):
         want = (0.01 * (r + 1), -0.02 * (r + 1))
         # a target far away (it would move eps at +-eps_rate_limit = 1/s), then at once a rate
-        # (once the target is received: DDS orders the samples of one writer only; the
-        # acknowledgement takes milliseconds, so both wait in the same 20 ms tick)
         target.publish(Float64MultiArray(data=[5.0 + r, -5.0 - r]))
-        assert target.wait_for_all_acked(Duration(seconds=30))
         rate.publish(Float64MultiArray(data=list(want)))
         seen = client.count("state/segments")
         assert wait_until(lambda want=want, seen=seen: tuple(
@@ -63,9 +60,10 @@ def test_a_rate_after_a_target_flood_wins_and_a_target_after_a_rate_too(client,
     assert wait_until(lambda: rate.get_subscription_count() > 0
                       and target.get_subscription_count() > 0
                       and client.count("state/segments") > 2, 30.0)
-    # Arrival at the simulator decides, and DDS orders the samples of one writer only: each
-    # command is sent once the one before it is acknowledged (received, with its reception
-    # stamp), which takes milliseconds, well within a 20 ms tick: both wait in the same tick.
+    # Arrival at the simulator decides, and DDS orders the samples of one writer only: a
+    # burst can overflow a socket buffer and be repaired after the rate sent behind it (seen
+    # at load), so the rate goes once the burst is acknowledged, received with its stamps
+    # (within a Fast DDS heartbeat period, up to about 3 s).
     for r in range(3):
         for k in range(50):  # a burst: more than the command queue holds
             target.publish(Float64MultiArray(data=[0.5 + 0.01 * k, -0.5]))
@@ -79,7 +77,6 @@ def test_a_rate_after_a_target_flood_wins_and_a_target_after_a_rate_too(client,
         assert tuple(client.last("state/segments").velocity) == want
     # the other way round: a rate, then a target at once: the target wins (eps moves to it)
     rate.publish(Float64MultiArray(data=[0.5, 0.5]))
-    assert rate.wait_for_all_acked(Duration(seconds=30))
     target.publish(Float64MultiArray(data=[0.0, 0.0]))
     # (eps arrives by rates summed over ticks: at the target to rounding, then it holds)
     def at_target() -> bool:
