@@ -243,7 +243,7 @@ class Client:
         return future.result()
 
     def send_goal(self, action_type: type, name: str, goal: Any,
-                  feedback: list[Any] | None = None, timeout: float = 10.0) -> Any:
+                  feedback: list[Any] | None = None, timeout: float = 30.0) -> Any:
         """Send an action goal, waiting (bounded) for the server and the goal's acceptance;
         returns the client goal handle. ``feedback`` collects the feedback messages."""
         from rclpy.action import ActionClient

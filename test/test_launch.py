@@ -286,9 +286,19 @@ def test_two_crawlers_launch_walks_both_ways(client, domain: int, tmp_path: Path
             with client.lock:
                 return box[-1].point.x - box[0].point.x if box else 0.0
 
+        # the recorder finds each crawler's topics once DDS discovery has met both (seconds
+        # on a busy machine): the run is judged from then on
+        names = [f"recording /{ns}/{topic} " for ns in ("robot1", "robot2")
+                 for topic in ("state/legs", "state/segments", "actuation/eps_rate",
+                               "gait/phase")]
+        assert wait_until(lambda: all(n in run.output("crawler_recorder") for n in names),
+                          60.0), run.output("crawler_recorder")
+        since = {ns: len(client.messages[f"/{ns}/state/centroid"]) for ns in ("robot1",
+                                                                              "robot2")}
         # two periods of each gait (1.5 s each at amplitude 6): -2 and +4.25 per period
-        assert wait_until(lambda: moved("robot1") < -2.5 and moved("robot2") > 5.0, 60.0), \
-            (moved("robot1"), moved("robot2"), run.output("crawler_recorder"))
+        assert wait_until(lambda: moved("robot1") < -2.5 and moved("robot2") > 5.0 and all(
+            len(client.messages[f"/{ns}/state/centroid"]) > n + 10 for ns, n in since.items()),
+            60.0), (moved("robot1"), moved("robot2"), run.output("crawler_recorder"))
         for key in run.procs:
             assert run.stop(key) == 0, run.output(key)
     finally:
