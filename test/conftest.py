@@ -80,3 +80,9 @@ def launch(domain: int, tmp_path: Path) -> Iterator[Callable[..., object]]:
     yield start
     for proc in started:
         proc.stop()
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """The tests marked slow first (in their order), so that the workers start them early
+    instead of one worker finishing a 30 s test after the others are done."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)

@@ -192,6 +192,7 @@ def test_recorder_bench_smoke(domain: int, tmp_path: Path) -> None:
     assert 0.2 * rate < achieved < 1.2 * rate, out  # paced by the sender: about the offer
 
 
+@pytest.mark.slow
 def test_node_bench_smoke(domain: int, tmp_path: Path) -> None:
     pytest.importorskip("rclpy")
     out = ok(bench("node", env=ros_env(domain, tmp_path)))
@@ -214,6 +215,7 @@ def test_node_bench_smoke(domain: int, tmp_path: Path) -> None:
     ratio(to_ping, ticks, ping, 2)
 
 
+@pytest.mark.slow
 def test_command_memory_bench_smoke(domain: int, tmp_path: Path) -> None:
     pytest.importorskip("rclpy")
     out = ok(bench("command_memory", env=ros_env(domain, tmp_path)))
@@ -224,6 +226,7 @@ def test_command_memory_bench_smoke(domain: int, tmp_path: Path) -> None:
         assert peak > before and abs(kept - (after - before)) <= 1, out
 
 
+@pytest.mark.slow
 def test_a_node_bench_that_reads_nothing_fails_loudly(domain: int, tmp_path: Path) -> None:
     """The simulator's reports sent elsewhere (a remap): the bench cannot measure its ticks
     and says so in one line, exit 1, instead of printing ``0 ticks/s``."""

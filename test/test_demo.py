@@ -31,6 +31,7 @@ def displacements(stdout: str) -> list[tuple[str, float, str]]:
     return [(g, float(m), f or "none") for g, m, f in rows]
 
 
+@pytest.mark.slow
 def test_demo_writes_a_bag_a_plot_and_a_summary(domain: int, tmp_path: Path) -> None:
     out = tmp_path / "runs" / "demo"
     res = demo(domain, tmp_path, "--output", out)
@@ -55,6 +56,7 @@ def test_demo_writes_a_bag_a_plot_and_a_summary(domain: int, tmp_path: Path) -> 
     assert before == {p: p.stat().st_mtime_ns for p in before}
 
 
+@pytest.mark.slow
 def test_every_segment_count_has_working_default_gaits_and_force_replaces(
         domain: int, tmp_path: Path) -> None:
     out = tmp_path / "n3"

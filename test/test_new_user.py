@@ -142,6 +142,7 @@ def one_line(res: subprocess.CompletedProcess[str], want: str) -> None:
         res.stdout + res.stderr
 
 
+@pytest.mark.slow
 def test_no_extras_install_has_the_runtime_dependencies_only(fresh: FreshInstall) -> None:
     res = fresh.python(
         "import importlib.util as u; print([m for m in ('rclpy', 'matplotlib', 'dask', "
@@ -149,6 +150,7 @@ def test_no_extras_install_has_the_runtime_dependencies_only(fresh: FreshInstall
     assert res.returncode == 0 and res.stdout.strip() == "[]", res.stdout + res.stderr
 
 
+@pytest.mark.slow
 def test_every_command_works_or_names_its_extra(fresh: FreshInstall, tmp_path: Path) -> None:
     listed = fresh.python("from crawler_ros.cli.main import build_parser; "
                           "p = build_parser(); print(' '.join(sorted(p._subparsers"

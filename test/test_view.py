@@ -367,6 +367,7 @@ def only_local(ctx: Any) -> list[str]:
     return [u for u in ctx.requested if not u.startswith("http://127.0.0.1:")]
 
 
+@pytest.mark.slow
 def test_chromium_loads_the_recorded_run(browser: Any, served: list[Served],
                                          tmp_path: Path) -> None:
     s = Served([CRAWLER_ROS, "view", str(GOLDEN), "--port", "0"])
@@ -394,6 +395,7 @@ def test_chromium_loads_the_recorded_run(browser: Any, served: list[Served],
           f"{sorted(set(page.evaluate('() => window.__refused')))}")
 
 
+@pytest.mark.slow
 def test_demo_view_streams_the_live_run_to_chromium(browser: Any, served: list[Served],
                                                     domain: int, tmp_path: Path) -> None:
     pytest.importorskip("rclpy")
