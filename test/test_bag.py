@@ -288,9 +288,12 @@ def test_repair_on_a_full_disk_fails_cleanly_and_can_be_rerun(tmp_path: Path) ->
 # -- bounds --------------------------------------------------------------------------------
 
 def _peak_rss_mb(*args: str) -> tuple[subprocess.CompletedProcess[str], float]:
-    code = ("import resource, sys; from crawler_ros.cli.main import main; rc = main(sys.argv[1:]);"
-            " print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, file=sys.stderr);"
-            " sys.exit(rc)")
+    """The command's exit and its peak resident memory: VmHWM, the high-water mark of this
+    process's own memory (ru_maxrss keeps the parent's across exec: a pytest worker of
+    477 MB made every child report at least that)."""
+    code = ("import sys; from crawler_ros.cli.main import main; rc = main(sys.argv[1:]);"
+            " print(next(int(ln.split()[1]) for ln in open('/proc/self/status')"
+            " if ln.startswith('VmHWM:')) / 1024, file=sys.stderr); sys.exit(rc)")
     out = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True,
                          timeout=120, cwd=ROOT)
     lines = out.stderr.strip().splitlines()
