@@ -47,7 +47,7 @@ test: export CRAWLER_ROS_REQUIRE_INTERFACES = 1
 test: $(STAMP)
 	$(VENV)/bin/ruff check crawler_ros test bench
 	$(VENV)/bin/mypy
-	$(ROS_ENV) $(PY) -m pytest -q -n 4 --durations=10 test
+	$(ROS_ENV) $(PY) -m pytest -q -n 4 --dist worksteal --durations=10 test
 
 # the benchmarks are modules of the package bench/ (python -m bench.NAME, from here)
 bench: $(STAMP)

@@ -55,6 +55,8 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 #: How long a node may take to start on a busy machine, and then to send its first report.
 START_S = 60.0
 FIRST_REPORT_S = 15.0
+#: The wait for a node's first report in force (``--report-timeout``).
+REPORT_WAIT = [FIRST_REPORT_S]
 #: Events counted before a rate is measured (the handshake is in its stride).
 WARM_UP = 100
 #: Extra ``--ros-args`` for every crawler_sim started (``--node-args``).
@@ -223,9 +225,9 @@ def diagnostics_rate(client: Client, node: Process, reports: int, what: str) -> 
                 for kv in s.values if kv.key == "tick_rate_hz"]
 
     sim_up(node, what)
-    wait_for(what, lambda: len(rates()) >= 1, FIRST_REPORT_S, node,
+    wait_for(what, lambda: len(rates()) >= 1, REPORT_WAIT[0], node,
              "crawler_sim runs but no report of it came on /diagnostics")
-    wait_for(what, lambda: len(rates()) >= 1 + reports, 3.0 * reports + FIRST_REPORT_S, node,
+    wait_for(what, lambda: len(rates()) >= 1 + reports, 3.0 * reports + REPORT_WAIT[0], node,
              f"fewer than {reports} more reports on /diagnostics")
     window = samples(rates()[1:1 + reports], what)
     return measured(sum(window) / len(window), what, f"crawler_sim reported {window}")
@@ -338,12 +340,16 @@ def main() -> int:
                         help="measure this group only (with its baselines); repeatable")
     parser.add_argument("--node-args", default="", metavar="ARGS",
                         help="more --ros-args for every crawler_sim, e.g. '-r __ns:=/x'")
+    parser.add_argument("--report-timeout", type=float, default=FIRST_REPORT_S,
+                        metavar="SECONDS", help="how long a node's first /diagnostics report "
+                        f"may take (default {FIRST_REPORT_S:g})")
     parser.add_argument("--against", metavar="DIR", help="another source tree to compare")
     parser.add_argument("--rounds", type=int, default=3, choices=range(1, 11))
     args = parser.parse_args()
     seconds = 1.0 if args.smoke else args.seconds
     groups = set(args.only or GROUPS)
     NODE_ARGS[:] = shlex.split(args.node_args)
+    REPORT_WAIT[0] = args.report_timeout
     log_dir = Path(tempfile.mkdtemp(prefix="crawler_bench_"))
     os.environ.setdefault("ROS_LOG_DIR", str(log_dir))
     if args.against:

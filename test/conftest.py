@@ -80,25 +80,3 @@ def launch(domain: int, tmp_path: Path) -> Iterator[Callable[..., object]]:
     yield start
     for proc in started:
         proc.stop()
-
-
-def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """The modules with tests marked slow first, each with its slow tests first, so that the
-    workers start them early instead of one finishing a 30 s test after the others are done.
-    A module stays in one piece: its module-scoped fixtures (a fresh venv) are made once."""
-    def slow(item: pytest.Item) -> bool:
-        return item.get_closest_marker("slow") is not None
-
-    order: dict[str, int] = {}
-    has_slow: set[str] = set()
-    for item in items:
-        module = item.nodeid.split("::")[0]
-        order.setdefault(module, len(order))
-        if slow(item):
-            has_slow.add(module)
-
-    def key(item: pytest.Item) -> tuple[bool, int, bool]:
-        module = item.nodeid.split("::")[0]
-        return module not in has_slow, order[module], not slow(item)
-
-    items.sort(key=key)

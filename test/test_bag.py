@@ -6,6 +6,7 @@ makers of cli_helpers.py).
 
 from __future__ import annotations
 
+import importlib
 import os
 import shutil
 import struct
@@ -383,3 +384,19 @@ def test_a_chunk_that_lies_about_its_size(tmp_path: Path) -> None:
             chunk_of([msg], "zstd", declared=declared), DataEnd(0)])
         with pytest.raises(BagError, match="decompresses to"):
             list(iter_records(f))
+
+
+def test_the_package_names_load_when_used() -> None:
+    """Every public name of crawler_ros.bag comes from its module on first use, and a fresh
+    process that imports only bag.qos (as the simulator does) loads no mcap."""
+    import crawler_ros.bag as bag
+
+    assert sorted(bag.__all__) == sorted(bag._HOMES)
+    for name in bag.__all__:
+        assert getattr(bag, name) is getattr(
+            importlib.import_module(f"crawler_ros.bag.{bag._HOMES[name]}"), name)
+    code = ("import sys, crawler_ros.bag.qos; "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'mcap'))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=60, cwd=ROOT)
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr

@@ -232,9 +232,9 @@ def test_a_node_bench_that_reads_nothing_fails_loudly(domain: int, tmp_path: Pat
     and says so in one line, exit 1, instead of printing ``0 ticks/s``."""
     pytest.importorskip("rclpy")
     out = bench("node", "--only", "sim", "--node-args", "-r /diagnostics:=/elsewhere",
-                env=ros_env(domain, tmp_path))
+                "--report-timeout", "4", env=ros_env(domain, tmp_path))
     assert out.returncode == 1, (out.stdout, out.stderr)
     assert out.stderr.strip() == ("bench.node: no measurement of sim ticks/s at publish_every "
                                   "1: crawler_sim runs but no report of it came on /diagnostics "
-                                  "within 15 s"), out.stderr
+                                  "within 4 s"), out.stderr
     assert "sim rtf" not in out.stdout and " 0 ticks/s" not in out.stdout, out.stdout
