@@ -346,19 +346,12 @@ def _refuse_start(i: int, m: int, k: np.ndarray, length: np.ndarray, fp: np.ndar
 
 
 def _columns(period: Sequence[Step], segments: int) -> tuple[np.ndarray, np.ndarray]:
+    """``_steps`` as arrays: the durations, and the rates one row a step."""
     import numpy as np
 
-    if not period:
-        raise ModelError("period", "is empty")
-    for i, step in enumerate(period):
-        if not isinstance(step, Step):
-            raise ModelError(f"period[{i}]", f"expected a Step, got {type(step).__name__}")
-        if len(step.eps_rate) != segments:
-            raise ModelError(f"period[{i}].eps_rate",
-                             f"expected {segments} values, got {len(step.eps_rate)}")
-    return (np.array([s.duration for s in period]),
-            np.array([s.eps_rate for s in period], dtype=np.float64).reshape(len(period),
-                                                                           segments))
+    durations, rates = _steps(period, segments)
+    return (np.array(durations, dtype=np.float64),
+            np.array(rates, dtype=np.float64).reshape(len(durations), segments))
 
 
 def result_of(row: dict[str, Any]) -> PeriodicResult:
