@@ -24,7 +24,7 @@ os.environ.setdefault("ROS_LOG_DIR", str(Path(tempfile.gettempdir()) / "crawler_
 
 # The tests stop the programs they start with SIGINT, SIGTERM and SIGHUP, and a program keeps
 # a stop signal ignored when it starts ignored (as nohup wants). A suite started with them
-# ignored (a background job of a script, `nohup make test`, GNU time for SIGINT) would pass
+# ignored (a background job of a non-interactive shell, `nohup make test`) would pass
 # that on to every child: the tests' children start with the default dispositions.
 for _sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
     if signal.getsignal(_sig) == signal.SIG_IGN:
