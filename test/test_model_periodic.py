@@ -591,3 +591,43 @@ def test_the_result_columns_have_one_home() -> None:
     assert {c: str(cols[c].dtype) for c in COLUMNS} == {
         c: {"float": "float64", "int": "int64", "bool": "bool"}[k.kind]
         for c, k in COLUMNS.items()}
+
+
+def test_batch_rows_given_once_are_every_points() -> None:
+    """A column of one row (or a period without a point axis) is every point's: the results
+    are bit for bit those of the same rows repeated; a row count other than M or 1 is
+    refused, naming the column."""
+    rng = np.random.default_rng(7)
+    m = 40
+    k, length, fp = np.array([[1.0, 1.3]]), np.array([[1.0, 0.8]]), np.array([[1.0, 1.1, 0.9]])
+    fm = 1.05 + 2 * rng.random((m, 1)) * np.ones((1, 3))
+    tau = np.array([1.0])
+    eta = 0.5 + 6 * rng.random(m)
+    directions = np.array(gait_phases("both_ways", 2), dtype=np.float64)
+    rates = eta[:, None, None] * directions[None]
+    once = run_periodic_batch(k, length, fp, fm, tau[:, None] * np.ones((1, 3)), rates, 60)
+    every = run_periodic_batch(np.repeat(k, m, 0), np.repeat(length, m, 0),
+                               np.repeat(fp, m, 0), fm, np.ones((m, 3)), rates, 60)
+    for name in COLUMNS:
+        assert np.array_equal(once[name], every[name], equal_nan=True), name
+    assert len(once["periodic"]) == m and once["periodic"].all()
+    with pytest.raises(ModelError, match=r"friction_backward: expected shape \(3, 3\) or "
+                                         r"\(1, 3\) \(the same for every point\), got \(40, 3\)"):
+        run_periodic_batch(np.ones((3, 2)), length, fp, fm, np.ones(3), directions, 60)
+    with pytest.raises(ModelError, match=r"rates: expected shape \(40, 3, 2\) or \(1, 3, 2\)"):
+        run_periodic_batch(k, length, fp, fm, np.ones(3), rates[:5], 60)
+
+
+def test_a_piece_after_a_family_s_is_solved_exactly() -> None:
+    """Found by the property test above: from this start the first piece's A has 1 as an
+    eigenvalue (a family), the next piece is isolated (contraction 1/3). The next piece's
+    fixed point is solved, not left to 25 periods of iteration that end 1e-12 short."""
+    params, period, _only = ISOLATED[2]
+    got = run_periodic(params, period, 100, eps0=[0.909090909090909, 0.625, -0.17045454545454555],
+                       legs0=[0.0, 1.66, 3.32, 4.9799999999999995])
+    want = run_periodic(params, period, 100)
+    assert got.orbit_exact and got.contraction == pytest.approx(1 / 3, rel=1e-12)
+    assert still(got.displacement_per_period, params) and still(want.displacement_per_period,
+                                                                params)
+    assert got.events_per_period == want.events_per_period == 8
+    assert got.periods_run <= 6

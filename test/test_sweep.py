@@ -16,6 +16,8 @@ import time
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 pa = pytest.importorskip("pyarrow")
 pq = pytest.importorskip("pyarrow.parquet")
@@ -253,7 +255,7 @@ def test_killed_sweep_resumes_every_point_once(tmp_path: Path) -> None:
     spec.write_text(SPEC_RESUME)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "crawler_ros.cli.main", "sweep", str(spec), "--out", str(out),
-           "--no-atlas", "--workers", "1"]
+           "--no-atlas", "--workers", "1", "--checkpoint", "0"]  # each chunk stored when done
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 60
@@ -392,3 +394,23 @@ def test_atlas_dpi_scales_the_raster_and_is_bounded(tmp_path: Path,
     with pytest.raises(SystemExit) as e:
         cli_main([*args, "--atlas", str(tmp_path / "x.png"), "--dpi", "5000"])
     assert e.value.code == 2 and "must be in 10..1200" in capsys.readouterr().err
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(-1e6, 1e6), st.floats(-1e6, 1e6), st.integers(1, 3000))
+def test_a_range_axis_column_is_at_bit_for_bit(low: float, high: float, count: int) -> None:
+    """The grid values numpy computes for a chunk are ``Axis.at``'s, to the bit (sign of
+    zero included), the end points exact."""
+    import math
+
+    import numpy as np
+
+    from crawler_ros.sweep.spec import Axis
+
+    axis = Axis("amplitude", None, low, high, count)
+    column = axis.column(np.arange(count))
+    assert column is not None
+    for k, x in enumerate(column.tolist()):
+        y = axis.at(k)
+        assert x == y and math.copysign(1.0, x) == math.copysign(1.0, y), (k, x, y)
+    assert Axis("amplitude", None, 1.0, 10.0, 5, log=True).column(np.arange(5)) is None

@@ -483,3 +483,62 @@ def test_a_signal_just_as_a_chunk_file_is_created_leaves_no_file(
         d.close()
     assert len(made) == 1 and not Path(made[0]).exists()
     assert not list((tmp_path / "out" / "chunks").iterdir())
+
+
+# -- the checkpoint --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("checkpoint", [0.0, 3600.0])
+def test_chunks_are_held_within_the_checkpoint_and_merged_the_same(
+        checkpoint: float, tmp_path: Path) -> None:
+    """Within the checkpoint a finished chunk stays in memory (no file); with 0 each is
+    stored when done. The results are the same bytes either way, and equal a resumed run's."""
+    from crawler_ros.sweep import run_sweep
+
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(SPEC)
+    spec_sweep, raw = load_sweep(spec)
+    d = SweepDir(tmp_path / "out", spec_sweep, raw, checkpoint)
+    try:
+        run_sweep(d, 1)
+        files = sorted(p.name for p in (tmp_path / "out" / "chunks").iterdir())
+        assert files == ([] if checkpoint else [f"part-{k:05d}.parquet" for k in range(4)])
+        assert d.held_points == (16 if checkpoint else 0)
+        d.merge()
+        assert d.held_points == 0
+    finally:
+        d.close()
+    resumed = sweep_dir(tmp_path, "resumed", SPEC, range(2))  # chunks 0, 1 stored, then run
+    assert sweep(tmp_path, "resumed", "--no-atlas") == 0
+    assert (tmp_path / "out" / "results.parquet").read_bytes() == \
+        (resumed / "results.parquet").read_bytes()
+    assert not list((tmp_path / "out" / "chunks").iterdir())
+
+
+def test_a_flush_stores_the_held_chunks_and_the_checkpoint_then_stores_each(
+        tmp_path: Path) -> None:
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(SPEC)
+    spec_sweep, raw = load_sweep(spec)
+    d = SweepDir(tmp_path / "out", spec_sweep, raw, 3600.0)
+    chunks = tmp_path / "out" / "chunks"
+    try:
+        d.store_chunk(2, compute_chunk(spec_sweep, 2))
+        d.store_chunk(0, compute_chunk(spec_sweep, 0))
+        assert not list(chunks.iterdir()) and d.held_points == 8
+        d.flush()
+        assert sorted(p.name for p in chunks.iterdir()) == ["part-00000.parquet",
+                                                            "part-00002.parquet"]
+        assert d.done_chunks() == {0, 2} and d.held_points == 0
+        with pytest.raises(Exception, match="chunk 2 computed twice"):
+            d.store_chunk(2, compute_chunk(spec_sweep, 2))
+    finally:
+        d.close()
+
+
+@pytest.mark.parametrize("value", ["-1", "nan", "inf", "3601"])
+def test_a_bad_checkpoint_is_one_line(value: str, tmp_path: Path,
+                                      capsys: pytest.CaptureFixture[str]) -> None:
+    assert sweep(tmp_path, "out", "--no-atlas", f"--checkpoint={value}") == 2
+    assert "--checkpoint: must be >= 0 and at most 3600 s" in one_line(capsys)
+    assert not (tmp_path / "out").exists()  # refused before DIR is touched

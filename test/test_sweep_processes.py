@@ -55,9 +55,11 @@ vary:
 """
 
 
-def command(spec: Path, out: Path, *args: str) -> list[str]:
+def command(spec: Path, out: Path, *args: str, checkpoint: str = "0") -> list[str]:
+    """The sweep command; by default each chunk is stored when done (``--checkpoint 0``),
+    so that a test sees the chunk files appear while the sweep runs."""
     return [sys.executable, "-m", "crawler_ros.cli.main", "sweep", str(spec), "--out",
-            str(out), "--no-atlas", *args]
+            str(out), "--no-atlas", "--checkpoint", checkpoint, *args]
 
 
 def write(tmp_path: Path, text: str, name: str = "spec") -> Path:
@@ -162,6 +164,44 @@ def test_stop_signals_say_how_to_resume(sig: int, tmp_path: Path) -> None:
             assert len(d.done_chunks()) == len(stored)
         finally:
             d.close()
+
+
+def test_a_stop_signal_stores_the_chunks_held_in_memory(tmp_path: Path) -> None:
+    """Within the checkpoint, finished chunks stay in memory (no file); SIGTERM stores
+    them before the sweep ends, and the same command resumes from them."""
+    spec = write(tmp_path, LONG.replace("count: 200}", "count: 1000}"))  # 100,000 points
+    out = tmp_path / "out"
+    cmd = command(spec, out, "--workers", "1", checkpoint="3600")
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        me = psutil.Process(proc.pid)
+
+        def cpu() -> float:
+            times = me.cpu_times()
+            return times.user + times.system
+
+        # its own CPU, not wall time: past the imports (about 1 s), hundreds of chunks done
+        assert wait_until(lambda: proc.poll() is not None or cpu() > 3.0, 120, 0.05)
+        assert proc.poll() is None, "the sweep ended before it could be stopped"
+        assert not list((out / "chunks").glob("*")), "a chunk stored within the checkpoint"
+        proc.send_signal(signal.SIGTERM)
+        _o, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+        proc.wait(30)
+    assert proc.returncode == 143, err
+    stored = sorted((out / "chunks").glob("part-*.parquet"))
+    said = re.search(r"([\d,]+) of 100,000 points are stored", err)
+    assert stored and said, err
+    assert int(said.group(1).replace(",", "")) == 100 * len(stored)  # 100 points a chunk
+    from crawler_ros.sweep import SweepDir, load_sweep
+
+    sweep, text = load_sweep(spec)
+    d = SweepDir(out, sweep, text)
+    try:
+        assert len(d.done_chunks()) == len(stored)  # each passes the checks: resumable
+    finally:
+        d.close()
 
 
 def test_a_signal_at_the_small_end_resumes_to_every_point(tmp_path: Path) -> None:

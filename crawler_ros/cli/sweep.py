@@ -5,9 +5,13 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .. import stopping
 from .progress import Progress, add_option
+
+if TYPE_CHECKING:
+    from ..sweep.store import SweepDir
 
 #: The most points the maps are drawn for: drawing reads the whole results table and makes
 #: arrays per point (measured: 2.1 GB peak, 39 s, for 5,000,000 points of the paper atlas's
@@ -20,6 +24,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     """Register the ``sweep`` sub-command."""
     from ..sweep.atlas import DPI as ATLAS_DPI
     from ..sweep.execute import CONNECT_SECONDS
+    from ..sweep.store import CHECKPOINT_SECONDS
     from .figure import dpi_arg
 
     p = sub.add_parser(
@@ -48,6 +53,10 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     p.add_argument("--connect-timeout", type=float, default=CONNECT_SECONDS, metavar="SECONDS",
                    help="how long connecting to --scheduler may take in all (default: "
                         f"{CONNECT_SECONDS:g})")
+    p.add_argument("--checkpoint", type=float, default=CHECKPOINT_SECONDS, metavar="SECONDS",
+                   help="how long finished chunks may stay in memory before they are stored, "
+                        "from the start (what a kill may lose; a stop signal stores them; "
+                        f"default: {CHECKPOINT_SECONDS:g}; 0 stores each chunk when done)")
     p.add_argument("--column", default="displacement_per_period", metavar="NAME",
                    help="the result column atlas.png maps (default: displacement_per_period)")
     p.add_argument("--atlas", type=Path, default=None, metavar="FIG.png",
@@ -83,6 +92,14 @@ def check_atlas(path: Path, force: bool) -> None:
         raise SpecError("--atlas", str(e)) from None
 
 
+def _store_held(out: SweepDir) -> None:
+    """Store the chunks held in memory, unless a second stop signal says not to wait."""
+    try:
+        out.flush()
+    except KeyboardInterrupt:
+        pass
+
+
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``crawler-ros sweep``: SIGTERM and SIGHUP act as Ctrl-C throughout
     (before the points are computed, main's one line; while, the sweep's own)."""
@@ -95,6 +112,7 @@ def _run(args: argparse.Namespace) -> int:
     from ..sweep import SpecError, SweepDir, load_sweep, run_sweep
     from ..sweep.compute import RESULT_COLUMNS
     from ..sweep.execute import check_workers, connect, connect_seconds
+    from ..sweep.store import checkpoint_seconds
 
     try:
         import pyarrow  # noqa: F401
@@ -105,6 +123,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.workers is not None:
         check_workers(args.workers)
     connect_seconds(args.connect_timeout)
+    checkpoint_seconds(args.checkpoint)
     sweep, text = load_sweep(args.spec)
     if args.column not in ("displacement_per_stroke", *RESULT_COLUMNS):
         raise SpecError("--column", f"unknown column {args.column!r}")
@@ -119,7 +138,7 @@ def _run(args: argparse.Namespace) -> int:
     # before DIR is touched
     client = connect(args.scheduler, args.connect_timeout) if args.scheduler else None
     try:
-        out = SweepDir(args.out, sweep, text)
+        out = SweepDir(args.out, sweep, text, args.checkpoint)
     except BaseException:
         if client is not None:
             client.close()
@@ -171,6 +190,8 @@ def _run(args: argparse.Namespace) -> int:
             if doing == "drawing":
                 then = f"the results are complete; the maps were not drawn ({atlas})"
             else:
+                _store_held(out)
+                count[0] -= out.held_points  # the chunks a second signal kept from the disk
                 then = (f"{count[0]:,} of {sweep.total:,} points are stored in {out.path}"
                         + (" (not yet merged)" if doing == "merging" else ""))
             print(f"crawler-ros: sweep interrupted ({stopping.signal_name(e)}) while {doing}: "

@@ -480,10 +480,12 @@ static PyObject *Solver_run_program(Solver *self, PyObject *args)
 /* The results of one periodic run as a dict (names of periodic.COLUMNS). */
 static PyObject *periodic_dict(const cr_periodic_out *o, int unique)
 {
-    return Py_BuildValue("{s:d,s:O,s:L,s:L,s:d,s:d,s:O,s:O,s:L}", "displacement_per_period",
-                         o->displacement, "periodic", o->periodic ? Py_True : Py_False,
-                         "periods_to_periodic", o->periods_to_periodic, "events_per_period",
-                         o->events, "dissipated_per_period", o->dissipated, "contraction",
+    return Py_BuildValue("{s:d,s:O,s:L,s:L,s:d,s:d,s:d,s:O,s:O,s:L}",
+                         "displacement_per_period", o->displacement, "periodic",
+                         o->periodic ? Py_True : Py_False, "periods_to_periodic",
+                         o->periods_to_periodic, "events_per_period", o->events,
+                         "dissipated_per_period", o->dissipated, "stroke_per_period",
+                         o->stroke, "contraction",
                          o->contraction, "orbit_exact", o->orbit_exact ? Py_True : Py_False,
                          "unique", unique ? Py_True : Py_False, "periods_run", o->periods_run);
 }

@@ -34,7 +34,7 @@ class Solver:
                     ) -> tuple[int, bool]: ...
     def periodic(self, durations: Buffer, rates: Buffer, max_periods: int,
                  tol: float = 1e-12, exact: bool = True) -> dict[str, Any]:
-        """The names of ``periodic.COLUMNS`` but ``stroke_per_period``, as Python scalars."""
+        """The names of ``periodic.COLUMNS``, as Python scalars."""
     def project(self, active: Sequence[int], epsdot: Sequence[float], /
                 ) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...],
                            tuple[Bound, ...], bool, float]: ...
@@ -84,9 +84,8 @@ def periodic_batch(*, spring: Buffer, stiffness: Buffer, rest_length: Buffer,
                    ) -> dict[str, memoryview]:
     """M crawlers of one N ([M, N] and [M, N + 1] float64 columns; the period [P] and
     [P, N], or [M, P] and [M, P, N]), each run until periodic: the columns of
-    ``periodic.COLUMNS`` but ``stroke_per_period``, and ``outside`` (1 + the first leg whose
-    friction bound a point's initial tension breaks: that point did not run; else 0), M
-    items each."""
+    ``periodic.COLUMNS`` and ``outside`` (1 + the first leg whose friction bound a point's
+    initial tension breaks: that point did not run; else 0), M items each."""
 
 def members(bounds: tuple[Bound, Bound, Bound], slips: tuple[Slip, Slip, Slip], /) -> None:
     """The enum members the getters return for -1, 0, +1."""

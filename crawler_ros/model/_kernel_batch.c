@@ -2,6 +2,9 @@
  * The binding of the periodic batch: M crawlers of one N, each run until periodic, keyword
  * arguments in, named arrays out. Python (periodic.py) computes every point's springs,
  * initial state and tolerances; this file only moves columns in and out of the solver.
+ * Every input is given per point ([M, ...]) or once for every point ([1, ...]: a row read
+ * again for each point, so what a grid keeps fixed is neither copied M times nor computed
+ * M times).
  */
 #include "_kernel.h"
 
@@ -18,25 +21,31 @@ static const char *batch_names[B_ARRAYS] = {
 /* The outputs (the names of periodic.COLUMNS, and `outside`: 1 + the first leg whose
  * friction bound the initial tension breaks, that point not run, else 0): 'd' float64,
  * 'q' int64, '?' bool. */
-enum { O_DISPLACEMENT, O_PERIODIC, O_TO_PERIODIC, O_EVENTS, O_DISSIPATED, O_CONTRACTION,
-       O_EXACT, O_UNIQUE, O_RUN, O_OUTSIDE, O_ARRAYS };
+enum { O_DISPLACEMENT, O_PERIODIC, O_TO_PERIODIC, O_EVENTS, O_DISSIPATED, O_STROKE,
+       O_CONTRACTION, O_EXACT, O_UNIQUE, O_RUN, O_OUTSIDE, O_ARRAYS };
 static const struct {
     const char *name;
     char format;
 } batch_out[O_ARRAYS] = {{"displacement_per_period", 'd'}, {"periodic", '?'},
                          {"periods_to_periodic", 'q'},     {"events_per_period", 'q'},
-                         {"dissipated_per_period", 'd'},   {"contraction", 'd'},
+                         {"dissipated_per_period", 'd'},   {"stroke_per_period", 'd'},
+                         {"contraction", 'd'},
                          {"orbit_exact", '?'},             {"unique", '?'},
                          {"periods_run", 'q'},             {"outside", 'q'}};
 
 typedef struct {
     Py_buffer in[B_ARRAYS];
     const double *v[B_ARRAYS];
+    size_t stride[B_ARRAYS]; /* values from one point's row to the next: 0 for [1, ...] */
     PyObject *bytes[O_ARRAYS];
     char *col[O_ARRAYS];
     Py_ssize_t m, n, steps;
-    int per_point;
 } batch;
+
+/* The row widths of the inputs before the period's: N, N + 1 or one value. */
+enum { W_N, W_N1, W_ONE };
+static const int batch_width[B_DURATIONS] = {W_N,   W_N,   W_N, W_N1, W_N1,
+                                             W_ONE, W_ONE, W_N, W_N1, W_N};
 
 typedef struct {
     long long max_periods;
@@ -54,44 +63,74 @@ static void release(batch *b)
         Py_CLEAR(b->bytes[i]);
 }
 
-/* durations [P] and rates [P, N] for every point, or [M, P] and [M, P, N] per point. */
-static int period_inputs(batch *b, PyObject *const *objs)
+/* Rows of input `i` (its first dimension) fit the batch's M: M, or 1 for every point; its
+ * stride follows. */
+static int rows_fit(batch *b, int i, Py_ssize_t width)
 {
-    Py_buffer *d = &b->in[B_DURATIONS];
-    if (kernel_get_buffer(objs[B_DURATIONS], d, -1, 'd', "durations", 0, NULL) < 0)
-        return -1;
-    b->per_point = d->ndim == 2;
-    b->steps = d->ndim >= 1 ? d->shape[d->ndim - 1] : 0;
-    if ((d->ndim != 1 && d->ndim != 2) || (b->per_point && d->shape[0] != b->m) ||
-        b->steps < 1) {
-        PyErr_SetString(PyExc_ValueError, "durations: expected [P] or [M, P], P >= 1");
+    Py_ssize_t rows = b->in[i].shape[0];
+    if (rows != 1 && rows != b->m) {
+        PyErr_Format(PyExc_ValueError, "%s: %zd rows, expected %zd (one per point) or 1 (the "
+                     "same for every point)", batch_names[i], rows, b->m);
         return -1;
     }
-    Py_ssize_t rates[3] = {b->m, b->steps, b->n};
-    return kernel_get_buffer(objs[B_RATES], &b->in[B_RATES], -1, 'd', "rates",
-                             b->per_point ? 3 : 2, b->per_point ? rates : rates + 1);
+    b->stride[i] = rows == 1 ? 0 : (size_t)width;
+    return 0;
 }
 
-/* Every input as a float64 array of its shape (the spring's gives M and N); the outputs. */
+/* durations [P] or [M | 1, P]; rates [P, N] or [M | 1, P, N]: their shapes. */
+static int period_shapes(batch *b)
+{
+    Py_buffer *d = &b->in[B_DURATIONS], *r = &b->in[B_RATES];
+    b->steps = d->ndim >= 1 ? d->shape[d->ndim - 1] : 0;
+    if ((d->ndim != 1 && d->ndim != 2) || b->steps < 1 || (r->ndim != 2 && r->ndim != 3) ||
+        r->shape[r->ndim - 2] != b->steps || r->shape[r->ndim - 1] != b->n) {
+        PyErr_SetString(PyExc_ValueError, "durations, rates: expected [P] or [M, P], and "
+                                          "[P, N] or [M, P, N], P >= 1");
+        return -1;
+    }
+    b->stride[B_DURATIONS] = b->stride[B_RATES] = 0;
+    if (d->ndim == 2 && rows_fit(b, B_DURATIONS, b->steps) < 0)
+        return -1;
+    return r->ndim == 3 ? rows_fit(b, B_RATES, b->steps * b->n) : 0;
+}
+
+/* Whether input `i` has a point axis (the period's may not: [P], [P, N]). */
+static int per_point(const batch *b, int i)
+{
+    return i < B_DURATIONS || b->in[i].ndim == (i == B_DURATIONS ? 2 : 3);
+}
+
+/* Every input as a float64 array of its shape: the spring's gives N, the first point axis
+ * of other than 1 row gives M (else M = 1); the outputs. */
 static int inputs(batch *b, PyObject *const *objs)
 {
     Py_ssize_t any[2] = {-1, -1};
-    if (kernel_get_buffer(objs[B_SPRING], &b->in[B_SPRING], -1, 'd', "spring", 2, any) < 0)
-        return -1;
-    b->m = b->in[B_SPRING].shape[0];
+    for (int i = 0; i < B_ARRAYS; i++)
+        if (kernel_get_buffer(objs[i], &b->in[i], -1, 'd', batch_names[i],
+                              i >= B_DURATIONS ? 0 : batch_width[i] == W_ONE ? 1 : 2, any) < 0)
+            return -1;
     b->n = b->in[B_SPRING].shape[1];
     if (b->n < 1) {
         PyErr_SetString(PyExc_ValueError, "spring: need at least one segment");
         return -1;
     }
-    Py_ssize_t mn[2] = {b->m, b->n}, mn1[2] = {b->m, b->n + 1}, mm[1] = {b->m};
-    const Py_ssize_t *shape[B_DURATIONS] = {mn, mn, mn, mn1, mn1, mm, mm, mn, mn1, mn};
-    const int ndim[B_DURATIONS] = {2, 2, 2, 2, 2, 1, 1, 2, 2, 2};
-    for (int i = 1; i < B_DURATIONS; i++)
-        if (kernel_get_buffer(objs[i], &b->in[i], -1, 'd', batch_names[i], ndim[i],
-                              shape[i]) < 0)
+    b->m = 1;
+    for (int i = 0; i < B_ARRAYS; i++)
+        if (per_point(b, i) && b->in[i].shape[0] != 1) {
+            b->m = b->in[i].shape[0];
+            break;
+        }
+    for (int i = 0; i < B_DURATIONS; i++) {
+        Py_ssize_t width = batch_width[i] == W_N ? b->n : batch_width[i] == W_N1 ? b->n + 1 : 1;
+        if (batch_width[i] != W_ONE && b->in[i].shape[1] != width) {
+            PyErr_Format(PyExc_ValueError, "%s: rows of %zd, expected %zd", batch_names[i],
+                         b->in[i].shape[1], width);
             return -1;
-    if (period_inputs(b, objs) < 0)
+        }
+        if (rows_fit(b, i, width) < 0)
+            return -1;
+    }
+    if (period_shapes(b) < 0)
         return -1;
     for (int i = 0; i < B_ARRAYS; i++)
         b->v[i] = b->in[i].buf;
@@ -106,24 +145,29 @@ static int inputs(batch *b, PyObject *const *objs)
 
 /* Point i's model and state into the solver, from the batch's columns; the first leg whose
  * friction bound its tension breaks (by more than its domain tolerance), or -1. */
+static const double *row(const batch *b, int input, Py_ssize_t i)
+{
+    return b->v[input] + (size_t)i * b->stride[input];
+}
+
 static int load_point(cr_solver *sv, const batch *b, Py_ssize_t i, const settings *set)
 {
     cr_model *m = &sv->model;
     cr_state *st = &sv->state;
     size_t n = (size_t)b->n, n1 = n + 1, dn = sizeof(double) * n, dn1 = sizeof(double) * n1;
-    memcpy(m->a, b->v[B_SPRING] + i * n, dn);
-    memcpy(m->k, b->v[B_STIFFNESS] + i * n, dn);
-    memcpy(m->len, b->v[B_LENGTH] + i * n, dn);
-    memcpy(m->fp, b->v[B_FP] + i * n1, dn1);
-    memcpy(m->fm, b->v[B_FM] + i * n1, dn1);
-    cr_derive_model(m, b->v[B_SNAP][i], set->tie, set->per_leg);
-    memcpy(st->eps, b->v[B_EPS] + i * n, dn);
-    memcpy(st->legs, b->v[B_LEGS] + i * n1, dn1);
-    memcpy(st->tension, b->v[B_TENSION] + i * n, dn);
+    memcpy(m->a, row(b, B_SPRING, i), dn);
+    memcpy(m->k, row(b, B_STIFFNESS, i), dn);
+    memcpy(m->len, row(b, B_LENGTH, i), dn);
+    memcpy(m->fp, row(b, B_FP, i), dn1);
+    memcpy(m->fm, row(b, B_FM, i), dn1);
+    cr_derive_model(m, *row(b, B_SNAP, i), set->tie, set->per_leg);
+    memcpy(st->eps, row(b, B_EPS, i), dn);
+    memcpy(st->legs, row(b, B_LEGS, i), dn1);
+    memcpy(st->tension, row(b, B_TENSION, i), dn);
     memset(st->active, 0, sizeof(int) * n1);
-    cr_mark_faces(m, st->active, st->tension, b->v[B_DOMAIN][i]);
+    cr_mark_faces(m, st->active, st->tension, *row(b, B_DOMAIN, i));
     cr_fresh_start(sv);
-    return cr_outside(m, st->tension, b->v[B_DOMAIN][i]);
+    return cr_outside(m, st->tension, *row(b, B_DOMAIN, i));
 }
 
 static void store_row(batch *b, Py_ssize_t i, const cr_periodic_out *o, int unique)
@@ -134,6 +178,7 @@ static void store_row(batch *b, Py_ssize_t i, const cr_periodic_out *o, int uniq
     ((int64_t *)col[O_TO_PERIODIC])[i] = o->periods_to_periodic;
     ((int64_t *)col[O_EVENTS])[i] = o->events;
     ((double *)col[O_DISSIPATED])[i] = o->dissipated;
+    ((double *)col[O_STROKE])[i] = o->stroke;
     ((double *)col[O_CONTRACTION])[i] = o->contraction;
     col[O_EXACT][i] = (char)o->orbit_exact;
     col[O_UNIQUE][i] = (char)unique;
@@ -196,10 +241,9 @@ static cr_status run(batch *b, const settings *set)
     sv->record = 0;
     sv->hooks.poll = signals;
     for (Py_ssize_t i = 0; rc == CR_OK && i < b->m; i++) {
-        size_t at = b->per_point ? (size_t)i * (size_t)b->steps : 0;
-        cr_period period = {b->v[B_DURATIONS] + at, b->v[B_RATES] + at * (size_t)b->n,
-                            (size_t)b->steps, set->max_periods, set->tol, set->exact};
-        cr_periodic_out o = {0, -1, 0, 0.0, 0.0, NAN, 0, 0};
+        cr_period period = {row(b, B_DURATIONS, i), row(b, B_RATES, i), (size_t)b->steps,
+                            set->max_periods, set->tol, set->exact};
+        cr_periodic_out o = {0, -1, 0, 0.0, 0.0, 0.0, NAN, 0, 0};
         int bad = load_point(sv, b, i, set);
         if (bad < 0 && (rc = cr_run_periods(sv, &period, &o)) != CR_OK)
             break;

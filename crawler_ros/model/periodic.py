@@ -174,12 +174,14 @@ def run_periodic_batch(stiffness: Any, rest_length: Any, friction_forward: Any,
     """Run M crawlers of N segments, each to its limit cycle or ``max_periods``, in one C call.
 
     ``stiffness``, ``rest_length``: [M, N]; ``friction_forward``, ``friction_backward``:
-    [M, N + 1]; the period: ``durations`` [P] and ``rates`` [P, N] shared by every point, or
-    [M, P] and [M, P, N] per point; ``eps0`` [M, N] and ``legs0`` [M, N + 1] the initial
-    states (zeros and the reference positions by default; the tension must lie in K). The
-    parameters obey ``CrawlerParams``'s rules. Returns the numpy columns ``COLUMNS`` of M
-    rows, bit-identical to ``run_periodic`` point by point; ``exact=False`` only iterates
-    (module docstring). Raises ModelError on bad input.
+    [M, N + 1]; the period: ``durations`` [P] or [M, P], ``rates`` [P, N] or [M, P, N];
+    ``eps0`` [M, N] and ``legs0`` [M, N + 1] the initial states (zeros and the reference
+    positions by default; the tension must lie in K). Any of them may have one row instead
+    of M (or no point axis, for the period): the same for every point, given once (a grid
+    that varies one parameter passes the others so, and nothing is copied or computed M
+    times). The parameters obey ``CrawlerParams``'s rules. Returns the numpy columns
+    ``COLUMNS`` of M rows, bit-identical to ``run_periodic`` point by point;
+    ``exact=False`` only iterates (module docstring). Raises ModelError on bad input.
     """
     import numpy as np
 
@@ -188,54 +190,53 @@ def run_periodic_batch(stiffness: Any, rest_length: Any, friction_forward: Any,
     length = _column("rest_length", rest_length, 2)
     fp = _column("friction_forward", friction_forward, 2)
     fm = _column("friction_backward", friction_backward, 2)
-    m, n = k.shape
+    n = k.shape[1]
     if n < 1:
         raise ModelError("stiffness", "need at least one segment")
-    for field, a, width in (("rest_length", length, n), ("friction_forward", fp, n + 1),
-                            ("friction_backward", fm, n + 1)):
-        if a.shape != (m, width):
-            raise ModelError(field, f"expected shape ({m}, {width}), got {a.shape}")
-    bad = _bad_rows(k, length, fp, fm)
-    if bad.size:
-        _refuse_row(int(bad[0]), k, length, fp, fm)
-    per_point = np.ndim(durations) == 2
-    d = _column("durations", durations, 2 if per_point else 1)
-    r = _column("rates", rates, 3 if per_point else 2)
+    d = _column("durations", durations, 2 if np.ndim(durations) == 2 else 1)
+    r = _column("rates", rates, 3 if np.ndim(rates) == 3 else 2)
     steps = d.shape[-1]
     if steps < 1:
         raise ModelError("durations", "the period is empty")
-    want = (m, steps, n) if per_point else (steps, n)
-    if d.shape != want[:-1] or r.shape != want:
-        raise ModelError("rates", f"expected shape {want} with durations {want[:-1]}, got "
-                                  f"{r.shape} and {d.shape}")
+    if r.shape[-2:] != (steps, n):
+        raise ModelError("rates", f"expected shape {(steps, n)} or (M, {steps}, {n}) with "
+                                  f"durations {d.shape}, got {r.shape}")
+    starts = [None if a is None else _column(field, a, 2)
+              for field, a in (("eps0", eps0), ("legs0", legs0))]
+    m = _points((("stiffness", k, (n,)), ("rest_length", length, (n,)),
+                 ("friction_forward", fp, (n + 1,)), ("friction_backward", fm, (n + 1,)),
+                 ("durations", d if d.ndim == 2 else None, (steps,)),
+                 ("rates", r if r.ndim == 3 else None, (steps, n)),
+                 ("eps0", starts[0], (n,)), ("legs0", starts[1], (n + 1,))))
+    bad = _bad_rows(k, length, fp, fm)
+    if bad.size:
+        _refuse_row(int(bad[0]), *_every_point(m, k, length, fp, fm))
     if not (np.isfinite(d).all() and (d >= 0).all()):
         raise ModelError("durations", "must be finite and >= 0")
     if not np.isfinite(r).all():
         raise ModelError("rates", "must be finite")
-    starts = []
-    for field, a, width in (("eps0", eps0, n), ("legs0", legs0, n + 1)):
-        if a is not None:
-            a = _column(field, a, 2)
-            if a.shape != (m, width):
-                raise ModelError(field, f"expected shape ({m}, {width}), got {a.shape}")
-            if not np.isfinite(a).all():
-                raise ModelError(field, "must be finite")
-        starts.append(a)
-    return _solve(k, length, fp, fm, d, r, max_periods, starts[0], starts[1], exact)
+    for field, a in zip(("eps0", "legs0"), starts):
+        if a is not None and not np.isfinite(a).all():
+            raise ModelError(field, "must be finite")
+    return _solve(k, length, fp, fm, d, r, max_periods, starts[0], starts[1], exact, m)
 
 
-def stroke_columns(durations: np.ndarray, rates: np.ndarray) -> Any:
-    """The stroke per period of each point's period: the total variation of eps summed over
-    segments, ``sum |epsdot_i| duration`` in step order, then segment order (as the solver
-    always summed it): [P], [P, N] -> a float, or [M, P], [M, P, N] -> [M]."""
-    if durations.ndim == 1:  # one period: Python floats, the same operations
-        return sum(abs(r) * d for d, row in zip(durations.tolist(), rates.tolist())
-                   for r in row)
-    terms = (abs(rates) * durations[..., None]).reshape(len(rates), -1)
-    total: Any = 0.0
-    for t in range(terms.shape[1]):
-        total = total + terms[:, t]
-    return total
+def _points(inputs: Sequence[tuple[str, np.ndarray | None, tuple[int, ...]]]) -> int:
+    """M: the rows of the inputs that have M rows, each checked to have M or 1 (of its row
+    ``shape``); 1 if every one has 1."""
+    m = next((len(a) for _, a, _ in inputs if a is not None and len(a) != 1), 1)
+    for field, a, shape in inputs:
+        if a is not None and (len(a) not in (1, m) or a.shape[1:] != shape):
+            raise ModelError(field, f"expected shape {(m, *shape)} or {(1, *shape)} (the same "
+                                    f"for every point), got {a.shape}")
+    return m
+
+
+def _every_point(m: int, *arrays: np.ndarray) -> list[np.ndarray]:
+    """``arrays`` with one row per point (a row given once, read M times: a view)."""
+    import numpy as np
+
+    return [np.broadcast_to(a, (m, *a.shape[1:])) for a in arrays]
 
 
 def _start(k: np.ndarray, length: np.ndarray, fp: np.ndarray, fm: np.ndarray,
@@ -247,11 +248,11 @@ def _start(k: np.ndarray, length: np.ndarray, fp: np.ndarray, fm: np.ndarray,
     ``cr_mark_faces``: StasisDomain's rules, compared bit for bit by the tests)."""
     import numpy as np
 
-    m, n = k.shape
+    n = k.shape[1]
     spring = spring_constant(k, length)
-    eps = np.zeros((m, n)) if eps0 is None else eps0
+    eps = np.zeros((1, n)) if eps0 is None else eps0
     if legs0 is None:  # CrawlerParams.reference_positions: X_1 = 0, X_{j+1} = X_j + L_j
-        legs = np.zeros((m, n + 1))
+        legs = np.zeros((len(length), n + 1))
         for i in range(n):
             legs[:, i + 1] = legs[:, i] + length[:, i]
     else:
@@ -268,12 +269,14 @@ def _start(k: np.ndarray, length: np.ndarray, fp: np.ndarray, fm: np.ndarray,
 
 def _solve(k: np.ndarray, length: np.ndarray, fp: np.ndarray, fm: np.ndarray, d: np.ndarray,
            r: np.ndarray, max_periods: int, eps0: np.ndarray | None,
-           legs0: np.ndarray | None, exact: bool = True) -> dict[str, np.ndarray]:
-    """The C call on validated float64 columns (C-contiguous, shapes checked)."""
+           legs0: np.ndarray | None, exact: bool = True, m: int | None = None
+           ) -> dict[str, np.ndarray]:
+    """The C call on validated float64 columns (C-contiguous, shapes checked) of ``m``
+    points (default: the rows of ``k``); a column of one row is every point's."""
     import numpy as np
 
-    m = len(k)
-    _check_finite(k, length, d, r, max_periods)
+    m = len(k) if m is None else m
+    _check_finite(k, length, d, r, max_periods, m)
     if not m:
         return {name: np.zeros(0, dtype=_DTYPES[c.kind]) for name, c in COLUMNS.items()}
     kernel.require()
@@ -285,9 +288,8 @@ def _solve(k: np.ndarray, length: np.ndarray, fp: np.ndarray, fm: np.ndarray, d:
     cols = {name: np.asarray(view) for name, view in out.items()}
     outside = np.flatnonzero(cols["outside"])  # the kernel's check against K (polytope.c)
     if outside.size:
-        _refuse_start(int(outside[0]), m, k, length, fp, fm, [eps0, legs0])
-    stroke = stroke_columns(d, r)
-    cols["stroke_per_period"] = np.broadcast_to(stroke, (m,)).copy()
+        _refuse_start(int(outside[0]), m, *_every_point(m, k, length, fp, fm),
+                      [None if a is None else _every_point(m, a)[0] for a in (eps0, legs0)])
     return {name: cols[name] for name in COLUMNS}
 
 
@@ -295,14 +297,14 @@ _DTYPES = {"float": "float64", "int": "int64", "bool": "bool"}
 
 
 def _check_finite(k: np.ndarray, length: np.ndarray, d: np.ndarray, r: np.ndarray,
-                  max_periods: int) -> None:
+                  max_periods: int, m: int) -> None:
     """Refuse points whose run could leave float64's range, by ``scenario.check_finite`` (the
     home of those limits: rates times stiffness, strokes times length, total duration) on
     ``max_periods`` periods; numpy only picks the rows that come near them (a factor 4)."""
     import numpy as np
 
     big = LARGEST / 4
-    if not len(k):
+    if not m:
         return
     # the whole batch at once first: the usual case, a few reductions
     # (the longest period bounded by steps x the longest step: a sum along a short axis is
@@ -311,7 +313,10 @@ def _check_finite(k: np.ndarray, length: np.ndarray, d: np.ndarray, r: np.ndarra
     if (rate * max(float(k.max()), 1.0) <= big and longest <= big
             and rate * longest * k.shape[1] * max(float(length.max()), 1.0) <= big):
         return
-    per_point = d.ndim == 2
+    k, length = _every_point(m, k, length)
+    per_point = d.ndim == 2 or r.ndim == 3
+    if per_point:
+        d, r = _every_point(m, np.atleast_2d(d), r if r.ndim == 3 else r[None])
     rmax = np.abs(r).max(axis=(-2, -1))
     duration = d.sum(axis=-1) * max_periods
     travel = (np.abs(r) * d[..., None]).sum(axis=(-2, -1)) * max_periods
@@ -478,8 +483,8 @@ _ONE = (("spring", "n"), ("stiffness", "n"), ("rest_length", "n"), ("friction_fo
 def _run_one(params: CrawlerParams, durations: list[float], rates: list[float],
              max_periods: int, eps0: tuple[float, ...] | None, legs0: tuple[float, ...] | None,
              exact: bool) -> PeriodicResult:
-    """One crawler through the batch's C call, its set-up in Python floats: ``_start`` and
-    ``stroke_columns`` on one row, the same formulas in the same order (the tests compare the
+    """One crawler through the batch's C call, its set-up in Python floats: ``_start`` on
+    one row, the same formulas in the same order (the tests compare the
     two bit for bit), every input a view of one float64 array (no numpy for one point)."""
     n = params.segments
     eps = eps0 if eps0 is not None else (0.0,) * n
@@ -512,10 +517,7 @@ def _run_one(params: CrawlerParams, durations: list[float], rates: list[float],
     if out["outside"][0]:
         StasisDomain(params).check(tension, "initial")
         raise ModelError("initial", "tension outside the stasis domain")  # not reached
-    row: dict[str, object] = {name: view[0] for name, view in out.items()}
-    row["stroke_per_period"] = sum(abs(r) * d for i, d in enumerate(durations)
-                                   for r in rates[i * n:(i + 1) * n])
-    return result_of(row)
+    return result_of({name: view[0] for name, view in out.items()})
 
 
 def _after_prefix(params: CrawlerParams, prefix: Schedule, durations: list[float],
@@ -527,12 +529,8 @@ def _after_prefix(params: CrawlerParams, prefix: Schedule, durations: list[float
     crawler = Crawler(params, eps0, legs0, record_events=False)
     crawler.run(prefix)
     solver = crawler._solver  # the same solver goes on from the prefix's end
-    out = solver.periodic(array("d", durations), array("d", rates), max_periods, PERIODIC_TOL,
-                          exact)
-    n = params.segments
-    out["stroke_per_period"] = sum(abs(r) * d for i, d in enumerate(durations)
-                                   for r in rates[i * n:(i + 1) * n])
-    return result_of(out)
+    return result_of(solver.periodic(array("d", durations), array("d", rates), max_periods,
+                                     PERIODIC_TOL, exact))
 
 
 def run_periodic_many(items: Sequence[tuple[CrawlerParams, Sequence[Step]]],

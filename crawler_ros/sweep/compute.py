@@ -14,8 +14,8 @@ import numpy as np
 
 from ..control import calibrated_for
 from ..model import Crawler, CrawlerParams, ModelError, Step
-from ..model.periodic import COLUMNS, Column, is_null, run_periodic, run_periodic_batch
-from .spec import PointGroup, Sweep
+from ..model.periodic import COLUMNS, Column, run_periodic, run_periodic_batch
+from .spec import PointGroup, Sweep, consecutive
 
 #: Computed here from two of the periodic run's columns.
 COST = Column("float", "dissipated / |displacement| (inf where it does not move, NaN for no "
@@ -67,32 +67,40 @@ def compute_chunk(sweep: Sweep, chunk: int) -> dict[str, Any]:
 
     The points are built as numpy columns per group of N, gait and closed loop
     (``Sweep.groups``), and each open-loop group runs in one call of the solver's batch
-    (``run_periodic_batch``); the result columns are numpy arrays (masked where a column
-    holds its "none": ``periods_to_periodic`` and ``contraction`` when not periodic), ready
-    for Arrow.
+    (``run_periodic_batch``); the result columns are numpy arrays, ready for Arrow (where
+    a column holds its "none", ``periods_to_periodic`` and ``contraction`` when not
+    periodic, ``store.to_table`` makes it null).
     """
     indices = sweep.chunk_range(chunk)
-    values = sweep.value_columns(indices)
+    codes = sweep.axis_codes(indices)
+    values = sweep.value_columns(indices, codes)
     count = len(indices)
-    out = _empty(count)
-    for group in sweep.groups(values, count, sweep.axis_codes(indices)):
+    groups = sweep.groups(values, count, codes)
+    out: dict[str, np.ndarray] | None = None
+    for group in groups:
         if group.closed_loop:
+            out = _empty(count) if out is None else out
             _closed_loop(group, sweep.periods, out)
             continue
         solved = run_periodic_batch(group.stiffness, group.rest_length,
                                     group.friction_forward, group.friction_backward,
                                     group.durations, group.rates, sweep.periods)
+        if len(groups) == 1:  # the whole chunk: its columns as they come
+            out = solved
+            break
+        out = _empty(count) if out is None else out
+        rows = consecutive(group.rows)
         for name in out:
-            out[name][group.rows] = solved[name]
+            out[name][rows] = solved[name]
+    assert out is not None
     d, diss = out["displacement_per_period"], out["dissipated_per_period"]
     with np.errstate(divide="ignore", invalid="ignore"):
         out["cost_of_transport"] = np.where(d != 0.0, diss / np.abs(d),
                                             np.where(diss > 0.0, math.inf, math.nan))
     columns: dict[str, Any] = {"point": np.arange(indices.start, indices.stop, dtype=np.int64)}
     columns.update(values)
-    for name, c in RESULT_COLUMNS.items():  # a column's "none" goes to Arrow as null
-        columns[name] = out[name] if c.null is None else np.ma.masked_array(
-            out[name], mask=is_null(out[name], c))
+    for name in RESULT_COLUMNS:  # (a column's "none" goes to Arrow as null: store.to_table)
+        columns[name] = out[name]
     return columns
 
 

@@ -313,7 +313,7 @@ def run_sweep(out: SweepDir, workers: int | None = None, scheduler: str | Client
     todo = [k for k in range(sweep.chunks) if k not in stored]
 
     def done(k: int, columns: Columns) -> None:
-        out.write_chunk(k, columns)
+        out.store_chunk(k, columns)
         if on_chunk is not None:
             on_chunk(len(sweep.chunk_range(k)))
 

@@ -48,7 +48,7 @@ CHUNK_SECONDS = 1.0
 POINT_SECONDS = 3e-6
 INTERVAL_SECONDS = 0.2e-6
 MAX_CHUNK_POINTS = 65536
-MIN_CHUNK_POINTS = 4096
+MIN_CHUNK_POINTS = 16384
 #: At most this many chunks: each is a file and a line of digests, checked on every resume
 #: (a default chunking is made coarser to fit; an explicit ``chunk_points`` is refused).
 MAX_CHUNKS = 100_000
@@ -69,9 +69,31 @@ VARIABLE = {
 #: A checked value of a SPEC parameter (``_value``): a number, a crawler list (one number per
 #: segment or leg), N, a gait name or the closed loop.
 Value = float | int | bool | str | tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class Coded:
+    """A column of grid values that are not numbers (gait names, the closed loop, per-segment
+    lists): each point's position ``codes`` among the axis's ``values``. Arrow takes it as
+    the values indexed by the codes, without a Python object per point."""
+
+    values: tuple[Value, ...]
+    codes: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.codes)
+
+    def __getitem__(self, i: int | np.integer) -> Value:
+        return self.values[int(self.codes[i])]
+
+    def tolist(self) -> list[Value]:
+        """One value per point."""
+        return [self.values[c] for c in self.codes.tolist()]
+
+
 #: A column of varied values (``Sweep.value_columns``): numbers on a grid as a numpy array,
-#: anything else as a list.
-Column = np.ndarray | list[Value]
+#: other grid values ``Coded``, random values as a list.
+Column = np.ndarray | Coded | list[Value]
 
 
 class SpecError(ModelError):
@@ -197,6 +219,25 @@ class Axis:
             return math.exp(lo + f * (math.log(self.high) - lo))
         return self.low + f * (self.high - self.low)
 
+    def column(self, codes: np.ndarray) -> np.ndarray | None:
+        """``at`` of every grid position in ``codes``, as numpy computes it bit for bit the
+        same (a numeric list, N, a linear range); None where it would not (a log range:
+        numpy's exp and log may differ from the math module's in the last bit)."""
+        if self.values is not None:
+            if not all(type(v) in (int, float) for v in self.values):
+                return None
+            return np.asarray(self.values)[codes]
+        if self.name == "segments":
+            return codes + int(self.low)
+        if self.log:
+            return None
+        # the operations of ``at``, in its order: IEEE arithmetic, the same in numpy
+        out = self.low + (codes / (self.count - 1) if self.count > 1 else codes * 0.0) * (
+            self.high - self.low)
+        out[codes == 0] = self.low
+        out[codes == self.count - 1] = self.high  # checked first by ``at``: it wins
+        return out
+
     def grid(self) -> list[Value]:
         """Every grid value, in order (only for small axes: lists and N)."""
         return [self.at(k) for k in range(self.size)]
@@ -285,7 +326,8 @@ class PointGroup:
     ``rows`` are their positions in the chunk; the crawler columns are [m, N] (stiffness,
     rest_length) and [m, N + 1] (frictions); one period of the gait per point is
     ``durations`` [m, P] and ``rates`` [m, P, N] (``eta * direction``, ``eta =
-    amplitude / phase_duration``, as ``gait_steps`` makes them).
+    amplitude / phase_duration``, as ``gait_steps`` makes them). A column that the group's
+    points share has one row instead of m (``run_periodic_batch`` takes it so).
     """
 
     rows: np.ndarray
@@ -301,14 +343,18 @@ class PointGroup:
 
     def params(self, j: int) -> CrawlerParams:
         """The validated parameters of the group's ``j``-th point."""
-        return CrawlerParams(self.stiffness[j].tolist(), self.rest_length[j].tolist(),
-                             self.friction_forward[j].tolist(),
-                             self.friction_backward[j].tolist())
+        return CrawlerParams(*(_row(a, j).tolist() for a in (
+            self.stiffness, self.rest_length, self.friction_forward, self.friction_backward)))
 
     def steps(self, j: int) -> tuple[Step, ...]:
         """One period of the gait of the group's ``j``-th point."""
-        return tuple(Step(d, tuple(r)) for d, r in zip(self.durations[j].tolist(),
-                                                       self.rates[j].tolist()))
+        return tuple(Step(d, tuple(r)) for d, r in zip(_row(self.durations, j).tolist(),
+                                                       _row(self.rates, j).tolist()))
+
+
+def _row(column: np.ndarray, j: int) -> np.ndarray:
+    """Point ``j``'s row of a group's column (the one row of a column its points share)."""
+    return column[j if len(column) > 1 else 0]
 
 
 @dataclass(frozen=True)
@@ -346,25 +392,27 @@ class Sweep:
         start = chunk * self.chunk_points
         return range(start, min(start + self.chunk_points, self.total))
 
-    def value_columns(self, indices: range) -> Mapping[str, Column]:
-        """The varied values of the points ``indices`` (consecutive), one column per name:
-        a numpy array for numbers on a grid, else a list."""
+    def value_columns(self, indices: range, codes: Mapping[str, np.ndarray] | None = None
+                      ) -> Mapping[str, Column]:
+        """The varied values of the points ``indices`` (consecutive), one column per name
+        (``Column``). ``codes``: their ``axis_codes``, if the caller has them."""
         if not indices:
             return {name: [] for name in self.names}
-        codes = self.axis_codes(indices)
+        if codes is None:
+            codes = self.axis_codes(indices)
         if codes is not None:
             cols: dict[str, Column] = {}
             kinds = self.column_types()
             for a in self.axes:
-                uniq, inverse = np.unique(codes[a.name], return_inverse=True)
-                vals = [a.at(int(u)) for u in uniq]
-                if kinds[a.name] in ("float", "int"):
-                    cols[a.name] = np.asarray(vals)[inverse]
-                else:  # taken in C from an object array, not point by point in Python
-                    table = np.empty(len(vals), dtype=object)
-                    for j, v in enumerate(vals):  # one by one: a tuple stays one value
-                        table[j] = v
-                    cols[a.name] = table[inverse].tolist()
+                if kinds[a.name] not in ("float", "int"):
+                    assert a.values is not None  # a range is numbers
+                    cols[a.name] = Coded(a.values, codes[a.name])
+                    continue
+                fast = a.column(codes[a.name])
+                if fast is None:  # a log range: ``at`` of each value present
+                    uniq, inverse = np.unique(codes[a.name], return_inverse=True)
+                    fast = np.asarray([a.at(int(u)) for u in uniq])[inverse]
+                cols[a.name] = fast
             return cols
         out: dict[str, list[Value]] = {name: [] for name in self.names}
         first, last = indices[0] // RANDOM_BLOCK, (indices[-1]) // RANDOM_BLOCK
@@ -391,7 +439,7 @@ class Sweep:
     def values(self, indices: range) -> list[dict[str, Value]]:
         """The varied values of the points ``indices`` (consecutive), one dict per point."""
         cols = self.value_columns(indices)
-        lists = [c.tolist() if isinstance(c, np.ndarray) else c for c in cols.values()]
+        lists = [c if isinstance(c, list) else c.tolist() for c in cols.values()]
         return [dict(zip(cols, row)) for row in zip(*lists)]
 
     def groups(self, columns: Mapping[str, Column], count: int,
@@ -413,7 +461,9 @@ class Sweep:
                 uniq = np.arange(self.axes[self.names.index(name)].size)
             elif name in columns:
                 values = columns[name]
-                if isinstance(values, np.ndarray):
+                if isinstance(values, Coded):
+                    inverse, uniq = values.codes, np.arange(len(values.values))
+                elif isinstance(values, np.ndarray):
                     uniq, inverse = np.unique(values, return_inverse=True)
                 else:  # names: a code each by first appearance (no string array, no sort)
                     seen: dict[object, int] = {}
@@ -435,25 +485,25 @@ class Sweep:
             segments, gait, closed = (column(k)[first] for k in (
                 "segments", "gait" if "gait" in columns else "name", "closed_loop"))
             n = segments_value(segments)
+            rows = consecutive(idx)
             parts = {}
-            for k in CRAWLER_KEYS:
+            for k in CRAWLER_KEYS:  # a parameter not varied: one row, for every point
                 size = n if k in ("stiffness", "rest_length") else n + 1
-                part = np.empty((m, size))
                 if k not in columns:
-                    part[:] = np.asarray(_broadcast(k, base[k], size), dtype=np.float64)
+                    parts[k] = np.array([_broadcast(k, base[k], size)], dtype=np.float64)
                 elif kinds[k] == "list":
                     col = columns[k]
-                    part[:] = np.array([_broadcast(k, col[i], size) for i in idx.tolist()],
-                                       dtype=np.float64).reshape(m, size)
+                    parts[k] = np.array([_broadcast(k, col[i], size) for i in idx.tolist()],
+                                        dtype=np.float64).reshape(m, size)
                 else:
-                    part[:] = np.asarray(columns[k], dtype=np.float64)[idx, None]
-                parts[k] = part
-            amp, tau = (np.asarray(columns[k], dtype=np.float64)[idx] if k in columns
-                        else np.full(m, base[k], dtype=np.float64)
+                    parts[k] = np.empty((m, size))
+                    parts[k][:] = np.asarray(columns[k], dtype=np.float64)[rows, None]
+            amp, tau = (np.asarray(columns[k], dtype=np.float64)[rows] if k in columns
+                        else np.array([base[k]], dtype=np.float64)
                         for k in ("amplitude", "phase_duration"))
             directions = np.array(gait_phases(str(gait), n), dtype=np.float64)
             eta = amp / tau
-            durations = np.empty((m, len(directions)))
+            durations = np.empty((len(tau), len(directions)))
             durations[:] = tau[:, None]
             out.append(PointGroup(
                 idx, n, str(gait), bool(closed), parts["stiffness"], parts["rest_length"],
@@ -476,6 +526,13 @@ class Sweep:
                 kind = "list"
             out[a.name] = kind
         return out
+
+
+def consecutive(idx: np.ndarray) -> slice | np.ndarray:
+    """Sorted positions as a slice where they are consecutive (as on a grid whose grouping
+    axes come first): numpy takes a slice several times faster than an index."""
+    first, last = int(idx[0]), int(idx[-1])
+    return slice(first, last + 1) if last - first + 1 == len(idx) else idx
 
 
 def segments_value(value: object) -> int:

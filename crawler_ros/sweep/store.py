@@ -17,7 +17,13 @@ digest recorded when this sweep wrote it (the line is written before the file ge
 name, so a kill never leaves a chunk without one), and its points and varied columns are
 the SPEC's own (checked against ``Sweep.value_columns``, column by column of the schema).
 Chunks and their lines are not synced (a killed process loses nothing written; a chunk or a
-line that an OS crash kept from the disk is named on resume); the results are.
+line that an OS crash kept from the disk is named on resume). A finished chunk stays in memory
+for the sweep's first ``checkpoint`` seconds (``CHECKPOINT_SECONDS``), then every chunk held
+and every later one is stored as it is done: a sweep that ends within that time writes no
+chunk file at all, and a kill loses at most that much work (a stop signal stores the chunks
+held first). The results are synced whenever chunk files are removed after them; the results
+of a sweep that wrote no chunk file are not (an OS crash loses at most the checkpoint's
+seconds of work, and the results' digest names the file it damaged on the next run).
 ``results.parquet`` counts as complete only once its bytes are read and match its digest.
 A file that fails is named in one line with what to do (delete it to recompute). The merge
 streams the chunks into one Parquet file, a row group at a time: its memory does not grow
@@ -29,9 +35,11 @@ from __future__ import annotations
 import fcntl
 import hashlib
 import io
+import math
 import os
 import re
 import stat
+import time
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, BinaryIO
@@ -40,8 +48,9 @@ import numpy as np
 
 from .. import __version__, documents
 from ..documents import DocumentError, Policy
+from ..model.periodic import is_null
 from .compute import RESULT_COLUMNS
-from .spec import SpecError, Sweep
+from .spec import Coded, SpecError, Sweep
 
 SPEC_NAME = "spec.yaml"
 MANIFEST = "sweep.json"
@@ -79,17 +88,32 @@ def schema(sweep: Sweep) -> Any:
 
 
 def _arrays(sweep: Sweep, fields: Sequence[Any], columns: Mapping[str, Any]) -> list[Any]:
-    """``columns`` as Arrow arrays of the schema's ``fields``."""
+    """``columns`` as Arrow arrays of the schema's ``fields``: a result column's "none"
+    (``RESULT_COLUMNS``) as null, unless the column is masked already."""
     import pyarrow as pa
 
     kinds = sweep.column_types()
     arrays = []
     for f in fields:
         col = columns[f.name]
-        if kinds.get(f.name) == "list":  # scalars mean "every segment/leg": one-element list
-            col = [list(v) if isinstance(v, tuple) else [v] for v in col]
-        arrays.append(pa.array(col, type=f.type))
+        listed = kinds.get(f.name) == "list"
+        if isinstance(col, Coded):  # the few values, taken by each point's code
+            values = [_listed(v) for v in col.values] if listed else list(col.values)
+            arrays.append(pa.array(values, type=f.type).take(col.codes))
+            continue
+        if listed:
+            col = [_listed(v) for v in col]
+        c = RESULT_COLUMNS.get(f.name)
+        mask = None
+        if c is not None and c.null is not None and not isinstance(col, np.ma.MaskedArray):
+            mask = is_null(np.asarray(col), c)
+        arrays.append(pa.array(col, type=f.type, mask=mask))
     return arrays
+
+
+def _listed(value: Any) -> list[Any]:
+    """A per-segment value as its list (a scalar means every segment/leg: one element)."""
+    return list(value) if isinstance(value, tuple) else [value]
 
 
 def to_table(sweep: Sweep, columns: Mapping[str, Sequence[Any]]) -> Any:
@@ -168,8 +192,13 @@ def _one_line(e: BaseException) -> str:
 
 
 #: A sweep of at most this many points keeps the tables of the chunks this process wrote in
-#: memory for the merge (they need no re-check); a larger one reads them back, checked.
+#: memory for the merge (they need no re-check); a larger one reads them back, checked. Also
+#: the most points held in memory before the checkpoint.
 KEEP_POINTS = 2_000_000
+#: How long a sweep's finished chunks may stay in memory only, from the directory's opening
+#: (seconds; the work a kill may lose): a sweep that ends within it writes no chunk file,
+#: whose creation, rename and removal were most of a small sweep's fixed cost.
+CHECKPOINT_SECONDS = 1.0
 
 
 def _dictionary_columns(table_schema: Any) -> list[str]:
@@ -191,13 +220,17 @@ POINT_ENCODING = {"point": "DELTA_BINARY_PACKED"}
 class SweepDir:
     """An output directory, locked for one sweep process at a time."""
 
-    def __init__(self, path: str | Path, sweep: Sweep, spec_text: str) -> None:
+    def __init__(self, path: str | Path, sweep: Sweep, spec_text: str,
+                 checkpoint: float = CHECKPOINT_SECONDS) -> None:
         self.path = Path(path)
         self.sweep = sweep
         self._lock_fd: int | None = None
         self._ledger_fd: int | None = None
         self._digests: dict[str, str] = {}
         self._written: dict[int, Any] = {}  # chunk -> its table, written by this process
+        self._held: dict[int, Any] = {}  # chunk -> its table, not yet stored (store_chunk)
+        self._held_points = 0
+        self._hold_until = time.monotonic() + checkpoint_seconds(checkpoint)
         try:
             self._open(spec_text)
         except BaseException:
@@ -419,15 +452,44 @@ class SweepDir:
             raise self._fix(path, first, why, len(bad) - 1)
         return done
 
+    def store_chunk(self, chunk: int, columns: Mapping[str, Sequence[Any]]) -> None:
+        """Take a finished chunk: held in memory within the checkpoint (module docstring),
+        else stored at once with every chunk held."""
+        if chunk in self._held or chunk in self._written:
+            raise SpecError("--out", f"chunk {chunk} computed twice")
+        table = to_table(self.sweep, columns)
+        rows = table.num_rows
+        if self._held_points + rows <= KEEP_POINTS and time.monotonic() < self._hold_until:
+            self._held[chunk] = table
+            self._held_points += rows
+            return
+        self.flush()
+        self._write_table(chunk, table)
+
+    @property
+    def held_points(self) -> int:
+        """Points of the chunks held in memory, not stored."""
+        return self._held_points
+
+    def flush(self) -> None:
+        """Store every chunk held in memory, in chunk order (each whole or not at all)."""
+        for chunk in sorted(self._held):
+            table = self._held[chunk]
+            self._write_table(chunk, table)
+            del self._held[chunk]
+            self._held_points -= table.num_rows
+
     def write_chunk(self, chunk: int, columns: Mapping[str, Sequence[Any]]) -> None:
-        """Store a finished chunk (whole or not at all); never over an existing one."""
+        """Store a finished chunk now (whole or not at all); never over an existing one."""
+        self._write_table(chunk, to_table(self.sweep, columns))
+
+    def _write_table(self, chunk: int, table: Any) -> None:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
         path = self.part_path(chunk)
         if path.exists() or path.is_symlink():
             raise SpecError("--out", f"{path} exists: chunk {chunk} computed twice")
-        table = to_table(self.sweep, columns)
         # encoded in memory (a chunk is bounded: MAX_CHUNK_POINTS rows), hashed and written
         # in one piece; read once, whole, by the merge: snappy, no dictionaries and no
         # statistics, which cost more than the rest of the encoding and serve no reader
@@ -509,10 +571,12 @@ class SweepDir:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        missing = [k for k in range(self.sweep.chunks)
-                   if k not in self._written and not self.part_path(k).exists()]
+        missing = [k for k in range(self.sweep.chunks) if k not in self._held
+                   and k not in self._written and not self.part_path(k).exists()]
         if missing:  # each chunk is checked as it is read (read once: no swap in between)
             raise SpecError("--out", f"cannot merge: {len(missing)} chunks missing")
+        # synced if chunk files go after it; else a crash loses only the held chunks' work
+        durable = len(self._held) < self.sweep.chunks
         new = _NewFile(self.path / f".{RESULTS}.tmp-{os.getpid()}")
         try:
             f, sink = new.open()
@@ -528,9 +592,12 @@ class SweepDir:
                     pending: list[Any] = []
                     rows = 0
                     for k in range(self.sweep.chunks):
-                        # written by this process: no re-check; else read back, checked
-                        written = self._written.pop(k, None)
-                        pending.append(written if written is not None else self.read_chunk(k))
+                        # held (kept until the results are in place: a stop stores them),
+                        # or written by this process: no re-check; else read back, checked
+                        table = self._held.get(k)
+                        if table is None:
+                            table = self._written.pop(k, None)
+                        pending.append(table if table is not None else self.read_chunk(k))
                         rows += pending[-1].num_rows
                         if rows >= ROW_GROUP_ROWS or k == self.sweep.chunks - 1:
                             writer.write_table(pa.concat_tables(pending), row_group_size=rows)
@@ -538,13 +605,17 @@ class SweepDir:
                 finally:
                     writer.close()
                 f.flush()
-                os.fsync(f.fileno())
-            self._record(RESULTS, sink.sha256.hexdigest(), durable=True)
+                if durable:
+                    os.fsync(f.fileno())
+            self._record(RESULTS, sink.sha256.hexdigest(), durable=durable)
             os.replace(new.tmp, self.results)
-            _sync_directory(self.path)  # the rename itself, before the chunks go
+            if durable:
+                _sync_directory(self.path)  # the rename itself, before the chunks go
         except BaseException:
             new.discard()
             raise
+        self._held.clear()
+        self._held_points = 0
         self._finish_merge()
         return self.results
 
@@ -565,6 +636,13 @@ def _sync_directory(path: Path) -> None:
         os.fsync(fd)
     finally:
         os.close(fd)
+
+
+def checkpoint_seconds(value: float) -> float:
+    """A ``--checkpoint`` value, checked: 0 (store every chunk as it is done) to an hour."""
+    if not (math.isfinite(value) and 0 <= value <= 3600):
+        raise SpecError("--checkpoint", f"must be >= 0 and at most 3600 s, got {value!r}")
+    return float(value)
 
 
 def json_text(data: object) -> str:

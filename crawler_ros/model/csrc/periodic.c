@@ -390,6 +390,17 @@ static void measure(const cr_solver *sv, const saved *from, cr_periodic_out *out
     out->events = sv->state.event_count - from->event_count;
 }
 
+/* The period's stroke: the total variation of eps, summed over segments, in step order
+ * then segment order (the sum the package has always made). */
+static double stroke(const cr_period *period, int n)
+{
+    double total = 0.0;
+    for (size_t s = 0; s < period->steps; s++)
+        for (int i = 0; i < n; i++)
+            total += fabs(period->rates[s * (size_t)n + (size_t)i]) * period->durations[s];
+    return total;
+}
+
 /* The orbit's own events: its stretches of more than round-off length (orbit.c). */
 static long long orbit_events(const cr_solver *sv, const struct cr_periodic *ws,
                               const cr_period *period)
@@ -497,8 +508,9 @@ static cr_status run(cr_solver *sv, struct cr_periodic *ws, const cr_period *per
                      cr_periodic_out *out)
 {
     int exact = period->exact && ws->orbit_ok, done = 0;
-    cr_periodic_out empty = {0, -1, 0, 0.0, 0.0, NAN, 0, 0};
+    cr_periodic_out empty = {0, -1, 0, 0.0, 0.0, 0.0, NAN, 0, 0};
     *out = empty;
+    out->stroke = stroke(period, sv->model.n);
     progress pr = {1, 0, 0, 0};
     scales(sv, ws);
     for (long long p = 1; p <= period->max_periods; p++) {
@@ -518,9 +530,9 @@ static cr_status run(cr_solver *sv, struct cr_periodic *ws, const cr_period *per
         out->periods_run++;
         measure(sv, &ws->mark, out);
         if (exact) {
-            if (p == 1 || ws->orbit.type != pr.type) {
+            if (p == 1 || ws->orbit.type != pr.type) { /* another piece: its own A */
                 pr.run_start = p;
-                pr.tried = 0;
+                pr.tried = pr.family = 0;
             }
             pr.type = ws->orbit.type;
             if (eps_returns(sv, &ws->mark, period->tol) &&

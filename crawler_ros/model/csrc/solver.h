@@ -239,6 +239,7 @@ typedef struct {
     long long periods_to_periodic; /* periods played before the orbit's piece was entered; -1 */
     long long events;              /* slip events per period of the orbit (or the last period) */
     double displacement, dissipated; /* per period, of the orbit (or the last period) */
+    double stroke;                 /* the period's sum of |eps rate| x duration */
     double contraction;            /* spectral radius of the period map's A; NaN if unknown */
     int periodic;                  /* a periodic orbit was found (exactly or by iteration) */
     int orbit_exact;               /* found as the isolated fixed point, verified */
