@@ -288,7 +288,8 @@ def _solve(k: np.ndarray, length: np.ndarray, fp: np.ndarray, fm: np.ndarray, d:
     cols = {name: np.asarray(view) for name, view in out.items()}
     outside = np.flatnonzero(cols["outside"])  # the kernel's check against K (polytope.c)
     if outside.size:
-        _refuse_start(int(outside[0]), m, *_every_point(m, k, length, fp, fm),
+        kf, lf, pf, mf = _every_point(m, k, length, fp, fm)
+        _refuse_start(int(outside[0]), m, kf, lf, pf, mf,
                       [None if a is None else _every_point(m, a)[0] for a in (eps0, legs0)])
     return {name: cols[name] for name in COLUMNS}
 

@@ -226,7 +226,8 @@ class Axis:
         if self.values is not None:
             if not all(type(v) in (int, float) for v in self.values):
                 return None
-            return np.asarray(self.values)[codes]
+            listed: np.ndarray = np.asarray(self.values)[codes]
+            return listed
         if self.name == "segments":
             return codes + int(self.low)
         if self.log:
@@ -354,7 +355,8 @@ class PointGroup:
 
 def _row(column: np.ndarray, j: int) -> np.ndarray:
     """Point ``j``'s row of a group's column (the one row of a column its points share)."""
-    return column[j if len(column) > 1 else 0]
+    row: np.ndarray = column[j if len(column) > 1 else 0]
+    return row
 
 
 @dataclass(frozen=True)
