@@ -180,7 +180,9 @@ class NameGuard:
     each guarded node also says on ``~/instance`` (latched) when it started and who it is;
     ``check()`` (a timer) compares: the newer of two namesakes ends itself while it is within
     NAME_WINDOW_S of its start (one [FATAL] line, ``node.done`` set, exit code 2), the older
-    one (or a newcomer found later) says so loudly, once.
+    one (or a newcomer found later) says so loudly, once. Within that window ``check()`` says
+    it again each time: a latched sample that DDS did not hand to a late subscriber (seen
+    here on a loaded machine: the newer node ran on, never told) comes with the next one.
     """
 
     def __init__(self, node: Node) -> None:
@@ -202,7 +204,8 @@ class NameGuard:
                 raise StartupError(self._refusal())
             time.sleep(0.05)
         self.pub = node.create_publisher(String, "~/instance", LATCHED)
-        self.pub.publish(String(data=f"{self.me[0]} {self.me[1]}"))
+        self.announcement = String(data=f"{self.me[0]} {self.me[1]}")
+        self.pub.publish(self.announcement)
         node.create_subscription(String, "~/instance", self._heard, LATCHED)
 
     def _refusal(self) -> str:
@@ -220,6 +223,8 @@ class NameGuard:
 
     def check(self) -> None:
         """End this node if an older namesake exists and we are new; else say so once."""
+        if not self.said and time.monotonic() - self.started < NAME_WINDOW_S:
+            self.pub.publish(self.announcement)
         if self.said or not (self.older or self.newer):
             return
         self.said = True

@@ -41,9 +41,11 @@ RANDOM_BLOCK = 4096
 #: from a cost model measured on the bench (set-up per point in the batched solver + solver
 #: per interval, every point running all ``periods`` periods: most chunks take far less), so
 #: that scheduling and chunk files (a few ms each) cost little; at least 8 chunks, unless
-#: that makes chunks of fewer than MIN_CHUNK_POINTS: a chunk's fixed cost (its file, its
-#: solver batches' set-up: about 1.5 ms, measured) would then weigh on a small sweep, whose
-#: points mostly settle in a few periods (2-4 us each, where the model assumes all periods).
+#: that makes chunks of fewer than MIN_CHUNK_POINTS: a chunk's fixed cost (its solver
+#: batches' set-up and its table, about 1 ms) would then weigh on a small sweep, whose points
+#: mostly settle in a few periods (1.5-2 us each, where the model assumes all periods), and a
+#: sweep of one chunk runs in this process, without a pool (whose start-up, 35-50 ms measured,
+#: made the 10,000-point atlas 2.6 times slower on 2 cores than in one process).
 CHUNK_SECONDS = 1.0
 POINT_SECONDS = 3e-6
 INTERVAL_SECONDS = 0.2e-6
