@@ -116,11 +116,13 @@ def _listed(value: Any) -> list[Any]:
     return list(value) if isinstance(value, tuple) else [value]
 
 
-def to_table(sweep: Sweep, columns: Mapping[str, Sequence[Any]]) -> Any:
-    """A chunk's columns as an Arrow table of the sweep's schema."""
+def to_table(sweep: Sweep, columns: Mapping[str, Sequence[Any]],
+             table_schema: Any = None) -> Any:
+    """A chunk's columns as an Arrow table of the sweep's schema (``schema(sweep)``, if
+    the caller has it)."""
     import pyarrow as pa
 
-    s = schema(sweep)
+    s = schema(sweep) if table_schema is None else table_schema
     return pa.Table.from_arrays(_arrays(sweep, list(s), columns), schema=s)
 
 
@@ -231,6 +233,7 @@ class SweepDir:
         self._held: dict[int, Any] = {}  # chunk -> its table, not yet stored (store_chunk)
         self._held_points = 0
         self._hold_until = time.monotonic() + checkpoint_seconds(checkpoint)
+        self.schema = schema(sweep)  # the results' Arrow schema
         try:
             self._open(spec_text)
         except BaseException:
@@ -243,7 +246,7 @@ class SweepDir:
         s = self.sweep
         return {"format": FORMAT, "spec_sha256": s.digest, "points": s.total,
                 "chunk_points": s.chunk_points, "chunks": s.chunks,
-                "columns": schema(s).names, "crawler_ros": __version__}
+                "columns": self.schema.names, "crawler_ros": __version__}
 
     def _open(self, spec_text: str) -> None:
         p = self.path
@@ -457,7 +460,7 @@ class SweepDir:
         else stored at once with every chunk held."""
         if chunk in self._held or chunk in self._written:
             raise SpecError("--out", f"chunk {chunk} computed twice")
-        table = to_table(self.sweep, columns)
+        table = to_table(self.sweep, columns, self.schema)
         rows = table.num_rows
         if self._held_points + rows <= KEEP_POINTS and time.monotonic() < self._hold_until:
             self._held[chunk] = table
@@ -481,7 +484,7 @@ class SweepDir:
 
     def write_chunk(self, chunk: int, columns: Mapping[str, Sequence[Any]]) -> None:
         """Store a finished chunk now (whole or not at all); never over an existing one."""
-        self._write_table(chunk, to_table(self.sweep, columns))
+        self._write_table(chunk, to_table(self.sweep, columns, self.schema))
 
     def _write_table(self, chunk: int, table: Any) -> None:
         import pyarrow as pa
@@ -527,7 +530,7 @@ class SweepDir:
             except Exception as e:  # noqa: BLE001 - any unreadable file is reported the same way
                 raise SpecError("--out", f"{path} is not a readable chunk ({_one_line(e)})"
                                 ) from None
-            s = schema(self.sweep)
+            s = self.schema
             if not table.schema.equals(s, check_metadata=False):
                 raise SpecError("--out", f"{path} has other columns than this sweep's")
             indices = self.sweep.chunk_range(chunk)
@@ -581,7 +584,7 @@ class SweepDir:
         try:
             f, sink = new.open()
             with f:
-                s = schema(self.sweep)
+                s = self.schema
                 # snappy, Parquet's usual codec, with the counts as dictionaries and the
                 # point index as deltas: the size of zstd's file (1.08x) in half its time
                 # (zstd was the largest cost of the merge; docs/atlas.md, "Speed")
