@@ -332,27 +332,42 @@ def wait_for_legs(page: Any, path: Path, rows: int, legs: int, timeout: float) -
     counts seen."""
     seen: list[int] = []
     deadline = time.monotonic() + timeout
-    for _ in range(int(timeout)):  # bounded in count and in time
+    for _ in range(int(timeout * 4)):  # bounded in count and in time
         if viewer_recording(page, path):
             seen = leg_rows(path, legs)
             if seen == [rows] * legs:
                 break
         if time.monotonic() > deadline:
             break
-        page.wait_for_timeout(1000)
+        page.wait_for_timeout(250)
     return seen
 
 
 def slip_pixels(png: Path) -> dict[str, int]:
     """Pixels in the slip colours' hues (blue: sliding forward, red: backward) of a
     screenshot; the regime timeline's bars make thousands, an empty viewer next to none."""
+    import numpy as np
     from PIL import Image
 
-    img = Image.open(png).convert("RGB")
-    data = list(img.get_flattened_data() if hasattr(img, "get_flattened_data")
-                else img.getdata())
-    return {"+": sum(1 for r, g, b in data if b > r + 80 and b > g + 40),
-            "-": sum(1 for r, g, b in data if r > g + 100 and r > b + 100)}
+    rgb = np.asarray(Image.open(png).convert("RGB"), dtype=np.int16)
+    r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+    return {"+": int(((b > r + 80) & (b > g + 40)).sum()),
+            "-": int(((r > g + 100) & (r > b + 100)).sum())}
+
+
+def shot_with_slips(page: Any, shot: Path, timeout: float = 30.0) -> dict[str, int]:
+    """Screenshots of the page until its regime timeline shows both slip colours (the viewer
+    draws the frames the data needs after it holds the data); bounded in count and time. The
+    last count."""
+    colours: dict[str, int] = {}
+    deadline = time.monotonic() + timeout
+    for _ in range(int(timeout * 4)):
+        page.screenshot(path=str(shot))
+        colours = slip_pixels(shot)
+        if (colours["+"] > 3000 and colours["-"] > 3000) or time.monotonic() > deadline:
+            break
+        page.wait_for_timeout(250)
+    return colours
 
 
 def look(ctx: Any, url: str) -> Any:
@@ -383,10 +398,7 @@ def test_chromium_loads_the_recorded_run(browser: Any, served: list[Served],
     from rerun.chunk import RrdReader
 
     assert [r.recording_id for r in RrdReader(held).recordings()] == ["golden"]
-    page.wait_for_timeout(2000)  # a few frames with the whole run
-    shot = tmp_path / "golden.png"
-    page.screenshot(path=str(shot))
-    colours = slip_pixels(shot)
+    colours = shot_with_slips(page, tmp_path / "golden.png")
     assert colours["+"] > 3000 and colours["-"] > 3000, colours
     assert only_local(browser) == [], page.evaluate("() => window.__refused")
     assert s.stop(signal.SIGINT) == 0
@@ -424,10 +436,8 @@ def test_demo_view_streams_the_live_run_to_chromium(browser: Any, served: list[S
     seen = wait_for_legs(page, held, len(expected), 3, LOAD_TIMEOUT_S)
     assert seen == [len(expected)] * 3
     assert_legs_equal(held, expected)  # every state the recorder wrote, with its values
-    page.wait_for_timeout(2000)
     shot = tmp_path / "demo.png"
-    page.screenshot(path=str(shot))
-    colours = slip_pixels(shot)
+    colours = shot_with_slips(page, shot)
     assert colours["+"] > 3000 and colours["-"] > 3000, colours
     if os.environ.get("CRAWLER_DOCS_SCREENSHOTS") == "1":
         (DOCS / "view.png").write_bytes(shot.read_bytes())
