@@ -121,7 +121,8 @@ SIM = ParamTable(
         Interface("~/rejected", "std_msgs/msg/String", "pub",
                   "the reason for every rejected command (any of the three topics)"),
         Interface("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "pub",
-                  "1 Hz status: tick rate, commands, watchdog, events"),
+                  "1 Hz status: tick rate, commands, watchdog, events, messages published "
+                  "per state topic"),
         Interface("/clock", "rosgraph_msgs/msg/Clock", "pub",
                   "sim and lockstep modes: simulated time from 0"),
         Interface("~/instance", "std_msgs/msg/String", "pub",

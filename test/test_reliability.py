@@ -92,12 +92,21 @@ def test_soak_at_1khz_with_recorder(client, launch, tmp_path: Path) -> None:
             rss["sim"].append((now, rss_mb(sim.proc.pid)))
             rss["recorder"].append((now, rss_mb(rec.proc.pid)))
         time.sleep(0.02)
+    # paused, then stopped once the recorder has what the simulator reports it sent: DDS
+    # repairs a reliable stream only while its writer lives (a node that ends at once takes
+    # the repair of its last samples with it)
+    assert client.call(SetBool, "/crawler_sim/pause", SetBool.Request(data=True)).success
+
+    def caught_up() -> bool:
+        ours = {t: diagnostic(diags, "crawler_sim", f"published {t.rsplit('/', 1)[1]}")
+                for t in states}
+        return all(v is not None and received(diags, t) == int(v) for t, v in ours.items())
+
+    wait_until(caught_up, 30.0)  # else the counts below say what was lost
     assert sim.stop() == 0
     sent_per_topic = published(sim.output)
     sent = sent_per_topic["/state/legs"]
-    # the recorder has received all it will: what it reports equals what was sent, or it
-    # no longer changes (then the counts below say what was lost)
-    wait_until(lambda: all(received(diags, t) == sent_per_topic[t] for t in states), 30.0)
+    wait_until(lambda: all(received(diags, t) == sent_per_topic[t] for t in states), 10.0)
     assert rec.stop() == 0
     recorded = metadata_counts(bag)
     for topic in ("/state/legs", "/state/segments", "/state/regime"):

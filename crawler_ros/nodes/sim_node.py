@@ -42,8 +42,6 @@ INLINE_WAIT = 0.02
 SLICE = 0.05
 #: Lockstep: ticks due at once (steps without a controller) made in one callback, at most.
 BURST = 256
-#: Longest wait, at the end, for the reliable subscribers to acknowledge the last states.
-ACK_TIMEOUT_S = 2.0
 #: The node name rmw gives an endpoint before its participant is discovered.
 UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
 #: A command refused for its size above this left the DDS reader's memory grown to it: the
@@ -296,9 +294,6 @@ class CrawlerSimNode(Node):
             self.lock.notify_all()
         if self._worker is not None:
             self._worker.join(timeout=5.0)
-        if not self.out.wait_for_acks(ACK_TIMEOUT_S):  # the last states reach their readers
-            self.get_logger().warn(f"not every subscriber acknowledged the last states within "
-                                   f"{ACK_TIMEOUT_S:g} s")
         self.calls.close()
         e = self.engine
         published = ", ".join(f"{t}={n}" for t, n in self.out.count.items())

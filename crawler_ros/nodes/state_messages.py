@@ -193,22 +193,6 @@ class StatePublisher:
         # per topic: a shutdown can interrupt a tick between two of its publishes
         self.count = {"legs": 0, "segments": 0, "centroid": 0, "regime": 0}
 
-    def wait_for_acks(self, seconds: float) -> bool:
-        """Wait, ``seconds`` in all, until every reliable subscriber has acknowledged the
-        state sent (a process that ends at once loses its last samples in flight: seen as a
-        recorder missing the last few of 17,000 at 1 kHz on a loaded machine)."""
-        import time
-
-        from .runner import ros_duration
-
-        deadline = time.monotonic() + seconds
-        for pub in (self.legs, self.segments, self.centroid, self.regime, self.events,
-                    self.joint_states, self.calls, self.pieces):
-            left = deadline - time.monotonic()
-            if left <= 0 or not pub.wait_for_all_acked(ros_duration(left)):
-                return False
-        return True
-
     def configure(self, cfg: SimConfig) -> None:
         """New parameters: messages for them, and ``state/model`` (latched) says them."""
         self.messages = StateMessages(cfg.segments, cfg.frame_id, self.prefix)
@@ -271,8 +255,11 @@ class StatePublisher:
         self.rejected.publish(String(data=reason))
 
     def status(self, warn: bool, message: str, values: dict[str, str]) -> None:
-        """``/diagnostics``: the simulator's status (and the regime last published)."""
+        """``/diagnostics``: the simulator's status, the regime last published and the state
+        messages published per topic (what a recorder's ``received`` counts are compared
+        with)."""
         values["regime"] = self.messages.regime.data
+        values.update((f"published {name}", str(n)) for name, n in self.count.items())
         msg = DiagnosticArray(status=[DiagnosticStatus(
             level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK,
             name=f"{self.node.get_name()}: simulator", hardware_id="crawler", message=message,
