@@ -332,14 +332,14 @@ def wait_for_legs(page: Any, path: Path, rows: int, legs: int, timeout: float) -
     counts seen."""
     seen: list[int] = []
     deadline = time.monotonic() + timeout
-    for _ in range(int(timeout * 4)):  # bounded in count and in time
+    for _ in range(int(timeout)):  # bounded in count and in time
         if viewer_recording(page, path):
             seen = leg_rows(path, legs)
             if seen == [rows] * legs:
                 break
         if time.monotonic() > deadline:
             break
-        page.wait_for_timeout(250)
+        page.wait_for_timeout(1000)  # each look copies the whole recording out of the page
     return seen
 
 
