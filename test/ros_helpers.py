@@ -245,25 +245,51 @@ class Client:
     def send_goal(self, action_type: type, name: str, goal: Any,
                   feedback: list[Any] | None = None, timeout: float = 30.0) -> Any:
         """Send an action goal, waiting (bounded) for the server and the goal's acceptance;
-        returns the client goal handle. ``feedback`` collects the feedback messages."""
+        returns the client goal handle. ``feedback`` collects the feedback messages.
+
+        The goal service's answer can be lost on a loaded machine: the server answers
+        before its response writer has matched this client's reader (the request came on
+        endpoints discovered earlier), and DDS sends to no one. The action's status topic
+        then says the goal was accepted, and the handle is made from it."""
+        import weakref
+
+        from action_msgs.msg import GoalStatusArray
         from rclpy.action import ActionClient
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rclpy.action.client import ClientGoalHandle
+        from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_action_status_default
+        from unique_identifier_msgs.msg import UUID
 
         clients = self.__dict__.setdefault("action_clients", {})
+        accepted: dict[bytes, Any] = self.__dict__.setdefault("accepted_goals", {})
         if name not in clients:  # deep enough for feedback after every one of many steps
             clients[name] = ActionClient(self.node, action_type, name,
                                          feedback_sub_qos_profile=QoSProfile(
                                              depth=10_000,
                                              reliability=ReliabilityPolicy.RELIABLE))
+            self.node.create_subscription(
+                GoalStatusArray, f"{name}/_action/status", lambda m: accepted.update(
+                    (bytes(s.goal_info.goal_id.uuid), s.goal_info.stamp)
+                    for s in m.status_list), qos_profile_action_status_default)
         client = clients[name]
         if not client.wait_for_server(timeout_sec=timeout):
             raise TimeoutError(f"action {name} did not appear")
         box = feedback if feedback is not None else []
+        goal_id = UUID(uuid=list(os.urandom(16)))
+        key = bytes(goal_id.uuid)
         future = client.send_goal_async(
-            goal, feedback_callback=lambda m: box.append(m.feedback))
-        if not wait_until(future.done, timeout):
+            goal, feedback_callback=lambda m: box.append(m.feedback), goal_uuid=goal_id)
+        answered = min(5.0, timeout)
+        if wait_until(future.done, answered):
+            return future.result()
+        if not wait_until(lambda: future.done() or key in accepted, timeout - answered):
             raise TimeoutError(f"action {name}: the goal was not answered")
-        return future.result()
+        if future.done():
+            return future.result()
+        response = action_type.Impl.SendGoalService.Response(accepted=True,
+                                                             stamp=accepted[key])
+        handle = ClientGoalHandle(client, goal_id, response)
+        client._goal_handles[key] = weakref.ref(handle)  # as rclpy does with an answer
+        return handle
 
     def result(self, handle: Any, timeout: float = 30.0) -> Any:
         """The result of a goal (``.status``, ``.result``), waiting for it (bounded)."""
