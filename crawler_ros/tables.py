@@ -127,7 +127,8 @@ SIM = ParamTable(
                   "sim and lockstep modes: simulated time from 0"),
         Interface("~/instance", "std_msgs/msg/String", "pub",
                   "latched: when this node started and its host:pid (a namesake that started "
-                  "later refuses to run); said again every 0.5 s for its first 30 s"),
+                  "later refuses to run); said again every 0.5 s for its first 30 s, and for 30 s "
+                  "after a namesake that started later is heard"),
         Interface("~/get_simulator_features", "simulation_interfaces/srv/"
                   "GetSimulatorFeatures", "service", "what is implemented (reset, its scopes, "
                   "state getting/setting/pause, stepping single/multiple/action)"),

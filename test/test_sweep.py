@@ -188,6 +188,8 @@ def test_results_hold_the_periodic_columns_as_documented(tmp_path: Path) -> None
     "vary:\n  gait: [backward, forward, both_ways, lean]\n"
     "  stiffness: [1.3, [0.8, 1.6]]\n  friction_forward: [[0.7, 1.0, 1.2], 0.9]\n"
     "  rest_length: [[1.2, 0.7]]\n  amplitude: {from: 0.5, to: 9.0, count: 7}\n",
+    # a group whose every column is the same for all its points (one row each, in the batch)
+    "random: {count: 5, seed: 3}\nvary:\n  gait: [forward]\n",
 ])
 def test_batched_chunks_equal_the_model_point_by_point(vary: str, tmp_path: Path) -> None:
     """Chunks mixing N, gaits and per-segment/per-leg lists: every row equals
@@ -198,7 +200,7 @@ def test_batched_chunks_equal_the_model_point_by_point(vary: str, tmp_path: Path
 
     data = run_spec(tmp_path, BASE + "periods: 40\nchunk_points: 50\n" + vary, "--workers",
                     "1")
-    assert len(data["point"]) in (300, 112)
+    assert len(data["point"]) in (300, 112, 5)
     for r in rows(data):
         n = r.get("segments", 2)
         each = {"stiffness": 1.0, "rest_length": 1.0, "friction_forward": 1.0,
@@ -210,7 +212,7 @@ def test_batched_chunks_equal_the_model_point_by_point(vary: str, tmp_path: Path
             lists[key] = [v[0]] * size if isinstance(v, list) and len(v) == 1 else (
                 v if isinstance(v, list) else [v] * size)
         want = run_periodic(CrawlerParams(**lists), gait_steps(
-            each["gait"], r["amplitude"], r.get("phase_duration", 1.0), n), 40)
+            each["gait"], r.get("amplitude", 6.0), r.get("phase_duration", 1.0), n), 40)
         for name in COLUMNS:
             assert r[name] == getattr(want, name), (name, r)
 

@@ -542,3 +542,58 @@ def test_a_bad_checkpoint_is_one_line(value: str, tmp_path: Path,
     assert sweep(tmp_path, "out", "--no-atlas", f"--checkpoint={value}") == 2
     assert "--checkpoint: must be >= 0 and at most 3600 s" in one_line(capsys)
     assert not (tmp_path / "out").exists()  # refused before DIR is touched
+
+
+def test_a_failure_while_computing_stores_the_chunks_held(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A chunk that fails (here: the third) ends the sweep; the two done before it, held in
+    memory, are stored first, so the same command resumes from them."""
+    from crawler_ros.sweep import execute, run_sweep
+
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(SPEC)
+    spec_sweep, raw = load_sweep(spec)
+
+    def failing(sweep: object, k: int) -> dict:
+        if k == 2:
+            raise OSError("worker lost")
+        return compute_chunk(spec_sweep, k)
+
+    monkeypatch.setattr(execute, "compute_chunk", failing)
+    d = SweepDir(tmp_path / "out", spec_sweep, raw, 3600.0)
+    try:
+        with pytest.raises(OSError, match="worker lost"):
+            run_sweep(d, 1)
+        assert d.held_points == 0 and d.done_chunks() == {0, 1}
+    finally:
+        d.close()
+
+
+def test_a_stop_inside_a_flush_leaves_the_chunk_stored_once(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A stop signal just after a chunk file got its name (before the chunk left the held
+    ones): the chunk counts as stored, and the next flush stores the rest, not it again."""
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(SPEC)
+    spec_sweep, raw = load_sweep(spec)
+    d = SweepDir(tmp_path / "out", spec_sweep, raw, 3600.0)
+    write = SweepDir._write_table
+    calls: list[int] = []
+
+    def stopped_after_the_first(self: SweepDir, chunk: int, table: object) -> None:
+        write(self, chunk, table)
+        calls.append(chunk)
+        if len(calls) == 1:
+            raise KeyboardInterrupt
+
+    try:
+        for k in (0, 1):
+            d.store_chunk(k, compute_chunk(spec_sweep, k))
+        monkeypatch.setattr(SweepDir, "_write_table", stopped_after_the_first)
+        with pytest.raises(KeyboardInterrupt):
+            d.flush()
+        assert d.held_points == 4 and d.done_chunks() == {0}
+        d.flush()
+        assert calls == [0, 1] and d.held_points == 0 and d.done_chunks() == {0, 1}
+    finally:
+        d.close()

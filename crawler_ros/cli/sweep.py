@@ -54,9 +54,10 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
                    help="how long connecting to --scheduler may take in all (default: "
                         f"{CONNECT_SECONDS:g})")
     p.add_argument("--checkpoint", type=float, default=CHECKPOINT_SECONDS, metavar="SECONDS",
-                   help="how long finished chunks may stay in memory before they are stored, "
-                        "from the start (what a kill may lose; a stop signal stores them; "
-                        f"default: {CHECKPOINT_SECONDS:g}; 0 stores each chunk when done)")
+                   help="how long from the start finished chunks stay in memory only; after "
+                        "it they are stored when the next chunk is done (what a kill may lose: "
+                        "this and a chunk; a stop signal or a failure stores them; default: "
+                        f"{CHECKPOINT_SECONDS:g}; 0 stores each chunk when done)")
     p.add_argument("--column", default="displacement_per_period", metavar="NAME",
                    help="the result column atlas.png maps (default: displacement_per_period)")
     p.add_argument("--atlas", type=Path, default=None, metavar="FIG.png",
@@ -95,7 +96,7 @@ def check_atlas(path: Path, force: bool) -> None:
 def _store_held(out: SweepDir) -> None:
     """Store the chunks held in memory, unless a second stop signal says not to wait."""
     try:
-        out.flush()
+        out.keep_held()
     except KeyboardInterrupt:
         pass
 

@@ -179,8 +179,9 @@ def run_periodic_batch(stiffness: Any, rest_length: Any, friction_forward: Any,
     positions by default; the tension must lie in K). Any of them may have one row instead
     of M (or no point axis, for the period): the same for every point, given once (a grid
     that varies one parameter passes the others so, and nothing is copied or computed M
-    times). The parameters obey ``CrawlerParams``'s rules. Returns the numpy columns
-    ``COLUMNS`` of M rows, bit-identical to ``run_periodic`` point by point;
+    times; M is the rows of the columns given per point, 1 if every one has one row). The
+    parameters obey ``CrawlerParams``'s rules. Returns the numpy columns ``COLUMNS`` of M
+    rows, bit-identical to ``run_periodic`` point by point;
     ``exact=False`` only iterates (module docstring). Raises ModelError on bad input.
     """
     import numpy as np

@@ -180,9 +180,10 @@ class NameGuard:
     each guarded node also says on ``~/instance`` (latched) when it started and who it is;
     ``check()`` (a timer) compares: the newer of two namesakes ends itself while it is within
     NAME_WINDOW_S of its start (one [FATAL] line, ``node.done`` set, exit code 2), the older
-    one (or a newcomer found later) says so loudly, once. Within that window ``check()`` says
-    it again each time: a latched sample that DDS did not hand to a late subscriber (seen
-    here on a loaded machine: the newer node ran on, never told) comes with the next one.
+    one (or a newcomer found later) says so loudly, once. Within that window, and for as long
+    after a newer namesake is heard, ``check()`` says it again each time: a latched sample
+    that DDS did not hand to a late subscriber (seen here on a loaded machine: the newer
+    node ran on, never told) comes with the next one.
     """
 
     def __init__(self, node: Node) -> None:
@@ -195,6 +196,7 @@ class NameGuard:
         self.me = (time.time_ns(), f"{socket.gethostname()}:{os.getpid()}")
         self.older: str | None = None
         self.newer: str | None = None
+        self.newer_at = 0.0  # when a newer namesake was first heard
         self.said = False
         me = (node.get_name(), node.get_namespace())
         self.full = node.get_fully_qualified_name()
@@ -219,12 +221,16 @@ class NameGuard:
         if (int(stamp), who) < self.me:
             self.older = who
         else:
+            if self.newer is None:
+                self.newer_at = time.monotonic()
             self.newer = who
 
     def check(self) -> None:
         """End this node if an older namesake exists and we are new; else say so once."""
-        if not self.said and time.monotonic() - self.started < NAME_WINDOW_S:
-            self.pub.publish(self.announcement)
+        now = time.monotonic()
+        if now - self.started < NAME_WINDOW_S or (
+                self.newer is not None and now - self.newer_at < NAME_WINDOW_S):
+            self.pub.publish(self.announcement)  # until the newer one has surely heard it
         if self.said or not (self.older or self.newer):
             return
         self.said = True

@@ -319,15 +319,19 @@ def run_sweep(out: SweepDir, workers: int | None = None, scheduler: str | Client
 
     if not todo:
         return 0
-    if scheduler is not None:
-        _on_dask(sweep, todo, scheduler, done)
-        return len(todo)
-    count = check_workers(workers)
-    if count == 1 or len(todo) == 1:
-        for k in todo:
-            done(k, compute_chunk(sweep, k))
-    else:
-        _on_pool(sweep, todo, min(count, len(todo)), done)
+    try:
+        if scheduler is not None:
+            _on_dask(sweep, todo, scheduler, done)
+            return len(todo)
+        count = check_workers(workers)
+        if count == 1 or len(todo) == 1:
+            for k in todo:
+                done(k, compute_chunk(sweep, k))
+        else:
+            _on_pool(sweep, todo, min(count, len(todo)), done)
+    except BaseException:  # a stop signal, a failed chunk, a lost cluster: keep what is done
+        out.keep_held()
+        raise
     return len(todo)
 
 

@@ -507,7 +507,7 @@ class Sweep:
                         for k in ("amplitude", "phase_duration"))
             directions = np.array(gait_phases(str(gait), n), dtype=np.float64)
             eta = amp / tau
-            durations = np.empty((len(tau), len(directions)))
+            durations = np.empty((m, len(directions)))  # per point: M is the group's size
             durations[:] = tau[:, None]
             out.append(PointGroup(
                 idx, n, str(gait), bool(closed), parts["stiffness"], parts["rest_length"],

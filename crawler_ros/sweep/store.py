@@ -18,12 +18,13 @@ name, so a kill never leaves a chunk without one), and its points and varied col
 the SPEC's own (checked against ``Sweep.value_columns``, column by column of the schema).
 Chunks and their lines are not synced (a killed process loses nothing written; a chunk or a
 line that an OS crash kept from the disk is named on resume). A finished chunk stays in memory
-for the sweep's first ``checkpoint`` seconds (``CHECKPOINT_SECONDS``), then every chunk held
-and every later one is stored as it is done: a sweep that ends within that time writes no
-chunk file at all, and a kill loses at most that much work (a stop signal stores the chunks
-held first). The results are synced whenever chunk files are removed after them; the results
-of a sweep that wrote no chunk file are not (an OS crash loses at most the checkpoint's
-seconds of work, and the results' digest names the file it damaged on the next run).
+for the sweep's first ``checkpoint`` seconds (``CHECKPOINT_SECONDS``); the chunks held are
+stored when the next chunk is done after that, and every later one as it is done: a sweep
+that ends within that time writes no chunk file at all, and a kill loses at most that much
+work and a chunk (a stop signal, or a failure, stores the chunks held first). The results
+are synced whenever chunk files are removed after them; the results of a sweep that wrote no
+chunk file are not (an OS crash loses at most the checkpoint's seconds of work, and the
+results' digest names the file it damaged on the next run).
 ``results.parquet`` counts as complete only once its bytes are read and match its digest.
 A file that fails is named in one line with what to do (delete it to recompute). The merge
 streams the chunks into one Parquet file, a row group at a time: its memory does not grow
@@ -198,8 +199,10 @@ def _one_line(e: BaseException) -> str:
 #: the most points held in memory before the checkpoint.
 KEEP_POINTS = 2_000_000
 #: How long a sweep's finished chunks may stay in memory only, from the directory's opening
-#: (seconds; the work a kill may lose): a sweep that ends within it writes no chunk file,
-#: whose creation, rename and removal were most of a small sweep's fixed cost.
+#: (seconds): after it, the chunks held are stored when the next chunk is done (the work a
+#: kill may lose: this and a chunk, about a second by the cost model). A sweep that ends
+#: within it writes no chunk file, whose creation, rename and removal were most of a small
+#: sweep's fixed cost.
 CHECKPOINT_SECONDS = 1.0
 
 
@@ -477,10 +480,23 @@ class SweepDir:
     def flush(self) -> None:
         """Store every chunk held in memory, in chunk order (each whole or not at all)."""
         for chunk in sorted(self._held):
-            table = self._held[chunk]
-            self._write_table(chunk, table)
-            del self._held[chunk]
+            table = self._held.pop(chunk)
             self._held_points -= table.num_rows
+            try:
+                self._write_table(chunk, table)
+            except BaseException:
+                if not self.part_path(chunk).exists():  # named only once whole: not stored
+                    self._held[chunk] = table
+                    self._held_points += table.num_rows
+                raise
+
+    def keep_held(self) -> None:
+        """After a failure: store the chunks held, as far as it goes (the failure is what is
+        reported; a stop signal still stops this)."""
+        try:
+            self.flush()
+        except Exception:  # noqa: BLE001 - e.g. the disk that failed the sweep is full
+            pass
 
     def write_chunk(self, chunk: int, columns: Mapping[str, Sequence[Any]]) -> None:
         """Store a finished chunk now (whole or not at all); never over an existing one."""
