@@ -292,11 +292,19 @@ class Client:
         return handle
 
     def result(self, handle: Any, timeout: float = 30.0) -> Any:
-        """The result of a goal (``.status``, ``.result``), waiting for it (bounded)."""
-        future = handle.get_result_async()
-        if not wait_until(future.done, timeout):
-            raise TimeoutError("the goal's result did not come")
-        return future.result()
+        """The result of a goal (``.status``, ``.result``), waiting for it (bounded). The
+        result service's answer can be lost like the goal's (``send_goal``); asking for a
+        result changes nothing, so it is asked again every 5 s."""
+        futures: list[Any] = []
+        deadline = time.monotonic() + timeout
+        for _ in range(int(timeout / 5.0) + 1):  # bounded in count and in time
+            futures.append(handle.get_result_async())
+            left = deadline - time.monotonic()
+            if wait_until(lambda: any(f.done() for f in futures), min(5.0, max(left, 0.0))):
+                return next(f for f in futures if f.done()).result()
+            if time.monotonic() >= deadline:
+                break
+        raise TimeoutError("the goal's result did not come")
 
     def set_parameters(self, node_name: str, params: dict[str, Any],
                        timeout: float = 10.0) -> list[Any]:
