@@ -6,6 +6,7 @@ import re
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -199,9 +200,12 @@ def test_split_pause_resume_services(client, launch, tmp_path: Path) -> None:
     assert wait_until(lambda: len(legs) > seen + 50, 30.0)  # states for the second file
     assert client.call(Trigger, "/crawler_recorder/pause", Trigger.Request()).success
     # the pause itself: a gap of wall time in the bag, 0.5 s by the simulator's stamps (wall
-    # mode: its wall clock), however slowly they reach this process
-    paused = header_ns(legs[-1])
-    assert wait_until(lambda: header_ns(legs[-1]) >= paused + 500_000_000, 30.0)
+    # mode: its wall clock), however slowly they reach this process, and 0.5 s of this
+    # process's time since the recorder answered (a lagging client catches up on the stamps
+    # faster than that: the bag's gap, between the recorder's answers, was 0.39 s)
+    paused, since = header_ns(legs[-1]), time.monotonic()
+    assert wait_until(lambda: header_ns(legs[-1]) >= paused + 500_000_000
+                      and time.monotonic() - since >= 0.5, 30.0)
     assert client.call(Trigger, "/crawler_recorder/resume", Trigger.Request()).success
     seen = len(legs)
     assert wait_until(lambda: len(legs) > seen + 50, 30.0)
