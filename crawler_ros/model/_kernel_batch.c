@@ -243,7 +243,7 @@ static cr_status run(batch *b, const settings *set)
     for (Py_ssize_t i = 0; rc == CR_OK && i < b->m; i++) {
         cr_period period = {row(b, B_DURATIONS, i), row(b, B_RATES, i), (size_t)b->steps,
                             set->max_periods, set->tol, set->exact};
-        cr_periodic_out o = {0, -1, 0, 0.0, 0.0, 0.0, NAN, 0, 0};
+        cr_periodic_out o = CR_PERIODIC_NONE;
         int bad = load_point(sv, b, i, set);
         if (bad < 0 && (rc = cr_run_periods(sv, &period, &o)) != CR_OK)
             break;

@@ -76,23 +76,17 @@ def compute_chunk(sweep: Sweep, chunk: int) -> dict[str, Any]:
     values = sweep.value_columns(indices, codes)
     count = len(indices)
     groups = sweep.groups(values, count, codes)
-    out: dict[str, np.ndarray] | None = None
-    for group in groups:
-        if group.closed_loop:
-            out = _empty(count) if out is None else out
-            _closed_loop(group, sweep.periods, out)
-            continue
-        solved = run_periodic_batch(group.stiffness, group.rest_length,
-                                    group.friction_forward, group.friction_backward,
-                                    group.durations, group.rates, sweep.periods)
-        if len(groups) == 1:  # the whole chunk: its columns as they come
-            out = solved
-            break
-        out = _empty(count) if out is None else out
-        rows = consecutive(group.rows)
-        for name in out:
-            out[name][rows] = solved[name]
-    assert out is not None
+    if len(groups) == 1 and not groups[0].closed_loop:  # the whole chunk: its columns as they are
+        out = _open_loop(groups[0], sweep.periods)
+    else:
+        out = _empty(count)
+        for group in groups:
+            if group.closed_loop:
+                _closed_loop(group, sweep.periods, out)
+                continue
+            solved, rows = _open_loop(group, sweep.periods), consecutive(group.rows)
+            for name in out:
+                out[name][rows] = solved[name]
     d, diss = out["displacement_per_period"], out["dissipated_per_period"]
     with np.errstate(divide="ignore", invalid="ignore"):
         out["cost_of_transport"] = np.where(d != 0.0, diss / np.abs(d),
@@ -110,6 +104,12 @@ _DTYPES = {"float": np.float64, "int": np.int64, "bool": np.bool_}
 def _empty(count: int) -> dict[str, np.ndarray]:
     """The periodic columns of points that do not run (a closed loop that cannot move here)."""
     return {n: np.full(count, c.missing, dtype=_DTYPES[c.kind]) for n, c in COLUMNS.items()}
+
+
+def _open_loop(group: PointGroup, periods: int) -> dict[str, np.ndarray]:
+    """The group's periodic columns, from one call of the solver's batch."""
+    return run_periodic_batch(group.stiffness, group.rest_length, group.friction_forward,
+                              group.friction_backward, group.durations, group.rates, periods)
 
 
 def _closed_loop(group: PointGroup, periods: int, out: dict[str, np.ndarray]) -> None:

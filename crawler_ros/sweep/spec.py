@@ -45,7 +45,7 @@ RANDOM_BLOCK = 4096
 #: batches' set-up and its table, about 1 ms) would then weigh on a small sweep, whose points
 #: mostly settle in a few periods (1.5-2 us each, where the model assumes all periods), and a
 #: sweep of one chunk runs in this process, without a pool (whose start-up, 35-50 ms measured,
-#: made the 10,000-point atlas 2.6 times slower on 2 cores than in one process).
+#: made the 10,000-point atlas in chunks of 4,096 twice as slow on 2 cores as one process).
 CHUNK_SECONDS = 1.0
 POINT_SECONDS = 3e-6
 INTERVAL_SECONDS = 0.2e-6

@@ -508,8 +508,7 @@ static cr_status run(cr_solver *sv, struct cr_periodic *ws, const cr_period *per
                      cr_periodic_out *out)
 {
     int exact = period->exact && ws->orbit_ok, done = 0;
-    cr_periodic_out empty = {0, -1, 0, 0.0, 0.0, 0.0, NAN, 0, 0};
-    *out = empty;
+    *out = CR_PERIODIC_NONE;
     out->stroke = stroke(period, sv->model.n);
     progress pr = {1, 0, 0, 0};
     scales(sv, ws);

@@ -245,6 +245,9 @@ typedef struct {
     int orbit_exact;               /* found as the isolated fixed point, verified */
 } cr_periodic_out;
 
+/* The result of a point not (yet) run: nothing played, not periodic, contraction unknown. */
+#define CR_PERIODIC_NONE ((cr_periodic_out){.periods_to_periodic = -1, .contraction = NAN})
+
 cr_status cr_run_periods(cr_solver *sv, const cr_period *period, cr_periodic_out *out);
 void cr_periodic_free(cr_solver *sv);
 
