@@ -24,8 +24,9 @@ from ..bag.qos import INFINITE_NS, QosProfile
 #: Commands are "latest wins": a shallow queue, so a flood never builds a backlog of stale
 #: commands in front of a fresh one (the lock-step handshake sends one command per tick).
 COMMANDS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-#: State topics: every tick matters to a recorder, so a deep reliable queue.
-STATE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+#: State topics: every tick matters to a recorder, so a deep reliable queue: 5 s at 1 kHz
+#: (1 s was not enough: a recorder starved for longer on a loaded machine lost 2 of 19,028)
+STATE = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 #: Occasional outputs whose readers keep up easily: markers, /diagnostics, rejections.
 EVENTUAL = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 #: Rejections come in floods when a peer misbehaves: room for a second's worth of them.
