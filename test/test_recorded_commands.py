@@ -17,7 +17,7 @@ import pytest
 pytest.importorskip("rclpy")
 
 from readers import read_with_rosbags  # noqa: E402
-from ros_helpers import received, wait_until  # noqa: E402
+from ros_helpers import next_reports, received, wait_until  # noqa: E402
 
 from crawler_ros.analysis import load_run, resimulate  # noqa: E402
 from crawler_ros.cli.bagtools import RESIM_TOLERANCE  # noqa: E402
@@ -79,6 +79,10 @@ def test_a_commanded_run_is_recorded_with_its_commands_and_resims(
     assert wait_until(arrived, 60.0), client.last("state/segments")
     seen = len(segments)
     assert wait_until(lambda: len(segments) > seen + 20, 30.0)  # some ticks at rest
+    # the recorder has what the simulator reports it published (a recorder behind on a
+    # loaded machine lost the ticks at rest when the simulator was stopped at once)
+    sent = int(next_reports(diags, "crawler_sim", 1)[-1]["published segments"])
+    assert wait_until(lambda: received(diags, "/state/segments") >= sent, 30.0), rec.output
     assert sim.stop() == 0
     assert rec.stop() == 0, rec.output
 
