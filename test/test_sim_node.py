@@ -182,7 +182,7 @@ def test_pause_step_reset(client, launch) -> None:
     _node, pub = start_commanded(client, launch, legs, "clock_mode:=sim", "rate:=20.0",
                                  "command_timeout:=0.0")
     pub.publish(command([0.0, -2.0]))
-    assert wait_until(lambda: list(segs[-1].velocity) == [0.0, -2.0], 5.0)
+    assert wait_until(lambda: bool(segs) and list(segs[-1].velocity) == [0.0, -2.0], 5.0)
     assert client.call(Trigger, "/crawler_sim/step", Trigger.Request()).success is False
     count, last = paused(client, diags, legs)
     assert len(next_reports(diags, "crawler_sim", 2)) == 2  # two seconds of the node's clock
